@@ -1,0 +1,154 @@
+"""Swing-phase dynamics: the full model, eq. (1), and the reduced model, eq. (2).
+
+Coordinates (paper §2, thesis §4.1): θ is the angle of the stance spoke and φ that of the
+torso, both measured from the normal that points *into* the terrain, counter-clockwise
+positive; walking left to right means θ̇ < 0. With the stance foot at the origin of the
+terrain frame (x down the slope, y along the outward normal),
+
+    hip   = l1 (−sin θ, cos θ),      torso mass = hip + l2 (sin φ, −cos φ),
+
+so φ = γ hangs the torso straight down and φ = π/2 + γ holds it level and forward. The
+Lagrangian is
+
+    L = ½(I1 + m_t l1²) θ̇² − m2 l1 l2 cos(θ−φ) θ̇ φ̇ + ½(I2 + m2 l2²) φ̇²
+        − m_t g l1 cos(θ−γ) + m2 g l2 cos(φ−γ),
+
+and the torso motor acts between wheel and torso with input map B = [−1, 1]ᵀ.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from rimless_jax.model.params import WheelParams
+
+B = jnp.array([-1.0, 1.0])
+"""Input map of eq. (1): the motor torque u acts on the torso and reacts on the wheel."""
+
+
+def mass_matrix(q: jax.Array, p: WheelParams) -> jax.Array:
+    """M(q) of eq. (1)."""
+    th, ph = q[0], q[1]
+    m12 = -p.m2 * p.l1 * p.l2 * jnp.cos(th - ph)
+    return jnp.array(
+        [[p.I1 + p.m_total * p.l1**2, m12], [m12, p.I2 + p.m2 * p.l2**2]]
+    )
+
+
+def coriolis_matrix(q: jax.Array, qd: jax.Array, p: WheelParams) -> jax.Array:
+    """C(q, q̇) of eq. (1)."""
+    s = p.m2 * p.l1 * p.l2 * jnp.sin(q[0] - q[1])
+    return s * jnp.array([[0.0, -qd[1]], [qd[0], 0.0]])
+
+
+def gravity_vector(q: jax.Array, p: WheelParams) -> jax.Array:
+    """G(q) of eq. (1)."""
+    return p.g * jnp.array(
+        [-p.m_total * p.l1 * jnp.sin(q[0] - p.slope), p.m2 * p.l2 * jnp.sin(q[1] - p.slope)]
+    )
+
+
+def full_dynamics(x: jax.Array, u: jax.Array | float, p: WheelParams) -> jax.Array:
+    """ẋ = f(x, u) for x = (θ, φ, θ̇, φ̇): eq. (1) solved for q̈ = M⁻¹(Bu − Cq̇ − G)."""
+    q, qd = x[:2], x[2:]
+    rhs = B * u - coriolis_matrix(q, qd, p) @ qd - gravity_vector(q, p)
+    qdd = jnp.linalg.solve(mass_matrix(q, p), rhs)
+    return jnp.concatenate([qd, qdd])
+
+
+def reduced_mass(theta, phi, p: WheelParams):
+    """m̃(q) = I1 + m_t l1² − m2 l1 l2 cos(θ−φ) of eq. (2)."""
+    return p.I1 + p.m_total * p.l1**2 - p.m2 * p.l1 * p.l2 * jnp.cos(theta - phi)
+
+
+def reduced_gravity(theta, phi, p: WheelParams):
+    """g̃(q) = −m_t g l1 sin(θ−γ) + m2 g l2 sin(φ−γ) of eq. (2)."""
+    return -p.m_total * p.g * p.l1 * jnp.sin(theta - p.slope) + p.m2 * p.g * p.l2 * jnp.sin(
+        phi - p.slope
+    )
+
+
+def reduced_dynamics(x: jax.Array, phi, p: WheelParams) -> jax.Array:
+    """ẋ for the reduced state x = (θ, θ̇) with the torso angle φ as input, eq. (2).
+
+    m̃ θ̈ + c̃ θ̇ + g̃ = 0 with c̃ = m2 l1 l2 sin(θ−φ) θ̇. It is the sum of the two rows of
+    eq. (1) with φ̇ ≡ 0 (the motor torque cancels): the whole robot with the torso locked at
+    the absolute angle φ.
+    """
+    th, thd = x[0], x[1]
+    c = p.m2 * p.l1 * p.l2 * jnp.sin(th - phi) * thd
+    thdd = -(c * thd + reduced_gravity(th, phi, p)) / reduced_mass(th, phi, p)
+    return jnp.array([thd, thdd])
+
+
+def holding_torque(x: jax.Array, phi, p: WheelParams):
+    """Motor torque u that keeps φ constant on the reduced model (second row of eq. 1).
+
+    With φ̇ = φ̈ = 0: u = M21 θ̈ + C21 θ̇ + G2. The motor's mechanical power is
+    q̇ᵀ B u = −u θ̇ (it turns relative to the wheel even though φ is fixed).
+    """
+    th, thd = x[0], x[1]
+    thdd = reduced_dynamics(x, phi, p)[1]
+    m21 = -p.m2 * p.l1 * p.l2 * jnp.cos(th - phi)
+    c21 = p.m2 * p.l1 * p.l2 * jnp.sin(th - phi) * thd
+    return m21 * thdd + c21 * thd + p.m2 * p.g * p.l2 * jnp.sin(phi - p.slope)
+
+
+def lagrangian(q: jax.Array, qd: jax.Array, p: WheelParams):
+    """The Lagrangian L = K − P of §2.1 (paper's closed form)."""
+    return kinetic_energy(q, qd, p) - potential_energy(q, p)
+
+
+def kinetic_energy(q: jax.Array, qd: jax.Array, p: WheelParams):
+    """K = ½ q̇ᵀ M(q) q̇."""
+    return 0.5 * qd @ mass_matrix(q, p) @ qd
+
+
+def potential_energy(q: jax.Array, p: WheelParams):
+    """P = m_t g l1 cos(θ−γ) − m2 g l2 cos(φ−γ) (hip and torso heights above the foot)."""
+    return p.g * (
+        p.m_total * p.l1 * jnp.cos(q[0] - p.slope) - p.m2 * p.l2 * jnp.cos(q[1] - p.slope)
+    )
+
+
+def total_energy(x: jax.Array, p: WheelParams):
+    """Mechanical energy K + P of the full state x = (θ, φ, θ̇, φ̇)."""
+    return kinetic_energy(x[:2], x[2:], p) + potential_energy(x[:2], p)
+
+
+def reduced_first_integral_potential(theta, phi, p: WheelParams):
+    """W(θ) = ∫ m̃ g̃ dθ in closed form, for constant φ.
+
+    With the angular momentum-like variable π = m̃ θ̇, eq. (2) reads dπ/dt = −g̃ because
+    dm̃/dθ θ̇² = c̃ θ̇ (the mass term and its θ-derivative combine). Multiplying by π gives the
+    first integral of the reduced swing
+
+        E_r = ½ (m̃ θ̇)² + W(θ),     W'(θ) = m̃(θ) g̃(θ),
+
+    which makes the reduced Poincaré map a closed-form expression (``poincare.exact``).
+    With a = I1 + m_t l1², b = m2 l1 l2, A = m_t g l1, c = m2 g l2 sin(φ−γ):
+
+        W = aA cos(θ−γ) + a c θ + bA(−¼ cos(2θ−γ−φ) + ½ θ sin(φ−γ)) − b c sin(θ−φ).
+    """
+    a = p.I1 + p.m_total * p.l1**2
+    b = p.m2 * p.l1 * p.l2
+    A = p.m_total * p.g * p.l1
+    c = p.m2 * p.g * p.l2 * jnp.sin(phi - p.slope)
+    gam = p.slope
+    return (
+        a * A * jnp.cos(theta - gam)
+        + a * c * theta
+        + b * A * (-0.25 * jnp.cos(2 * theta - gam - phi) + 0.5 * theta * jnp.sin(phi - gam))
+        - b * c * jnp.sin(theta - phi)
+    )
+
+
+def hip_position(theta, p: WheelParams) -> jax.Array:
+    """Hip position relative to the stance foot, terrain frame (x down-slope)."""
+    return p.l1 * jnp.array([-jnp.sin(theta), jnp.cos(theta)])
+
+
+def torso_position(theta, phi, p: WheelParams) -> jax.Array:
+    """Torso point-mass position relative to the stance foot, terrain frame."""
+    return hip_position(theta, p) + p.l2 * jnp.array([jnp.sin(phi), -jnp.cos(phi)])

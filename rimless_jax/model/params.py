@@ -1,0 +1,138 @@
+"""Model parameters of the rimless wheel with torso (paper §2, Table 1).
+
+:class:`WheelParams` is an equinox Module, hence a pytree: every continuous field is a leaf
+that ``jax.grad``/``jax.vmap`` can go through (mechanism design differentiates through
+``l1``, ``l2``, ...); ``n_spokes`` is static because it fixes the hybrid structure.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rimless_jax.errors import RimlessError
+
+Scalar = jax.Array | float
+
+
+def _is_concrete(x) -> bool:
+    return not isinstance(x, jax.core.Tracer)
+
+
+class WheelParams(eqx.Module):
+    """Physical parameters; defaults are Table 1 of the paper, level ground.
+
+    Attributes:
+        l1: spoke length [m] (hip to foot).
+        l2: torso length [m] (hip to the torso point mass).
+        m1: wheel mass, concentrated at the hip [kg].
+        m2: torso point mass [kg]; ``m2 = 0`` is the classic passive rimless wheel.
+        I1: wheel moment of inertia about the hip [kg m²].
+        I2: torso moment of inertia about its centre of mass [kg m²].
+        g: gravitational acceleration [m/s²].
+        slope: ground slope γ [rad]; γ > 0 is downhill in the walking direction.
+        n_spokes: number of spokes n (static); half inter-spoke angle α = π/n.
+
+    Concrete values are validated at construction (traced values, e.g. inside ``jit``,
+    are checked where they enter through the public API instead).
+    """
+
+    l1: Scalar = 0.26
+    l2: Scalar = 0.05
+    m1: Scalar = 2.32
+    m2: Scalar = 4.194
+    I1: Scalar = 0.0784160
+    I2: Scalar = 0.0380256
+    g: Scalar = 9.81
+    slope: Scalar = 0.0
+    n_spokes: int = eqx.field(static=True, default=10)
+
+    def __check_init__(self):
+        validate(self)
+
+    @property
+    def alpha(self) -> float:
+        """Half the angle between two spokes, α = π/n."""
+        return math.pi / self.n_spokes
+
+    @property
+    def m_total(self) -> Scalar:
+        """Total mass m_t = m1 + m2."""
+        return self.m1 + self.m2
+
+
+# field -> (predicate, allowed range as text)
+_RULES = {
+    "m1": (lambda v: v > 0, "> 0"),
+    "m2": (lambda v: v >= 0, ">= 0"),
+    "l1": (lambda v: v > 0, "> 0"),
+    "l2": (lambda v: v >= 0, ">= 0"),
+    "I1": (lambda v: v >= 0, ">= 0"),
+    "I2": (lambda v: v >= 0, ">= 0"),
+    "g": (lambda v: v > 0, "> 0"),
+}
+
+
+def validate(p: WheelParams) -> None:
+    """Raise :class:`RimlessError` naming the first field outside its allowed range.
+
+    Batched (array) fields are checked elementwise; traced fields are skipped.
+    """
+    n = p.n_spokes
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
+        raise RimlessError(f"n_spokes must be an integer >= 3, got {n!r}")
+    for name, (ok, text) in _RULES.items():
+        v = getattr(p, name)
+        if _is_concrete(v):
+            a = np.asarray(v, dtype=float)
+            if not np.all(np.isfinite(a)) or not np.all(ok(a)):
+                raise RimlessError(f"{name} must be {text} (and finite), got {v!r}")
+    if _is_concrete(p.slope):
+        a = np.asarray(p.slope, dtype=float)
+        alpha = math.pi / n
+        if not np.all(np.isfinite(a)) or not np.all(np.abs(a) < alpha):
+            raise RimlessError(
+                f"slope must satisfy |slope| < alpha = pi/n_spokes = {alpha:.6f} rad "
+                f"({math.degrees(alpha):.3f} deg), got {p.slope!r} rad"
+            )
+
+
+def check_torso_angle(phi, params: WheelParams, *, allow_outside: bool = False) -> None:
+    """Check the torso angle lies in the papers' range γ < φ < π/2 + γ.
+
+    The papers restrict the torso to this range (it hangs between the downhill vertical and
+    horizontal forward); outside it the results are not the paper's, so we refuse unless the
+    caller opts out with ``allow_outside=True``.
+    """
+    if allow_outside or not (_is_concrete(phi) and _is_concrete(params.slope)):
+        return
+    ph = np.asarray(phi, dtype=float)
+    g = np.asarray(params.slope, dtype=float)
+    if not np.all(np.isfinite(ph)):
+        raise RimlessError(f"torso angle phi must be finite, got {phi!r}")
+    if not np.all((ph > g) & (ph < np.pi / 2 + g)):
+        raise RimlessError(
+            f"torso angle phi = {phi!r} rad is outside (slope, pi/2 + slope) = "
+            f"({float(np.min(g)):.6f}, {float(np.max(np.pi / 2 + g)):.6f}) rad, the range the "
+            "papers use; pass allow_outside=True to simulate it anyway"
+        )
+
+
+def with_fields(params: WheelParams, **changes) -> WheelParams:
+    """Return a copy of ``params`` with fields replaced (validated); names are checked."""
+    fields = {f for f in WheelParams.__dataclass_fields__}
+    for k in changes:
+        if k not in fields:
+            raise RimlessError(f"unknown parameter {k!r}; known: {', '.join(sorted(fields))}")
+    kwargs = {f: getattr(params, f) for f in fields}
+    kwargs.update(changes)
+    return WheelParams(**kwargs)
+
+
+def as_array_params(params: WheelParams) -> WheelParams:
+    """Convert every continuous field to a float64 jnp array (so it can be traced)."""
+    return jax.tree_util.tree_map(lambda v: jnp.asarray(v, dtype=jnp.float64), params)

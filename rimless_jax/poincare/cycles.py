@@ -1,0 +1,237 @@
+"""Limit cycles by Newton's method on the autodiff Jacobian, and the walking boundary.
+
+A period-one gait is a fixed point y* = P(y*) of the Poincaré map. Newton iterates
+
+    y ← y − (DP(y) − I)⁻¹ (P(y) − y),     DP by reverse-mode autodiff (``jax.jacrev``),
+
+inside ``lax.while_loop`` with a bounded iteration count. Its derivative with respect to
+the system (parameters, torso angle, policy) is given by the implicit function theorem at
+the fixed point, dy*/dθ = (I − DP)⁻¹ ∂P/∂θ, through a custom VJP — we never differentiate
+the Newton iterations themselves. The Floquet multipliers are the eigenvalues of DP(y*).
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+
+from rimless_jax.errors import RimlessError
+from rimless_jax.model.params import WheelParams, check_torso_angle
+from rimless_jax.poincare.exact import exact_limit_cycle
+from rimless_jax.poincare.maps import poincare_map
+from rimless_jax.simulate.policies import ConstantTorso
+from rimless_jax.simulate.rollout import StepResult
+from rimless_jax.simulate.status import Status
+from rimless_jax.simulate.swing import SolverConfig
+from rimless_jax.simulate.systems import ReducedSystem, reduced_system
+
+
+def _residual_and_jacobian(system, y, config):
+    """F(y) = P(y) − y and DP(y), from one forward pass and n reverse passes (VJPs)."""
+    f = lambda v: jnp.atleast_1d(poincare_map(system, v, config)[0])
+    fy, vjp = jax.vjp(f, y)
+    J = jax.vmap(vjp)(jnp.eye(fy.size))[0].reshape(fy.size, fy.size)
+    return fy - jnp.atleast_1d(y), J
+
+
+def _newton(system, y0, config, xtol, max_iter):
+    """Newton on F(y) = P(y) − y. Returns (y, DP at the last iterate, iterations).
+
+    Stops when the step |Δy| ≤ xtol (1 + |y|), after ``max_iter`` iterations, or when |F|
+    stops halving below 1e-8: the integrated map is smooth only down to the integrator's
+    noise floor (~1e-12 at the default tolerances), where no further progress is possible.
+    """
+
+    def cond(c):
+        return ~c[3] & (c[2] < max_iter)
+
+    def body(c):
+        y, _, k, _, f_prev = c
+        F, J = _residual_and_jacobian(system, y, config)
+        dy = jnp.linalg.solve(J - jnp.eye(F.size), F).reshape(jnp.shape(y))
+        ok = jnp.all(jnp.isfinite(dy))
+        y_new = jnp.where(ok, y - dy, y)
+        f = jnp.max(jnp.abs(F))
+        small = jnp.max(jnp.abs(dy)) <= xtol * (1 + jnp.max(jnp.abs(y)))
+        stagnant = (k >= 1) & (f > 0.5 * f_prev) & (f < 1e-8)
+        return y_new, J, k + 1, small | stagnant | ~ok, f
+
+    n = jnp.size(y0)
+    init = (y0, jnp.zeros((n, n)), jnp.zeros((), jnp.int32), jnp.asarray(False), jnp.asarray(jnp.inf))
+    y, J, k, _, _ = jax.lax.while_loop(cond, body, init)
+    return y, J, k
+
+
+@eqx.filter_custom_vjp
+def _fixed_point(system, y0, config, xtol, max_iter):
+    return _newton(system, y0, config, xtol, max_iter)
+
+
+@_fixed_point.def_fwd
+def _fixed_point_fwd(perturbed, system, y0, config, xtol, max_iter):
+    out = _newton(system, y0, config, xtol, max_iter)
+    return out, out[0]
+
+
+@_fixed_point.def_bwd
+def _fixed_point_bwd(y_star, g, perturbed, system, y0, config, xtol, max_iter):
+    # Implicit function theorem: w = (I − DPᵀ)⁻¹ ȳ, then system̄ = (∂P/∂system)ᵀ w.
+    _, J = _residual_and_jacobian(system, y_star, config)
+    w = jnp.linalg.solve((jnp.eye(J.shape[0]) - J).T, jnp.atleast_1d(g[0]))
+    _, vjp = jax.vjp(lambda s: jnp.atleast_1d(poincare_map(s, y_star, config)[0]), system)
+    return vjp(w)[0]
+
+
+class LimitCycle(eqx.Module):
+    """A period-one gait and the quantities a user asks of it."""
+
+    section_state: jax.Array
+    """y* on θ = 0: θ̇* (reduced) or (φ*, θ̇*, φ̇*) (full)."""
+    theta_dot: jax.Array
+    """θ̇* at θ = 0 [rad/s]."""
+    multipliers: jax.Array
+    """Floquet multipliers: eigenvalues of DP(y*) (complex dtype)."""
+    period: jax.Array
+    """Step period [s] (section to section)."""
+    step_length: jax.Array
+    """Hip displacement per step along the ground, 2 l1 sin α [m]."""
+    speed: jax.Array
+    """Average hip speed along the ground [m/s]."""
+    energy_lost: jax.Array
+    """Kinetic energy lost per impact [J]."""
+    residual: jax.Array
+    """max |P(y*) − y*| at the returned point."""
+    iterations: jax.Array
+    """Newton iterations used."""
+    status: jax.Array
+    """Status of the step from y* (WALKING unless the cycle is not a gait)."""
+    step: StepResult
+    """The full record of one step on the cycle."""
+
+    @property
+    def converged(self):
+        return (self.status == Status.WALKING) & jnp.isfinite(self.residual)
+
+
+def solve_limit_cycle(
+    system,
+    y_guess: jax.Array,
+    config: SolverConfig = SolverConfig(),
+    xtol: float = 1e-12,
+    max_iter: int = 20,
+) -> LimitCycle:
+    """Newton's method for the fixed point of P from ``y_guess``: pure, jit/vmap/grad-able.
+
+    Reverse-mode derivatives of the result use the implicit function theorem. No checks
+    and no exceptions: inspect ``residual`` and ``status`` (``find_limit_cycle`` does).
+    """
+    y_guess = jnp.asarray(y_guess, jnp.float64)
+    y_star, J, iters = _fixed_point(system, y_guess, config, xtol, max_iter)
+    y_next, step = poincare_map(system, y_star, config)
+    mult = jnp.linalg.eigvals(jax.lax.stop_gradient(J))
+    p = system.params
+    length = 2 * p.l1 * jnp.sin(p.alpha)
+    return LimitCycle(
+        section_state=y_star,
+        theta_dot=system.from_section(y_star)[system.theta_dot_index],
+        multipliers=mult,
+        period=step.t_end,
+        step_length=length,
+        speed=length / step.t_end,
+        energy_lost=step.energy_lost,
+        residual=jnp.max(jnp.abs(jnp.atleast_1d(y_next - y_star))),
+        iterations=iters,
+        status=step.status,
+        step=step,
+    )
+
+
+_solve_limit_cycle_jit = eqx.filter_jit(solve_limit_cycle)
+
+
+def find_limit_cycle(
+    phi=None,
+    params: WheelParams | None = None,
+    *,
+    system=None,
+    y_guess=None,
+    config: SolverConfig = SolverConfig(),
+    xtol: float = 1e-12,
+    max_iter: int = 20,
+    allow_outside: bool = False,
+) -> LimitCycle:
+    """Find a gait, checking the request and raising :class:`RimlessError` when there is none.
+
+    Either give ``phi`` (and optionally ``params``) for the reduced model at constant torso
+    angle, or a ready ``system`` (reduced or full, any policy) with ``y_guess``. For the
+    constant-φ reduced model the closed-form map tells whether a gait exists and supplies
+    the initial guess; Newton then converges on the integrated map.
+    """
+    if system is None:
+        if phi is None:
+            raise RimlessError("give either phi (torso angle, rad) or system=")
+        params = params if params is not None else WheelParams()
+        check_torso_angle(phi, params, allow_outside=allow_outside)
+        system = reduced_system(jnp.asarray(phi, jnp.float64), params)
+    if isinstance(system, ReducedSystem) and isinstance(system.policy, ConstantTorso):
+        exact = exact_limit_cycle(system.policy.phi, system.params)
+        if not float(exact.margin) > 0:
+            raise RimlessError(_no_gait_message(float(system.policy.phi), system.params))
+        if y_guess is None:
+            y_guess = exact.theta_dot
+    if y_guess is None:
+        raise RimlessError("y_guess (a section state near the gait) is required for this system")
+    cyc = _solve_limit_cycle_jit(system, jnp.asarray(y_guess, jnp.float64), config, xtol, max_iter)
+    if int(cyc.status) != Status.WALKING or not float(cyc.residual) <= 1e-9:
+        raise RimlessError(
+            f"Newton did not find a gait: residual {float(cyc.residual):.3e} after "
+            f"{int(cyc.iterations)} iterations, step status '{Status(int(cyc.status)).name.lower()}'; "
+            "try another initial guess (y_guess) or a larger max_iter"
+        )
+    return cyc
+
+
+def _no_gait_message(phi: float, params: WheelParams) -> str:
+    msg = (
+        f"no walking gait at torso angle phi = {phi:.6f} rad ({math.degrees(phi):.3f} deg) on slope "
+        f"{float(params.slope):.6f} rad: the wheel stalls before it passes over the stance foot"
+    )
+    try:
+        pm = walking_boundary(params)
+        msg += f"; gaits exist for phi >= phi_min = {pm:.6f} rad ({math.degrees(pm):.3f} deg)"
+    except RimlessError as e:
+        msg += f"; {e}"
+    return msg
+
+
+def walking_boundary(params: WheelParams | None = None, *, tol: float = 1e-13) -> float:
+    """φ_min(γ): the smallest torso angle in (γ, π/2 + γ) at which a reduced gait exists.
+
+    Found by bisection (optimistix) on the closed-form stall margin of the cycle
+    (``exact_limit_cycle(...).margin``), which is increasing in φ: raising the torso forward
+    feeds energy in. If a gait exists at every φ in the range (steep downhill slopes, where
+    the passive wheel walks), the lower end γ is returned.
+    """
+    params = params if params is not None else WheelParams()
+    lo = float(params.slope) + 1e-9
+    hi = float(params.slope) + math.pi / 2 - 1e-9
+
+    def margin(phi, args):
+        return exact_limit_cycle(phi, params).margin
+
+    if float(margin(lo, None)) > 0:
+        return float(params.slope)
+    if not float(margin(hi, None)) > 0:
+        raise RimlessError(
+            f"no torso angle in (slope, pi/2 + slope) gives a gait on slope {float(params.slope):.6f} rad "
+            "with these parameters: try a smaller uphill slope, a longer/heavier torso (l2, m2)"
+        )
+    sol = optx.root_find(
+        margin, optx.Bisection(rtol=tol, atol=tol), jnp.asarray(0.5 * (lo + hi)),
+        options=dict(lower=lo, upper=hi), max_steps=400, throw=False,
+    )
+    return float(sol.value)

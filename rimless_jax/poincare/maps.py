@@ -1,0 +1,22 @@
+"""Poincaré maps at the section θ = 0 (paper §3.1).
+
+Reduced model: y = θ̇ ↦ θ̇ at the next crossing (1-D). Full model: y = (φ, θ̇, φ̇) ↦ next
+(3-D). Differentiable (reverse mode: ``jax.grad``/``jax.jacrev``) in ``y`` and in every
+array leaf of ``system`` (model parameters, policy parameters).
+"""
+
+from __future__ import annotations
+
+import jax
+
+from rimless_jax.simulate.rollout import StepResult, hybrid_step
+from rimless_jax.simulate.swing import SolverConfig
+
+
+def poincare_map(system, y: jax.Array, config: SolverConfig = SolverConfig()) -> tuple[jax.Array, StepResult]:
+    """P(y): one hybrid step from the section state ``y``; returns (P(y), the step record).
+
+    Check ``step.status`` (``Status.WALKING`` = 0) before trusting P(y).
+    """
+    step = hybrid_step(system, system.from_section(y), config)
+    return system.to_section(step.x_end), step

@@ -1,0 +1,19 @@
+"""Hybrid simulation layer: systems, policies, swing phases with events, rollouts."""
+
+from rimless_jax.simulate.policies import (
+    ConstantTorso,
+    PDTorsoHold,
+    TorquePolicy,
+    TorsoAnglePolicy,
+    ZeroTorque,
+)
+from rimless_jax.simulate.rollout import Rollout, StepResult, hybrid_step, rollout
+from rimless_jax.simulate.status import Status, status_name
+from rimless_jax.simulate.swing import PhaseResult, SolverConfig, integrate_swing
+from rimless_jax.simulate.systems import FullSystem, ReducedSystem, full_system, reduced_system
+
+__all__ = [
+    "ConstantTorso", "FullSystem", "PDTorsoHold", "PhaseResult", "ReducedSystem", "Rollout",
+    "SolverConfig", "Status", "StepResult", "TorquePolicy", "TorsoAnglePolicy", "ZeroTorque",
+    "full_system", "hybrid_step", "integrate_swing", "reduced_system", "rollout", "status_name",
+]

@@ -1,0 +1,69 @@
+"""The torso input as a policy argument (a pytree callable).
+
+A policy is an equinox Module with two methods:
+
+* ``at_section(x)``: called once per step at the start of the step (the Poincaré section
+  θ = 0, or the initial state); returns a context pytree held fixed for that step (the
+  discrete-time controller stores its per-step torso angle here);
+* ``__call__(x, ctx)``: the input at state ``x`` during the step. For the reduced model it
+  is the torso angle φ; for the full model it is the motor torque u.
+
+Controllers of later modules subclass these without touching the simulator.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+
+class TorsoAnglePolicy(eqx.Module):
+    """Base class: torso angle φ(x, ctx) for the reduced model x = (θ, θ̇)."""
+
+    def at_section(self, x: jax.Array):
+        return jnp.zeros(())
+
+    def __call__(self, x: jax.Array, ctx) -> jax.Array:
+        raise NotImplementedError
+
+
+class ConstantTorso(TorsoAnglePolicy):
+    """φ ≡ phi: the open-loop reduced model of eq. (2) with constant torso angle."""
+
+    phi: jax.Array | float
+
+    def __call__(self, x, ctx):
+        return jnp.asarray(self.phi, dtype=jnp.float64)
+
+
+class TorquePolicy(eqx.Module):
+    """Base class: motor torque u(x, ctx) for the full model x = (θ, φ, θ̇, φ̇)."""
+
+    def at_section(self, x: jax.Array):
+        return jnp.zeros(())
+
+    def __call__(self, x: jax.Array, ctx) -> jax.Array:
+        raise NotImplementedError
+
+
+class ZeroTorque(TorquePolicy):
+    """u ≡ 0: the unforced full model (torso swings freely)."""
+
+    def __call__(self, x, ctx):
+        return jnp.zeros((), dtype=jnp.float64)
+
+
+class PDTorsoHold(TorquePolicy):
+    """u = −kp(φ − φ_ref) − kd φ̇ + u_ff: a plain PD torso hold (no feedback linearisation).
+
+    A simple full-model policy for examples and tests; the paper's partial feedback
+    linearisation (eq. 11) belongs to the control layer.
+    """
+
+    phi_ref: jax.Array | float
+    kp: jax.Array | float = 200.0
+    kd: jax.Array | float = 20.0
+
+    def __call__(self, x, ctx):
+        return -self.kp * (x[1] - self.phi_ref) - self.kd * x[3]

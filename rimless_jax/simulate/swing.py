@@ -1,0 +1,118 @@
+"""One swing phase: diffrax integration in time with event location.
+
+A phase starts right after an impact (or at any initial state) and ends at the first of
+
+* its goal: heel-strike θ = −α crossed downwards (``to_section=False``), or the Poincaré
+  section θ = 0 crossed downwards (``to_section=True``);
+* stall: θ̇ crossing 0 upwards (the wheel stops and would fall back);
+* backward impact: θ = +α crossed upwards (impact phases only).
+
+Each is a continuous event located by Newton root finding on the dense output, so the
+event time and the end state are differentiable (implicit function theorem in diffrax).
+Every phase is its own ``diffeqsolve``: we never continue integrating after an event inside
+one solve, the pattern that has given wrong gradients in diffrax.
+"""
+
+from __future__ import annotations
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+
+from rimless_jax.simulate.status import Status
+
+
+class SolverConfig(eqx.Module):
+    """Integrator settings (static: changing them recompiles).
+
+    The defaults give reduced Poincaré maps accurate to ~1e-10 against the closed-form map
+    (measured: tests/test_poincare.py); the map is smooth down to a noise floor of ~1e-11.
+    """
+
+    rtol: float = eqx.field(static=True, default=1e-12)
+    atol: float = eqx.field(static=True, default=1e-12)
+    event_tol: float = eqx.field(static=True, default=1e-13)
+    max_steps: int = eqx.field(static=True, default=4096)
+    t_max: float = eqx.field(static=True, default=20.0)
+    """Longest allowed phase [s]; a phase that reaches it has status TIMEOUT."""
+
+
+class PhaseResult(eqx.Module):
+    x_end: jax.Array
+    """State at the terminating event (or at t_max / the last step on failure)."""
+    duration: jax.Array
+    """Time from the start of the phase to its end [s]."""
+    status: jax.Array
+    """int32 :class:`Status`."""
+
+
+def _theta(x):
+    return x[0]
+
+
+def integrate_swing(system, x0: jax.Array, ctx, to_section: bool, config: SolverConfig) -> PhaseResult:
+    """Integrate one swing phase of ``system`` from ``x0`` until its first event.
+
+    Args:
+        system: a ``ReducedSystem`` or ``FullSystem`` (pytree; differentiable).
+        x0: initial state.
+        ctx: the policy's per-step context (from ``policy.at_section``).
+        to_section: stop at θ = 0 (True) or at heel-strike θ = −α (False). Static.
+        config: solver settings.
+    """
+    alpha = system.params.alpha
+    i_dot = system.theta_dot_index
+
+    def vf(t, x, args):
+        sys, c = args
+        return sys.vector_field(x, c)
+
+    # diffrax calls event functions with keywords (t=, y=, args=, ...).
+    goal = (lambda t, y, args, **kw: _theta(y)) if to_section else (lambda t, y, args, **kw: _theta(y) + alpha)
+    stall = lambda t, y, args, **kw: y[i_dot]
+    conds = [goal, stall]
+    directions = [False, True]
+    if not to_section:
+        conds.append(lambda t, y, args, **kw: _theta(y) - alpha)
+        directions.append(True)
+
+    event = diffrax.Event(
+        cond_fn=tuple(conds),
+        root_finder=optx.Newton(rtol=config.event_tol, atol=config.event_tol),
+        direction=tuple(directions),
+    )
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(vf),
+        diffrax.Dopri8(),
+        t0=0.0,
+        t1=config.t_max,
+        dt0=None,
+        y0=x0,
+        args=(system, ctx),
+        event=event,
+        stepsize_controller=diffrax.PIDController(rtol=config.rtol, atol=config.atol),
+        saveat=diffrax.SaveAt(t1=True),
+        max_steps=config.max_steps,
+        throw=False,
+    )
+    x_end = sol.ys[-1]
+    mask = sol.event_mask
+    status = jnp.where(
+        mask[0],
+        Status.WALKING,
+        jnp.where(
+            mask[1],
+            Status.STALL,
+            jnp.where(
+                mask[2] if len(mask) > 2 else False,
+                Status.BACKWARD,
+                jnp.where(sol.result == diffrax.RESULTS.max_steps_reached, Status.MAX_STEPS, Status.TIMEOUT),
+            ),
+        ),
+    )
+    status = jnp.where(jnp.all(jnp.isfinite(x_end)), status, Status.NONFINITE).astype(jnp.int32)
+    # A failed solve must not hand NaN/inf to the next phase (or to a batch's gradient).
+    x_end = jnp.where(jnp.isfinite(x_end), x_end, 0.0)
+    return PhaseResult(x_end=x_end, duration=sol.ts[-1], status=status)
