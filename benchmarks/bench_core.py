@@ -9,9 +9,10 @@ Measures, on the CPU JAX device:
    speeds θ̇0 ~ U(-3, -0.8) at φ = 18.26°, against a Python loop of ``scipy.integrate.solve_ivp``
    (DOP853, rtol = atol = 1e-10, terminal direction-aware events) written from the same model
    equations; the scipy loop is timed on a subset and extrapolated to N. Both are checked
-   against the closed-form map ``exact_poincare_map``. Rows at matched tolerances (JAX at
-   1e-10, scipy at 1e-12) are given as well, so the ratio is not quoted at unequal accuracy
-   only;
+   against the closed-form map ``exact_poincare_map``. Rows at other tolerances (JAX at
+   1e-10 and 1e-13, scipy at 1e-12; default mode only) are given as well, so the ratio is not
+   quoted at one accuracy only, and the same map batched in chunks with
+   ``jax.lax.map(..., batch_size=2000)`` (vmap per chunk; much faster at N = 1e5 on CPU);
 2. the latency of one jitted (non-batched) call of the map, and of the closed-form map;
 3. the cold compile time (first call in a fresh ``python`` process, no persistent cache) of the
    reduced map, the full-model map, ``eqx.filter_jit(solve_limit_cycle)`` and
@@ -54,6 +55,7 @@ PHI = math.radians(PHI_DEG)
 KP, KD = 200.0, 20.0  # PDTorsoHold defaults
 SCIPY_RTOL = SCIPY_ATOL = 1e-10
 T_MAX = 20.0  # same as SolverConfig.t_max
+CHUNK = 2000  # chunk size of the lax.map-batched variant
 
 SIZES = {
     "default": dict(n_reduced=100_000, n_scipy=1000, n_scipy_tight=300, n_latency=3000,
@@ -354,8 +356,12 @@ def bench_reduced(sz, rng, rows, res):
     if sz["n_scipy_tight"]:  # extra tolerances, default mode only
         configs.append(("jax rtol=atol=1e-10", SolverConfig(rtol=1e-10, atol=1e-10)))
         configs.append(("jax rtol=atol=1e-13", SolverConfig(rtol=1e-13, atol=1e-13)))
-    for name, cfg in configs:
-        f = jax.jit(jax.vmap(lambda v, cfg=cfg: poincare_map(sysr, v, cfg)))
+    cfg0 = SolverConfig()
+    variants = [(name, jax.jit(jax.vmap(lambda v, cfg=cfg: poincare_map(sysr, v, cfg)))) for name, cfg in configs]
+    # the same map batched in cache-sized chunks: jit(lax.map(..., batch_size=CHUNK)) = vmap per chunk
+    variants.insert(1, (f"jax default, lax.map batch_size={CHUNK}",
+                        jax.jit(lambda v: jax.lax.map(lambda w: poincare_map(sysr, w, cfg0), v, batch_size=CHUNK))))
+    for name, f in variants:
         first, walls, cpus, (yn, step) = time_batched(f, y, sz["repeats"])
         yn, ok = np.asarray(yn), np.asarray(step.status) == 0
         both = ok & ex_ok
@@ -389,6 +395,11 @@ def bench_reduced(sz, rng, rows, res):
     rows.append(("1", f"  scipy DOP853 1e-10 loop ({s10['n_timed']} timed, extrapolated to {n:.0e})",
                  f"{s10['extrapolated_wall_s']:.1f} s ({s10['per_sample_us'] / 1e3:.2f} ms/sample)", ""))
     rows.append(("1", "  speed-up scipy(1e-10) / jax(default)", f"{ratio:.0f}x", _mark(ratio >= 300, ">= 300x")))
+    jc = out[f"jax default, lax.map batch_size={CHUNK}"]
+    rc = s10["extrapolated_wall_s"] / jc["best_wall_s"]
+    res["reduced_batched"]["ratio_scipy1e-10_over_jax_default_chunked"] = rc
+    rows.append(("1", f"  same map, jit(lax.map(batch_size={CHUNK})) / speed-up vs scipy 1e-10",
+                 f"{jc['best_wall_s']:.3f} s / {rc:.0f}x", _mark(rc >= 300, ">= 300x")))
     rows.append(("1", "  max |err| vs exact map: jax default (all N; scipy's subset) / scipy 1e-10",
                  f"{jd['max_abs_err_vs_exact']:.1e} ({jd['max_abs_err_vs_exact_on_scipy_subset']:.1e}) / "
                  f"{s10['max_abs_err_vs_exact']:.1e}",

@@ -108,21 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _enable_compilation_cache() -> None:
-    """Persist XLA executables between CLI runs (set RIMLESS_JAX_CACHE=0 to disable)."""
-    import os
-
-    import jax
-
-    where = os.environ.get("RIMLESS_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "rimless_jax"))
-    if where not in ("", "0"):
-        jax.config.update("jax_compilation_cache_dir", where)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    _enable_compilation_cache()
     try:
         return args.func(args)
     except RimlessError as e:

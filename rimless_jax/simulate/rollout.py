@@ -63,7 +63,9 @@ class Rollout(eqx.Module):
     """An n-step rollout. Per-step fields have a leading axis of length n_steps."""
 
     steps: StepResult
-    """Per-step results; ``t_impact``/``t_end`` here are absolute times from the start."""
+    """Per-step results; ``t_impact``/``t_end`` here are absolute times from the start. The
+    first failed step records the state and time at which it failed (e.g. the stall);
+    the steps after it repeat that record."""
     status: jax.Array
     """Final status of the trajectory (first failure, or WALKING)."""
     n_completed: jax.Array

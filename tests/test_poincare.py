@@ -1,0 +1,212 @@
+"""Poincaré maps and limit cycles against closed forms, finite differences and saltation."""
+
+import math
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from rimless_jax import RimlessError
+from rimless_jax.model import WheelParams, as_array_params, xi_reduced
+from rimless_jax.poincare import (
+    exact_limit_cycle,
+    exact_poincare_map,
+    find_limit_cycle,
+    poincare_map,
+    solve_limit_cycle,
+    walking_boundary,
+)
+from rimless_jax.simulate import PDTorsoHold, SolverConfig, Status, full_system, reduced_system
+
+PHI = math.radians(18.26)
+
+
+@eqx.filter_jit
+def _map(phi, p, y):
+    y1, step = poincare_map(reduced_system(phi, p), y)
+    return y1, step.t_end, step.status
+
+
+@pytest.mark.parametrize("slope_deg", [-1.0, 0.0, 2.0])
+def test_integrated_map_matches_closed_form(slope_deg):
+    """The integrator against the exact quadrature map: ≤ 1e-9 in θ̇ and in the period."""
+    p = as_array_params(WheelParams(slope=math.radians(slope_deg)))
+    for phi in (0.45, PHI + 0.2, 1.2):
+        for y in (-0.9, -1.6, -2.8):
+            y1, period, status = _map(jnp.asarray(phi), p, jnp.asarray(y))
+            ex = exact_poincare_map(y, phi, p)
+            assert int(status) == int(ex.status) == Status.WALKING
+            assert abs(float(y1 - ex.theta_dot_next)) <= 1e-9
+            assert abs(float(period - ex.period)) <= 1e-9
+
+
+def test_passive_wheel_on_a_slope_matches_its_closed_form():
+    """m2 = 0 on a downhill slope: energy balance over a step plus the impact ξ_r give
+    θ̇⁻² = K/(1 − ξ²), K = 4 m g l sinα sinγ/(I1 + m l²), and the multiplier is ξ²."""
+    gam = 0.08
+    p = WheelParams(m2=0.0, slope=gam)
+    m, l, I, g, a = p.m1, p.l1, p.I1, p.g, p.alpha
+    J = I + m * l**2
+    xi = (I + m * l**2 * math.cos(2 * a)) / J
+    assert abs(float(xi_reduced(0.3, p)) - xi) < 1e-15
+    w_minus2 = 4 * m * g * l * math.sin(a) * math.sin(gam) / J / (1 - xi**2)
+    w0 = -math.sqrt(w_minus2 - 2 * m * g * l * (math.cos(gam) - math.cos(a + gam)) / J)
+    cyc = find_limit_cycle(0.3, p)  # φ is irrelevant without a torso mass
+    assert abs(float(cyc.theta_dot) - w0) < 1e-9
+    assert abs(complex(cyc.multipliers[0]).real - xi**2) < 1e-7
+
+
+def _fixed_time_flow(system, x0, duration):
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(lambda t, x, a: system.vector_field(x, jnp.zeros(()))),
+        diffrax.Dopri8(), 0.0, duration, None, x0,
+        stepsize_controller=diffrax.PIDController(rtol=1e-13, atol=1e-13), max_steps=10000,
+    )
+    return sol.ys[-1]
+
+
+def test_jacobian_matches_saltation_formula_and_central_differences():
+    """DP by autodiff through the events equals the textbook composition
+    DP = Π_section Φ_B S Φ_A with saltation S = DΔ + (f⁺ − DΔ f⁻) ∇hᵀ / (∇h · f⁻),
+    built from fixed-time flow Jacobians, and equals central differences."""
+    sys = reduced_system(jnp.asarray(PHI))
+    y = -1.3
+    f = jax.jit(lambda y: poincare_map(sys, y)[0])
+    dP = float(jax.grad(lambda y: poincare_map(sys, y)[0])(y))
+    _, step = poincare_map(sys, jnp.asarray(y))
+    t_a, t_b = float(step.t_impact), float(step.t_end - step.t_impact)
+    x0 = sys.from_section(jnp.asarray(y))
+    PhiA = jax.jacrev(lambda x: _fixed_time_flow(sys, x, t_a))(x0)
+    PhiB = jax.jacrev(lambda x: _fixed_time_flow(sys, x, t_b))(step.x_post)
+    f_minus = sys.vector_field(step.x_pre, 0.0)
+    f_plus = sys.vector_field(step.x_post, 0.0)
+    f_end = sys.vector_field(step.x_end, 0.0)
+    DDelta = jax.jacfwd(lambda x: sys.impact(x, 0.0))(step.x_pre)
+    grad_h = jnp.array([1.0, 0.0])  # h = θ + α (impact) and h = θ (section)
+    S = DDelta + jnp.outer(f_plus - DDelta @ f_minus, grad_h) / (grad_h @ f_minus)
+    proj = jnp.eye(2) - jnp.outer(f_end, grad_h) / (grad_h @ f_end)
+    dP_saltation = float((proj @ PhiB @ S @ PhiA)[1, 1])
+    assert abs(dP - dP_saltation) < 1e-8
+    h = 1e-5
+    fd = (float(f(y + h)) - float(f(y - h))) / (2 * h)
+    assert abs(dP - fd) < 1e-5
+    # the exact map's derivative is a third, independent value
+    ex = float(jax.grad(lambda y: exact_poincare_map(y, PHI, WheelParams()).theta_dot_next)(y))
+    assert abs(dP - ex) < 1e-7
+
+
+def test_parameter_gradient_of_map_matches_central_differences():
+    base = as_array_params(WheelParams())
+    y = jnp.asarray(-1.3)
+
+    def P(p):
+        return poincare_map(reduced_system(jnp.asarray(PHI), p), y)[0]
+
+    g = jax.jit(jax.grad(P))(base)
+    Pj = jax.jit(P)
+    for name, h in (("l1", 1e-5), ("l2", 1e-5), ("m2", 1e-4), ("I1", 1e-5), ("slope", 1e-5)):
+        up = eqx.tree_at(lambda q: getattr(q, name), base, getattr(base, name) + h)
+        dn = eqx.tree_at(lambda q: getattr(q, name), base, getattr(base, name) - h)
+        fd = (float(Pj(up)) - float(Pj(dn))) / (2 * h)
+        assert abs(float(getattr(g, name)) - fd) <= 1e-5 * max(1.0, abs(fd)), name
+
+
+def test_newton_converges_quadratically():
+    """From 20 % off, ≤ 6 iterations to |P(y) − y| ≤ 1e-12 (integrator at 1e-14, whose map is
+    smooth below 1e-12), with e_{k+1} ≤ C e_k² along the way."""
+    cfg = SolverConfig(rtol=1e-14, atol=1e-14)
+    sys = reduced_system(jnp.asarray(PHI))
+    exact = float(exact_limit_cycle(PHI, WheelParams()).theta_dot)
+    guess = 1.2 * exact
+    solve = eqx.filter_jit(solve_limit_cycle)
+    cyc = solve(sys, guess, cfg, 1e-14, 6)
+    assert float(cyc.residual) <= 1e-12 and int(cyc.iterations) <= 6
+    assert abs(float(cyc.theta_dot) - exact) < 1e-10
+    errs = [abs(float(solve(sys, guess, cfg, 1e-14, k).theta_dot) - float(cyc.theta_dot)) for k in (1, 2, 3)]
+    e0 = abs(guess - float(cyc.theta_dot))
+    seq = [e0] + errs
+    for a, b in zip(seq, seq[1:]):
+        if b > 1e-9:  # above the integrator's noise floor
+            assert b <= 2.0 * a**2
+    assert seq[3] < 1e-8
+
+
+def test_cycle_quantities_and_multiplier_against_closed_form():
+    p = WheelParams()
+    cyc = find_limit_cycle(PHI, p)
+    ex = exact_limit_cycle(PHI, p)
+    assert abs(float(cyc.theta_dot - ex.theta_dot)) < 1e-9
+    assert abs(complex(cyc.multipliers[0]).real - float(ex.multiplier)) < 1e-7
+    period = float(exact_poincare_map(ex.theta_dot, PHI, p).period)
+    assert abs(float(cyc.period) - period) < 1e-9
+    assert abs(float(cyc.speed) - 2 * p.l1 * math.sin(p.alpha) / period) < 1e-9
+    # energy lost at impact equals ½ (I1 + m_t l1²) (θ̇⁻² − θ̇⁺²) from the closed-form step
+    st = exact_poincare_map(ex.theta_dot, PHI, p)
+    lost = 0.5 * (p.I1 + p.m_total * p.l1**2) * float(st.theta_dot_pre**2 - st.theta_dot_post**2)
+    assert abs(float(cyc.energy_lost) - lost) < 1e-8
+
+
+def test_cycle_gradients_by_implicit_function_theorem():
+    """dθ̇*/dφ and dθ̇*/dparams through Newton (IFT) against the closed-form cycle's autodiff and
+    against finite differences of converged cycles; the period gradient likewise."""
+    base = as_array_params(WheelParams())
+    guess = jnp.asarray(-1.07)
+
+    def cycle(phi, p):
+        c = solve_limit_cycle(reduced_system(phi, p), guess)
+        return c.theta_dot, c.period
+
+    g_phi, g_p = jax.jit(jax.grad(lambda phi, p: cycle(phi, p)[0], argnums=(0, 1)))(jnp.asarray(PHI), base)
+    ex_phi, ex_p = jax.grad(lambda phi, p: exact_limit_cycle(phi, p).theta_dot, argnums=(0, 1))(PHI, base)
+    assert abs(float(g_phi - ex_phi)) < 1e-6 * abs(float(ex_phi))
+    for name in ("l1", "l2", "m1", "m2", "I1", "slope"):
+        assert abs(float(getattr(g_p, name) - getattr(ex_p, name))) < 1e-6 * max(1.0, abs(float(getattr(ex_p, name)))), name
+    cj = jax.jit(cycle)
+    h = 1e-5
+    fd = (float(cj(jnp.asarray(PHI + h), base)[1]) - float(cj(jnp.asarray(PHI - h), base)[1])) / (2 * h)
+    g_T = float(jax.jit(jax.grad(lambda phi: cycle(phi, base)[1]))(jnp.asarray(PHI)))
+    assert abs(g_T - fd) < 1e-5 * max(1.0, abs(fd))
+
+
+def test_walking_boundary_and_no_gait_error():
+    p = WheelParams()
+    pm = walking_boundary(p)
+    m = lambda phi: float(exact_limit_cycle(phi, p).margin)
+    assert m(pm - 1e-7) < 0 < m(pm + 1e-7)
+    grid = np.linspace(1e-4, math.pi / 2 - 1e-4, 400)
+    assert np.all(np.diff([m(x) > 0 for x in grid]) >= 0)  # one crossing: existence is monotone
+    cyc = find_limit_cycle(pm + 0.01, p)  # just above the boundary the integrator walks
+    assert int(cyc.status) == Status.WALKING
+    with pytest.raises(RimlessError, match="no walking gait.*phi_min = 0.2412"):
+        find_limit_cycle(pm - 0.01, p)
+    # on a steep enough downhill slope the passive-like wheel walks at every torso angle
+    assert walking_boundary(WheelParams(slope=0.2)) == pytest.approx(0.2)
+    with pytest.raises(RimlessError, match="no torso angle"):
+        walking_boundary(WheelParams(slope=-0.2))
+
+
+def test_full_model_limit_cycle_by_newton():
+    """3-D Poincaré map of the full model with a PD torso hold: Newton finds the fixed point,
+    which a long rollout approaches; DP matches central differences."""
+    from rimless_jax.simulate import rollout
+
+    sys = full_system(PDTorsoHold(phi_ref=jnp.asarray(0.6), kp=jnp.asarray(200.0), kd=jnp.asarray(20.0)), WheelParams())
+    r = eqx.filter_jit(rollout)(sys, jnp.array([0.0, 0.6, -1.5, 0.0]), 12)
+    assert int(r.status) == Status.WALKING
+    y_guess = r.steps.x_end[-1, 1:]
+    cyc = eqx.filter_jit(solve_limit_cycle)(sys, y_guess)
+    assert int(cyc.status) == Status.WALKING and float(cyc.residual) < 1e-9
+    assert np.all(np.abs(np.asarray(cyc.multipliers)) < 1)
+    # the rollout converges to it at the rate of the leading multiplier
+    lead = float(np.max(np.abs(np.asarray(cyc.multipliers))))
+    assert float(jnp.max(jnp.abs(r.steps.x_end[-1, 1:] - cyc.section_state))) < 10 * lead**10
+    P = jax.jit(lambda y: poincare_map(sys, y)[0])
+    J = jax.jacrev(lambda y: poincare_map(sys, y)[0])(cyc.section_state)
+    h = 1e-6
+    for i in range(3):
+        e = jnp.zeros(3).at[i].set(h)
+        fd = (P(cyc.section_state + e) - P(cyc.section_state - e)) / (2 * h)
+        np.testing.assert_allclose(np.asarray(J[:, i]), np.asarray(fd), atol=1e-5)
