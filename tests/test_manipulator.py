@@ -168,9 +168,32 @@ def test_cli_json():
     with redirect_stdout(buf):
         assert args.func(args) == 0
     out = json.loads(buf.getvalue())
-    assert set(out) == {"kinematic", "dynamic", "pareto", "seconds"}
+    assert set(out) == {"kinematic", "dynamic", "pareto", "seconds", "loose_or_invalid"}
     assert len(out["pareto"]) == 3 and out["kinematic"]["GII"] == pytest.approx(0.57735, abs=5e-6)
     assert out["dynamic"]["l1"] == pytest.approx(0.1, abs=1e-6)
     bad = ap.parse_args(["manipulator", "--pareto", "1"])
     with pytest.raises(RimlessError):
         bad.func(bad)
+
+
+def test_too_low_degree_is_named_not_blamed_on_the_bounds():
+    import pytest
+
+    from rimless_jax import RimlessError
+    from rimless_jax.manipulator.api import Designer
+
+    with pytest.raises(RimlessError, match="certificate degree 0 is too low"):
+        Designer(degree=0).design(0.0)
+
+
+def test_cli_json_reports_the_sampling_verdict(capsys):
+    import json
+
+    from rimless_jax.cli import main
+
+    assert main(["manipulator", "--pareto", "5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["pareto"]) == 5 and out["loose_or_invalid"] == []
+    for key in ("kinematic", "dynamic"):
+        assert out[key]["valid"] and out[key]["tight"] and out[key]["loose"] == []
+    assert abs(out["kinematic"]["GII"] - 3 ** -0.5) < 1e-6

@@ -127,3 +127,9 @@ def test_max_steps_is_reported():
     sys = reduced_system(jnp.asarray(PHI))
     step = jax.jit(lambda y: hybrid_step(sys, sys.from_section(y), SolverConfig(max_steps=3)))(jnp.asarray(-1.0))
     assert int(step.status) == Status.MAX_STEPS
+
+
+def test_systems_can_be_built_inside_jit():
+    """Constructing a system under jit (e.g. from traced parameters) does not branch on tracers."""
+    f = jax.jit(lambda y, ref: poincare_map(full_system(PDTorsoHold(phi_ref=ref), WheelParams()), y)[1].status)
+    assert int(f(jnp.array([0.6, -1.5, 0.0]), jnp.asarray(0.6))) == Status.WALKING

@@ -132,3 +132,15 @@ def test_sign_symmetries_detects_even_polynomials():
     assert {tuple(s) for s in sign_symmetries((x * x + y**4).exps)} == {(1, 0), (0, 1), (1, 1)}
     assert {tuple(s) for s in sign_symmetries((x * y + 1.0).exps)} == {(1, 1)}
     assert len(sign_symmetries((x + y * y).exps)) == 1  # only y -> -y
+
+
+def test_empty_gram_basis_gives_infeasible_status_not_a_crash():
+    """An odd-degree numeric polynomial has no Gram basis: reported as infeasible."""
+    import cvxpy as cp
+
+    from rimless_jax.sos import solve, sos_constraint, variables
+
+    (x,) = variables(1)
+    for p in (x, x**3):
+        cert = sos_constraint(p)
+        assert solve(cp.Problem(cp.Minimize(0), cert.constraints)).status == "infeasible"

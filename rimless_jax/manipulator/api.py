@@ -60,6 +60,11 @@ class DesignResult:
     def summary(self) -> dict[str, float]:
         return {"l1": self.l1, "l2": self.l2, "GII": self.GII, "GDI": self.GDI}
 
+    def report(self) -> dict[str, object]:
+        """``summary()`` plus the sampling verdict, so a loose or invalid bound is visible."""
+        return {**self.summary(), "valid": self.valid, "tight": self.tight, "loose": list(self.loose),
+                "gap_GII": self.gap_GII, "gap_GDI": self.gap_GDI}
+
     def to_dict(self) -> dict[str, object]:
         d = asdict(self)
         d["loose"] = list(self.loose)
@@ -119,7 +124,7 @@ class Designer:
         tol: float = 1e-3,
     ) -> None:
         self.bounds, self.workspace, self.masses = bounds, workspace, masses
-        self.n_samples, self.tol = n_samples, tol
+        self.n_samples, self.tol, self.degree = n_samples, tol, degree
         self.program = DesignProgram(bounds, workspace, masses, degree=degree, elbow_out=elbow_out)
         self.certifier = DesignCertifier(workspace, masses, degree=degree, elbow_out=elbow_out)
 
@@ -129,10 +134,15 @@ class Designer:
             raise RimlessError(f"gamma = {gamma}: must lie in [0, 1]")
         t0 = time.perf_counter()
         sol = self.program.solve(gamma)
-        if sol.status == "infeasible":
+        if sol.status == "infeasible" and not self.bounds.consistent():
             raise RimlessError(
                 f"design bounds infeasible: no design has {self.bounds.describe()}; "
                 "widen DesignBounds.sum_sq_min/sum_sq_max or l_min/l_max"
+            )
+        if sol.status == "infeasible":  # the bounds admit designs: the certificate is too weak
+            raise RimlessError(
+                f"SOS design program infeasible at gamma={gamma} although the bounds admit designs: "
+                f"the certificate degree {self.degree!r} is too low; use an even degree >= 4"
             )
         if sol.status != "optimal":
             raise RimlessError(f"SOS design program failed at gamma={gamma}: {sol.message}")

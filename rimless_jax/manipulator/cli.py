@@ -46,8 +46,9 @@ def run(args: argparse.Namespace) -> int:
     seconds = time.perf_counter() - t0
     if args.json:
         out = {
-            "kinematic": kin.summary(),
-            "dynamic": dyn.summary(),
+            "kinematic": kin.report(),
+            "dynamic": dyn.report(),
+            "loose_or_invalid": [i for i, d in enumerate(front.designs) if not (d.tight and d.valid)],
             "pareto": front.points.tolist(),
             "seconds": seconds,
         }
@@ -60,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{key:6s} {kin.summary()[key]:12.5f} {dyn.summary()[key]:12.5f}")
     loose = [d for d in front.designs if not (d.tight and d.valid)]
     print(f"Pareto front: {n} points in {front.seconds:.2f} s; "
-          f"{'all tight' if not loose else f'{len(loose)} loose/invalid'} (tol 1e-3)")
+          f"{'all tight' if not loose else f'{len(loose)} loose/invalid'} (tol {designer.tol:g})")
     k = front.tradeoff_index()
     d = front.designs[k]
     print(f"trade-off design: gamma={d.gamma:.4f} l1={d.l1:.5f} l2={d.l2:.5f} GII={d.GII:.5f} GDI={d.GDI:.5f}")

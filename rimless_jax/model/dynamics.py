@@ -53,7 +53,10 @@ def full_dynamics(x: jax.Array, u: jax.Array | float, p: WheelParams) -> jax.Arr
     """ẋ = f(x, u) for x = (θ, φ, θ̇, φ̇): eq. (1) solved for q̈ = M⁻¹(Bu − Cq̇ − G)."""
     q, qd = x[:2], x[2:]
     rhs = B * u - coriolis_matrix(q, qd, p) @ qd - gravity_vector(q, p)
-    qdd = jnp.linalg.solve(mass_matrix(q, p), rhs)
+    # Explicit 2×2 inverse (Cramer): ~3× faster than jnp.linalg.solve under vmap on CPU.
+    M = mass_matrix(q, p)
+    det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    qdd = jnp.stack([M[1, 1] * rhs[0] - M[0, 1] * rhs[1], M[0, 0] * rhs[1] - M[1, 0] * rhs[0]]) / det
     return jnp.concatenate([qd, qdd])
 
 

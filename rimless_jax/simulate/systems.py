@@ -10,6 +10,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from rimless_jax.model.dynamics import full_dynamics, kinetic_energy, reduced_dynamics
 from rimless_jax.model.impact import impact_map, reduced_impact_map
@@ -64,7 +65,8 @@ class FullSystem(eqx.Module):
 
     def __check_init__(self):
         inertia = self.params.I2 + self.params.m2 * self.params.l2**2
-        if not isinstance(inertia, jax.core.Tracer) and not bool(jnp.all(inertia > 0)):
+        # numpy, not jnp: under jit jnp.all of a constant is traced and cannot be branched on
+        if not isinstance(inertia, jax.core.Tracer) and not bool(np.all(np.asarray(inertia) > 0)):
             raise RimlessError(
                 "the full model needs a torso with inertia, I2 + m2 l2^2 > 0 (the torso angle has no "
                 "dynamics otherwise); use the reduced model for the passive wheel (m2 = 0)"

@@ -132,7 +132,12 @@ def sos_constraint(
     n = p.nvars
     blocks = _blocks(basis, symmetries)
     if not blocks:  # Z empty: p must vanish identically
-        return GramCertificate([], p, [] if len(p.exps) == 0 else [p.coef == 0])
+        if len(p.exps) == 0:
+            return GramCertificate([], p, [])
+        if p.numeric:  # a constant verdict, as a constraint cvxpy accepts (infeasible if False)
+            vanishes = bool(np.all(np.asarray(p.coef) == 0))
+            return GramCertificate([], p, [cp.Constant(0.0) == (0.0 if vanishes else 1.0)])
+        return GramCertificate([], p, [p.coef == 0])
     zqz = _blocks_poly(blocks, n)
     support = np.unique(np.vstack([zqz.exps, p.exps]), axis=0).reshape(-1, n)
     return GramCertificate(blocks, p, [zqz.align(support) == p.align(support)])

@@ -1,0 +1,45 @@
+"""The command line: JSON output, human table, and one-line errors with non-zero exit."""
+
+import json
+import math
+import subprocess
+import sys
+
+from rimless_jax.cli import main
+from rimless_jax.poincare import exact_limit_cycle
+from rimless_jax.model import WheelParams
+
+
+def test_cycle_json_reports_the_gait(capsys):
+    assert main(["cycle", "--json", "--slope-deg", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("theta_dot", "multiplier", "period", "speed", "phi", "slope"):
+        assert key in out
+    p = WheelParams(slope=math.radians(1))
+    ex = exact_limit_cycle(math.radians(18.26), p)
+    assert abs(out["theta_dot"] - float(ex.theta_dot)) < 1e-9
+    assert abs(out["multiplier"] - float(ex.multiplier)) < 1e-7
+    assert out["phi"] == math.radians(18.26) and out["slope"] == math.radians(1)
+    assert abs(out["speed"] * out["period"] - 2 * 0.26 * math.sin(math.pi / 10)) < 1e-12
+
+
+def test_bad_input_is_one_line_on_stderr_and_nonzero(capsys):
+    cases = [
+        (["cycle", "--phi-deg", "5"], "no walking gait"),
+        (["cycle", "--set", "l1=-1"], "l1 must be > 0"),
+        (["cycle", "--set", "l3=1"], "unknown parameter 'l3'"),
+        (["cycle", "--slope-deg", "30"], "slope must satisfy"),
+        (["cycle", "--phi-deg", "100"], "outside (slope, pi/2 + slope)"),
+    ]
+    for argv, needle in cases:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_entry_point_exits_nonzero_without_traceback():
+    r = subprocess.run(
+        [sys.executable, "-m", "rimless_jax.cli", "cycle", "--set", "m1=0"], capture_output=True, text=True
+    )
+    assert r.returncode == 2
+    assert "m1 must be > 0" in r.stderr and "Traceback" not in r.stderr
