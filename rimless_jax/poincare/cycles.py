@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import optimistix as optx
 
 from rimless_jax.errors import RimlessError
-from rimless_jax.model.params import WheelParams, check_torso_angle
+from rimless_jax.model.params import WheelParams, as_array_params, check_torso_angle
 from rimless_jax.poincare.exact import exact_limit_cycle
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import ConstantTorso
@@ -185,6 +185,8 @@ def find_limit_cycle(
             y_guess = exact.theta_dot
     if y_guess is None:
         raise RimlessError("y_guess (a section state near the gait) is required for this system")
+    # Python floats would be static under filter_jit (a recompile per value): make them arrays.
+    system = eqx.tree_at(lambda s: s.params, system, as_array_params(system.params))
     cyc = _solve_limit_cycle_jit(system, jnp.asarray(y_guess, jnp.float64), config, xtol, max_iter)
     if int(cyc.status) != Status.WALKING or not float(cyc.residual) <= 1e-9:
         raise RimlessError(
