@@ -25,7 +25,7 @@ from rimless_jax.poincare.exact import exact_limit_cycle
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import ConstantTorso
 from rimless_jax.simulate.rollout import StepResult
-from rimless_jax.simulate.status import Status
+from rimless_jax.simulate.status import Status, status_name
 from rimless_jax.simulate.swing import SolverConfig
 from rimless_jax.simulate.systems import ReducedSystem, reduced_system
 
@@ -191,7 +191,7 @@ def find_limit_cycle(
     if int(cyc.status) != Status.WALKING or not float(cyc.residual) <= 1e-9:
         raise RimlessError(
             f"Newton did not find a gait: residual {float(cyc.residual):.3e} after "
-            f"{int(cyc.iterations)} iterations, step status '{Status(int(cyc.status)).name.lower()}'; "
+            f"{int(cyc.iterations)} iterations, step status '{status_name(cyc.status)}'; "
             "try another initial guess (y_guess) or a larger max_iter"
         )
     return cyc
