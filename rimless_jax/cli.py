@@ -105,6 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     from rimless_jax.manipulator.cli import register as register_manipulator
 
     register_manipulator(sub)
+    from rimless_jax.experiments.cli import register as register_reproduce
+
+    register_reproduce(sub)
     return parser
 
 

@@ -16,7 +16,6 @@ from rimless_jax.model import (
     as_array_params,
     check_torso_angle,
     full_dynamics,
-    hip_position,
     holding_torque,
     impact_map,
     reduced_dynamics,
@@ -24,10 +23,10 @@ from rimless_jax.model import (
     reduced_gravity,
     reduced_impact_map,
     reduced_mass,
-    torso_position,
     total_energy,
     with_fields,
 )
+from rimless_jax.model.reference import angular_momenta, euler_lagrange_accelerations
 from rimless_jax.simulate import SolverConfig, ZeroTorque, full_system, integrate_swing
 
 params_st = st.builds(
@@ -48,36 +47,13 @@ def _with_torso_inertia(p):
     return with_fields(p, I2=jnp.asarray(0.01)) if float(p.I2 + p.m2 * p.l2**2) < 1e-6 else p
 
 
-def _kinematic_lagrangian(q, qd, p):
-    """L from positions alone (not the paper's closed form): K of two point masses and two
-    rotating bodies, P from heights in the world frame (terrain rotated by the slope)."""
-
-    def pos(q):
-        return hip_position(q[0], p), torso_position(q[0], q[1], p)
-
-    (h, t), (vh, vt) = jax.jvp(pos, (q,), (qd,))
-    K = 0.5 * p.m1 * vh @ vh + 0.5 * p.m2 * vt @ vt + 0.5 * p.I1 * qd[0] ** 2 + 0.5 * p.I2 * qd[1] ** 2
-    up = jnp.array([-jnp.sin(p.slope), jnp.cos(p.slope)])  # world "up" in terrain coordinates
-    P = p.g * (p.m1 * h @ up + p.m2 * t @ up)
-    return K - P
-
-
-def _euler_lagrange_qdd(q, qd, u, p):
-    """Solve d/dt ∂L/∂q̇ − ∂L/∂q = B u for q̈, all derivatives by autodiff."""
-    L = lambda q, qd: _kinematic_lagrangian(q, qd, p)
-    Mq = jax.hessian(L, argnums=1)(q, qd)
-    mixed = jax.jacfwd(jax.grad(L, argnums=1), argnums=0)(q, qd)
-    dLdq = jax.grad(L, argnums=0)(q, qd)
-    return jnp.linalg.solve(Mq, jnp.array([-u, u]) + dLdq - mixed @ qd)
-
-
 @settings(max_examples=15, deadline=None)
 @given(p=params_st, x=st.lists(st.floats(-2.0, 2.0), min_size=4, max_size=4), u=st.floats(-5, 5))
 def test_equations_of_motion_equal_euler_lagrange(p, x, u):
     p = _with_torso_inertia(p)
     x = jnp.array(x)
     u = jnp.asarray(u)  # arrays, not Python floats: filter_jit would make floats static
-    qdd = eqx.filter_jit(_euler_lagrange_qdd)(x[:2], x[2:], u, p)
+    qdd = eqx.filter_jit(euler_lagrange_accelerations)(x[:2], x[2:], u, p)
     np.testing.assert_allclose(eqx.filter_jit(full_dynamics)(x, u, p)[2:], qdd, rtol=1e-10, atol=1e-10)
 
 
@@ -121,18 +97,6 @@ def test_unforced_full_model_conserves_energy(params):
     assert abs(float(E1 - E0)) <= 1e-9 * abs(float(E0))
 
 
-def _momenta(x, contact, p):
-    """(angular momentum of the robot about ``contact``, torso angular momentum about the hip)."""
-    th, ph, thd, phd = x
-    hip, tor = hip_position(th, p), torso_position(th, ph, p)
-    vh = jax.jvp(lambda t: hip_position(t, p), (th,), (thd,))[1]
-    vt = jax.jvp(lambda t, f: torso_position(t, f, p), (th, ph), (thd, phd))[1]
-    cross = lambda r, v: r[0] * v[1] - r[1] * v[0]
-    total = p.m1 * cross(hip - contact, vh) + p.m2 * cross(tor - contact, vt) + p.I1 * thd + p.I2 * phd
-    torso = p.m2 * cross(tor - hip, vt) + p.I2 * phd
-    return jnp.array([total, torso])
-
-
 @settings(max_examples=15, deadline=None)
 @given(p=params_st, phi=st.floats(0.0, 1.5), thd=st.floats(-4, -0.1), phd=st.floats(-3, 3))
 def test_full_impact_conserves_the_two_momenta(p, phi, thd, phd):
@@ -142,10 +106,10 @@ def test_full_impact_conserves_the_two_momenta(p, phi, thd, phd):
     @eqx.filter_jit
     def check(x_minus, p):
         a = p.alpha
-        h_minus = _momenta(x_minus, jnp.array([2 * p.l1 * jnp.sin(a), 0.0]), p)
+        h_minus = angular_momenta(x_minus, jnp.array([2 * p.l1 * jnp.sin(a), 0.0]), p)
         # momenta after impact, about the new stance foot (origin of the new terrain frame),
         # are affine in (θ̇⁺, φ̇⁺): solve for them.
-        lin = lambda v: _momenta(jnp.array([a, x_minus[1], v[0], v[1]]), jnp.zeros(2), p)
+        lin = lambda v: angular_momenta(jnp.array([a, x_minus[1], v[0], v[1]]), jnp.zeros(2), p)
         A = jax.jacfwd(lin)(jnp.zeros(2))
         v_plus = jnp.linalg.solve(A, h_minus - lin(jnp.zeros(2)))
         K = lambda x: total_energy(x, p) - total_energy(x.at[2:].set(0.0), p)
@@ -166,8 +130,8 @@ def test_reduced_impact_conserves_momentum_about_new_foot(p, phi, thd):
     @eqx.filter_jit
     def check(phi, thd, p):
         a = p.alpha
-        h_minus = _momenta(jnp.array([-a, phi, thd, 0.0]), jnp.array([2 * p.l1 * jnp.sin(a), 0.0]), p)[0]
-        per_unit = _momenta(jnp.array([a, phi, 1.0, 0.0]), jnp.zeros(2), p)[0]
+        h_minus = angular_momenta(jnp.array([-a, phi, thd, 0.0]), jnp.array([2 * p.l1 * jnp.sin(a), 0.0]), p)[0]
+        per_unit = angular_momenta(jnp.array([a, phi, 1.0, 0.0]), jnp.zeros(2), p)[0]
         return h_minus, per_unit, reduced_impact_map(jnp.array([-a, thd]), phi, p)
 
     h_minus, per_unit, (th_plus, thd_plus) = check(jnp.asarray(phi), jnp.asarray(thd), p)

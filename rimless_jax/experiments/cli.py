@@ -1,0 +1,41 @@
+"""``reproduce`` subcommand: every figure and table of the seeds (see ``reproduce.py``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    from rimless_jax.experiments.reproduce import STAGES
+
+    p = subparsers.add_parser(
+        "reproduce",
+        help="regenerate every figure and table of the seeds: DIR/report.md, results.json, PNGs",
+        description="Run every experiment stage on the paper's parameters (Table 1), write figures, "
+        "results.json and report.md. Finished stages are reused on a rerun with the same DIR.",
+    )
+    p.add_argument("--out", default="results", metavar="DIR", help="output directory (default results/)")
+    p.add_argument("--quick", action="store_true", help="coarser grids, fewer samples (~2 min on 2 cores)")
+    p.add_argument("--force", action="store_true", help="recompute stages even if finished results exist")
+    p.add_argument("--only", default=None, metavar="STAGE,...",
+                   help="run only these stages: " + ", ".join(s.name for s in STAGES))
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from rimless_jax.experiments.reproduce import reproduce
+
+    only = [s.strip() for s in args.only.split(",") if s.strip()] if args.only else None
+    results = reproduce(args.out, quick=args.quick, force=args.force, only=only)
+    failed = [n for n, r in results["stages"].items() if "error" in r]
+    print(f"wrote {args.out}/report.md and {args.out}/results.json")
+    if failed:
+        for n in failed:
+            print(f"rimless-jax reproduce: stage {n} failed: {results['stages'][n]['error']} "
+                  f"(traceback in {args.out}/{n}/error.log)", file=sys.stderr)
+        return 1
+    return 0

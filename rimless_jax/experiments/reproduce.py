@@ -1,0 +1,140 @@
+"""``rimless-jax reproduce``: every figure and table of the seeds, one resumable run.
+
+A run is a fixed list of *stages* (nominal gait, slope sweep, controllers, closed loop,
+regions of attraction, manipulator, mechanism design, independent checks). Each stage is
+``run(out_dir, quick) -> dict`` of an experiment module; its result is written atomically to
+``DIR/<stage>/stage.json`` as soon as it finishes, so an interrupted run loses at most the
+stage in progress and a rerun reuses every finished stage (same ``quick`` setting) unless
+``force``. A stage that fails does not stop the others: its error is recorded (traceback in
+``DIR/<stage>/error.log``) and the run exits non-zero at the end. Finally ``results.json``
+(every number of the report, machine-readable) and ``report.md`` are written.
+"""
+
+from __future__ import annotations
+
+import importlib
+import platform
+import sys
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+from rimless_jax.experiments.io import atomic_write_bytes, write_json
+
+FORMAT = 1
+"""Version of the stage.json layout; a change invalidates cached stages."""
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    title: str
+    module: str
+    """An importable module with ``run(out_dir, quick) -> dict``."""
+
+    def run(self, out_dir: Path, quick: bool) -> dict:
+        return importlib.import_module(self.module).run(out_dir, quick)
+
+
+STAGES: tuple[Stage, ...] = (
+    Stage("gait", "nominal gait, eq. 13 optimum and the paper's (phi0, theta_dot*) pair",
+          "rimless_jax.experiments.gait"),
+    Stage("slope_sweep", "slope sweep: phi*, phi_min, phi0, gait, cost of transport",
+          "rimless_jax.experiments.slope_sweep"),
+    Stage("controllers", "DT fit (Table 2), DLQR gain K, CT transverse LQR (Fig. 2)",
+          "rimless_jax.experiments.controller_design"),
+    Stage("closed_loop", "full-model closed loop with PFL (Fig. 3), Remark 2, varying slope",
+          "rimless_jax.experiments.closed_loop"),
+    Stage("roa", "regions of attraction: SOS and empirical (Fig. 4, epsilon_ROA)",
+          "rimless_jax.experiments.roa"),
+    Stage("manipulator", "thesis ch. 3: Table 3.3 and the Pareto front (Fig. 3.2)",
+          "rimless_jax.experiments.manipulator"),
+    Stage("mechanism", "mechanism design (Remark 1): impact proxy and cost of transport",
+          "rimless_jax.experiments.mechanism_design"),
+    Stage("checks", "independent checks and their residuals",
+          "rimless_jax.experiments.checks"),
+)
+
+
+def _bar(done: int, total: int, width: int = 24) -> str:
+    k = round(width * done / total)
+    return "[" + "#" * k + "-" * (width - k) + f"] {done}/{total}"
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def run_stage(stage: Stage, out: Path, quick: bool, force: bool) -> dict:
+    """Run one stage (or reuse its finished result) and return its stage record."""
+    stage_dir = out / stage.name
+    record_path = stage_dir / "stage.json"
+    if record_path.exists() and not force:
+        import json
+
+        try:
+            rec = json.loads(record_path.read_text())
+        except ValueError:
+            rec = {}
+        if rec.get("format") == FORMAT and rec.get("quick") == quick and "result" in rec:
+            rec["reused"] = True
+            return rec
+    stage_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    try:
+        result = stage.run(stage_dir, quick)
+        rec = {"format": FORMAT, "stage": stage.name, "quick": quick,
+               "seconds": time.perf_counter() - t0, "result": result}
+        write_json(record_path, rec)
+        (stage_dir / "error.log").unlink(missing_ok=True)
+    except Exception as e:  # a failed stage must not lose the others
+        (stage_dir / "error.log").write_text(traceback.format_exc())
+        rec = {"format": FORMAT, "stage": stage.name, "quick": quick,
+               "seconds": time.perf_counter() - t0,
+               "error": f"{type(e).__name__}: {e}".strip()}
+    rec["reused"] = False
+    return rec
+
+
+def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool = False,
+              only: list[str] | None = None) -> dict:
+    """Run the stages (all, or those named in ``only``); write results.json and report.md."""
+    from rimless_jax.errors import RimlessError
+    from rimless_jax.experiments.report import build_report
+
+    names = [s.name for s in STAGES]
+    for n in only or []:
+        if n not in names:
+            raise RimlessError(f"unknown stage {n!r}; stages are: {', '.join(names)}")
+    stages = [s for s in STAGES if not only or s.name in only]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    records: dict[str, dict] = {}
+    t_start = time.perf_counter()
+    for i, stage in enumerate(stages):
+        _log(f"{_bar(i, len(stages))}  {stage.name}: {stage.title} ...")
+        rec = run_stage(stage, out, quick, force)
+        records[stage.name] = rec
+        how = "reused" if rec["reused"] else f"{rec['seconds']:.1f} s"
+        _log(f"    {stage.name}: {'FAILED: ' + rec['error'] if 'error' in rec else 'done'} ({how})")
+    _log(f"{_bar(len(stages), len(stages))}  total {time.perf_counter() - t_start:.1f} s")
+    # Stages not run this time but finished earlier still belong in the report.
+    import json
+
+    for s in STAGES:
+        p = out / s.name / "stage.json"
+        if s.name not in records and p.exists():
+            rec = json.loads(p.read_text())
+            if rec.get("format") == FORMAT:
+                rec["reused"] = True
+                records[s.name] = rec
+    results = {
+        "quick": quick,
+        "machine": {"python": platform.python_version(), "platform": platform.platform(),
+                    "processor": platform.processor() or platform.machine()},
+        "stages": {n: records[n] for n in names if n in records},
+    }
+    write_json(out / "results.json", results)
+    atomic_write_bytes(out / "report.md", build_report(results, out).encode())
+    return results
