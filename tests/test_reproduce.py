@@ -1,0 +1,94 @@
+"""``rimless-jax reproduce``'s runner: atomic stage records, resume, failures kept apart."""
+
+import json
+import sys
+
+import pytest
+
+from rimless_jax import cli
+from rimless_jax.experiments import reproduce as rep
+from rimless_jax.experiments.io import write_json
+
+STAGE_SRC = '''
+from pathlib import Path
+CALLS = Path(__file__).with_suffix(".calls")
+
+def run(out_dir, quick):
+    CALLS.write_text(CALLS.read_text() + "x" if CALLS.exists() else "x")
+    (Path(out_dir) / "fig.png").write_bytes(b"png")
+    return {"value": 1.5 if quick else 2.5, "figures": ["fig.png"], "notes": ["a note"]}
+'''
+
+BAD_SRC = '''
+from rimless_jax.errors import RimlessError
+
+def run(out_dir, quick):
+    raise RimlessError("no gait on this slope")
+'''
+
+
+@pytest.fixture
+def fake_stages(tmp_path, monkeypatch):
+    (tmp_path / "fake_ok_stage.py").write_text(STAGE_SRC)
+    (tmp_path / "fake_bad_stage.py").write_text(BAD_SRC)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for m in ("fake_ok_stage", "fake_bad_stage"):
+        sys.modules.pop(m, None)
+    stages = (rep.Stage("ok", "a stage that works", "fake_ok_stage"),
+              rep.Stage("bad", "a stage that fails", "fake_bad_stage"))
+    monkeypatch.setattr(rep, "STAGES", stages)
+    return tmp_path
+
+
+def _calls(tmp_path):
+    return len((tmp_path / "fake_ok_stage.calls").read_text())
+
+
+def test_failed_stage_is_recorded_and_others_kept(fake_stages, capsys):
+    out = fake_stages / "res"
+    assert cli.main(["reproduce", "--out", str(out), "--quick"]) == 1
+    err = capsys.readouterr().err
+    assert "stage bad failed: RimlessError: no gait on this slope" in err
+    res = json.loads((out / "results.json").read_text())
+    assert res["stages"]["ok"]["result"]["value"] == 1.5
+    assert "no gait on this slope" in res["stages"]["bad"]["error"]
+    assert "Traceback" in (out / "bad" / "error.log").read_text()
+    report = (out / "report.md").read_text()
+    assert "FAILED: RimlessError" in report and "ok/fig.png" in report and "a note" in report
+
+
+def test_rerun_reuses_finished_stages_unless_forced_or_quick_changes(fake_stages):
+    out = fake_stages / "res"
+    rep.reproduce(out, quick=True)
+    assert _calls(fake_stages) == 1
+    res = rep.reproduce(out, quick=True)
+    assert _calls(fake_stages) == 1 and res["stages"]["ok"]["reused"]
+    rep.reproduce(out, quick=True, force=True)
+    assert _calls(fake_stages) == 2
+    res = rep.reproduce(out, quick=False)  # a quick result is not a full result
+    assert _calls(fake_stages) == 3 and res["stages"]["ok"]["result"]["value"] == 2.5
+
+
+def test_only_runs_named_stages_and_keeps_earlier_ones(fake_stages, capsys):
+    out = fake_stages / "res"
+    rep.reproduce(out, quick=True, only=["ok"])
+    res = rep.reproduce(out, quick=True, only=["bad"])
+    assert res["stages"]["ok"]["reused"] and "error" in res["stages"]["bad"]
+    assert cli.main(["reproduce", "--out", str(out), "--only", "nope"]) == 2
+    assert "unknown stage 'nope'" in capsys.readouterr().err
+
+
+def test_truncated_stage_record_is_recomputed(fake_stages):
+    out = fake_stages / "res"
+    rep.reproduce(out, quick=True, only=["ok"])
+    (out / "ok" / "stage.json").write_text('{"format": 1, "qui')  # as if killed mid-write
+    rep.reproduce(out, quick=True, only=["ok"])
+    assert _calls(fake_stages) == 2
+
+
+def test_json_writer_is_strict(tmp_path):
+    import numpy as np
+
+    p = write_json(tmp_path / "a.json", {"x": np.float64("nan"), "y": np.arange(3), "z": (1, 2.5)})
+    assert json.loads(p.read_text()) == {"x": None, "y": [0, 1, 2], "z": [1, 2.5]}
+    assert not [f for f in tmp_path.iterdir() if f.name.endswith(".tmp")]
