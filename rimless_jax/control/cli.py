@@ -1,0 +1,139 @@
+"""``simulate`` subcommand: the full model (eq. 1) in closed loop with the DT or CT
+controller through the PFL torque (eq. 11), from the paper's initial state by default.
+
+JSON keys: ``status`` (``walking`` or the failure name), ``converged`` (the section state
+(φ, θ̇, φ̇) changed by < 1e-6 over the last three steps), ``final_theta_dot`` (θ̇ at θ = 0
+after the last step, rad/s), ``nominal_theta_dot`` (θ̇* of the reduced nominal gait),
+``steps`` (completed), ``motor_work_per_step`` (net, last step, J), ``phi0``,
+``controller``, ``gain`` (K [s] for dt, k(0) [s] for ct), ``section_theta_dot``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from rimless_jax.errors import RimlessError
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``simulate`` subcommand."""
+    p = subparsers.add_parser(
+        "simulate", help="closed-loop full-model walking with the DT or CT torso controller",
+        description="Full model + partial feedback linearisation tracking the DT/CT torso reference.",
+    )
+    p.add_argument("--controller", choices=("ct", "dt", "none"), default="ct",
+                   help="ct: transverse LQR, dt: DLQR once per step, none: hold phi0 (default ct)")
+    p.add_argument("--steps", type=int, default=20, help="number of steps (default 20)")
+    p.add_argument("--x0", type=str, default=None, metavar="TH,PHI,THD,PHID",
+                   help="initial state (rad, rad/s); default the paper's (0, pi/2+slope, 1/2, 0)")
+    p.add_argument("--slope-deg", type=float, default=None, help="ground slope [deg], > 0 downhill")
+    p.add_argument("--phi-deg", type=float, default=None,
+                   help="nominal torso angle phi0 [deg] (default: the eq. 13 nominal gait; the paper's is 18.26)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
+    p.add_argument("--kp", type=float, default=100.0, help="PFL gain k_p [1/s^2] (default 100)")
+    p.add_argument("--kd", type=float, default=20.0, help="PFL gain k_d [1/s] (default 20)")
+    p.add_argument("--u-max", type=float, default=None, help="torque saturation [N m] (default none)")
+    p.add_argument("--plot", type=str, default=None, metavar="FILE", help="save a phase portrait PNG")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+    return p
+
+
+def _x0(text, params):
+    import jax.numpy as jnp
+
+    from rimless_jax.control.closed_loop import paper_initial_state
+
+    if text is None:
+        return paper_initial_state(params)
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise RimlessError(f"--x0 expects four numbers TH,PHI,THD,PHID, got {text!r}") from None
+    if len(vals) != 4 or not all(math.isfinite(v) for v in vals):
+        raise RimlessError(f"--x0 expects four finite numbers TH,PHI,THD,PHID, got {text!r}")
+    if abs(vals[0]) > params.alpha:
+        raise RimlessError(f"--x0: theta must lie in [-alpha, alpha] = +-{params.alpha:.6f} rad, got {vals[0]}")
+    return jnp.asarray(vals)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rimless_jax.cli import _params
+    from rimless_jax.control._common import nominal_theta_dot0, resolve_phi0
+    from rimless_jax.control.closed_loop import full_closed_loop, make_reference, simulate_jit, summarize
+
+    if args.steps < 1 or args.steps > 1000:
+        raise RimlessError(f"--steps must be in 1..1000, got {args.steps}")
+    if args.u_max is not None and not args.u_max > 0:
+        raise RimlessError(f"--u-max must be > 0, got {args.u_max}")
+    params = _params(args)
+    x0 = _x0(args.x0, params)
+    phi0 = resolve_phi0(params, None if args.phi_deg is None else math.radians(args.phi_deg))
+    thd_star = nominal_theta_dot0(params, phi0)
+    dt = ct = None
+    if args.controller == "dt":
+        from rimless_jax.control.dt import design_dt
+
+        dt = design_dt(params, phi0, n_check=0)
+        gain = float(dt.K)
+    elif args.controller == "ct":
+        from rimless_jax.control.ct import design_ct
+
+        ct = design_ct(params, phi0)
+        gain = float(ct.k_at(0.0))
+    else:
+        gain = 0.0
+    system = full_closed_loop(make_reference(args.controller, phi0, dt=dt, ct=ct), params, kp=args.kp,
+                              kd=args.kd, u_max=float("inf") if args.u_max is None else args.u_max)
+    out = summarize(simulate_jit(system, x0, args.steps), system, thd_star)
+    out.update(controller=args.controller, phi0=phi0, slope=float(params.slope), gain=gain)
+    if args.plot:
+        _plot(args.plot, system, x0, args.steps, phi0, params, thd_star)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    rows = [
+        ("controller", args.controller), ("status", out["status"]), ("converged", str(out["converged"])),
+        ("steps completed", str(out["steps"])),
+        ("phi0", f"{phi0:.6f} rad ({math.degrees(phi0):.4f} deg)"),
+        ("nominal theta_dot* at theta = 0", f"{thd_star:.6f} rad/s"),
+        ("final theta_dot at theta = 0", "-" if out["final_theta_dot"] is None else f"{out['final_theta_dot']:.6f} rad/s"),
+        ("motor work, last step", "-" if out["motor_work_per_step"] is None else f"{out['motor_work_per_step']:.6f} J"),
+    ]
+    w = max(len(k) for k, _ in rows)
+    print("Closed-loop full model (PFL torso tracking)")
+    for k, v in rows:
+        print(f"  {k:<{w}}  {v}")
+    return 0
+
+
+def _plot(path, system, x0, n_steps, phi0, params, thd_star):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from rimless_jax.control.closed_loop import dense_trajectory, phase_breaks, simulate_jit
+    from rimless_jax.control.transverse import nominal_theta_dot
+
+    run = simulate_jit(system, x0, n_steps)
+    _, X, seg = dense_trajectory(system, run, 30)
+    X = phase_breaks(X, seg)
+    th = np.linspace(-params.alpha, params.alpha, 200)
+    import jax
+
+    nom = np.asarray(jax.vmap(lambda t: nominal_theta_dot(t, phi0, thd_star, system.params))(th))
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(X[:, 0], X[:, 2], lw=0.8, label="closed loop")
+    ax.plot(th, nom, "k--", lw=1.2, label="nominal cycle")
+    ax.set_xlabel(r"$\theta$ [rad]")
+    ax.set_ylabel(r"$\dot\theta$ [rad/s]")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,181 @@
+"""Closed-loop simulations (paper §3.3, §4.1–4.2, Fig. 3) and the actual closed-loop cycles.
+
+The reduced-model controllers (DT, CT) produce φ_ref; on the full model (eq. 1) the PFL
+torque of eq. (11) tracks it. ``controller="none"`` holds φ_ref ≡ φ0 (the open-loop
+nominal gait of Algorithm 1, line 1). Net motor work per step comes from the energy
+balance: the motor is the only non-conservative force during the swing and the impact is
+passive (eq. 3), so per step
+
+    W_motor = [E(x⁻) − E(x_k)] + [E(x_{k+1}) − E(x⁺)]
+
+with E = K + P in each phase's own foot frame (exact, no extra quadrature; on a cycle over
+level ground it equals the kinetic energy lost at impact).
+The actual closed-loop cycle is the fixed point of the 3-D full-model section map
+y = (φ, θ̇, φ̇) at θ = 0, found by Newton (``poincare.find_limit_cycle``).
+"""
+
+from __future__ import annotations
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rimless_jax.control._common import PHI_EPS
+from rimless_jax.control.pfl import PFLTorque
+from rimless_jax.errors import RimlessError
+from rimless_jax.model.dynamics import total_energy
+from rimless_jax.model.params import WheelParams, as_array_params
+from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle
+from rimless_jax.simulate.policies import ConstantTorso, TorsoAnglePolicy
+from rimless_jax.simulate.rollout import Rollout, rollout
+from rimless_jax.simulate.status import Status
+from rimless_jax.simulate.swing import SolverConfig
+from rimless_jax.simulate.systems import FullSystem
+
+CONVERGED_TOL = 1e-6
+"""``converged``: the section state (φ, θ̇, φ̇) changed by less than this over the last
+three steps [rad, rad/s]."""
+
+
+def paper_initial_state(params: WheelParams) -> jax.Array:
+    """(θ, φ, θ̇, φ̇) = (0, π/2 + γ, 1/2, 0) of §4.1, taken literally: θ̇ = +1/2 rad/s is
+    *backwards* in our (and the paper's) convention (walking is θ̇ < 0; the paper's θ̇* < 0),
+    which matches its text "the wheel starts moving in the reverse direction"."""
+    return jnp.array([0.0, jnp.pi / 2 + float(params.slope) - PHI_EPS, 0.5, 0.0])
+
+
+class BlendToOptimal(TorsoAnglePolicy):
+    """Remark 2: deform φ_ref smoothly to the impact-optimal φ* as heel-strike nears.
+
+    φ = (1 − s) φ_ref + s φ*, s = S((θ_on − θ)/(θ_on + α)) with the quintic smoothstep
+    S(r) = 6r⁵ − 15r⁴ + 10r³ (C², S(0) = 0, S(1) = 1) for θ from θ_on down to −α, and
+    s = 0 for θ ≥ θ_on (so it is φ_ref again after the impact).
+    """
+
+    reference: TorsoAnglePolicy
+    phi_star: jax.Array
+    theta_on: jax.Array
+    alpha: float = eqx.field(static=True)
+
+    def at_section(self, x):
+        return self.reference.at_section(x)
+
+    def __call__(self, x, ctx):
+        r = jnp.clip((self.theta_on - x[0]) / (self.theta_on + self.alpha), 0.0, 1.0)
+        s = r**3 * (10 - 15 * r + 6 * r * r)
+        return (1 - s) * self.reference(x, ctx) + s * self.phi_star
+
+
+def make_reference(controller: str, phi0: float, *, dt=None, ct=None) -> TorsoAnglePolicy:
+    """The φ_ref policy for ``controller`` in {"dt", "ct", "none"}."""
+    from rimless_jax.control.ct import CTTorso
+    from rimless_jax.control.dt import DTTorso
+
+    if controller == "dt":
+        return DTTorso(dt)
+    if controller == "ct":
+        return CTTorso(ct)
+    if controller == "none":
+        return ConstantTorso(jnp.asarray(phi0, jnp.float64))
+    raise RimlessError(f"controller must be one of ct, dt, none; got {controller!r}")
+
+
+def full_closed_loop(reference: TorsoAnglePolicy, params: WheelParams, *, kp=100.0, kd=20.0,
+                     u_max=float("inf")) -> FullSystem:
+    """The full model driven by the PFL torque (eq. 11) tracking ``reference``."""
+    pa = as_array_params(params)
+    f = lambda v: jnp.asarray(v, jnp.float64)
+    return FullSystem(pa, PFLTorque(reference, pa, f(kp), f(kd), f(u_max)))
+
+
+@eqx.filter_jit
+def simulate_jit(system, x0, n_steps: int, config: SolverConfig = SolverConfig()) -> Rollout:
+    """``rollout`` under ``filter_jit`` (n_steps static)."""
+    return rollout(system, x0, n_steps, config)
+
+
+def motor_work(steps, params: WheelParams) -> jax.Array:
+    """Net motor work per step [J] from the energy balance (full model)."""
+    E = jax.vmap(lambda x: total_energy(x, params))
+    return (E(steps.x_pre) - E(steps.x_start)) + (E(steps.x_end) - E(steps.x_post))
+
+
+def summarize(run: Rollout, system: FullSystem, nominal_theta_dot: float) -> dict:
+    """Key numbers of a full-model run (the CLI's JSON)."""
+    st = run.steps
+    n_ok = int(run.n_completed)
+    y = np.asarray(st.x_end[:, 1:])
+    work = np.asarray(motor_work(st, system.params))
+    ok = np.asarray(st.status) == Status.WALKING
+    conv = bool(int(run.status) == Status.WALKING and n_ok >= 4
+                and np.max(np.abs(np.diff(y[-4:], axis=0))) < CONVERGED_TOL)
+    return {
+        "status": _status(run.status),
+        "converged": conv,
+        "final_theta_dot": float(y[n_ok - 1, 1]) if n_ok else None,
+        "final_section_state": y[n_ok - 1].tolist() if n_ok else None,
+        "nominal_theta_dot": float(nominal_theta_dot),
+        "steps": n_ok,
+        "motor_work_per_step": float(work[n_ok - 1]) if n_ok else None,
+        "section_theta_dot": [float(v) for v in y[ok, 1]],
+        "period": float(st.t_end[n_ok - 1] - (st.t_end[n_ok - 2] if n_ok > 1 else 0.0)) if n_ok else None,
+    }
+
+
+def _status(code) -> str:
+    from rimless_jax.simulate.status import status_name
+
+    return status_name(int(code))
+
+
+def actual_cycle(system: FullSystem, y_guess, *, max_iter: int = 30) -> LimitCycle:
+    """The closed-loop full-model limit cycle by Newton on the 3-D section map."""
+    return find_limit_cycle(system=system, y_guess=jnp.asarray(y_guess, jnp.float64), max_iter=max_iter)
+
+
+@eqx.filter_jit
+def _phase_samples(system, x0, ctx, T, n: int):
+    ts = T * jnp.linspace(0.0, 1.0, n)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(lambda t, x, args: system.vector_field(x, ctx)), diffrax.Tsit5(),
+        t0=0.0, t1=T, dt0=None, y0=x0, saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=diffrax.PIDController(rtol=1e-9, atol=1e-9), max_steps=8192, throw=False,
+    )
+    return ts, sol.ys
+
+
+def dense_trajectory(system, run: Rollout, n_per_phase: int = 40, slopes=None):
+    """Re-integrate a rollout's completed phases on a time grid (Tsit5, 1e-9) for plots.
+
+    Returns numpy (t, x, seg): seg = 2k for the pre-impact phase of step k, 2k + 1 for its
+    post-impact phase. With ``slopes`` (a terrain run) phase 2k uses slope γ_k and 2k + 1
+    uses γ_{k+1}.
+    """
+    from rimless_jax.control.terrain import with_slope
+
+    st = run.steps
+    ts, xs, seg = [], [], []
+    t0 = 0.0
+    for k in range(int(run.n_completed)):
+        sa = system if slopes is None else with_slope(system, jnp.asarray(slopes[k], jnp.float64))
+        sb = system if slopes is None else with_slope(system, jnp.asarray(slopes[k + 1], jnp.float64))
+        ctx = sa.policy.at_section(st.x_start[k])
+        t_imp = float(st.t_impact[k]) - t0
+        t_end = float(st.t_end[k]) - t0
+        ta, xa = _phase_samples(sa, st.x_start[k], ctx, jnp.asarray(t_imp), n_per_phase)
+        tb, xb = _phase_samples(sb, st.x_post[k], ctx, jnp.asarray(t_end - t_imp), n_per_phase)
+        ts += [t0 + np.asarray(ta), t0 + t_imp + np.asarray(tb)]
+        xs += [np.asarray(xa), np.asarray(xb)]
+        seg += [np.full(n_per_phase, 2 * k), np.full(n_per_phase, 2 * k + 1)]
+        t0 = float(st.t_end[k])
+    if not ts:
+        return np.zeros(0), np.zeros((0, 4)), np.zeros(0, int)
+    return np.concatenate(ts), np.concatenate(xs), np.concatenate(seg)
+
+
+def phase_breaks(X: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """Insert a NaN row between phases so a line plot does not draw the impact jumps."""
+    cut = np.flatnonzero(np.diff(seg)) + 1
+    return np.insert(np.asarray(X, float), cut, np.nan, axis=0)

@@ -1,0 +1,178 @@
+"""Continuous-time (CT) controller, paper §3.2 and Algorithm 1 (lines 7–14).
+
+The transverse linearisation a(θ), b(θ) (``transverse``) and the periodic Riccati solution
+p(θ) (``riccati``) give the gain k(θ) = −b(θ) p(θ)/R and the torso reference
+
+    φ_ref(θ, θ̇) = φ0 + k(θ) (θ̇ − θ̇*(θ)),
+
+applied as a function of the phase θ (so the closed loop is autonomous). k and p are stored
+at Chebyshev–Lobatto nodes on [−α, α] and evaluated by their Chebyshev interpolant
+(Clenshaw recurrence): smooth, jit-able and differentiable. θ is not clipped to [−α, α]
+(after an impact on a changed slope θ can start a little beyond α; the interpolant and
+the closed-form θ̇*(θ) extend smoothly).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rimless_jax.control._common import clip_phi, nominal_theta_dot0, resolve_phi0
+from rimless_jax.control.riccati import RiccatiField, periodic_riccati
+from rimless_jax.control.transverse import nominal_theta_dot, transverse_ab
+from rimless_jax.model.impact import xi_reduced
+from rimless_jax.model.params import WheelParams, as_array_params
+from rimless_jax.simulate.policies import TorsoAnglePolicy
+
+
+def chebyshev_nodes(n: int, half_width: float) -> np.ndarray:
+    """Chebyshev–Lobatto nodes on [−w, w], ascending (both ends included)."""
+    return -half_width * np.cos(np.pi * np.arange(n) / (n - 1))
+
+
+def clenshaw(c: jax.Array, x):
+    """Σ c_k T_k(x) by Clenshaw's recurrence (differentiable, x in [−1, 1])."""
+    b1 = jnp.zeros_like(x)
+    b2 = jnp.zeros_like(x)
+    for ck in c[:0:-1]:
+        b1, b2 = 2 * x * b1 - b2 + ck, b1
+    return x * b1 - b2 + c[0]
+
+
+class CTDesign(eqx.Module):
+    """The CT design on the θ grid (Chebyshev–Lobatto nodes over [−α, α])."""
+
+    params: WheelParams
+    phi0: jax.Array
+    theta_dot0: jax.Array
+    """θ̇*(0) [rad/s]."""
+    theta: jax.Array
+    theta_dot_star: jax.Array
+    """θ̇*(θ) on the grid [rad/s]."""
+    a: jax.Array
+    """a(θ) of eq. (10a) [1/s]."""
+    b: jax.Array
+    """b(θ) of eq. (10b) [rad/s² per rad]."""
+    k: jax.Array
+    """k(θ) = −b p / R [s]."""
+    p: jax.Array
+    """Periodic Riccati solution p(θ)."""
+    k_cheb: jax.Array
+    p_cheb: jax.Array
+    jump: jax.Array
+    """F = ξ_r(φ0): x⊥⁺ = F x⊥⁻ at the impact (torso at φ0)."""
+    Q: float = eqx.field(static=True)
+    R: float = eqx.field(static=True)
+    periods: int = eqx.field(static=True)
+    """Riccati periods iterated until periodic."""
+
+    @property
+    def alpha(self):
+        return self.params.alpha
+
+    def _s(self, theta):
+        # No clip: a clip's derivative at the ends ±α (exactly where every phase starts
+        # and ends) is ill-defined and corrupts reverse-mode Poincaré-map Jacobians. The
+        # polynomial extends smoothly a little beyond [−α, α] (terrain changes).
+        return jnp.asarray(theta) / self.alpha
+
+    def k_at(self, theta):
+        """k(θ) [s] (Chebyshev interpolant)."""
+        return clenshaw(self.k_cheb, self._s(theta))
+
+    def p_at(self, theta):
+        """p(θ) (Chebyshev interpolant)."""
+        return clenshaw(self.p_cheb, self._s(theta))
+
+    def nominal_theta_dot(self, theta):
+        """θ̇*(θ) on the nominal cycle (closed form; also valid a little beyond ±α)."""
+        return nominal_theta_dot(theta, self.phi0, self.theta_dot0, self.params)
+
+    def transverse(self, x):
+        """x⊥ = θ̇ − θ̇*(θ) of the reduced state x = (θ, θ̇)."""
+        return x[1] - self.nominal_theta_dot(x[0])
+
+    def phi_ref(self, x):
+        """φ_ref = φ0 + k(θ)(θ̇ − θ̇*(θ)) (unclipped; ``CTTorso`` clips)."""
+        return self.phi0 + self.k_at(x[0]) * self.transverse(x)
+
+    def riccati_field(self) -> RiccatiField:
+        """The Riccati right-hand side dp/dθ this design solved."""
+        f = lambda v: jnp.asarray(v, jnp.float64)
+        return RiccatiField(self.phi0, self.theta_dot0, self.params, f(self.Q), f(self.R))
+
+    def linear_multiplier(self, closed_loop: bool = True, n_quad: int = 64):
+        """Monodromy of the linear transverse system over one period (flow then jump).
+
+        exp(∫ (a + b k) dt) over the stance times the jump; with feedback the jump includes
+        the torso offset at impact, F_cl = ξ_r + ξ_r'(φ0) θ̇*(−α) k(−α). Open loop it equals
+        the Floquet multiplier of the constant-φ0 reduced map.
+        """
+        x, w = np.polynomial.legendre.leggauss(n_quad)
+        th = jnp.asarray(x) * self.alpha
+        a, b = jax.vmap(lambda t: transverse_ab(t, self.phi0, self.theta_dot0, self.params))(th)
+        gain = jax.vmap(self.k_at)(th) if closed_loop else 0.0 * th
+        speed = jax.vmap(self.nominal_theta_dot)(th)
+        expo = self.alpha * jnp.sum(jnp.asarray(w) * (a + b * gain) / jnp.abs(speed))
+        F = self.jump
+        if closed_loop:
+            dxi = jax.grad(xi_reduced)(self.phi0, self.params)
+            F = F + dxi * self.nominal_theta_dot(-self.alpha) * self.k_at(-self.alpha)
+        return F * jnp.exp(expo)
+
+
+@eqx.filter_jit
+def linear_multiplier(design: CTDesign, closed_loop: bool = True):
+    """Jitted ``CTDesign.linear_multiplier``."""
+    return design.linear_multiplier(closed_loop)
+
+
+@eqx.filter_jit
+def _grid_values(grid, phi0, thd0, pa):
+    a, b = jax.vmap(lambda t: transverse_ab(t, phi0, thd0, pa))(grid)
+    return a, b, jax.vmap(lambda t: nominal_theta_dot(t, phi0, thd0, pa))(grid)
+
+
+def design_ct(
+    params: WheelParams | None = None,
+    phi0: float | None = None,
+    *,
+    Q: float = 1.0,
+    R: float = 1.0,
+    n_grid: int = 65,
+    tol: float = 1e-12,
+    max_periods: int = 200,
+) -> CTDesign:
+    """Algorithm 1, CT branch: transverse linearisation + periodic hybrid Riccati (LQR).
+
+    Raises RimlessError when there is no nominal gait or the Riccati iteration fails.
+    """
+    params = params if params is not None else WheelParams()
+    phi0 = resolve_phi0(params, phi0)
+    thd0 = nominal_theta_dot0(params, phi0)
+    pa = as_array_params(params)
+    f = lambda v: jnp.asarray(v, jnp.float64)
+    grid = f(chebyshev_nodes(n_grid, params.alpha))
+    field = RiccatiField(f(phi0), f(thd0), pa, f(Q), f(R))
+    F = xi_reduced(f(phi0), pa)
+    ps, periods = periodic_riccati(field, F, grid, tol=tol, max_periods=max_periods)
+    a, b, thd_grid = _grid_values(grid, f(phi0), f(thd0), pa)
+    k = -b * ps / R
+    s = np.asarray(grid) / params.alpha
+    cheb = lambda v: f(np.polynomial.chebyshev.chebfit(s, np.asarray(v), n_grid - 1))
+    return CTDesign(
+        params=pa, phi0=f(phi0), theta_dot0=f(thd0), theta=grid,
+        theta_dot_star=thd_grid,
+        a=a, b=b, k=k, p=ps, k_cheb=cheb(k), p_cheb=cheb(ps), jump=F, Q=float(Q), R=float(R), periods=periods,
+    )
+
+
+class CTTorso(TorsoAnglePolicy):
+    """CT policy for the reduced model: φ = clip(φ0 + k(θ)(θ̇ − θ̇*(θ))) into (γ, π/2 + γ)."""
+
+    design: CTDesign
+
+    def __call__(self, x, ctx):
+        return clip_phi(self.design.phi_ref(x), self.design.params)

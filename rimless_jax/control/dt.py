@@ -1,0 +1,206 @@
+"""Discrete-time (DT) controller, paper §3.1 and Algorithm 1 (lines 2–6).
+
+The reduced Poincaré map at θ = 0 with the torso angle u = φ − φ0 held for the step is
+fitted by eq. (6); its degree-1 part gives the scalar linear system of eq. (7),
+
+    y_{k+1} = A y_k + B u_k,      y = θ̇ − θ̇*,   u = φ − φ0,
+
+and a DLQR gain K (minimising Σ Q y² + R u²) sets once per step at the section
+
+    φ_ref = φ0 + K (θ̇ − θ̇*).
+
+Sign convention: u = +K y (so K = −K_dlqr of MATLAB's ``dlqr``, which returns u = −K y).
+The scalar DARE is p = Q + A² p − (A B p)² / (R + B² p) and K = −A B p / (R + B² p).
+The exact linearisation (A_true, B_true) = (∂P/∂θ̇, ∂P/∂φ) at the fixed point is taken by
+reverse-mode autodiff through the integrated map, beside the fitted one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy.linalg
+
+from rimless_jax.control._common import clip_phi, nominal_theta_dot0, resolve_phi0
+from rimless_jax.control.fit import PoincareFit, fit_poincare_map, sample_section
+from rimless_jax.errors import RimlessError
+from rimless_jax.model.params import WheelParams, as_array_params
+from rimless_jax.poincare.exact import exact_poincare_map
+from rimless_jax.poincare.maps import poincare_map
+from rimless_jax.simulate.policies import TorsoAnglePolicy
+from rimless_jax.simulate.swing import SolverConfig
+from rimless_jax.simulate.systems import reduced_system
+
+
+class DTDesign(eqx.Module):
+    """The DT design: fits, exact linearisation, DLQR gain. Numbers are float64 arrays."""
+
+    params: WheelParams
+    phi0: jax.Array
+    theta_dot_star: jax.Array
+    fit1: PoincareFit
+    fit2: PoincareFit
+    A: jax.Array
+    """α_10 of the degree-1 fit."""
+    B: jax.Array
+    """α_01 of the degree-1 fit [rad/s per rad]."""
+    A_true: jax.Array
+    """∂P/∂θ̇ at the fixed point (autodiff, integrated map) = the open-loop Floquet multiplier."""
+    B_true: jax.Array
+    """∂P/∂φ at the fixed point (autodiff, integrated map)."""
+    K: jax.Array
+    """DLQR gain [s]: u = φ − φ0 = K (θ̇ − θ̇*)."""
+    p: jax.Array
+    """Scalar DARE solution."""
+    Q: float = eqx.field(static=True)
+    R: float = eqx.field(static=True)
+    integrated_vs_exact: float = eqx.field(static=True, default=float("nan"))
+    """max |integrated − closed-form map| over the check samples [rad/s]."""
+
+    @property
+    def closed_loop_multiplier_fit(self):
+        """A + B K (the design model's closed-loop multiplier)."""
+        return self.A + self.B * self.K
+
+    @property
+    def closed_loop_multiplier_true(self):
+        """A_true + B_true K (the true local closed-loop multiplier with the fitted K)."""
+        return self.A_true + self.B_true * self.K
+
+    def closed_loop_polynomial(self, fit: PoincareFit) -> np.ndarray:
+        """Ascending coefficients c of y_next(y) = P_fit(θ̇*+y, φ0+K y) − θ̇* = Σ c_i y^i.
+
+        The fit is re-centred if its centre differs from this design's (θ̇*, φ0).
+        """
+        K = float(self.K)
+        dy = float(self.theta_dot_star - fit.theta_dot_star)
+        du = float(self.phi0 - fit.phi0)
+        out = np.zeros(fit.degree + 1)
+        for (i, j), a in zip(fit.exponents, np.asarray(fit.coefficients)):
+            # (dy + y)^i (du + K y)^j expanded in y
+            term = np.polynomial.polynomial.polymul(
+                np.polynomial.polynomial.polypow([dy, 1.0], i), np.polynomial.polynomial.polypow([du, K], j)
+            )
+            out[: len(term)] += a * term
+        out[0] += dy  # fit output is centred on fit.theta_dot_star
+        return out
+
+
+def dlqr_scalar(A: float, B: float, Q: float, R: float) -> tuple[float, float]:
+    """Scalar DLQR in the u = +K y convention: returns (K, p). Raises if not stabilisable."""
+    if not (Q > 0 and R > 0):
+        raise RimlessError(f"DLQR weights must be positive, got Q = {Q}, R = {R}")
+    if abs(B) < 1e-12 and abs(A) >= 1:
+        raise RimlessError("the linearised Poincaré map is not stabilisable (B = 0, |A| >= 1)")
+    p = float(scipy.linalg.solve_discrete_are(np.array([[A]]), np.array([[B]]), np.array([[Q]]), np.array([[R]]))[0, 0])
+    K = -A * B * p / (R + B * B * p)
+    if not abs(A + B * K) < 1:
+        raise RimlessError(f"DLQR design is not stable: |A + B K| = {abs(A + B * K):.4f} >= 1")
+    return K, p
+
+
+@eqx.filter_jit
+def _map_and_grad(thd, phi, params, config):
+    def f(v, ph):
+        return poincare_map(reduced_system(ph, params), v, config)[0]
+
+    y1, step = poincare_map(reduced_system(phi, params), thd, config)
+    gA, gB = jax.grad(f, argnums=(0, 1))(thd, phi)  # reverse mode: diffrax events need it
+    return y1, gA, gB, step.status
+
+
+@eqx.filter_jit
+def _integrated_batch(thd, phi, params, config):
+    return jax.vmap(lambda v, ph: poincare_map(reduced_system(ph, params), v, config)[0])(thd, phi)
+
+
+@eqx.filter_jit
+def _exact_map_and_grad(thd, phi, params):
+    f = lambda v, ph: exact_poincare_map(v, ph, params).theta_dot_next
+    return f(thd, phi), *jax.grad(f, argnums=(0, 1))(thd, phi), exact_poincare_map(thd, phi, params).status
+
+
+def exact_linearisation(params: WheelParams, phi0: float, theta_dot_star: float, config=SolverConfig(),
+                        method: str = "integrated"):
+    """(P(θ̇*), ∂P/∂θ̇, ∂P/∂φ) at (θ̇*, φ0) by reverse-mode autodiff.
+
+    ``method="integrated"`` differentiates the diffrax map (``poincare_map``; ~25 s to
+    compile); ``"closed_form"`` the closed-form constant-φ map (``exact_poincare_map``),
+    which is the same function up to the integrator's ~1e-10 error.
+    """
+    if method not in ("integrated", "closed_form"):
+        raise RimlessError(f"linearisation method must be 'integrated' or 'closed_form', got {method!r}")
+    fn = _map_and_grad if method == "integrated" else (lambda t, ph, pa, c: _exact_map_and_grad(t, ph, pa))
+    y1, gA, gB, status = fn(
+        jnp.asarray(theta_dot_star), jnp.asarray(phi0), as_array_params(params), config
+    )
+    if int(status) != 0:
+        raise RimlessError("the nominal gait's step does not walk on the integrated model")
+    return float(y1), float(gA), float(gB)
+
+
+def design_dt(
+    params: WheelParams | None = None,
+    phi0: float | None = None,
+    *,
+    Q: float = 1.0,
+    R: float = 1.0,
+    theta_dot_range: tuple[float, float] = (-math.pi, 0.0),
+    phi_range: tuple[float, float] | None = None,
+    n_samples: int = 4000,
+    seed: int = 0,
+    n_check: int = 8,
+    linearisation: str = "integrated",
+    config: SolverConfig = SolverConfig(),
+) -> DTDesign:
+    """Algorithm 1, DT branch: fit eq. (6) (degrees 1 and 2), DLQR on eq. (7).
+
+    ``phi_range`` defaults to the paper's (γ, π/2 + γ). Fit samples use the closed-form
+    map (exact at constant φ); ``n_check`` of them are re-run on the integrated map and
+    the largest disagreement is stored in ``integrated_vs_exact``. ``linearisation``
+    picks the map that (A_true, B_true) are differentiated through (see
+    ``exact_linearisation``).
+    """
+    params = params if params is not None else WheelParams()
+    phi0 = resolve_phi0(params, phi0)
+    thd_star = nominal_theta_dot0(params, phi0)
+    g = float(params.slope)
+    phi_range = phi_range if phi_range is not None else (g, g + math.pi / 2)
+    pa = as_array_params(params)
+    thd, phi, nxt, status = sample_section(pa, theta_dot_range, phi_range, n_samples, seed)
+    fit1 = fit_poincare_map(thd, phi, nxt, status, 1, thd_star, phi0)
+    fit2 = fit_poincare_map(thd, phi, nxt, status, 2, thd_star, phi0)
+    A, B = fit1.coefficient(1, 0), fit1.coefficient(0, 1)
+    K, p = dlqr_scalar(A, B, Q, R)
+    _, A_true, B_true = exact_linearisation(params, phi0, thd_star, config, linearisation)
+    err = float("nan")
+    if n_check > 0:
+        ok = np.flatnonzero(status == 0)[:n_check]
+        integ = np.asarray(_integrated_batch(jnp.asarray(thd[ok]), jnp.asarray(phi[ok]), pa, config))
+        err = float(np.max(np.abs(integ - nxt[ok])))
+    f = lambda v: jnp.asarray(v, jnp.float64)
+    return DTDesign(
+        params=pa, phi0=f(phi0), theta_dot_star=f(thd_star), fit1=fit1, fit2=fit2, A=f(A), B=f(B),
+        A_true=f(A_true), B_true=f(B_true), K=f(K), p=f(p), Q=float(Q), R=float(R), integrated_vs_exact=err,
+    )
+
+
+class DTTorso(TorsoAnglePolicy):
+    """DT policy: φ_ref = φ0 + K(θ̇ − θ̇*) set at the section and held for the whole step.
+
+    ``at_section`` takes the reduced state (θ, θ̇); φ_ref is clipped to
+    [γ + ε, π/2 + γ − ε] (ε = 1e-6 rad), the range the papers allow for the torso.
+    """
+
+    design: DTDesign
+
+    def at_section(self, x):
+        d = self.design
+        return clip_phi(d.phi0 + d.K * (x[1] - d.theta_dot_star), d.params)
+
+    def __call__(self, x, ctx):
+        return ctx

@@ -1,0 +1,118 @@
+"""Least-squares polynomial model of the reduced Poincaré map, paper eq. (6).
+
+With the section coordinate y = θ̇ − θ̇* and the input u = φ − φ0 (both centred on the
+nominal fixed point), the map is fitted by
+
+    y_next ≈ P(y, u) = Σ_{η1+η2 ≤ m} α_η y^η1 u^η2,
+
+from simulated samples (θ̇, φ) ↦ θ̇_next. Centring makes α_00 the fit's fixed-point
+error and (α_10, α_01) the linear model (A, B) of eq. (7). The paper's Table 2 uses the
+same monomials; its absolute numbers depend on the sampling range (they are a global,
+not a local, fit), which ``experiments/controller_design.py`` measures.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rimless_jax.errors import RimlessError
+from rimless_jax.model.params import WheelParams
+from rimless_jax.poincare.exact import exact_poincare_map
+from rimless_jax.simulate.status import Status
+
+
+def monomial_exponents(degree: int) -> np.ndarray:
+    """(η1, η2) with η1 + η2 ≤ degree, ordered by total degree then by η2 (Table 2 order)."""
+    return np.array([(d - j, j) for d in range(degree + 1) for j in range(d + 1)], dtype=int)
+
+
+class PoincareFit(eqx.Module):
+    """A fitted polynomial Poincaré map (eq. 6) in centred coordinates (y, u)."""
+
+    exponents_: tuple = eqx.field(static=True)
+    """((η1, η2), ...) integer exponents (a tuple: static metadata)."""
+    coefficients: jax.Array
+    """α_η, same order as ``exponents``."""
+    theta_dot_star: jax.Array
+    """Centre of y [rad/s]."""
+    phi0: jax.Array
+    """Centre of u [rad]."""
+    rms: float = eqx.field(static=True)
+    """Root-mean-square residual of the fit over the samples used [rad/s]."""
+    max_abs: float = eqx.field(static=True)
+    """Largest absolute residual [rad/s]."""
+    n_used: int = eqx.field(static=True)
+    """Samples kept (status WALKING) out of ``n_total``."""
+    n_total: int = eqx.field(static=True)
+
+    @property
+    def exponents(self) -> np.ndarray:
+        """(n_terms, 2) integer array of (η1, η2)."""
+        return np.array(self.exponents_, dtype=int)
+
+    @property
+    def degree(self) -> int:
+        return int(self.exponents.sum(axis=1).max())
+
+    def coefficient(self, i: int, j: int) -> float:
+        """α_{i,j} (0 if the monomial is absent)."""
+        for k, (a, b) in enumerate(self.exponents):
+            if a == i and b == j:
+                return float(self.coefficients[k])
+        return 0.0
+
+    def table(self) -> dict[str, float]:
+        """{"a_ij": α_ij}: the analogue of the paper's Table 2."""
+        return {f"a_{a}{b}": float(c) for (a, b), c in zip(self.exponents, self.coefficients)}
+
+    def centred(self, y, u):
+        """y_next = P(y, u) in centred coordinates."""
+        e = jnp.asarray(self.exponents)
+        terms = jnp.asarray(y)[..., None] ** e[:, 0] * jnp.asarray(u)[..., None] ** e[:, 1]
+        return terms @ self.coefficients
+
+    def __call__(self, theta_dot, phi):
+        """θ̇_next predicted by the fit from (θ̇, φ) in absolute coordinates."""
+        return self.centred(theta_dot - self.theta_dot_star, phi - self.phi0) + self.theta_dot_star
+
+
+def sample_section(params: WheelParams, theta_dot_range, phi_range, n_samples: int, seed: int):
+    """Uniform random (θ̇, φ) in the given ranges and the closed-form next θ̇ (vmapped).
+
+    Returns numpy arrays (theta_dot, phi, theta_dot_next, status).
+    """
+    k1, k2 = jax.random.split(jax.random.PRNGKey(seed))
+    thd = jax.random.uniform(k1, (n_samples,), minval=theta_dot_range[0], maxval=theta_dot_range[1])
+    phi = jax.random.uniform(k2, (n_samples,), minval=phi_range[0], maxval=phi_range[1])
+    step = _exact_batch(thd, phi, params)
+    return tuple(np.asarray(v) for v in (thd, phi, step.theta_dot_next, step.status))
+
+
+@eqx.filter_jit
+def _exact_batch(thd, phi, params):
+    return jax.vmap(exact_poincare_map, in_axes=(0, 0, None))(thd, phi, params)
+
+
+def fit_poincare_map(theta_dot, phi, theta_dot_next, status, degree: int, theta_dot_star, phi0) -> PoincareFit:
+    """Least squares for eq. (6) on the samples whose status is WALKING (stalls dropped)."""
+    ok = (np.asarray(status) == Status.WALKING) & np.isfinite(theta_dot_next)
+    e = monomial_exponents(degree)
+    if ok.sum() < 2 * len(e):
+        raise RimlessError(
+            f"only {int(ok.sum())} of {len(ok)} samples walk: too few for a degree-{degree} fit; "
+            "widen the sampling ranges towards faster theta_dot / larger phi, or raise n_samples"
+        )
+    y = np.asarray(theta_dot)[ok] - float(theta_dot_star)
+    u = np.asarray(phi)[ok] - float(phi0)
+    t = np.asarray(theta_dot_next)[ok] - float(theta_dot_star)
+    V = y[:, None] ** e[:, 0] * u[:, None] ** e[:, 1]
+    coef, *_ = np.linalg.lstsq(V, t, rcond=None)
+    r = V @ coef - t
+    return PoincareFit(
+        exponents_=tuple(map(tuple, e.tolist())), coefficients=jnp.asarray(coef), theta_dot_star=jnp.asarray(float(theta_dot_star)),
+        phi0=jnp.asarray(float(phi0)), rms=float(np.sqrt(np.mean(r**2))), max_abs=float(np.max(np.abs(r))),
+        n_used=int(ok.sum()), n_total=int(len(ok)),
+    )

@@ -1,0 +1,96 @@
+"""Partial feedback linearisation of the torso, paper §3.3, eq. (11).
+
+Eliminating θ̈ from eq. (1) (first row solved for θ̈, put into the second) gives
+
+    Δ22 φ̈ + h(q, q̇) = b u,      Δ22 = m22 − m12²/m11,   b = 1 + m12/m11,
+    h = (C q̇)₂ + g₂ − (m12/m11) ((C q̇)₁ + g₁),
+
+(with the input map B = [−1, 1]ᵀ: the torque reacts on the wheel, hence the "1 +").
+Since m11 + m12 ≥ I1 + m_t l1² − m2 l1 l2 > 0 for the parameters we accept, b > 0
+everywhere and
+
+    u = (h + Δ22 v) / b,      v = −k_p (φ − φ_ref) − k_d (φ̇ − φ̇_ref),
+
+makes φ̈ = v exactly (eq. 11). φ_ref comes from a reduced-model reference (a
+``TorsoAnglePolicy`` of the reduced state (θ, θ̇): DT, CT, constant). Its rate φ̇_ref =
+∂φ_ref/∂θ θ̇ + ∂φ_ref/∂θ̇ θ̈ uses θ̈ at φ̈ = 0 (a one-pass estimate; the exact θ̈ depends on
+u, an algebraic loop we do not close). The DT reference is constant within a step, so its
+φ̇_ref = 0. An optional saturation |u| ≤ u_max clips the torque; when that makes the task
+infeasible the simulation's status reports the failure (stall, ...).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rimless_jax.errors import RimlessError
+from rimless_jax.model.dynamics import coriolis_matrix, gravity_vector, mass_matrix
+from rimless_jax.model.params import WheelParams
+from rimless_jax.simulate.policies import TorquePolicy, TorsoAnglePolicy
+
+
+def pfl_terms(x: jax.Array, p: WheelParams):
+    """(Δ22, h, b) of §3.3 at the full state x = (θ, φ, θ̇, φ̇)."""
+    q, qd = x[:2], x[2:]
+    M = mass_matrix(q, p)
+    n = coriolis_matrix(q, qd, p) @ qd + gravity_vector(q, p)
+    r = M[0, 1] / M[0, 0]
+    return M[1, 1] - r * M[0, 1], n[1] - r * n[0], 1.0 + r
+
+
+def check_pfl(p: WheelParams) -> None:
+    """Raise RimlessError unless b(q) = 1 + m12/m11 is bounded away from 0 for every q."""
+    lo = np.asarray(p.I1 + p.m_total * p.l1**2 - p.m2 * p.l1 * p.l2)
+    if not np.all(lo > 0):
+        raise RimlessError(
+            "partial feedback linearisation needs b(q) = 1 + m12/m11 != 0, i.e. "
+            "I1 + m_t l1^2 > m2 l1 l2; shorten the torso (l2) or lighten it (m2)"
+        )
+
+
+class PFLTorque(TorquePolicy):
+    """Eq. (11): the motor torque that makes φ̈ = −k_p(φ − φ_ref) − k_d(φ̇ − φ̇_ref)."""
+
+    reference: TorsoAnglePolicy
+    params: WheelParams
+    kp: jax.Array | float = 100.0
+    kd: jax.Array | float = 20.0
+    u_max: jax.Array | float = float("inf")
+    """Torque saturation [N m] (inf: none)."""
+    rate_feedforward: bool = eqx.field(static=True, default=True)
+    """Use φ̇_ref = dφ_ref/dt in the damping term (False: φ̇_ref = 0)."""
+
+    def __check_init__(self):
+        if not isinstance(self.params.I1, jax.core.Tracer):
+            check_pfl(self.params)
+
+    def at_section(self, x):
+        return self.reference.at_section(_reduced(x))
+
+    def reference_and_rate(self, x, ctx):
+        """(φ_ref, φ̇_ref) at the full state x."""
+        d22, h, b = pfl_terms(x, self.params)
+        M = mass_matrix(x[:2], self.params)
+        n = coriolis_matrix(x[:2], x[2:], self.params) @ x[2:] + gravity_vector(x[:2], self.params)
+        thdd0 = (-h / b - n[0]) / M[0, 0]  # θ̈ when φ̈ = 0 (u = h/b, first row of eq. 1)
+        if not self.rate_feedforward:
+            return self.reference(_reduced(x), ctx), jnp.zeros((), x.dtype)
+        # forward mode inside: φ̇_ref = Dφ_ref(x_r)·(θ̇, θ̈)
+        return jax.jvp(lambda xr: self.reference(xr, ctx), (_reduced(x),), (jnp.stack([x[2], thdd0]),))
+
+    def command(self, x, ctx):
+        """v, the commanded φ̈."""
+        phi_r, dphi_r = self.reference_and_rate(x, ctx)
+        return -self.kp * (x[1] - phi_r) - self.kd * (x[3] - dphi_r)
+
+    def __call__(self, x, ctx):
+        d22, h, b = pfl_terms(x, self.params)
+        u = (h + d22 * self.command(x, ctx)) / b
+        return jnp.clip(u, -self.u_max, self.u_max)
+
+
+def _reduced(x):
+    return jnp.stack([x[0], x[2]])

@@ -1,0 +1,55 @@
+"""Transverse linearisation of the reduced model along its nominal cycle, eqs. (8)–(10).
+
+The cycle at constant φ0 is parameterised by the wheel angle θ ∈ [−α, α] (monotone in
+time, θ̇ < 0). With z = [−1, 0]ᵀ and Π = [0, 1] the transverse coordinate is
+
+    x⊥ = θ̇ − θ̇*(θ)   [rad/s],
+
+the distance along the section S(θ) = {θ = const} from the orbit. Along one stance
+(θ from +α down to −α, no impact inside) φ is constant, so ½(m̃ θ̇)² + W(θ) is conserved
+(``model.reduced_first_integral_potential``) and the orbit is, in closed form,
+
+    θ̇*(θ) = −√(π0² − 2 (W(θ) − W(0))) / m̃(θ),     π0 = m̃(0) θ̇*(0).
+
+Substituting τ̇ = θ̇/θ̇*(θ) and Π f(x*) = θ̈* = θ̇*' θ̇* into eq. (8a) gives
+ẋ⊥ = f₂(θ, θ̇*(θ) + x⊥, φ) − θ̇*'(θ) θ̇, whose linearisation (eq. 10) is
+
+    a(θ) = ∂f₂/∂θ̇ (θ, θ̇*(θ), φ0) − dθ̇*/dθ,      b(θ) = ∂f₂/∂φ (θ, θ̇*(θ), φ0),
+
+with f₂ = θ̈ of eq. (2). All derivatives are autodiff (``jax.grad``), none by differences.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from rimless_jax.model.dynamics import reduced_dynamics, reduced_first_integral_potential, reduced_mass
+from rimless_jax.model.params import WheelParams
+
+
+def nominal_theta_dot(theta, phi0, theta_dot0, p: WheelParams):
+    """θ̇*(θ) on the constant-φ0 nominal cycle through θ̇*(0) = ``theta_dot0`` (closed form)."""
+    pi0_2 = (reduced_mass(0.0, phi0, p) * theta_dot0) ** 2
+    dW = reduced_first_integral_potential(theta, phi0, p) - reduced_first_integral_potential(0.0, phi0, p)
+    return -jnp.sqrt(jnp.maximum(pi0_2 - 2 * dW, 0.0)) / reduced_mass(theta, phi0, p)
+
+
+def _f2(theta, theta_dot, phi, p):
+    return reduced_dynamics(jnp.stack([theta, theta_dot]), phi, p)[1]
+
+
+def transverse_ab(theta, phi0, theta_dot0, p: WheelParams):
+    """(a(θ), b(θ)) of eq. (10) for the transverse coordinate x⊥ = θ̇ − θ̇*(θ) (scalar θ)."""
+    theta = jnp.asarray(theta, jnp.float64)
+    phi0 = jnp.asarray(phi0, jnp.float64)
+    thd_star, dthd = jax.value_and_grad(nominal_theta_dot)(theta, phi0, theta_dot0, p)
+    df_dthd, df_dphi = jax.grad(_f2, argnums=(1, 2))(theta, thd_star, phi0, p)
+    return df_dthd - dthd, df_dphi
+
+
+def transverse_field(theta, x_perp, phi, phi0, theta_dot0, p: WheelParams):
+    """The nonlinear transverse dynamics d x⊥/dt = f₂(θ, θ̇*+x⊥, φ) − θ̇*'(θ)(θ̇*+x⊥), eq. (8)."""
+    thd_star, dthd = jax.value_and_grad(nominal_theta_dot)(theta, phi0, theta_dot0, p)
+    thd = thd_star + x_perp
+    return _f2(theta, thd, phi, p) - dthd * thd

@@ -1,0 +1,152 @@
+"""Controllers (paper §3.1–3.3): fit vs autodiff, DARE, transverse linearisation vs finite
+differences, periodic Riccati + jump condition, PFL exactness, closed loops, CLI."""
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from rimless_jax.control import CTTorso, DTTorso, design_ct, design_dt, nominal_theta_dot, transverse_ab
+from rimless_jax.control.closed_loop import (
+    full_closed_loop, make_reference, paper_initial_state, simulate_jit, summarize,
+)
+from rimless_jax.control.pfl import PFLTorque
+from rimless_jax.control.ct import linear_multiplier
+from rimless_jax.control.riccati import riccati_period
+from rimless_jax.model import WheelParams, full_dynamics, reduced_dynamics, xi_reduced
+from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map
+from rimless_jax.simulate import ConstantTorso, ReducedSystem, rollout
+
+PHI0 = math.radians(18.26)
+
+
+@pytest.fixture(scope="module")
+def p():
+    return WheelParams()
+
+
+@pytest.fixture(scope="module")
+def dt_small(p):
+    """A local fit: θ̇* ± 0.05 rad/s, φ0 ± 0.02 rad (the linear model should be the tangent)."""
+    thd = float(exact_limit_cycle(PHI0, p).theta_dot)
+    return design_dt(p, PHI0, theta_dot_range=(thd - 0.05, thd + 0.05), phi_range=(PHI0 - 0.02, PHI0 + 0.02),
+                     n_samples=400, n_check=0, linearisation="closed_form")
+
+
+@pytest.fixture(scope="module")
+def ct(p):
+    return design_ct(p, PHI0)  # default grid: the CLI test reuses its compiled functions
+
+
+def test_local_fit_recovers_autodiff_linearisation(dt_small, p):
+    d = dt_small
+    # A_true is the Floquet multiplier, known in closed form (r²)
+    assert abs(float(d.A_true) - float(exact_limit_cycle(PHI0, p).multiplier)) < 1e-8
+    # curvature bias of a linear fit over a ±0.05 / ±0.02 box is O(1e-3): tolerance 1e-2 relative
+    assert abs(float(d.A) - float(d.A_true)) < 1e-2 * abs(float(d.A_true))
+    assert abs(float(d.B) - float(d.B_true)) < 1e-2 * abs(float(d.B_true))
+    assert d.fit1.n_used == d.fit1.n_total  # all samples walk in this small box
+
+
+def test_dlqr_gain_satisfies_dare(dt_small):
+    A, B, K, P, Q, R = (float(v) for v in (dt_small.A, dt_small.B, dt_small.K, dt_small.p, dt_small.Q, dt_small.R))
+    assert abs(Q + A * A * P - (A * B * P) ** 2 / (R + B * B * P) - P) < 1e-10
+    assert abs(K + A * B * P / (R + B * B * P)) < 1e-12
+    # K minimises the one-step Bellman cost Q + R K² + P (A + B K)²
+    cost = lambda k: R * k * k + P * (A + B * k) ** 2
+    assert cost(K) < min(cost(K + 1e-3), cost(K - 1e-3))
+    assert K > 0 and abs(A + B * K) < abs(A)  # slower than nominal → lean further forward
+
+
+def test_closed_loop_polynomial_matches_fit(dt_small):
+    d = dt_small
+    c = d.closed_loop_polynomial(d.fit2)
+    y = 0.03
+    direct = float(d.fit2(d.theta_dot_star + y, d.phi0 + d.K * y) - d.theta_dot_star)
+    assert abs(np.polynomial.polynomial.polyval(y, c) - direct) < 1e-13
+
+
+def test_transverse_ab_vs_finite_differences(p):
+    thd0 = float(exact_limit_cycle(PHI0, p).theta_dot)
+    h = 1e-6
+    for th in (-0.25, 0.0, 0.2):
+        a, b = transverse_ab(th, PHI0, thd0, p)
+        s = float(nominal_theta_dot(th, PHI0, thd0, p))
+        f2 = lambda t, v, ph: float(reduced_dynamics(jnp.array([t, v]), ph, p)[1])
+        ds = (float(nominal_theta_dot(th + h, PHI0, thd0, p)) - float(nominal_theta_dot(th - h, PHI0, thd0, p))) / (2 * h)
+        a_fd = (f2(th, s + h, PHI0) - f2(th, s - h, PHI0)) / (2 * h) - ds
+        b_fd = (f2(th, s, PHI0 + h) - f2(th, s, PHI0 - h)) / (2 * h)
+        assert abs(float(a) - a_fd) < 1e-7 and abs(float(b) - b_fd) < 1e-7
+        # the orbit obeys eq. (2): d/dt θ̇* = θ̇*' θ̇* = f2 on the cycle
+        assert abs(ds * s - f2(th, s, PHI0)) < 1e-7
+
+
+def test_nominal_orbit_closes_through_the_impact(p):
+    thd0 = float(exact_limit_cycle(PHI0, p).theta_dot)
+    pre = nominal_theta_dot(-p.alpha, PHI0, thd0, p)
+    post = nominal_theta_dot(p.alpha, PHI0, thd0, p)
+    assert abs(float(xi_reduced(PHI0, p) * pre - post)) < 1e-12
+
+
+def test_riccati_periodic_with_jump_condition(ct, p):
+    F2 = float(ct.jump) ** 2
+    assert abs(float(ct.p[0]) - F2 * float(ct.p[-1])) < 1e-10 * float(ct.p[0])
+    field = ct.riccati_field()
+    again, ok = riccati_period(field, ct.p[0], ct.theta)
+    assert bool(ok) and np.max(np.abs(np.asarray(again) - np.asarray(ct.p))) < 1e-9
+    # the interpolant solves the Riccati ODE between nodes: dp/dθ (autodiff) = field, also at
+    # the phase ends ±α (a clip there would halve the derivative and corrupt map Jacobians)
+    th = jnp.array([-p.alpha, -0.2, 0.05, 0.27, p.alpha])
+    dp, rhs = jax.jit(jax.vmap(lambda t: (jax.grad(ct.p_at)(t), field(t, ct.p_at(t)))))(th)
+    assert np.max(np.abs(np.asarray(dp - rhs))) < 1e-6 * (1 + np.max(np.abs(np.asarray(dp))))
+    # linear transverse monodromy, open loop = the closed-form Floquet multiplier r²
+    open_loop, closed = float(linear_multiplier(ct, False)), float(linear_multiplier(ct, True))
+    assert abs(open_loop - float(exact_limit_cycle(PHI0, p).multiplier)) < 1e-10
+    assert abs(closed) < abs(open_loop)
+
+
+def test_pfl_tracks_exactly(p):
+    pol = PFLTorque(ConstantTorso(0.3), p, 100.0, 20.0)
+    for x in (jnp.array([0.1, 0.5, -1.0, 0.3]), jnp.array([-0.3, 1.2, 0.4, -2.0])):
+        u = pol(x, pol.at_section(x))
+        assert abs(float(full_dynamics(x, u, p)[3]) - float(pol.command(x, None))) < 1e-10
+        assert abs(float(pol.command(x, None)) - (-100 * (x[1] - 0.3) - 20 * x[3])) < 1e-12
+
+
+def test_reduced_closed_loops_converge(dt_small, ct, p):
+    thd = float(dt_small.theta_dot_star)
+    # DT: φ is constant within a step, so the closed-form map is the exact reduced closed loop
+    policy, y = DTTorso(dt_small), jnp.asarray(thd + 0.3)
+    for _ in range(30):
+        step = exact_poincare_map(y, policy.at_section(jnp.stack([0.0, y])), ct.params)
+        assert int(step.status) == 0
+        y = step.theta_dot_next
+    assert abs(float(y) - thd) < 1e-6
+    # CT: integrated reduced model with φ = φ_ref(θ, θ̇)
+    run = jax.jit(lambda s, x: rollout(s, x, 12))(ReducedSystem(ct.params, CTTorso(ct)), jnp.array([0.0, thd + 0.3]))
+    assert int(run.status) == 0
+    assert abs(float(run.steps.x_end[-1, 1]) - thd) < 1e-6
+
+
+def test_full_model_ct_from_paper_state_walks(ct, p):
+    sysf = full_closed_loop(make_reference("ct", PHI0, ct=ct), p)
+    out = summarize(simulate_jit(sysf, paper_initial_state(p), 20), sysf, float(ct.theta_dot0))
+    assert out["status"] == "walking" and out["converged"]
+    # the actual cycle is close to (not on) the nominal one: the full impact differs from eq. (4)
+    assert abs(out["final_theta_dot"] - float(ct.theta_dot0)) < 0.01
+    assert out["motor_work_per_step"] > 0
+
+
+def test_cli_simulate_json_and_bad_input(capsys):
+    from rimless_jax.cli import main
+
+    assert main(["simulate", "--controller", "ct", "--steps", "20", "--phi-deg", "18.26", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("status", "converged", "final_theta_dot", "nominal_theta_dot", "steps", "motor_work_per_step"):
+        assert key in out
+    assert out["status"] == "walking" and out["steps"] == 20
+    assert main(["simulate", "--controller", "dt", "--phi-deg", "5", "--json"]) == 2
+    assert "no nominal gait" in capsys.readouterr().err
