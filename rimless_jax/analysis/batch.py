@@ -1,0 +1,165 @@
+"""Sharded, chunked evaluation of a per-sample function over a large batch.
+
+``batch_apply(fn, xs, args=...)`` computes ``fn(x, *args)`` for every row ``x`` of ``xs``:
+
+* **vmap** over the rows of one chunk;
+* **sharding**: a 1-D device mesh ``Mesh(devices, ("batch",))``; each chunk is laid out with
+  ``NamedSharding(mesh, P("batch"))``, the outputs are constrained to the same sharding and
+  XLA's SPMD partitioner splits the vmapped computation over the devices;
+* **chunking**: rows go through in fixed-size chunks (the last one padded by repeating its
+  final row), so device memory is bounded by one chunk whatever the batch size, and one
+  compilation serves every chunk; results are copied to host numpy chunk by chunk;
+* a plain stderr progress bar on long runs.
+
+``args`` (e.g. the engine/system pytree) are replicated on every device. The compiled function
+is cached per ``(fn, mesh, chunk)``: pass module-level functions and put everything that varies
+into ``args`` as arrays (Python floats are static under ``filter_jit`` and would recompile).
+
+Multi-host (``jax.distributed``)
+--------------------------------
+The same code runs on several hosts. Call ``jax.distributed.initialize()`` on every process
+first, then call ``batch_apply`` with the *same* ``xs`` on every process. ``jax.devices()``
+then lists the devices of all hosts and the mesh spans them; each process hands only its own
+contiguous slice of every chunk to ``jax.make_array_from_process_local_data`` (the global array
+is assembled without any host holding it on device), and the per-chunk outputs are gathered to
+every host with ``jax.experimental.multihost_utils.process_allgather``. On one host (what the
+tests exercise, with ``XLA_FLAGS=--xla_force_host_platform_device_count=2`` for two CPU
+devices) the same calls reduce to a local ``device_put``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import equinox as eqx
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from rimless_jax.errors import RimlessError
+
+__all__ = ["ProgressBar", "as_rows", "batch_apply", "batch_mesh"]
+
+AXIS = "batch"
+
+
+def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
+    """A 1-D mesh over ``devices`` (default: every device of every process) named ``"batch"``."""
+    devs = list(devices) if devices is not None else jax.devices()
+    return Mesh(np.array(devs), (AXIS,))
+
+
+class ProgressBar:
+    """``[#####.....] 12/40 chunks, 3.1e+04 samples/s`` on stderr (no dependency)."""
+
+    def __init__(self, total: int, n_samples: int, desc: str = "", enabled: bool = True, width: int = 28):
+        self.total, self.n, self.desc, self.width = total, n_samples, desc, width
+        self.enabled = enabled and jax.process_index() == 0
+        self.t0 = time.perf_counter()
+
+    def update(self, done: int) -> None:
+        if not self.enabled:
+            return
+        frac = done / max(self.total, 1)
+        rate = frac * self.n / max(time.perf_counter() - self.t0, 1e-9)
+        bar = "#" * int(round(frac * self.width))
+        sys.stderr.write(
+            f"\r{self.desc}[{bar:<{self.width}}] {done}/{self.total} chunks, {rate:.2e} samples/s"
+        )
+        if done >= self.total:
+            sys.stderr.write(f" ({time.perf_counter() - self.t0:.1f} s)\n")
+        sys.stderr.flush()
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled(fn: Callable, mesh: Mesh):
+    """jit(vmap(fn)) with the batch sharded over the mesh axis and ``args`` replicated.
+
+    GSPMD partitions the vmapped computation by the batch axis. (``jax.shard_map`` would
+    avoid the all-reduce of the batched while-loop predicate, but diffrax's/lineax's loops
+    do not trace under it in jax 0.10: carry types gain a varying-axis annotation.)
+    """
+    batch, repl = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
+
+    @eqx.filter_jit
+    def run(xs, args):
+        dyn, static = eqx.partition(args, eqx.is_array)
+        dyn = jax.lax.with_sharding_constraint(dyn, repl)
+        xs = jax.lax.with_sharding_constraint(xs, batch)
+        a = eqx.combine(dyn, static)
+        out = jax.vmap(lambda x: fn(x, *a))(xs)
+        return jax.lax.with_sharding_constraint(out, batch)
+
+    return run
+
+
+def _put(mesh: Mesh, chunk: np.ndarray) -> jax.Array:
+    """Place one chunk sharded over the batch axis; each process supplies only its own rows."""
+    sharding = NamedSharding(mesh, P(AXIS))
+    n_proc, i_proc = jax.process_count(), jax.process_index()
+    rows = chunk.shape[0] // n_proc
+    local = chunk[i_proc * rows : (i_proc + 1) * rows]
+    return jax.make_array_from_process_local_data(sharding, local, chunk.shape)
+
+
+def _fetch(out: Any) -> Any:
+    if jax.process_count() == 1:
+        return jax.tree.map(np.asarray, out)
+    from jax.experimental import multihost_utils
+
+    return jax.tree.map(np.asarray, multihost_utils.process_allgather(out, tiled=True))
+
+
+def batch_apply(
+    fn: Callable,
+    xs: np.ndarray | jax.Array,
+    args: tuple = (),
+    *,
+    chunk_size: int = 1 << 16,
+    mesh: Mesh | None = None,
+    progress: bool | None = None,
+    desc: str = "",
+) -> Any:
+    """``fn(x, *args)`` for every row of ``xs`` (shape ``(N, ...)``); returns host numpy pytrees.
+
+    ``chunk_size`` rows per device call (rounded up to a multiple of the device count and
+    capped at the padded batch size); ``mesh`` defaults to :func:`batch_mesh` over all
+    devices; ``progress`` None shows a bar when there are more than 4 chunks. Results do not
+    depend on ``chunk_size`` or on the number of devices (tested).
+    """
+    xs = np.asarray(xs, dtype=np.float64)
+    if xs.ndim < 1 or xs.shape[0] == 0:
+        raise RimlessError("batch_apply: xs must have at least one row")
+    if int(chunk_size) < 1:
+        raise RimlessError(f"batch_apply: chunk_size must be >= 1, got {chunk_size}")
+    mesh = mesh if mesh is not None else batch_mesh()
+    n_dev = mesh.devices.size
+    n = xs.shape[0]
+    chunk = min(int(chunk_size), n)
+    chunk = n_dev * math.ceil(chunk / n_dev)  # global devices: a multiple of the process count
+    n_chunks = math.ceil(n / chunk)
+    pad = n_chunks * chunk - n
+    if pad:
+        xs = np.concatenate([xs, np.repeat(xs[-1:], pad, axis=0)])
+    run = _compiled(fn, mesh)
+    bar = ProgressBar(n_chunks, n, desc, enabled=progress if progress is not None else n_chunks > 4)
+    outs = []
+    for c in range(n_chunks):
+        out = run(_put(mesh, xs[c * chunk : (c + 1) * chunk]), args)
+        outs.append(_fetch(out))
+        bar.update(c + 1)
+    merged = jax.tree.map(lambda *a: np.concatenate(a, axis=0), *outs)
+    return jax.tree.map(lambda a: a[:n], merged)
+
+
+def as_rows(*columns: np.ndarray | float) -> np.ndarray:
+    """Stack broadcast columns into an ``(N, k)`` float64 array (handy for sample grids)."""
+    cols = np.broadcast_arrays(*[np.asarray(c, dtype=np.float64) for c in columns])
+    return np.stack([c.reshape(-1) for c in cols], axis=1)
+

@@ -1,0 +1,314 @@
+"""Empirical regions of attraction: batched closed-loop runs, grids, bisection, 2-D maps.
+
+A sample is a state on a section θ_i: x0 = (θ_i, θ̇*(θ_i) + y) for the reduced model, plus
+torso perturbations (φ0 + δφ, δφ̇) for the full model. It is run for ``n_steps`` hybrid steps
+and classified
+
+    recovered  ⇔  every step walks (status WALKING) and the run converged to the cycle:
+                  |θ̇_N − θ̇*(0)| ≤ conv_tol at the last section crossing (reduced), or
+                  |θ̇_N − θ̇_{N−1}| ≤ conv_tol (full model: it settles on its own cycle,
+                  which differs from the reduced one, paper §4.3).
+
+Two engines give the same classification (tested against each other):
+
+* :class:`ClosedFormEngine`: for torso policies that hold φ constant over a step (open loop
+  ``ConstantTorso``, the DT controller) every step is a constant-φ step, whose map is the
+  closed form of ``poincare.exact`` (first integral ½(m̃θ̇)² + W): exact and ~1000× cheaper;
+* :class:`IntegratedEngine`: ``simulate.rollout`` (diffrax, events) for any system/policy
+  (CT controller, full model with PFL).
+
+All batches go through :func:`rimless_jax.analysis.batch.batch_apply` (vmap, sharded over
+the devices, chunked). The boundary of the recovered interval around y = 0 is refined by a
+batched bisection: every (section, side) bracket is halved in one batch per iteration.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rimless_jax.analysis.batch import as_rows, batch_apply
+from rimless_jax.errors import RimlessError
+from rimless_jax.model.dynamics import reduced_first_integral_potential as W
+from rimless_jax.model.dynamics import reduced_mass
+from rimless_jax.model.impact import xi_reduced
+from rimless_jax.model.params import WheelParams
+from rimless_jax.poincare.exact import apex_angle, exact_poincare_map
+from rimless_jax.simulate.rollout import rollout
+from rimless_jax.simulate.status import Status
+from rimless_jax.simulate.swing import SolverConfig
+
+__all__ = [
+    "BATCH_CONFIG", "ClosedFormEngine", "EmpiricalROA", "IntegratedEngine", "Outcome", "Soundness",
+    "empirical_roa", "evaluate", "soundness", "steps_map",
+]
+
+BATCH_CONFIG = SolverConfig(rtol=1e-9, atol=1e-9, event_tol=1e-11)
+"""Integrator settings for classification runs: 1e-9 is far below any boundary resolution we
+report (the bisection stops at ~1e-4 rad/s) and ~2× cheaper than the 1e-12 defaults."""
+
+
+class Outcome(eqx.Module):
+    status: jax.Array
+    """Final status (first failure, or WALKING)."""
+    steps: jax.Array
+    """Steps completed before the failure (n_steps if none): 'steps to failure'."""
+    error: jax.Array
+    """Convergence error at the end (see module docstring)."""
+    recovered: jax.Array
+
+
+def _max_W(lo, hi, phi, p):
+    th = jnp.clip(apex_angle(phi, p), lo, hi)
+    return jnp.maximum(jnp.maximum(W(lo, phi, p), W(hi, phi, p)), W(th, phi, p))
+
+
+def _first_step(theta, thd, phi, p: WheelParams):
+    """Closed-form step from any (θ0, θ̇0), θ0 ∈ [−α, α], at constant φ → (θ̇ at θ = 0, status).
+
+    θ̇0 > 0: the wheel rolls back; with E = ½π0² + W(θ0) it reaches +α (BACKWARD) iff
+    max W on [θ0, α] < E, otherwise it turns and comes forward through θ0 with π = −|π0|.
+    Forward it must clear max W on [−α, θ0] (else STALL), then impact (eq. 4) and the
+    post-impact half exactly as in ``exact_poincare_map``.
+    """
+    a = p.alpha
+    pi0_2 = (reduced_mass(theta, phi, p) * thd) ** 2
+    w0 = W(theta, phi, p)
+    back = (thd > 0) & (pi0_2 - 2 * (_max_W(theta, a, phi, p) - w0) > 0)
+    fwd_ok = pi0_2 - 2 * (_max_W(-a, theta, phi, p) - w0) > 0
+    pim_2 = pi0_2 - 2 * (W(-a, phi, p) - w0)
+    thd_post = xi_reduced(phi, p) * (-jnp.sqrt(jnp.maximum(pim_2, 0.0)) / reduced_mass(-a, phi, p))
+    pip_2 = (reduced_mass(a, phi, p) * thd_post) ** 2
+    wa = W(a, phi, p)
+    post_ok = pip_2 - 2 * (_max_W(0.0, a, phi, p) - wa) > 0
+    thd1 = -jnp.sqrt(jnp.maximum(pip_2 - 2 * (W(0.0, phi, p) - wa), 0.0)) / reduced_mass(0.0, phi, p)
+    status = jnp.where(back, Status.BACKWARD, jnp.where(fwd_ok & post_ok, Status.WALKING, Status.STALL))
+    return thd1, status.astype(jnp.int32)
+
+
+def _phi_of(policy, x):
+    return policy(x, policy.at_section(x))
+
+
+class ClosedFormEngine(eqx.Module):
+    """Exact reduced-model runs for policies whose φ is constant over each step.
+
+    ``policy.at_section`` is evaluated at the start state and then at every section
+    crossing, as ``simulate.hybrid_step`` does; ``policy(x, ctx)`` must not depend on x
+    within the step (true for ``ConstantTorso`` and ``DTTorso``).
+    """
+
+    params: WheelParams
+    policy: eqx.Module
+    target: jax.Array
+    """θ̇*(0) of the cycle the runs must converge to [rad/s]."""
+    conv_tol: jax.Array
+    n_steps: int = eqx.field(static=True, default=30)
+
+    def __call__(self, row):
+        p = self.params
+        theta, thd = row[0], row[1]
+        x0 = jnp.stack([theta, thd])
+        thd1, st1 = _first_step(theta, thd, _phi_of(self.policy, x0), p)
+
+        def body(c, _):
+            v, status, n = c
+            phi = _phi_of(self.policy, jnp.stack([jnp.zeros_like(v), v]))
+            e = exact_poincare_map(v, phi, p)
+            alive = status == Status.WALKING
+            new_status = jnp.where(alive, e.status, status)
+            ok = new_status == Status.WALKING
+            return (jnp.where(ok, e.theta_dot_next, v), new_status, n + ok.astype(jnp.int32)), None
+
+        init = (thd1, st1, (st1 == Status.WALKING).astype(jnp.int32))
+        (v, status, n), _ = jax.lax.scan(body, init, None, length=self.n_steps - 1)
+        err = jnp.abs(v - self.target)
+        ok = (status == Status.WALKING) & (err <= self.conv_tol)
+        return Outcome(status, n, err, ok)
+
+
+class IntegratedEngine(eqx.Module):
+    """``simulate.rollout`` of any reduced or full system (diffrax with events).
+
+    Rows are (θ, θ̇, δφ, δφ̇); the full model starts at (θ, phi_start + δφ, θ̇, δφ̇).
+    ``target`` None-like (NaN): converge to the run's own cycle (|θ̇_N − θ̇_{N−1}|).
+    """
+
+    system: eqx.Module
+    target: jax.Array
+    conv_tol: jax.Array
+    phi_start: jax.Array
+    n_steps: int = eqx.field(static=True, default=30)
+    config: SolverConfig = eqx.field(static=True, default=BATCH_CONFIG)
+
+    def _x0(self, row):
+        if self.system.theta_dot_index == 1:
+            return row[:2]
+        return jnp.stack([row[0], self.phi_start + row[2], row[1], row[3]])
+
+    def __call__(self, row):
+        r = rollout(self.system, self._x0(row), self.n_steps, self.config)
+        i = self.system.theta_dot_index
+        last = r.steps.x_end[-1, i]
+        prev = r.steps.x_end[-2, i] if self.n_steps > 1 else r.steps.x_start[-1, i]
+        err = jnp.where(jnp.isfinite(self.target), jnp.abs(last - self.target), jnp.abs(last - prev))
+        ok = (r.status == Status.WALKING) & (err <= self.conv_tol)
+        return Outcome(r.status, r.n_completed, err, ok)
+
+
+def _evaluate(row, engine):
+    return engine(row)
+
+
+def evaluate(engine, rows: np.ndarray, **batch_kw) -> Outcome:
+    """Run ``engine`` on every row (θ, θ̇[, δφ, δφ̇]) — sharded, chunked — as host numpy."""
+    rows = np.asarray(rows, dtype=np.float64)
+    if rows.ndim != 2 or rows.shape[1] < 2:
+        raise RimlessError("evaluate: rows must be (N, 2) (theta, theta_dot) or (N, 4) with torso perturbations")
+    if rows.shape[1] == 2:
+        rows = np.hstack([rows, np.zeros((len(rows), 2))])
+    return batch_apply(_evaluate, rows, (engine,), **batch_kw)
+
+
+@dataclass
+class EmpiricalROA:
+    """Recovered intervals of y = θ̇ − θ̇*(θ) around y = 0, one per section."""
+
+    theta: np.ndarray
+    theta_dot_star: np.ndarray
+    y_grid: np.ndarray
+    recovered: np.ndarray
+    """(S, G) grid classification."""
+    steps: np.ndarray
+    status: np.ndarray
+    interval: np.ndarray
+    """(S, 2): [lo, hi], the innermost recovered points of the refined brackets (NaN if y = 0 fails)."""
+    outer: np.ndarray
+    """(S, 2): the failed points bracketing lo and hi (±inf where the grid edge recovered)."""
+    open_ends: np.ndarray
+    """(S, 2) bool: no failure found on the grid on that side (the interval is a lower bound)."""
+    n_samples: int = 0
+    seconds: float = 0.0
+
+    @property
+    def width(self) -> np.ndarray:
+        return self.interval[:, 1] - self.interval[:, 0]
+
+
+def _rows(thetas, thd, dphi=0.0, dphid=0.0):
+    return as_rows(thetas, thd, dphi, dphid)
+
+
+def empirical_roa(
+    engine,
+    thetas,
+    nominal,
+    y_grid,
+    *,
+    n_bisect: int = 14,
+    dphi: float = 0.0,
+    dphid: float = 0.0,
+    **batch_kw,
+) -> EmpiricalROA:
+    """Grid classification per section, then batched bisection of both interval ends.
+
+    ``nominal(θ)`` is θ̇*(θ) (vectorised JAX/numpy function); ``y_grid`` the offsets (0 is
+    added if absent). The interval on each side is the connected recovered run from y = 0.
+    """
+    import time
+
+    t0 = time.perf_counter()
+    thetas = np.atleast_1d(np.asarray(thetas, dtype=np.float64))
+    y = np.unique(np.append(np.asarray(y_grid, dtype=np.float64), 0.0))
+    star = np.asarray(nominal(jnp.asarray(thetas)), dtype=np.float64)
+    S, G = len(thetas), len(y)
+    out = evaluate(engine, _rows(thetas[:, None], star[:, None] + y[None, :], dphi, dphid), **batch_kw)
+    rec = out.recovered.reshape(S, G)
+    j0 = int(np.flatnonzero(y == 0.0)[0])
+    inner = np.full((S, 2), np.nan)
+    outer = np.full((S, 2), np.nan)
+    open_ends = np.zeros((S, 2), bool)
+    for s in range(S):
+        if not rec[s, j0]:
+            continue
+        for side, step in ((1, 1), (0, -1)):
+            j = j0
+            while 0 <= j + step < G and rec[s, j + step]:
+                j += step
+            inner[s, side] = y[j]
+            if 0 <= j + step < G:
+                outer[s, side] = y[j + step]
+            else:
+                open_ends[s, side] = True
+                outer[s, side] = np.inf if step > 0 else -np.inf
+    n = S * G
+    live = np.isfinite(outer) & np.isfinite(inner)
+    idx = np.argwhere(live)
+    for _ in range(n_bisect if len(idx) else 0):
+        a, b = inner[live], outer[live]
+        mid = 0.5 * (a + b)
+        th = thetas[idx[:, 0]]
+        res = evaluate(engine, _rows(th, star[idx[:, 0]] + mid, dphi, dphid), **batch_kw)
+        n += len(mid)
+        ok = res.recovered
+        inner[live] = np.where(ok, mid, a)
+        outer[live] = np.where(ok, b, mid)
+    return EmpiricalROA(
+        thetas, star, y, rec, out.steps.reshape(S, G), out.status.reshape(S, G), inner, outer,
+        open_ends, n, time.perf_counter() - t0,
+    )
+
+
+def steps_map(engine, thetas, theta_dots, **batch_kw) -> tuple[np.ndarray, np.ndarray]:
+    """2-D map over (θ, θ̇) (absolute θ̇): (steps to failure, recovered), shapes (T, D)."""
+    thetas = np.asarray(thetas, dtype=np.float64)
+    theta_dots = np.asarray(theta_dots, dtype=np.float64)
+    out = evaluate(engine, _rows(thetas[:, None], theta_dots[None, :]), **batch_kw)
+    shape = (len(thetas), len(theta_dots))
+    return out.steps.reshape(shape), out.recovered.reshape(shape)
+
+
+@dataclass
+class Soundness:
+    """Every sampled state inside an SOS estimate must recover."""
+
+    sound: bool
+    violations: list[tuple[float, float]]
+    """(θ, y) of sampled states inside the SOS interval that did not recover."""
+    conservativeness: np.ndarray
+    """Per section: SOS width / empirical width (≤ 1 for a sound, informative estimate)."""
+
+
+def soundness(emp: EmpiricalROA, sos_intervals, *, warn: bool = True, label: str = "") -> Soundness:
+    """Check the SOS intervals (S, 2) against every sample of ``emp`` (grid and bisection).
+
+    Violations are reported loudly: ``sound=False``, the offending states, and a
+    ``RuntimeWarning``. Infinite SOS intervals (unbounded certificates) are checked too.
+    """
+    sos = np.asarray(sos_intervals, dtype=np.float64).reshape(-1, 2)
+    viol = []
+    for s in range(len(emp.theta)):
+        lo, hi = sos[s]
+        if np.isnan(lo) or np.isnan(hi) or hi <= lo:
+            continue
+        inside = (emp.y_grid > lo) & (emp.y_grid < hi)
+        bad = inside & ~emp.recovered[s]
+        viol += [(float(emp.theta[s]), float(v)) for v in emp.y_grid[bad]]
+        for v in emp.outer[s]:  # the failed ends of the bisection brackets
+            if np.isfinite(v) and lo < v < hi:
+                viol.append((float(emp.theta[s]), float(v)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cons = (sos[:, 1] - sos[:, 0]) / emp.width
+    if viol and warn:
+        warnings.warn(
+            f"UNSOUND SOS estimate{(' (' + label + ')') if label else ''}: {len(viol)} sampled states inside "
+            f"the certified set did not recover, e.g. (theta, y) = {viol[0]}",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    return Soundness(not viol, viol, cons)

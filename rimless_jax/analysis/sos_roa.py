@@ -1,0 +1,451 @@
+"""Sum-of-squares estimates of the region of attraction (paper §3.4, eq. 12; thesis §2.3.3).
+
+Setting. One transverse coordinate y = θ̇ − θ̇*(θ) on a section, a quadratic Lyapunov function
+V(y) = p y² (p > 0 from a Riccati equation) and its decrease dV(y), a polynomial with
+dV(0) = dV'(0) = 0:
+
+* DT (one section θ = 0): dV(y) = V(P_cl(y)) − V(y), P_cl the closed-loop section map;
+* CT (sections θ_i ∈ [−α, α]): dV(y) = d/dt V = p'(θ) θ̇ y² + 2 p(θ) y ẏ, the Lie derivative
+  along the closed-loop reduced flow (eq. 2), Taylor-expanded in y to a stated degree.
+
+Why eq. 12 as printed fails. "(V − ρ) − λ dV SOS" evaluated at y = 0 equals −ρ < 0, so it
+is infeasible for every ρ > 0 (dV(0) = 0).
+
+The certificate used here (Parrilo's / Tedrake's form, with d = 1):
+
+    maximise ρ   s.t.   F(y) = y² (V(y) − ρ) + λ(y) dV(y)  is SOS,   λ free, deg λ = deg dV − 2.
+
+It is linear in (ρ, λ), so ρ is maximised in one semidefinite program (no bisection).
+Soundness: if dV(y₀) = 0 with y₀ ≠ 0 then F(y₀) = y₀² (V(y₀) − ρ) ≥ 0, so V(y₀) ≥ ρ: no
+nonzero zero of dV lies in {V < ρ}. We check that dV is negative near 0 (dV = y² q(y) with
+q(0) < 0); {V < ρ} is the interval |y| < √(ρ/p), so by continuity dV < 0 on {V < ρ} − {0}:
+V decreases strictly along trajectories (DT: from step to step) that start in the set, the set
+is invariant and the trajectories converge to y = 0 — {V < ρ} ⊂ ROA (for the model dV).
+
+Exactness in one variable. A nonnegative univariate polynomial is SOS, and for every
+ρ < ρ* := p · min{r² : q(r) = 0, r real} the choice λ = c q (c large) makes
+F/y² = V − ρ + c q² > 0, so the SDP optimum is exactly ρ*, the largest level set computable
+directly from the real roots of dV (:func:`exact_level`, numpy). Tests check ρ_SOS = ρ*.
+
+Statuses (never exceptions for a failed program): ``optimal``; ``unbounded`` (dV has no nonzero
+real root: every level set is certified, ρ = inf); ``infeasible``/``solver_error`` (from
+Clarabel); ``unstable`` (q(0) ≥ 0: dV is not locally negative, no ρ > 0); ``invalid``
+(non-finite data, p ≤ 0, dV(0) or dV'(0) ≠ 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import numpy.polynomial.polynomial as npoly
+
+from rimless_jax.control.transverse import nominal_theta_dot as _orbit_theta_dot
+from rimless_jax.model.dynamics import reduced_dynamics
+from rimless_jax.model.params import WheelParams
+from rimless_jax.poincare.exact import exact_poincare_map
+from rimless_jax.sos import Poly, free_poly, monomials, solve, sos_constraint
+
+__all__ = [
+    "CTFamily", "DTEstimate", "LevelSet", "OpenLoopCT", "ct_lie_derivative", "ct_roa",
+    "dt_dv", "dt_exact_map", "dt_roa", "exact_level", "recentre_map", "roa_level", "taylor_coefficients",
+]
+
+
+# ----------------------------------------------------------------------------- 1-D level sets
+@dataclass(frozen=True)
+class LevelSet:
+    """Largest certified level set {p y² < ρ} on one section."""
+
+    rho: float
+    """ρ (inf when unbounded, 0 when unstable, nan when the program failed)."""
+    p: float
+    status: str
+    exact_rho: float
+    """ρ* from the real roots of dV (:func:`exact_level`)."""
+    message: str = ""
+    seconds: float = 0.0
+
+    @property
+    def half_width(self) -> float:
+        """√(ρ/p): the certified interval is |y| < half_width."""
+        if not (self.rho >= 0) or not (self.p > 0):
+            return float("nan")
+        return math.sqrt(self.rho / self.p) if math.isfinite(self.rho) else float("inf")
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        h = self.half_width
+        return (-h, h)
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("optimal", "unbounded", "unstable")
+
+    def within(self, lo: float, hi: float) -> LevelSet:
+        """The largest sub-level set {p y² < ρ'} ⊂ (lo, hi), ρ' = min(ρ, p·min(lo², hi²)).
+
+        The polynomial dV is a model valid on a domain only (the section map is defined
+        where the step walks; the transverse coordinates of eq. 8 need θ̇ < 0). A sound
+        estimate must also lie inside that domain.
+        """
+        if not self.ok:
+            return self
+        cap = self.p * min(lo * lo, hi * hi) if lo < 0 < hi else 0.0
+        if self.rho <= cap:
+            return self
+        return LevelSet(cap, self.p, self.status, self.exact_rho, "capped to the model's domain", self.seconds)
+
+
+def _trim(c: np.ndarray, rel: float = 1e-13) -> np.ndarray:
+    """Drop trailing coefficients negligible against the largest (they fake huge roots)."""
+    c = np.asarray(c, dtype=np.float64).reshape(-1)
+    scale = np.max(np.abs(c)) if c.size else 0.0
+    k = len(c)
+    while k > 0 and abs(c[k - 1]) <= rel * scale:
+        k -= 1
+    return c[:k]
+
+
+def _split_dv(dv: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray | None, str]:
+    """dV = y² q(y): return q (ascending) or (None, reason)."""
+    dv = np.asarray(dv, dtype=np.float64).reshape(-1)
+    if not np.all(np.isfinite(dv)):
+        return None, "invalid: dV has non-finite coefficients"
+    dv = _trim(dv)
+    if len(dv) < 3:
+        return None, "invalid: dV must have degree >= 2 (dV = y^2 q(y))"
+    scale = np.max(np.abs(dv))
+    if abs(dv[0]) > tol * scale or abs(dv[1]) > tol * scale:
+        return None, f"invalid: dV(0) = {dv[0]:.3e}, dV'(0) = {dv[1]:.3e} must vanish (recentre on the fixed point)"
+    q = dv[2:]
+    if not q[0] < 0:
+        return None, f"unstable: dV''(0)/2 = {q[0]:.3e} >= 0, V does not decrease near y = 0"
+    return q, ""
+
+
+def exact_level(p: float, dv: np.ndarray) -> tuple[float, str]:
+    """ρ* = p · min r² over the real roots r of q = dV / y² (numpy roots), and a status."""
+    if not (np.isfinite(p) and p > 0):
+        return float("nan"), "invalid"
+    q, why = _split_dv(dv)
+    if q is None:
+        return (0.0, "unstable") if why.startswith("unstable") else (float("nan"), "invalid")
+    r = npoly.polyroots(q) if len(q) > 1 else np.zeros(0)
+    real = r[np.abs(r.imag) <= 1e-7 * (1 + np.abs(r.real))].real
+    if real.size == 0:
+        return float("inf"), "unbounded"
+    return float(p * np.min(real**2)), "optimal"
+
+
+def roa_level(p: float, dv: np.ndarray, *, multiplier_degree: int | None = None) -> LevelSet:
+    """Maximise ρ with y²(V − ρ) + λ dV SOS (see the module docstring); never raises.
+
+    ``dv``: ascending coefficients of dV(y). ``multiplier_degree`` defaults to
+    min(deg dV − 2, 4); when that solve fails (solver error, or a solution that does not pass
+    the a-posteriori check) lower multiplier degrees are tried and the first verified one is
+    returned. The data are normalised (V/p, dV/max|dV|) before the solve; ρ is reported for
+    the original V.
+    """
+    first = _roa_level(p, dv, multiplier_degree)
+    if first.status in ("optimal", "unbounded", "unstable", "invalid") or multiplier_degree is not None:
+        return first
+    m0 = min(len(_trim(dv)) - 3, 4)
+    for m in range(m0 - 1, -1, -1):
+        again = _roa_level(p, dv, m)
+        if again.status in ("optimal", "unbounded"):
+            return LevelSet(again.rho, again.p, again.status, again.exact_rho,
+                            f"multiplier degree {m} (degree {m0}: {first.status})", again.seconds + first.seconds)
+    return first
+
+
+def _roa_level(p: float, dv: np.ndarray, multiplier_degree: int | None) -> LevelSet:
+    p = float(p)
+    exact, exact_status = exact_level(p, dv)
+    if exact_status in ("invalid", "unstable"):
+        _, why = _split_dv(dv) if np.isfinite(p) and p > 0 else (None, "invalid: p must be finite and > 0")
+        return LevelSet(0.0 if exact_status == "unstable" else float("nan"), p, exact_status, exact, why)
+    dv = _trim(dv)
+    dv_n = dv / np.max(np.abs(dv))
+    # deg λ = deg dV − 2 is always enough in exact arithmetic, but a long monomial basis is
+    # ill-conditioned (measured: deg 10 overshoots ρ* by 1.6 %); 4 reproduces ρ* to 1e-9.
+    m = multiplier_degree if multiplier_degree is not None else min(len(dv) - 3, 4)
+    y = Poly.variable(0, 1)
+    rho = cp.Variable()
+    lam = free_poly(monomials(1, max(m, 0)))
+    dv_poly = Poly(np.arange(len(dv_n)).reshape(-1, 1), dv_n)
+    F = (y**2) * (y**2 - rho) + lam * dv_poly
+    cert = sos_constraint(F)
+    res = solve(cp.Problem(cp.Maximize(rho), cert.constraints))
+    if res.status == "optimal":
+        rho_n = float(rho.value)
+        status = "optimal" if res.accurate else "optimal_inaccurate"
+        if not _certificate_holds(F.value(), rho_n):
+            status = "unverified"
+        return LevelSet(rho_n * p, p, status, exact, res.message, res.seconds)
+    if res.status == "unbounded":
+        return LevelSet(float("inf"), p, "unbounded", exact, res.message, res.seconds)
+    return LevelSet(float("nan"), p, res.status, exact, res.message, res.seconds)
+
+
+def _certificate_holds(F: Poly, rho_n: float) -> bool:
+    """A-posteriori check that the solved F is ≥ 0 on ℝ: F at every real critical point.
+
+    Interior-point solutions meet F = ZᵀQZ only to ~1e-8 and with a long monomial basis
+    (|Z(y)|² ~ 1e7 at y ≈ 2) that slack can hide a narrow negative dip that a grid misses
+    (measured: deg λ = 8 "optimal" with ρ 0.5 % above ρ*). Critical points are exact (numpy roots).
+    """
+    c = np.asarray(F.align(np.arange(F.degree + 1).reshape(-1, 1)), dtype=np.float64)
+    crit = npoly.polyroots(npoly.polyder(c)) if len(c) > 2 else np.zeros(0)
+    crit = crit[np.abs(crit.imag) <= 1e-6 * (1 + np.abs(crit))].real
+    if not crit.size:
+        return bool(c[-1] >= 0)
+    vals = npoly.polyval(crit, c)
+    # round-off scale at each point: the same sum with absolute values of every term
+    scale = npoly.polyval(np.abs(crit), np.abs(c)) + math.sqrt(max(rho_n, 1e-12)) ** 4
+    return bool(np.all(vals >= -1e-7 * scale) and c[-1] >= 0)
+
+
+# ----------------------------------------------------------------------------- Taylor expansion
+def taylor_coefficients(f, degree: int, at: float = 0.0) -> np.ndarray:
+    """Ascending Taylor coefficients f^(k)(at)/k!, k ≤ degree, of a pure scalar JAX function.
+
+    Taylor-mode AD (``jax.experimental.jet``): one pass, cost linear in the degree. Nested
+    ``jax.grad`` gives the same numbers (tested) but its compile time grows exponentially
+    (measured: 51 s at degree 4 for the CT Lie derivative, > 2 min at degree 6); it is the
+    fallback for primitives jet has no rule for (``asin`` in the closed-form map's stall test). Neither goes through
+    the integrated ``poincare_map``: its diffrax while loop is reverse-differentiable once
+    (checkpointed adjoint), a second reverse pass raises "Reverse-mode differentiation does
+    not work for lax.while_loop", and forward/Taylor mode fails at the events.
+    """
+    at = jnp.asarray(at, jnp.float64)
+    try:
+        return np.asarray(_taylor_jit(f, int(degree), at))
+    except (KeyError, NotImplementedError):  # a primitive without a jet rule (e.g. asin)
+        return np.asarray(_nested_grad_jit(f, int(degree), at))
+
+
+def _nested_grad(f, degree: int, at):
+    fs = [f]
+    for _ in range(degree):
+        fs.append(jax.grad(fs[-1]))
+    fact = jnp.array([math.factorial(k) for k in range(degree + 1)], jnp.float64)
+    return jnp.stack([g(at) for g in fs]) / fact
+
+
+_nested_grad_jit = eqx.filter_jit(_nested_grad)
+
+
+def _taylor(f, degree: int, at):
+    from jax.experimental import jet
+
+    if degree == 0:
+        return jnp.atleast_1d(f(at))
+    one = jnp.ones_like(at)
+    series = ((one,) + (jnp.zeros_like(at),) * (degree - 1),)
+    y0, ys = jet.jet(f, (at,), series)
+    fact = jnp.array([math.factorial(k) for k in range(1, degree + 1)], jnp.float64)
+    return jnp.concatenate([jnp.atleast_1d(y0), jnp.stack(ys) / fact])
+
+
+_taylor_jit = eqx.filter_jit(_taylor)
+
+
+# ----------------------------------------------------------------------------- DT
+def recentre_map(c: np.ndarray) -> tuple[np.ndarray, float]:
+    """Shift y_next = Σ c_i yⁱ to its own fixed point y_f nearest 0: returns (c̃, y_f).
+
+    A least-squares fit need not pass exactly through (0, 0); V must be centred on the fixed
+    point of the map it certifies, so we use z = y − y_f, z_next = P(y_f + z) − y_f.
+    """
+    c = np.asarray(c, dtype=np.float64)
+    g = c.copy()
+    g[1] -= 1.0
+    r = npoly.polyroots(_trim(g)) if len(_trim(g)) > 1 else np.zeros(1)
+    real = r[np.abs(r.imag) <= 1e-9].real
+    yf = float(real[np.argmin(np.abs(real))]) if real.size else 0.0
+    shifted = np.zeros(len(c))
+    for i, ci in enumerate(c):  # Σ c_i (y_f + z)^i
+        t = npoly.polypow([yf, 1.0], i)
+        shifted[: len(t)] += ci * t
+    shifted[0] -= yf
+    shifted[0] = 0.0 if abs(shifted[0]) < 1e-12 * (1 + np.abs(c).max()) else shifted[0]
+    return shifted, yf
+
+
+def dt_dv(p: float, c: np.ndarray) -> np.ndarray:
+    """Ascending coefficients of dV = p (P(y)² − y²) for y_next = P(y) = Σ c_i yⁱ."""
+    sq = npoly.polymul(c, c)
+    sq = np.pad(sq, (0, max(0, 3 - len(sq))))
+    sq[2] -= 1.0
+    return p * sq
+
+
+@dataclass(frozen=True)
+class DTEstimate:
+    """DT estimate on θ = 0 from one polynomial section map."""
+
+    level: LevelSet
+    map_coefficients: np.ndarray
+    """Ascending coefficients of the (re-centred) closed-loop map z ↦ z_next."""
+    fixed_point: float
+    """y_f, the map's own fixed point (the interval is y_f + level.interval)."""
+    source: str
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        lo, hi = self.level.interval
+        return (self.fixed_point + lo, self.fixed_point + hi)
+
+
+def dt_roa(p: float, map_coefficients: np.ndarray, *, source: str = "") -> DTEstimate:
+    """SOS ROA of the DT loop from a polynomial map (degree-2 fit, or a Taylor expansion)."""
+    c, yf = recentre_map(map_coefficients)
+    return DTEstimate(roa_level(p, dt_dv(p, c)), c, yf, source)
+
+
+def dt_exact_map(design, y, params: WheelParams | None = None):
+    """The true DT closed-loop reduced section map y ↦ y_next (closed form, JAX).
+
+    The DT torso angle φ = φ0 + K y (clipped) is held for the whole step, so a closed-loop step
+    *is* a constant-φ step and ``exact_poincare_map`` is the exact map (no fit, no integrator).
+    """
+    from rimless_jax.control.dt import DTTorso
+
+    pol = DTTorso(design)
+    thd = design.theta_dot_star + y
+    phi = pol.at_section(jnp.stack([jnp.zeros_like(thd), thd]))
+    return exact_poincare_map(thd, phi, params if params is not None else design.params).theta_dot_next - design.theta_dot_star
+
+
+# ----------------------------------------------------------------------------- CT
+class OpenLoopCT(eqx.Module):
+    """The open-loop reduced model in the CT interface (``p_at ≡ 1``, ``k_at ≡ 0``).
+
+    Same duck type as ``control.CTDesign``: ``nominal_theta_dot(θ)``, ``phi_ref(x)``,
+    ``p_at(θ)``, ``k_at(θ)``, ``params``, ``phi0``.
+    """
+
+    params: WheelParams
+    phi0: jax.Array
+    theta_dot0: jax.Array
+
+    def nominal_theta_dot(self, theta):
+        return _orbit_theta_dot(theta, self.phi0, self.theta_dot0, self.params)
+
+    def phi_ref(self, x):
+        return self.phi0 + 0.0 * x[0]
+
+    def p_at(self, theta):
+        return jnp.ones_like(jnp.asarray(theta, jnp.float64))
+
+    def k_at(self, theta):
+        return jnp.zeros_like(jnp.asarray(theta, jnp.float64))
+
+
+def ct_lie_derivative(design, theta, y):
+    """d/dt [p(θ) y²] along the closed-loop reduced flow at (θ, θ̇ = θ̇*(θ) + y).
+
+    ẏ = θ̈(θ, θ̇, φ_ref(θ, θ̇)) − θ̇*'(θ) θ̇ (eq. 8a with τ̇ = θ̇/θ̇*), θ̇ = θ̇*(θ) + y, so
+    V̇ = p'(θ) θ̇ y² + 2 p(θ) y ẏ. θ-derivatives by ``jax.grad``.
+    """
+    thd_star, dthd = jax.value_and_grad(design.nominal_theta_dot)(theta)
+    pv, dp = jax.value_and_grad(design.p_at)(theta)
+    thd = thd_star + y
+    x = jnp.stack([theta, thd])
+    ydot = reduced_dynamics(x, design.phi_ref(x), design.params)[1] - dthd * thd
+    return dp * thd * y**2 + 2 * pv * y * ydot
+
+
+def _section_constants(design, theta):
+    """(θ̇*, dθ̇*/dθ, p, dp/dθ, k) at one section: the y-independent parts of V̇."""
+    s, ds = jax.value_and_grad(design.nominal_theta_dot)(theta)
+    pv, dp = jax.value_and_grad(design.p_at)(theta)
+    return s, ds, pv, dp, design.k_at(theta)
+
+
+def _vdot_local(y, theta, consts, phi0, params):
+    """V̇ at one section with the constants frozen: φ = φ0 + k y (the CT law, unclipped)."""
+    s, ds, pv, dp, k = consts
+    thd = s + y
+    ydot = reduced_dynamics(jnp.stack([theta, thd]), phi0 + k * y, params)[1] - ds * thd
+    return dp * thd * y**2 + 2 * pv * y * ydot
+
+
+@eqx.filter_jit
+def _ct_coefficients(design, thetas, degree: int):
+    def one(th):
+        c = _section_constants(design, th)
+        return _taylor(lambda y: _vdot_local(y, th, c, design.phi0, design.params), degree, jnp.zeros(()))
+
+    return jax.vmap(one)(thetas), jax.vmap(design.p_at)(thetas)
+
+
+@eqx.filter_jit
+def _ct_true_on_grid(design, thetas, ys):
+    return jax.vmap(lambda th, yy: jax.vmap(lambda v: ct_lie_derivative(design, th, v))(yy))(thetas, ys)
+
+
+@dataclass
+class CTFamily:
+    """The CT family of SOS programs, one per section θ_i."""
+
+    theta: np.ndarray
+    levels: list[LevelSet]
+    coefficients: np.ndarray
+    """(N, degree + 1) Taylor coefficients of dV in y per section."""
+    degree: int
+    truncation_error: np.ndarray
+    """max |dV_true − dV_Taylor| over the certified interval, per section (0 if empty)."""
+    relative_truncation_error: np.ndarray
+    """truncation_error / max |dV_true| on the same interval."""
+    true_dv_negative: np.ndarray
+    """Is the true (untruncated) dV < 0 on the certified interval (a fine grid, y ≠ 0)?"""
+    seconds: float = 0.0
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def intervals(self) -> np.ndarray:
+        return np.array([lv.interval for lv in self.levels])
+
+    @property
+    def statuses(self) -> list[str]:
+        return [lv.status for lv in self.levels]
+
+
+def ct_roa(design, thetas, *, degree: int = 6, n_check: int = 401) -> CTFamily:
+    """SOS ROA on each section θ_i: V = p(θ_i) y², dV = Taylor_degree(V̇) in y (JAX derivatives).
+
+    ``design`` has ``nominal_theta_dot, p_at, k_at, phi_ref, phi0, params`` (``CTDesign`` or
+    :class:`OpenLoopCT`); the CT law is φ = φ0 + k(θ) y. The expansion is Taylor-mode AD in y
+    at each section with θ̇*(θ), θ̇*'(θ), p, p', k frozen (first derivatives by ``jax.grad``).
+
+    The truncation error of the Taylor polynomial is measured against the true V̇ on
+    ``n_check`` points of each certified interval, where the true V̇ must also be negative.
+    """
+    import time
+
+    t0 = time.perf_counter()
+    thetas = np.atleast_1d(np.asarray(thetas, dtype=np.float64))
+    coef, pv = _ct_coefficients(design, jnp.asarray(thetas), int(degree))
+    coef, pv = np.asarray(coef), np.asarray(pv)
+    levels = [roa_level(float(pv[i]), coef[i]) for i in range(len(thetas))]
+    half = np.array([lv.half_width for lv in levels])
+    # the true V̇ is only defined where θ̇ = θ̇*(θ) + y stays finite; cap an unbounded set at |θ̇*|
+    cap = np.abs(np.asarray(jax.vmap(design.nominal_theta_dot)(jnp.asarray(thetas))))
+    h = np.where(np.isfinite(half), half, cap)
+    h = np.where(np.isfinite(h) & (h > 0), h, 0.0)
+    s = np.linspace(-1.0, 1.0, n_check)
+    ys = h[:, None] * s[None, :]
+    true = np.asarray(_ct_true_on_grid(design, jnp.asarray(thetas), jnp.asarray(ys)))
+    approx = np.stack([npoly.polyval(ys[i], coef[i]) for i in range(len(thetas))])
+    err = np.max(np.abs(true - approx), axis=1)
+    scale = np.maximum(np.max(np.abs(true), axis=1), 1e-300)
+    nz = (np.abs(s) > 1e-12) & (np.abs(s) < 0.999)  # the boundary itself is a root of the model dV
+    neg = np.all(true[:, nz] < 0, axis=1) | (h == 0)
+    return CTFamily(thetas, levels, coef, int(degree), err, err / scale, neg, time.perf_counter() - t0)

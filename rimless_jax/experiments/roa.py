@@ -1,0 +1,138 @@
+"""Paper Fig. 4 / thesis Fig. 4.4: regions of attraction of the DT and CT controllers.
+
+``run(out_dir, quick) -> dict`` (a stage of ``rimless-jax reproduce``) writes ``roa.png``
+(left: ROA against θ, SOS and empirical overlaid, in absolute θ̇; right: steps to failure of
+the DT loop over (θ, θ̇)) and ``roa.json``, both atomically (tmp + ``os.replace``).
+``python experiments/roa.py [--quick] [--out DIR]`` is the command-line caller.
+
+ε_ROA is CT minus DT of the upper SOS bound at θ = 0 (the direction the paper discusses:
+starting with too large a wheel velocity against the walking direction); the paper reports
+1.038 rad/s. See the JSON's ``notes`` for why our numbers differ.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rimless_jax.analysis.study import PAPER_EPSILON_ROA, clean, public, study  # noqa: E402
+from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
+
+NOTES = [
+    "Our nominal gait at phi0 = 18.26 deg on level ground has theta_dot* = -1.074 rad/s (paper: -0.65; "
+    "the paper's value needs slope ~ -0.416 deg in this model), so all intervals are in a different place.",
+    "The paper's DT SOS uses its degree-2 least-squares fit of the map over a wide sample range; that "
+    "fit misses the stall/backward-roll failure (a non-polynomial edge of the map's domain), so its "
+    "level set is far larger than the true ROA and fails the soundness check. The same holds for the "
+    "Taylor expansion of the exact map beyond its radius of convergence.",
+    "CT per-section SOS certifies V decrease of the continuous flow at a section, not recovery of the "
+    "hybrid system; with a Taylor expansion of V-dot it is a model estimate. Intervals capped to the "
+    "model's domain (sos_in_domain: DT where one step walks, CT theta_dot < 0) are reported beside.",
+    "Eq. 12 as printed is infeasible (it equals -rho at y = 0); we use y^2 (V - rho) + lambda dV SOS.",
+]
+
+
+def _figure(res: dict, dmap: dict, path: Path) -> None:
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.8))
+    ol = res.get("open_loop")
+    for key, colour, label in (("ct", "tab:blue", "CT"), ("dt", "tab:red", "DT")):
+        if key not in res:
+            continue
+        r = res[key]
+        th, star = np.asarray(r["theta"]), np.asarray(r["theta_dot_star"])
+        sos = np.array([[np.nan if v is None else v for v in iv] for iv in r["sos"]], float)
+        emp = np.array([[np.nan if v is None else v for v in iv] for iv in r["empirical"]], float)
+        if len(th) > 1:
+            ax.fill_between(th, star + sos[:, 0], star + sos[:, 1], color=colour, alpha=0.2, label=f"{label} SOS")
+            ax.plot(th, star + emp[:, 1], "-", color=colour, lw=1.5, label=f"{label} empirical")
+            ax.plot(th, star + emp[:, 0], "--", color=colour, lw=1.0,
+                    label=f"{label} empirical lower end (dashed: grid edge, still recovering)")
+        else:
+            ax.errorbar(th, star + sos.mean(1), yerr=np.abs(np.diff(sos, axis=1)).ravel() / 2, fmt="D",
+                        color=colour, capsize=6, label=f"{label} SOS (degree-2 fit)")
+            ax.plot(np.repeat(th, 2), star + emp[0], "s", mfc="none", color=colour, ms=9,
+                    label=f"{label} empirical ends")
+    if ol is not None:
+        th, star = np.asarray(ol["theta"]), np.asarray(ol["theta_dot_star"])
+        e = np.array([[np.nan if v is None else v for v in iv] for iv in ol["empirical"]], float)
+        ax.plot(th, star + e[:, 1], "k:", lw=1, label="open loop empirical")
+        ax.plot(th, star + e[:, 0], "k:", lw=1)
+        ax.plot(th, star, "k-", lw=0.8, label=r"$\dot\theta^*(\theta)$")
+    ax.axhline(0, color="grey", lw=0.5)
+    eps = res.get("epsilon_roa")
+    ax.set_title(r"ROA vs section; $\varepsilon_{ROA}$ = " + (f"{eps:.3f}" if eps is not None else "n/a")
+                 + f" rad/s (paper {PAPER_EPSILON_ROA})", fontsize=10)
+    ax.set_xlabel(r"$\theta$ [rad]")
+    ax.set_ylabel(r"$\dot\theta$ [rad/s]")
+    lo = min(np.nanmin(np.asarray(res[k]["theta_dot_star"])) for k in ("dt", "ct") if k in res) - 3.5
+    ax.set_ylim(lo, 3.5)  # the DT fit's SOS bar (about ±7.8 rad/s) runs off the axes: see the JSON
+    ax.legend(fontsize=6.5, loc="lower left", framealpha=0.6)
+    im = bx.pcolormesh(dmap["theta"], dmap["theta_dot"], np.asarray(dmap["steps"]).T, shading="nearest", cmap="viridis")
+    fig.colorbar(im, ax=bx, label="steps to failure")
+    bx.contour(dmap["theta"], dmap["theta_dot"], np.asarray(dmap["recovered"]).T.astype(float), [0.5], colors="w")
+    bx.set_title(f"DT closed loop (reduced, exact): steps to failure / {dmap['n_steps']}; white: recovered", fontsize=10)
+    bx.set_xlabel(r"$\theta$ [rad]")
+    bx.set_ylabel(r"$\dot\theta$ [rad/s]")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def _dt_map(design, quick: bool, n_steps: int) -> dict:
+    """Steps to failure of the DT loop on a (θ, θ̇) grid (closed-form engine: exact, cheap)."""
+    import jax.numpy as jnp
+
+    from rimless_jax.analysis.empirical import ClosedFormEngine, steps_map
+    from rimless_jax.control import DTTorso
+
+    eng = ClosedFormEngine(design.params, DTTorso(design), design.theta_dot_star, jnp.asarray(0.05), n_steps)
+    a = float(design.params.alpha)
+    th = np.linspace(-a, a, 41 if quick else 161)
+    thd = np.linspace(-5.0, 2.5, 61 if quick else 301)
+    steps, rec = steps_map(eng, th, thd, progress=False)
+    return {"theta": th, "theta_dot": thd, "steps": steps, "recovered": rec, "n_steps": n_steps}
+
+
+def run(out_dir, quick: bool = False) -> dict:
+    """Compute Fig. 4 (quick: 5 sections, 21 samples; full: 15 sections, 61 samples)."""
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    kw = dict(n_sections=5, n_samples=21, n_steps=15, n_bisect=8) if quick else \
+        dict(n_sections=15, n_samples=61, n_steps=25, n_bisect=12)
+    raw = study(None, math.radians(18.26), progress=False, full_model=not quick, **kw)
+    res = public(raw)
+    dmap = _dt_map(raw["dt"]["_design"], quick, kw["n_steps"])
+    _figure(res, dmap, out / "roa.png")
+    res["dt_map"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in dmap.items()}
+    res["notes"] = NOTES
+    res["quick"] = bool(quick)
+    res["seconds"] = time.perf_counter() - t0
+    write_json(out / "roa.json", clean(res))
+    i0 = res["ct"]["theta"].index(0.0)
+    return clean({
+        "epsilon_roa": res["epsilon_roa"],
+        "epsilon_roa_in_domain": res["epsilon_roa_in_domain"],
+        "epsilon_roa_empirical": res["epsilon_roa_empirical"],
+        "paper_epsilon_roa": PAPER_EPSILON_ROA,
+        "dt_sos_theta0": res["dt"]["sos"][0],
+        "dt_sos_taylor_theta0": res["dt"]["sos_taylor"][0],
+        "dt_empirical_theta0": res["dt"]["empirical"][0],
+        "ct_sos_theta0": res["ct"]["sos"][i0],
+        "ct_empirical_theta0": res["ct"]["empirical"][i0],
+        "dt_sound": res["dt"]["sound"],
+        "ct_sound": res["ct"]["sound"],
+        "dt_sound_in_domain": res["dt"]["sound_in_domain"],
+        "ct_sound_in_domain": res["ct"]["sound_in_domain"],
+        "ct_max_relative_truncation_error": max(res["ct"]["relative_truncation_error"]),
+        "full_model": res.get("full_model"),
+        "seconds": res["seconds"],
+        "figures": ["roa.png"],
+        "notes": NOTES,
+    })

@@ -1,0 +1,219 @@
+"""Regions of attraction: SOS level sets vs exact roots, batch sharding/chunking, empirical maps."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax.numpy as jnp
+import numpy as np
+import numpy.polynomial.polynomial as npoly
+import pytest
+
+import rimless_jax  # noqa: F401
+from rimless_jax.analysis.empirical import (
+    ClosedFormEngine,
+    IntegratedEngine,
+    empirical_roa,
+    evaluate,
+    soundness,
+)
+from rimless_jax.analysis.sos_roa import (
+    OpenLoopCT,
+    ct_roa,
+    dt_dv,
+    dt_roa,
+    exact_level,
+    roa_level,
+    taylor_coefficients,
+)
+from rimless_jax.model import WheelParams, as_array_params
+from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map
+from rimless_jax.simulate import ConstantTorso, Status, reduced_system
+
+PHI = math.radians(18.26)
+
+
+@pytest.fixture(scope="module")
+def openloop():
+    p = as_array_params(WheelParams())
+    phi = jnp.asarray(PHI)
+    ts = exact_limit_cycle(phi, p).theta_dot
+    eng = ClosedFormEngine(p, ConstantTorso(phi), ts, jnp.asarray(0.05), n_steps=25)
+    return p, phi, ts, eng, OpenLoopCT(p, phi, ts)
+
+
+def _grid_level(p, dv, h=12.0, n=400001):
+    """Independent ρ*: p·y² at the first sign change of q = dV/y² on a dense grid (both sides)."""
+    y = np.linspace(-h, h, n)
+    q = npoly.polyval(y, dv[2:])
+    pos = np.abs(y[q >= 0])
+    return p * pos.min() ** 2 if pos.size else np.inf
+
+
+# ------------------------------------------------------------------------------------ SOS
+def test_sos_level_equals_exact_roots_dt(openloop):
+    p, phi, ts, _, _ = openloop
+    f = lambda y: exact_poincare_map(ts + y, phi, p).theta_dot_next - ts
+    c4 = taylor_coefficients(f, 4)
+    # Taylor-mode coefficients agree with the closed-form multiplier r² (exact derivative)
+    assert c4[1] == pytest.approx(float(exact_limit_cycle(phi, p).multiplier), rel=1e-10)
+    for c in (c4[:3], c4, np.array([0.0, 0.3, -0.12])):
+        pv = 1.7
+        est = dt_roa(pv, c)
+        rho_star, st = exact_level(pv, dt_dv(pv, est.map_coefficients))
+        assert st == "optimal" and est.level.status == "optimal"
+        assert est.level.rho == pytest.approx(rho_star, rel=1e-6)
+        assert rho_star == pytest.approx(_grid_level(pv, dt_dv(pv, est.map_coefficients)), rel=1e-4)
+
+
+def test_fit_is_recentred_on_its_fixed_point():
+    c = np.array([-0.02, 0.08, -0.12])  # a least-squares fit need not pass through 0
+    est = dt_roa(1.2, c)
+    yf = est.fixed_point
+    assert npoly.polyval(yf, c) == pytest.approx(yf, abs=1e-14)
+    assert est.map_coefficients[0] == 0.0
+    lo, hi = est.interval
+    assert lo < yf < hi and est.level.status == "optimal"
+
+
+@pytest.fixture(scope="module")
+def ct_design():
+    from rimless_jax.control import design_ct
+
+    return design_ct(WheelParams(), PHI)
+
+
+def test_sos_level_equals_exact_roots_ct_section(ct_design, openloop):
+    fam = ct_roa(ct_design, np.array([-0.2, 0.1]), degree=6)
+    for lv, coef in zip(fam.levels, fam.coefficients):
+        assert lv.status == "optimal"
+        assert lv.rho == pytest.approx(lv.exact_rho, rel=1e-6)
+        assert lv.exact_rho == pytest.approx(_grid_level(lv.p, coef), rel=1e-4)
+    # the Taylor coefficients are derivatives of the true V̇: the truncation error is reported
+    assert np.all(np.isfinite(fam.truncation_error))
+    # open loop: V̇ is exactly a cubic in y (θ̈ is quadratic in θ̇ at fixed φ) → zero truncation
+    ol = ct_roa(openloop[4], np.array([-0.2]), degree=6)
+    assert np.max(np.abs(ol.coefficients[0][4:])) < 1e-9 and ol.truncation_error[0] < 1e-9
+
+
+def test_failed_and_edge_programs_are_statuses():
+    assert roa_level(1.0, [0, 0, 0.5, 1.0]).status == "unstable"  # dV > 0 near 0
+    assert roa_level(1.0, [0, 0, -1.0, np.nan]).status == "invalid"
+    assert roa_level(1.0, [0.1, 0, -1.0, 0.2]).status == "invalid"  # not centred
+    assert roa_level(-1.0, [0, 0, -1.0, 0.2]).status == "invalid"  # p <= 0
+    lv = roa_level(1.0, [0, 0, -1.0, 0.0, -1.0])  # q = −1 − y²: no real root
+    assert lv.status == "unbounded" and math.isinf(lv.rho) and math.isinf(lv.exact_rho)
+    lv = roa_level(1.0, [0, 0, -1.0, 0.5, -0.2])
+    assert lv.ok and lv.within(-0.3, 5.0).half_width == pytest.approx(0.3)
+
+
+# ------------------------------------------------------------------------------------ empirical
+def test_closed_form_engine_matches_integrated_rollout(openloop):
+    p, phi, ts, eng, _ = openloop
+    rng = np.random.default_rng(1)
+    a = p.alpha
+    rows = np.stack([rng.uniform(-a, a, 16), rng.uniform(-3.5, 1.5, 16)], 1)
+    rows[:3] = [[0.0, 0.9], [0.2, -0.3], [-0.1, 0.4]]  # backward starts and stalls
+    cf = ClosedFormEngine(p, ConstantTorso(phi), ts, jnp.asarray(0.05), n_steps=4)
+    ig = IntegratedEngine(reduced_system(phi, p), ts, jnp.asarray(0.05), phi, n_steps=4)
+    x, y = evaluate(cf, rows), evaluate(ig, rows)
+    np.testing.assert_array_equal(x.status, y.status)
+    np.testing.assert_array_equal(x.steps, y.steps)
+    ok = x.status == Status.WALKING
+    np.testing.assert_allclose(x.error[ok], y.error[ok], atol=1e-7)
+    assert len(set(x.status.tolist())) >= 2  # the batch exercises failures too
+
+
+def _rows():
+    rng = np.random.default_rng(0)
+    return np.stack([rng.uniform(-0.3, 0.3, 101), rng.uniform(-4, 2, 101)], 1)
+
+
+def test_chunking_invariance(openloop):
+    eng = openloop[3]
+    a, b = evaluate(eng, _rows(), chunk_size=7), evaluate(eng, _rows(), chunk_size=1000)
+    for f in ("status", "steps", "recovered"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    np.testing.assert_allclose(a.error, b.error, rtol=0, atol=1e-13)
+
+
+def test_sharded_two_devices_equals_unsharded(openloop, tmp_path):
+    code = textwrap.dedent(f"""
+        import math, jax, jax.numpy as jnp, numpy as np, rimless_jax
+        from rimless_jax.analysis.empirical import ClosedFormEngine, evaluate
+        from rimless_jax.model import WheelParams, as_array_params
+        from rimless_jax.poincare import exact_limit_cycle
+        from rimless_jax.simulate import ConstantTorso
+        assert len(jax.devices()) == 2, jax.devices()
+        p = as_array_params(WheelParams()); phi = jnp.asarray({PHI!r})
+        ts = exact_limit_cycle(phi, p).theta_dot
+        eng = ClosedFormEngine(p, ConstantTorso(phi), ts, jnp.asarray(0.05), n_steps=25)
+        rng = np.random.default_rng(0)
+        rows = np.stack([rng.uniform(-0.3, 0.3, 101), rng.uniform(-4, 2, 101)], 1)
+        o = evaluate(eng, rows, chunk_size=30)
+        np.savez(r"{tmp_path / 'sharded.npz'}", status=o.status, steps=o.steps, error=o.error)
+    """)
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=120)
+    sh = np.load(tmp_path / "sharded.npz")
+    un = evaluate(openloop[3], _rows(), chunk_size=30)
+    np.testing.assert_array_equal(sh["status"], un.status)
+    np.testing.assert_array_equal(sh["steps"], un.steps)
+    np.testing.assert_allclose(sh["error"], un.error, rtol=0, atol=1e-13)
+
+
+@pytest.fixture(scope="module")
+def emp(openloop):
+    _, _, _, eng, ref = openloop
+    return empirical_roa(eng, np.array([0.0, 0.1]), ref.nominal_theta_dot, np.linspace(-1.5, 1.5, 31), n_bisect=16)
+
+
+def test_bisection_interval_contains_zero_and_ends_are_classified(openloop, emp):
+    eng = openloop[3]
+    lo, hi = emp.interval.T
+    assert np.all(lo < 0) and np.all(hi > 0)
+    assert emp.open_ends[:, 0].all() and not emp.open_ends[:, 1].any()  # fast side: recovers to the grid edge
+    # inner ends recovered, (finite) outer ends failed, brackets narrowed to 0.1 / 2^16 rad/s
+    fin = np.isfinite(emp.outer)
+    for ends, want in ((emp.interval, True), (emp.outer, False)):
+        th = np.broadcast_to(emp.theta[:, None], ends.shape)[fin]
+        rows = np.stack([th, (emp.theta_dot_star[:, None] + ends)[fin]], 1)
+        assert np.all(evaluate(eng, rows).recovered == want)
+    assert np.all(np.abs(emp.outer - emp.interval)[fin] <= 0.1 / 2**16 + 1e-15)
+    assert np.all(emp.interval[:, 0] == -1.5)
+    # a dense-grid scan agrees with the bisected upper end at θ = 0
+    star = float(emp.theta_dot_star[0])
+    y = np.linspace(0, 1.5, 3001)
+    rows = np.stack([np.zeros_like(y), star + y], 1)
+    rec = evaluate(eng, rows).recovered
+    first_fail = y[np.argmin(rec)]
+    assert abs(first_fail - emp.interval[0, 1]) <= 1.5 / 3000 + 1e-9
+
+
+def test_soundness_flags_unsound_estimates(emp):
+    with pytest.warns(RuntimeWarning, match="UNSOUND"):
+        bad = soundness(emp, [[-1.0, 5.0], [-0.1, 0.1]])
+    assert not bad.sound and bad.violations and all(t == 0.0 for t, _ in bad.violations)
+    good = soundness(emp, 0.5 * emp.interval, warn=False)
+    assert good.sound and not good.violations
+    np.testing.assert_allclose(good.conservativeness, 0.5)
+
+
+# ------------------------------------------------------------------------------------ CLI
+def test_cli_json_keys_and_bad_input(capsys):
+    from rimless_jax.cli import main
+
+    assert main(["roa", "--controller", "dt", "--samples", "9", "--steps", "6", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"dt", "epsilon_roa", "paper_epsilon_roa"} <= set(out)
+    d = out["dt"]
+    assert d["theta"] == [0.0] and len(d["sos"]) == 1 and len(d["empirical"]) == 1
+    assert all(len(iv) == 2 for iv in d["sos"] + d["empirical"])
+    lo, hi = d["empirical"][0]
+    assert lo < 0 < hi
+    assert main(["roa", "--sections", "0", "--json"]) == 2
+    assert "--sections" in capsys.readouterr().err
+    assert main(["roa", "--samples", "2"]) == 2
