@@ -105,6 +105,17 @@ def build_parser() -> argparse.ArgumentParser:
     from rimless_jax.manipulator.cli import register as register_manipulator
 
     register_manipulator(sub)
+    from rimless_jax.analysis.cli import register as register_roa
+
+    register_roa(sub)
+    from rimless_jax.design.cli import register as register_design
+    from rimless_jax.gait.cli import register as register_optimal_torso
+
+    register_optimal_torso(sub)
+    register_design(sub)
+    from rimless_jax.control.cli import register as register_simulate
+
+    register_simulate(sub)
     from rimless_jax.experiments.cli import register as register_reproduce
 
     register_reproduce(sub)

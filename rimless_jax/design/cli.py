@@ -1,0 +1,90 @@
+"""``design`` subcommand: gradient-based mechanism design (paper Remark 1, and beyond).
+
+JSON keys: ``objective``, ``names``, ``optimum`` {name: value}, ``start``, ``value_before``,
+``value_after``, ``grid_best``, ``iterations``, ``projected_gradient``,
+``perturbation_ok``, ``best_perturbation_gain``, ``verified``, ``phi_min`` and, for ``impact``,
+``phi_range``/``worst_case``; for ``cot``, ``phi``/``speed``/``theta_dot``/``required_speed``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from rimless_jax.errors import RimlessError
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``design`` subcommand."""
+    p = subparsers.add_parser(
+        "design",
+        help="optimise link lengths (and other parameters) in a box: impact loss or cost of transport",
+        description="Projected-gradient (optax) mechanism design with exact gradients through the impact map "
+        "(--objective impact, Remark 1) or through the limit cycle (--objective cot at --speed).",
+    )
+    p.add_argument("--objective", choices=("impact", "cot"), default="impact")
+    p.add_argument("--names", default="l1,l2", help="comma-separated design variables (l1,l2,m1,m2,I1,I2)")
+    p.add_argument("--lower", default=None, help="comma-separated lower bounds (default 0.15,0.01 for l1,l2)")
+    p.add_argument("--upper", default=None, help="comma-separated upper bounds (default 0.40,0.15 for l1,l2)")
+    p.add_argument("--speed", type=float, default=0.3, help="required hip speed [m/s] for --objective cot")
+    p.add_argument("--phi-range-deg", default=None, help="a,b torso-angle range [deg] for --objective impact")
+    p.add_argument("--max-iter", type=int, default=500)
+    p.add_argument("--slope-deg", type=float, default=None, help="ground slope [deg], > 0 downhill (default 0)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a base parameter")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+    return p
+
+
+_DEFAULT_BOX = {"l1": (0.15, 0.40), "l2": (0.01, 0.15)}
+
+
+def _floats(text: str, what: str) -> list[float]:
+    try:
+        return [float(t) for t in text.split(",")]
+    except ValueError:
+        raise RimlessError(f"--{what} expects comma-separated numbers, got {text!r}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    from rimless_jax.cli import _params
+    from rimless_jax.design.mechanism import design_mechanism
+
+    params = _params(args)
+    names = tuple(n.strip() for n in args.names.split(",") if n.strip())
+    if args.lower is None or args.upper is None:
+        missing = [n for n in names if n not in _DEFAULT_BOX]
+        if missing:
+            raise RimlessError(f"give --lower and --upper: no default bounds for {', '.join(missing)}")
+    lower = _floats(args.lower, "lower") if args.lower else [_DEFAULT_BOX[n][0] for n in names]
+    upper = _floats(args.upper, "upper") if args.upper else [_DEFAULT_BOX[n][1] for n in names]
+    phi_range = None
+    if args.phi_range_deg:
+        r = _floats(args.phi_range_deg, "phi-range-deg")
+        if len(r) != 2:
+            raise RimlessError(f"--phi-range-deg expects two numbers a,b, got {args.phi_range_deg!r}")
+        phi_range = (math.radians(r[0]), math.radians(r[1]))
+    if args.max_iter < 1:
+        raise RimlessError(f"--max-iter must be >= 1, got {args.max_iter}")
+    res = design_mechanism(args.objective, names=names, lower=lower, upper=upper, params=params,
+                           phi_range=phi_range, speed=args.speed, max_iter=args.max_iter)
+    out = res.report()
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"Mechanism design, objective '{out['objective']}'")
+    for n in names:
+        print(f"  {n:>3s}: {out['start'][n]:.6f} -> {out['optimum'][n]:.6f}")
+    print(f"  objective: {out['value_before']:.8e} -> {out['value_after']:.8e} "
+          f"(best of the {5}^n check grid: {out['grid_best']:.8e})")
+    print(f"  iterations {out['iterations']}, projected-gradient norm {out['projected_gradient']:.2e}, "
+          f"perturbation check {'passed' if out['perturbation_ok'] else 'FAILED'}; verified: {out['verified']}")
+    if args.objective == "cot":
+        print(f"  gait: phi = {math.degrees(out['phi']):.4f} deg, speed {out['speed']:.6f} m/s, "
+              f"theta_dot* = {out['theta_dot']:.6f} rad/s")
+    else:
+        print(f"  worst case over the phi range: {out['worst_case']:.8e}")
+    return 0

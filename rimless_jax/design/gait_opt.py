@@ -1,0 +1,211 @@
+"""The torso angle that minimises the true cost of transport, and a box-constrained optimiser.
+
+Eq. (13) minimises a *proxy*, ‖I − Ξ₂(φ)‖², of the impact loss. The true cost of the gait
+is the motor's positive work per distance (``gait.energetics``):
+
+    CoT(φ) = W⁺(φ) / (m_t g d)       on the constant-φ limit cycle (closed form, exact).
+
+Problem solved here (1-D, over the torso angle at fixed slope and design):
+
+    minimise CoT(φ)   s.t.   φ_min(γ) + δ ≤ φ ≤ π/2 + γ,   speed(φ) ≥ v_req  (optional),
+
+δ = ``STALL_MARGIN_RAD``. The speed requirement is a constraint, not a penalty: the cycle
+speed is increasing in φ (Proposition 1; checked on a grid here), so {speed ≥ v_req} is the
+interval [φ_v, π/2 + γ] with speed(φ_v) = v_req (bisection on the closed form), and the
+whole feasible set is a box — projected gradient handles it exactly, with a KKT certificate
+(projected-gradient norm), where a penalty would only approximate the speed.
+
+Finding (Table 1, every slope in −2°…5°): CoT is increasing in φ on the whole walking range
+— the holding torque ≈ m2 g l2 sin(φ − γ) grows with φ and with it the work, and a faster
+gait also loses more at impact — so the CoT-optimal φ is always the *lowest admissible* one:
+the stall boundary φ_min (no speed requirement; the slowest gait) or φ_v (speed required).
+Eq. (13)'s φ* ≈ 16.476° instead minimises a speed- and gravity-free measure of how far the
+impact matrix is from the identity; it is interior and ignores the holding work.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from rimless_jax.errors import RimlessError
+from rimless_jax.gait.energetics import cycle_energetics, cycle_energetics_jit, cycle_speed
+from rimless_jax.gait.torso import STALL_MARGIN_RAD, impact_optimal_torso_angle, walking_boundary_fast
+from rimless_jax.model.params import WheelParams, as_array_params
+
+
+class BoxResult(eqx.Module):
+    x: np.ndarray
+    value: float
+    value_start: float
+    iterations: int
+    projected_gradient: float
+    """‖x − Π(x − ∇f(x))‖∞ in the unit-box coordinates (0 at a KKT point)."""
+    converged: bool
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled(fun: Callable):
+    """Jitted value-and-gradient of ``fun`` in unit-box coordinates, and the projected trial
+    step (cached per fun). The line search and grids reuse the value-and-gradient: one
+    compile per objective (compile time dominates on small machines; the gradient is cheap)."""
+
+    def f(z, lo, span, args):
+        return fun(lo + span * z, args)
+
+    @eqx.filter_jit
+    def trial(z, g, lr):
+        opt = optax.sgd(lr)
+        u, _ = opt.update(g, opt.init(z), z)
+        return optax.projections.projection_box(optax.apply_updates(z, u), 0.0, 1.0)
+
+    return eqx.filter_jit(jax.value_and_grad(f)), trial
+
+
+def value_and_grad_at(fun: Callable, x, args):
+    """(fun(x, args), ∇fun) through the optimiser's compiled function (no new compile)."""
+    x = jnp.atleast_1d(jnp.asarray(x, jnp.float64))
+    v, g = _compiled(fun)[0](x, jnp.zeros_like(x), jnp.ones_like(x), args)
+    return float(v), np.asarray(g)
+
+
+def projected_gradient_box(
+    fun: Callable, x0, lower, upper, args=None, *, tol: float = 1e-10, max_iter: int = 2000, lr0: float = 1.0
+) -> BoxResult:
+    """Minimise a smooth ``fun(x, args)`` over the box [lower, upper] by projected gradient (optax).
+
+    Works in unit-box coordinates z = (x − lower)/(upper − lower) so that all variables have
+    the same scale. Each step is an optax.sgd update followed by
+    ``optax.projections.projection_box`` onto [0, 1]ⁿ; the step size is found by Armijo
+    backtracking along the projection arc (f(z⁺) ≤ f(z) + 1e-4 ∇f·(z⁺ − z)) and doubled
+    after a success. Stops when the projected-gradient norm ‖z − Π(z − ∇f)‖∞ ≤ tol — the
+    first-order (KKT) condition on a box — or after ``max_iter`` steps. ``fun`` should be a
+    module-level function (its compiled form is cached) and ``args`` a pytree of arrays.
+    """
+    lo, hi = np.asarray(lower, float), np.asarray(upper, float)
+    if lo.shape != hi.shape or not np.all(np.isfinite(lo) & np.isfinite(hi) & (hi > lo)):
+        raise RimlessError(f"box bounds must be finite with lower < upper elementwise, got {lo.tolist()} and {hi.tolist()}")
+    vg, trial = _compiled(fun)
+    jlo, span = jnp.asarray(lo), jnp.asarray(hi - lo)
+    z = jnp.clip(jnp.asarray((np.asarray(x0, float) - lo) / (hi - lo)), 0.0, 1.0)
+    v, g = vg(z, jlo, span, args)
+    v_start, lr, k = float(v), lr0, 0
+    pgn = lambda z, g: float(jnp.max(jnp.abs(z - jnp.clip(z - g, 0.0, 1.0))))
+    for k in range(max_iter):
+        if pgn(z, g) <= tol:
+            break
+        while True:
+            zn = trial(z, g, jnp.asarray(lr))
+            vn, gn = vg(zn, jlo, span, args)
+            if float(vn) <= float(v) + 1e-4 * float(g @ (zn - z)) or lr < 1e-14:
+                break
+            lr *= 0.5
+        if lr < 1e-14:
+            break
+        z, v, g, lr = zn, vn, gn, lr * 2.0
+    pg = pgn(z, g)
+    return BoxResult(x=np.asarray(lo + (hi - lo) * np.asarray(z)), value=float(v), value_start=v_start,
+                     iterations=k, projected_gradient=pg, converged=pg <= max(tol, 1e-8))
+
+
+class GaitOptimum(eqx.Module):
+    """The CoT-optimal constant torso angle and how it compares with eq. (13)."""
+
+    phi: float
+    cost_of_transport: float
+    speed: float
+    theta_dot: float
+    lower: float
+    """Lower end of the feasible φ interval: max(φ_min + δ, φ_v)."""
+    upper: float
+    active: str
+    """'stall boundary', 'speed' or 'none' (interior optimum)."""
+    projected_gradient: float
+    iterations: int
+    phi_star: float
+    """Eq. (13)'s minimiser, for comparison."""
+    cost_of_transport_at_phi_star: float
+    speed_at_phi_star: float
+
+
+def _cot_objective(x, p):
+    return cycle_energetics(x[0], p).cost_of_transport
+
+
+_speed = eqx.filter_jit(cycle_speed)
+
+
+@eqx.filter_jit
+def _grid(phis, p):
+    e = jax.vmap(lambda ph: cycle_energetics(ph, p))(phis)
+    return e.cost_of_transport, e.speed
+
+
+def speed_lower_bound(params: WheelParams, speed: float, lo: float, hi: float, *, check: bool = True) -> float:
+    """φ_v on [lo, hi] with cycle speed(φ_v) = ``speed`` (bisection; speed increasing in φ).
+
+    ``check``: first verify on a 257-point grid that the speed is increasing (so that
+    {speed ≥ v} is the interval [φ_v, hi]); otherwise only the end points are evaluated.
+    """
+    p = as_array_params(params)
+    s = lambda ph: float(_speed(jnp.asarray(ph), p))
+    if check:
+        sv = np.asarray(_grid(jnp.linspace(lo, hi, 257), p)[1])
+        if not np.all(np.diff(sv) > 0):
+            raise RimlessError("cycle speed is not increasing in phi for these parameters; "
+                               "the speed constraint is not an interval")
+    else:
+        sv = np.array([s(lo), s(hi)])
+    if speed <= sv[0]:
+        return lo
+    if speed > sv[-1]:
+        raise RimlessError(
+            f"required speed {speed} m/s is not reachable: the fastest constant-torso gait on this slope walks at "
+            f"{sv[-1]:.4f} m/s (phi = pi/2 + slope); ask for less, or a downhill slope"
+        )
+    a, b = lo, hi
+    for _ in range(200):
+        m = 0.5 * (a + b)
+        a, b = (m, b) if s(m) < speed else (a, m)
+        if b - a < 1e-15:
+            break
+    return b
+
+
+def cot_optimal_torso_angle(params: WheelParams | None = None, *, speed: float | None = None) -> GaitOptimum:
+    """argmin of the cost of transport over walking torso angles (optionally speed ≥ ``speed`` m/s)."""
+    params = params if params is not None else WheelParams()
+    if speed is not None and not (math.isfinite(speed) and speed > 0):
+        raise RimlessError(f"required speed must be a positive number of m/s, got {speed!r}")
+    gam = float(params.slope)
+    phi_min = walking_boundary_fast(params)
+    lo = phi_min + STALL_MARGIN_RAD if phi_min > gam else gam + 1e-9
+    hi = gam + math.pi / 2 - 1e-9
+    active_lo = "stall boundary" if phi_min > gam else "slope (torso hanging down)"
+    if speed is not None:
+        phi_v = speed_lower_bound(params, speed, lo, hi)
+        if phi_v > lo:
+            lo, active_lo = phi_v, "speed"
+    p = as_array_params(params)
+    grid = np.linspace(lo, hi, 257)
+    start = grid[int(np.argmin(np.asarray(_grid(jnp.asarray(grid), p)[0])))]
+    res = projected_gradient_box(_cot_objective, [start], [lo], [hi], p)
+    phi = float(res.x[0])
+    active = active_lo if phi - lo < 1e-9 else ("upper" if hi - phi < 1e-9 else "none")
+    e = cycle_energetics_jit(phi, p)
+    ps = impact_optimal_torso_angle(params)
+    es = cycle_energetics_jit(ps, p)
+    return GaitOptimum(
+        phi=phi, cost_of_transport=float(e.cost_of_transport), speed=float(e.speed),
+        theta_dot=float(e.theta_dot), lower=lo, upper=hi, active=active,
+        projected_gradient=res.projected_gradient, iterations=res.iterations, phi_star=ps,
+        cost_of_transport_at_phi_star=float(es.cost_of_transport) if int(es.status) == 0 else float("nan"),
+        speed_at_phi_star=float(es.speed) if int(es.status) == 0 else float("nan"),
+    )

@@ -1,0 +1,279 @@
+"""Gradient-based mechanism design of the wheel (paper Remark 1, and beyond).
+
+Design variables: any subset of the continuous ``WheelParams`` fields (default l1, l2; m2,
+I2, ... allowed) inside a user box [lower, upper]. Two objectives, both differentiated
+exactly with ``jax.grad`` and minimised by projected gradient with optax
+(``design.gait_opt.projected_gradient_box``):
+
+(a) ``impact`` — Remark 1: make ‖I − Ξ₂(φ)‖²_F (eq. 13) uniformly small over a range of torso
+    angles [φ_a, φ_b]. "Uniformly" is taken in the mean-square sense,
+    J_a = (1/(φ_b − φ_a)) ∫ ‖I − Ξ₂(φ)‖² dφ (Gauss–Legendre, 32 nodes, exact for this
+    smooth integrand to round-off); the worst case over the range is reported too. The
+    gradient goes through the impact map (3) only.
+
+(b) ``cot`` — the cost of transport of the constant-torso gait at a required speed v:
+    J_b = CoT(φ_v(p), p) with speed(φ_v, p) = v on the closed-form limit cycle. Because the
+    cycle speed is increasing in φ and CoT is too (``gait_opt``), this is also the CoT-optimal
+    gait of design p at speed ≥ v. φ_v is located by bisection and then differentiated by the
+    implicit function theorem, dφ_v/dp = −(∂s/∂p)/(∂s/∂φ): one Newton correction
+    φ_v = φ̂ − (s(φ̂, p) − v)/∂s/∂φ with φ̂ and ∂s/∂φ held fixed has the exact value and the
+    exact first derivative (gradients through the limit cycle, never through iterations).
+    Designs with no gait at speed v get J = +inf, which the line search rejects.
+
+Each optimum is verified: projected-gradient norm ≈ 0 (KKT on the box) and no ±δ
+perturbation of any variable (inside the box) is better.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rimless_jax.design.gait_opt import projected_gradient_box, speed_lower_bound, value_and_grad_at
+from rimless_jax.errors import RimlessError
+from rimless_jax.gait.energetics import cycle_energetics, cycle_energetics_jit, cycle_speed
+from rimless_jax.gait.torso import STALL_MARGIN_RAD, boundary_traced, walking_boundary_fast
+from rimless_jax.model.impact import impact_objective
+from rimless_jax.model.params import WheelParams, as_array_params, with_fields
+
+DESIGNABLE = ("l1", "l2", "m1", "m2", "I1", "I2")
+_GLX, _GLW = np.polynomial.legendre.leggauss(32)
+
+
+class MechanismResult(eqx.Module):
+    objective: str
+    names: tuple[str, ...]
+    x: np.ndarray
+    x_start: np.ndarray
+    value: float
+    value_start: float
+    iterations: int
+    projected_gradient: float
+    perturbation_ok: bool
+    """No ±δ move of any single variable (inside the box) lowers the objective, and the
+    optimum is no worse than the best point of the 5ⁿ start grid."""
+    best_perturbation_gain: float
+    """max over ±δ moves of (J(x) − J(x ± δ e_i)); ≤ 0 (up to round-off) at an optimum."""
+    extra: dict
+    """Objective-specific numbers (worst-case impact objective, φ_v, speed, ...)."""
+
+    @property
+    def verified(self) -> bool:
+        return bool(self.perturbation_ok and self.projected_gradient <= 1e-6)
+
+    def report(self) -> dict:
+        return {
+            "objective": self.objective,
+            "names": list(self.names),
+            "optimum": dict(zip(self.names, map(float, self.x))),
+            "start": dict(zip(self.names, map(float, self.x_start))),
+            "value_before": self.value_start,
+            "value_after": self.value,
+            "iterations": self.iterations,
+            "projected_gradient": self.projected_gradient,
+            "perturbation_ok": self.perturbation_ok,
+            "best_perturbation_gain": self.best_perturbation_gain,
+            "verified": self.verified,
+            **{k: v for k, v in self.extra.items()},
+        }
+
+
+def _set(p: WheelParams, names, x) -> WheelParams:
+    return eqx.tree_at(lambda t: tuple(getattr(t, n) for n in names), p, tuple(x[i] for i in range(len(names))))
+
+
+# --- (a) impact objective, mean over a torso-angle range -------------------------------------
+
+
+def _impact_mean(x, args):
+    p, names, lo, hi = args
+    q = _set(p, names, x)
+    ph = 0.5 * (hi - lo) * jnp.asarray(_GLX) + 0.5 * (hi + lo)
+    return 0.5 * jnp.sum(jnp.asarray(_GLW) * jax.vmap(lambda f: impact_objective(f, q))(ph))
+
+
+# --- (b) cost of transport at a required speed -------------------------------------------------
+
+
+def _phi_at_speed(p: WheelParams, v):
+    """φ_v with cycle speed(φ_v) = v on [φ_min + δ, π/2 + γ]; (φ_v, feasible). IFT-differentiable."""
+    sg = jax.lax.stop_gradient
+    ps = jax.tree_util.tree_map(sg, p)
+    speed = cycle_speed
+    phi_min, never = boundary_traced(ps)
+    lo = jnp.where(phi_min > ps.slope, phi_min + STALL_MARGIN_RAD, ps.slope + 1e-9)
+    hi = ps.slope + 0.5 * jnp.pi - 1e-9
+    s_lo, s_hi = speed(lo, ps), speed(hi, ps)
+
+    def body(_, ab):
+        a, b = ab
+        m = 0.5 * (a + b)
+        fast = speed(m, ps) >= v
+        return jnp.where(fast, a, m), jnp.where(fast, m, b)
+
+    _, b = jax.lax.fori_loop(0, 60, body, (lo, hi))
+    b = jnp.where(s_lo >= v, lo, b)  # the slowest gait is already fast enough: φ = lower bound
+    dsdphi = sg(jax.grad(speed)(b, ps))
+    corr = jnp.where(s_lo >= v, 0.0, (speed(b, p) - v) / dsdphi)  # IFT step (value unchanged)
+    feasible = ~never & (s_hi >= v)
+    return b - corr, feasible
+
+
+def _cot_at_speed(x, args):
+    p, names, v = args
+    q = _set(p, names, x)
+    phi, ok = _phi_at_speed(q, v)
+    cot = cycle_energetics(phi, q).cost_of_transport
+    return jnp.where(ok, cot, jnp.inf)
+
+
+def _value(fun):
+    """x, args ↦ fun(x, args) through the optimiser's compiled value-and-gradient."""
+    return lambda x, args: value_and_grad_at(fun, x, args)[0]
+
+
+_impact_mean_jit = _value(_impact_mean)
+_cot_at_speed_jit = _value(_cot_at_speed)
+
+
+# --- driver ------------------------------------------------------------------------------------
+
+
+def _check_box(names, lower, upper, base: WheelParams):
+    names = tuple(names)
+    if not names:
+        raise RimlessError("give at least one design variable")
+    for n in names:
+        if n not in DESIGNABLE:
+            raise RimlessError(f"design variable {n!r} is not one of {', '.join(DESIGNABLE)}")
+    if len(set(names)) != len(names):
+        raise RimlessError(f"design variables repeat: {names}")
+    lo, hi = np.asarray(lower, float).ravel(), np.asarray(upper, float).ravel()
+    if lo.size != len(names) or hi.size != len(names):
+        raise RimlessError(f"need one lower and one upper bound per design variable ({len(names)}), got {lo.size} and {hi.size}")
+    for n, a, b in zip(names, lo, hi):
+        if not (math.isfinite(a) and math.isfinite(b)) or not a < b:
+            raise RimlessError(f"bounds for {n} must be finite with lower < upper, got [{a}, {b}]")
+        strict = n in ("l1", "m1")
+        if a < 0 or (strict and a <= 0):
+            raise RimlessError(f"lower bound for {n} must be {'> 0' if strict else '>= 0'}, got {a}")
+    return names, lo, hi
+
+
+def _verify(fun, args, x, lo, hi, value, rel_delta):
+    """Try x ± δ e_i (δ = rel_delta · box width, clipped to the box); return (ok, best gain)."""
+    best = -np.inf
+    for i in range(x.size):
+        for s in (-1.0, 1.0):
+            y = x.copy()
+            y[i] = np.clip(y[i] + s * rel_delta * (hi[i] - lo[i]), lo[i], hi[i])
+            if y[i] == x[i]:
+                continue
+            best = max(best, value - float(fun(jnp.asarray(y), args)))
+    tol = 1e-12 * max(1.0, abs(value))
+    return bool(best <= tol), float(best)
+
+
+def design_mechanism(
+    objective: str = "impact",
+    *,
+    names=("l1", "l2"),
+    lower=(0.15, 0.01),
+    upper=(0.40, 0.15),
+    params: WheelParams | None = None,
+    phi_range: tuple[float, float] | None = None,
+    speed: float = 0.3,
+    max_iter: int = 500,
+    rel_delta: float = 1e-3,
+) -> MechanismResult:
+    """Optimise the design variables ``names`` in the box [lower, upper] (see module doc).
+
+    ``objective='impact'``: mean of eq. (13) over ``phi_range`` (rad; default φ* ± 5°, i.e.
+    [11.476°, 21.476°] + γ). ``objective='cot'``: CoT of the gait at ``speed`` m/s.
+    Start: ``params`` (default Table 1) clipped into the box (``value_before`` is the
+    objective there); the best point of a 5ⁿ grid over the box is the global check — if the
+    local optimum is worse, the descent is restarted from that grid point. Raises :class:`RimlessError`
+    for bad bounds, an unreachable speed, or an optimum with no walking gait.
+    """
+    base = params if params is not None else WheelParams()
+    names, lo, hi = _check_box(names, lower, upper, base)
+    p = as_array_params(base)
+    x0 = np.clip(np.array([float(getattr(base, n)) for n in names]), lo, hi)
+    gam = float(base.slope)
+    if objective == "impact":
+        a, b = phi_range if phi_range is not None else (gam + math.radians(16.476 - 5), gam + math.radians(16.476 + 5))
+        if not (gam <= a < b <= gam + math.pi / 2):
+            raise RimlessError(f"phi_range must satisfy slope <= a < b <= pi/2 + slope, got ({a}, {b})")
+        args = (p, names, jnp.asarray(a), jnp.asarray(b))
+        fun, jfun = _impact_mean, _impact_mean_jit
+    elif objective == "cot":
+        if not (math.isfinite(speed) and speed > 0):
+            raise RimlessError(f"required speed must be a positive number of m/s, got {speed!r}")
+        args = (p, names, jnp.asarray(speed))
+        fun, jfun = _cot_at_speed, _cot_at_speed_jit
+    else:
+        raise RimlessError(f"objective must be 'impact' or 'cot', got {objective!r}")
+    grid_pt, grid_best = _grid_start(jfun, args, lo, hi, x0, objective, speed)
+    # descend from the user's design (if it walks at the speed); the grid is the global check
+    start = x0 if math.isfinite(float(jfun(jnp.asarray(x0), args))) else grid_pt
+    res = projected_gradient_box(fun, start, lo, hi, args, max_iter=max_iter, tol=1e-10)
+    if res.value > grid_best + 1e-12 * max(1.0, abs(grid_best)):  # a better basin exists: restart there
+        res2 = projected_gradient_box(fun, grid_pt, lo, hi, args, max_iter=max_iter, tol=1e-10)
+        if res2.value < res.value:
+            res = eqx.tree_at(lambda r: (r.value_start, r.iterations), res2,
+                              (res.value_start, res.iterations + res2.iterations))
+    ok, gain = _verify(jfun, args, res.x, lo, hi, res.value, rel_delta)
+    ok = ok and res.value <= grid_best + 1e-12 * max(1.0, abs(grid_best))
+    q = with_fields(base, **dict(zip(names, map(float, res.x))))
+    extra = _extra(objective, q, args, res.x)
+    extra["grid_best"] = grid_best
+    return MechanismResult(objective=objective, names=names, x=res.x, x_start=start, value=res.value,
+                           value_start=res.value_start, iterations=res.iterations,
+                           projected_gradient=res.projected_gradient, perturbation_ok=ok,
+                           best_perturbation_gain=gain, extra=extra)
+
+
+_GRID_PER_AXIS = 5
+
+
+def _grid_start(jfun, args, lo, hi, x0, objective, speed):
+    """Best of a 5ⁿ grid over the box and the (clipped) base design: a global start for the
+    local projected-gradient method (the objectives have several box-corner local minima)."""
+    axes = [np.linspace(a, b, _GRID_PER_AXIS) for a, b in zip(lo, hi)]
+    pts = np.concatenate([x0[None], np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, lo.size)])
+    vals = np.array([float(jfun(jnp.asarray(x), args)) for x in pts])
+    if not np.any(np.isfinite(vals)):
+        why = f"walks at the required speed {speed} m/s" if objective == "cot" else "gives a finite objective"
+        raise RimlessError(f"no design in the box {why} ({_GRID_PER_AXIS}^n grid searched); widen the bounds"
+                           + (" or ask for a lower speed" if objective == "cot" else ""))
+    k = int(np.nanargmin(np.where(np.isfinite(vals), vals, np.nan)))
+    return pts[k], float(vals[k])
+
+
+def _extra(objective, q: WheelParams, args, x) -> dict:
+    try:
+        phi_min = walking_boundary_fast(q)
+    except RimlessError as e:
+        raise RimlessError(f"the optimal design {dict(zip(args[1], map(float, x)))} has no walking gait: {e}") from None
+    out = {"phi_min": phi_min}
+    if objective == "impact":
+        a, b = float(args[2]), float(args[3])
+        ph = jnp.linspace(a, b, 2001)
+        f = jax.vmap(lambda t: impact_objective(t, as_array_params(q)))(ph)
+        out.update(phi_range=[a, b], worst_case=float(jnp.max(f)))
+        if not phi_min < b:
+            raise RimlessError(
+                f"the optimal design has no walking gait in phi_range: phi_min = {phi_min:.6f} rad >= {b:.6f}; "
+                "narrow the bounds (e.g. a longer torso l2) or move phi_range up"
+            )
+    else:
+        lo = phi_min + STALL_MARGIN_RAD if phi_min > float(q.slope) else float(q.slope) + 1e-9
+        phi = speed_lower_bound(q, float(args[2]), lo, float(q.slope) + 0.5 * math.pi - 1e-9, check=False)
+        e = cycle_energetics_jit(phi, q)
+        out.update(phi=float(phi), speed=float(e.speed), theta_dot=float(e.theta_dot),
+                   required_speed=float(args[2]))
+    return out

@@ -1,0 +1,33 @@
+"""Gait layer: the energy-optimal nominal gait of paper §3.5 (eq. 13), energetics, slope sweeps."""
+
+from rimless_jax.gait.energetics import (
+    QUANTITIES,
+    StepEnergetics,
+    cycle_energetics,
+    cycle_energetics_jit,
+    cycle_gradient,
+    cycle_quantities,
+    cycle_speed,
+    exact_cycle_ift,
+    step_energetics,
+    step_energetics_jit,
+)
+from rimless_jax.gait.sweep import paper_pair_analysis, slope_for_boundary, slope_for_theta_dot, slope_sweep
+from rimless_jax.gait.torso import (
+    STALL_MARGIN_RAD,
+    NominalGait,
+    boundary_traced,
+    constrained_impact_optimum,
+    count_local_minima,
+    impact_optimal_torso_angle,
+    nominal_gait,
+    walking_boundary_fast,
+)
+
+__all__ = [
+    "QUANTITIES", "STALL_MARGIN_RAD", "NominalGait", "StepEnergetics", "boundary_traced",
+    "constrained_impact_optimum", "count_local_minima", "cycle_energetics", "cycle_energetics_jit", "cycle_gradient",
+    "cycle_quantities", "cycle_speed", "exact_cycle_ift", "impact_optimal_torso_angle", "nominal_gait",
+    "paper_pair_analysis", "slope_for_boundary", "slope_for_theta_dot", "slope_sweep",
+    "step_energetics", "step_energetics_jit", "walking_boundary_fast",
+]

@@ -1,0 +1,341 @@
+"""True per-step energetics of a constant-torso-angle gait (reduced model, eq. 2 and 4).
+
+With the torso held at φ (φ̇ = φ̈ = 0) the motor torque is the holding torque
+u(θ, θ̇) of eq. (1)'s second row (``model.holding_torque``) and its mechanical power is
+q̇ᵀBu = u (φ̇ − θ̇) = −u θ̇. Walking left to right θ̇ < 0 on the whole step, so
+dt = dθ/θ̇ turns time integrals into θ-integrals along the first integral
+π² = (m̃θ̇)² = π0² − 2 (W(θ) − W(θ0)) (``reduced_first_integral_potential``):
+
+    swing motor work      W_sw  = ∫_{−α}^{0} u_pre dθ + ∫_{0}^{α} u_post dθ,
+    positive swing work   W_sw⁺ = same with max(u, 0)      (power u|θ̇| > 0 ⇔ u > 0).
+
+Both are Gauss–Legendre quadratures in θ of smooth functions — exact to round-off and
+differentiable — except for the kink of max(·, 0). For W_sw⁺ each half-step is cut into
+``_PANELS`` panels; in a panel whose end values of u differ in sign the zero is found by
+bisection and only the part with u > 0 is integrated, so every quadrature sees a smooth
+integrand. The zero is held fixed under differentiation (``stop_gradient``): by Leibniz'
+rule its derivative multiplies max(u, 0) = 0 there, so the gradient is exact. (Assumes at
+most one sign change of u per panel of width α/``_PANELS``; u is slowly varying.)
+
+Impact (eq. 4). The reduced map keeps φ̇ = 0 through heel-strike, which takes an impulsive
+motor torque U. The torso's angular momentum about the hip, p_φ = ∂L/∂φ̇ =
+−m2 l1 l2 cos(θ − φ) θ̇ + (I2 + m2 l2²) φ̇, changes only through U (the ground impulse acts
+on the wheel and the hip reaction has no moment about the hip), so
+
+    U = p_φ⁺ − p_φ⁻ = −m2 l1 l2 (cos(α − φ) θ̇⁺ − cos(α + φ) θ̇⁻).
+
+Its work depends on how the impulses unfold inside the impact; we take the rigid-impact
+convention that all impulses grow in proportion (velocities change linearly with the
+accumulated impulse), which gives Kelvin's midpoint rule for the motor's relative speed
+ω = φ̇ − θ̇:  W_imp = U (ω⁻ + ω⁺)/2 = −U (θ̇⁻ + θ̇⁺)/2. The kinetic energy lost at impact,
+ΔK = K⁻ − K⁺, is then split as ΔK = D_ground − W_imp (D_ground ≥ 0: plastic foot contact).
+
+Energy balance over one cycle (K returns to itself): W_sw + W_grav = ΔK, with gravity work
+W_grav = m_t g d sin γ per step (the robot descends d sin γ, d = 2 l1 sin α); equivalently
+W_sw + W_imp + W_grav = D_ground. Tested.
+
+Step period: ∫ m̃/|π| dθ per half-step, by Gauss–Legendre after the substitution
+θ = θ_apex + δ sinh t that removes the near-singularity at the apex close to the stall
+boundary (``_swing_time``; plain GL is 2 % off there).
+
+Cost of transport (dimensionless): the motor's positive work per step,
+W⁺ = W_sw⁺ + max(W_imp, 0), over m_t g d (the motor cannot recover energy: negative work is
+not credited).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rimless_jax.model.dynamics import holding_torque, reduced_mass
+from rimless_jax.model.dynamics import reduced_first_integral_potential as W
+from rimless_jax.model.impact import xi_reduced
+from rimless_jax.model.params import WheelParams
+from rimless_jax.poincare.exact import exact_limit_cycle, exact_poincare_map
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(96)
+_PX, _PW = np.polynomial.legendre.leggauss(24)
+_PANELS = 8
+_BISECT = 54
+
+
+class StepEnergetics(eqx.Module):
+    """Energetics of one step from the section θ = 0 (on a cycle: per step of the gait)."""
+
+    theta_dot: jax.Array
+    """θ̇ at the section θ = 0 at the step's start [rad/s]."""
+    theta_dot_end: jax.Array
+    """θ̇ at the next section [rad/s] (= theta_dot on a cycle)."""
+    period: jax.Array
+    """Step duration [s]."""
+    step_length: jax.Array
+    """Hip travel per step along the ground, d = 2 l1 sin α [m]."""
+    speed: jax.Array
+    """Average hip speed along the ground, d/period [m/s]."""
+    energy_lost: jax.Array
+    """Kinetic energy lost at impact, K⁻ − K⁺ [J]."""
+    impulse: jax.Array
+    """Impulsive motor torque U that holds φ̇ = 0 through impact [N m s]."""
+    motor_work_impact: jax.Array
+    """Work of U, Kelvin's midpoint rule −U(θ̇⁻ + θ̇⁺)/2 [J]."""
+    ground_dissipation: jax.Array
+    """Energy absorbed by the foot collision, energy_lost + motor_work_impact [J]."""
+    motor_work_swing: jax.Array
+    """Net motor work over the swing ∫ −uθ̇ dt [J]."""
+    motor_positive_work_swing: jax.Array
+    """Positive motor work over the swing ∫ max(−uθ̇, 0) dt [J]."""
+    motor_positive_work: jax.Array
+    """Positive motor work per step, swing + max(impact, 0) [J]."""
+    gravity_work: jax.Array
+    """Work of gravity per step, m_t g d sin γ [J]."""
+    cost_of_transport: jax.Array
+    """motor_positive_work / (m_t g d) (dimensionless)."""
+    balance_residual: jax.Array
+    """W_sw + W_grav − ΔK − (K_end − K_start): zero up to round-off [J]."""
+    status: jax.Array
+    """Status of the step (WALKING = 0) from the closed-form map."""
+
+
+def _theta_dot_along(th, pi2_0, th0, phi, p):
+    """θ̇(θ) < 0 on a half-step from the first integral (π² clipped at 0 at a stall)."""
+    pi2 = pi2_0 - 2 * (W(th, phi, p) - W(th0, phi, p))
+    return -jnp.sqrt(jnp.maximum(pi2, 0.0)) / reduced_mass(th, phi, p)
+
+
+def _torque(th, pi2_0, th0, phi, p):
+    x = jnp.stack([th, _theta_dot_along(th, pi2_0, th0, phi, p)])
+    return holding_torque(x, phi, p)
+
+
+def _swing_time(pi2_0, th0, lo, hi, phi, p):
+    """∫_lo^hi m̃/|π| dθ, with θ = θ_c + δ sinh(t) around the apex θ_c (clipped to [lo, hi]).
+
+    Near the stall boundary π² ≈ π²(θ_c) + ½ (π²)''(θ_c) (θ − θ_c)² nearly vanishes at the apex
+    and m̃/|π| has a near-log singularity that plain Gauss–Legendre resolves badly (2 % error
+    in the period at a margin of 3e-6). With δ = √(π²(θ_c)/κ), κ = −½(π²)'' = W''(θ_c)·(−1)
+    the map makes dθ/|π| ≈ dt/√κ smooth, so GL in t is accurate again; far from the boundary
+    δ is large and the map is nearly linear.
+    """
+    from rimless_jax.poincare.exact import apex_angle
+
+    pi2 = lambda th: pi2_0 - 2 * (W(th, phi, p) - W(th0, phi, p))
+    th_c = jnp.clip(apex_angle(phi, p), lo, hi)
+    kappa = jnp.maximum(-jax.grad(jax.grad(lambda t: W(t, phi, p)))(th_c), 1e-12 * (1 + jnp.abs(pi2(th_c))))
+    delta = jnp.sqrt(jnp.maximum(pi2(th_c), 1e-300) / kappa)
+    ta, tb = jnp.arcsinh((lo - th_c) / delta), jnp.arcsinh((hi - th_c) / delta)
+    t = 0.5 * (tb - ta) * jnp.asarray(_GL_X) + 0.5 * (tb + ta)
+    th = th_c + delta * jnp.sinh(t)
+    integrand = reduced_mass(th, phi, p) * delta * jnp.cosh(t) / jnp.sqrt(jnp.maximum(pi2(th), 1e-300))
+    return 0.5 * (tb - ta) * jnp.sum(jnp.asarray(_GL_W) * integrand)
+
+
+def _gl(f, lo, hi, x=_GL_X, w=_GL_W):
+    th = 0.5 * (hi - lo) * jnp.asarray(x) + 0.5 * (hi + lo)
+    return 0.5 * (hi - lo) * jnp.sum(jnp.asarray(w) * jax.vmap(f)(th))
+
+
+def _positive_part_integral(f, f_nograd, lo, hi):
+    """∫_lo^hi max(f, 0) dθ, splitting panels at the sign change of f (see module doc).
+
+    ``f_nograd`` is f with its closed-over parameters behind ``stop_gradient``: the zero is
+    located on it, so no tangent ever enters the bisection loop (cheap to compile).
+    """
+    edges = jnp.linspace(0.0, 1.0, _PANELS + 1)
+    a_s, b_s = lo + (hi - lo) * edges[:-1], lo + (hi - lo) * edges[1:]
+
+    def panel(a, b):
+        a, b = jax.lax.stop_gradient(a), jax.lax.stop_gradient(b)
+        fa, fb = f_nograd(a), f_nograd(b)
+
+        def bis(_, ab):
+            l, r = ab
+            m = 0.5 * (l + r)
+            same = jnp.sign(f_nograd(m)) == jnp.sign(fa)
+            return jnp.where(same, m, l), jnp.where(same, r, m)
+
+        l, r = jax.lax.fori_loop(0, _BISECT, bis, (a, b))
+        root = 0.5 * (l + r)
+        change = fa * fb < 0
+        # integrate over the sub-interval where f > 0 (whole panel if no sign change)
+        lo_ = jnp.where(change & (fa < 0), root, a)
+        hi_ = jnp.where(change & (fa > 0), root, b)
+        val = _gl(lambda t: jnp.maximum(f(t), 0.0), lo_, hi_, _PX, _PW)
+        return jnp.where(change | ((fa > 0) | (fb > 0)), val, 0.0)
+
+    return jnp.sum(jax.vmap(panel)(a_s, b_s))
+
+
+def step_energetics(theta_dot, phi, params: WheelParams) -> StepEnergetics:
+    """Energetics of one constant-φ step from θ̇ = ``theta_dot`` < 0 at θ = 0 (closed form + GL).
+
+    Differentiable in ``theta_dot``, ``phi`` and every parameter; pass θ̇* of a limit
+    cycle (``exact_limit_cycle`` or ``solve_limit_cycle``, whose IFT gradients then flow
+    through) for per-step-of-the-gait numbers.
+    """
+    p = params
+    a = p.alpha
+    step = exact_poincare_map(theta_dot, phi, p)
+    m0, mp = reduced_mass(0.0, phi, p), reduced_mass(a, phi, p)
+    pi2_0 = (m0 * theta_dot) ** 2
+    thm = step.theta_dot_pre
+    thp = xi_reduced(phi, p) * thm
+    pi2_p = (mp * thp) ** 2
+    u_pre = lambda th: _torque(th, pi2_0, 0.0, phi, p)
+    u_post = lambda th: _torque(th, pi2_p, a, phi, p)
+    w_sw = _gl(u_pre, -a, 0.0) + _gl(u_post, 0.0, a)
+    period = _swing_time(pi2_0, 0.0, -a, 0.0, phi, p) + _swing_time(pi2_p, a, 0.0, a, phi, p)
+    sg = jax.lax.stop_gradient
+    u_pre_ng = lambda th: _torque(th, sg(pi2_0), 0.0, sg(phi), jax.tree_util.tree_map(sg, p))
+    u_post_ng = lambda th: _torque(th, sg(pi2_p), a, sg(phi), jax.tree_util.tree_map(sg, p))
+    w_sw_pos = _positive_part_integral(u_pre, u_pre_ng, -a, 0.0) + _positive_part_integral(u_post, u_post_ng, 0.0, a)
+
+    M11 = p.I1 + p.m_total * p.l1**2  # K = ½ M11 θ̇² with the torso locked (φ̇ = 0)
+    e_lost = 0.5 * M11 * (thm**2 - thp**2)
+    b = p.m2 * p.l1 * p.l2
+    U = -b * (jnp.cos(a - phi) * thp - jnp.cos(a + phi) * thm)
+    w_imp = -U * (thm + thp) / 2
+    d = 2 * p.l1 * jnp.sin(a)
+    w_grav = p.m_total * p.g * d * jnp.sin(p.slope)
+    w_pos = w_sw_pos + jnp.maximum(w_imp, 0.0)
+    dK = 0.5 * M11 * (step.theta_dot_next**2 - theta_dot**2)
+    return StepEnergetics(
+        theta_dot=jnp.asarray(theta_dot),
+        theta_dot_end=step.theta_dot_next,
+        period=period,
+        step_length=d,
+        speed=d / period,
+        energy_lost=e_lost,
+        impulse=U,
+        motor_work_impact=w_imp,
+        ground_dissipation=e_lost + w_imp,
+        motor_work_swing=w_sw,
+        motor_positive_work_swing=w_sw_pos,
+        motor_positive_work=w_pos,
+        gravity_work=w_grav,
+        cost_of_transport=w_pos / (p.m_total * p.g * d),
+        balance_residual=w_sw + w_grav - e_lost - dK,
+        status=step.status,
+    )
+
+
+def cycle_energetics(phi, params: WheelParams) -> StepEnergetics:
+    """Per-step energetics on the constant-φ limit cycle, all in closed form.
+
+    θ̇* comes from ``exact_limit_cycle`` (the fixed point solved analytically), so
+    ``jax.grad`` of any field is the exact derivative of the limit-cycle quantity — an
+    independent path to the IFT gradient of ``solve_limit_cycle``. Where no gait exists θ̇*
+    is 0 and ``status`` is STALL.
+    """
+    return step_energetics(exact_limit_cycle(phi, params).theta_dot, phi, params)
+
+
+def cycle_speed(phi, params: WheelParams):
+    """Average hip speed d/T of the constant-φ cycle (closed form; lean: no energetics)."""
+    p, a = params, params.alpha
+    thd = exact_limit_cycle(phi, p).theta_dot
+    pi2_0 = (reduced_mass(0.0, phi, p) * thd) ** 2
+    pi2_m = pi2_0 - 2 * (W(-a, phi, p) - W(0.0, phi, p))
+    thp = xi_reduced(phi, p) * (-jnp.sqrt(jnp.maximum(pi2_m, 0.0)) / reduced_mass(-a, phi, p))
+    pi2_p = (reduced_mass(a, phi, p) * thp) ** 2
+    T = _swing_time(pi2_0, 0.0, -a, 0.0, phi, p) + _swing_time(pi2_p, a, 0.0, a, phi, p)
+    return 2 * p.l1 * jnp.sin(a) / T
+
+
+def exact_cycle_ift(phi, params: WheelParams):
+    """θ̇* by the implicit function theorem on the closed-form map (for cross-checks).
+
+    Returns θ̇* with a custom derivative dθ̇*/dz = ∂P/∂z / (1 − ∂P/∂θ̇) at the fixed point,
+    z = (φ, params): the IFT applied to the exact Poincaré map instead of the integrated one.
+    """
+    return _ift_theta_dot(phi, params)
+
+
+@jax.custom_vjp
+def _ift_theta_dot(phi, params):
+    return jax.lax.stop_gradient(exact_limit_cycle(phi, params).theta_dot)
+
+
+def _ift_fwd(phi, params):
+    y = _ift_theta_dot(phi, params)
+    return y, (y, phi, params)
+
+
+def _ift_bwd(res, g):
+    y, phi, params = res
+    P = lambda yy, ph, pp: exact_poincare_map(yy, ph, pp).theta_dot_next
+    dPdy = jax.grad(P, argnums=0)(y, phi, params)
+    w = g / (1.0 - dPdy)
+    _, vjp = jax.vjp(lambda ph, pp: P(y, ph, pp), phi, params)
+    return vjp(w)
+
+
+_ift_theta_dot.defvjp(_ift_fwd, _ift_bwd)
+
+
+def cycle_energetics_jit(phi, params: WheelParams) -> StepEnergetics:
+    """``cycle_energetics`` through one cached jit (use from Python: eager dispatch is ~20 s)."""
+    from rimless_jax.model.params import as_array_params
+
+    return _cycle_energetics_jit(jnp.asarray(phi, jnp.float64), as_array_params(params))
+
+
+def step_energetics_jit(theta_dot, phi, params: WheelParams) -> StepEnergetics:
+    """``step_energetics`` through one cached jit."""
+    from rimless_jax.model.params import as_array_params
+
+    return _step_energetics_jit(jnp.asarray(theta_dot, jnp.float64), jnp.asarray(phi, jnp.float64),
+                                as_array_params(params))
+
+
+_cycle_energetics_jit = eqx.filter_jit(cycle_energetics)
+_step_energetics_jit = eqx.filter_jit(step_energetics)
+
+
+QUANTITIES = ("theta_dot", "period", "speed", "cost_of_transport")
+"""Limit-cycle quantities that ``cycle_quantities`` returns, in order."""
+
+
+def cycle_quantities(phi, params: WheelParams, *, integrated: bool = False) -> jax.Array:
+    """[θ̇*, period, speed, cost of transport] of the constant-φ cycle, differentiable.
+
+    ``integrated=False``: closed-form cycle (exact fixed point; gradients are exact).
+    ``integrated=True``: Newton on the integrated Poincaré map (``solve_limit_cycle``, guess
+    from the closed form); reverse-mode gradients by its implicit-function-theorem VJP at the
+    fixed point, never through the Newton iterations. Both paths agree to ~1e-8 (tests).
+    """
+    if not integrated:
+        e = cycle_energetics(phi, params)
+        return jnp.stack([e.theta_dot, e.period, e.speed, e.cost_of_transport])
+    from rimless_jax.poincare.cycles import solve_limit_cycle
+    from rimless_jax.simulate.systems import reduced_system
+
+    guess = jax.lax.stop_gradient(exact_limit_cycle(phi, params).theta_dot)
+    cyc = solve_limit_cycle(reduced_system(phi, params), guess)
+    e = step_energetics(cyc.theta_dot, phi, params)
+    return jnp.stack([cyc.theta_dot, cyc.period, cyc.speed, e.cost_of_transport])
+
+
+def _weighted(phi, params, w, integrated):
+    return w @ cycle_quantities(phi, params, integrated=integrated)
+
+
+_grad_weighted = eqx.filter_jit(jax.grad(_weighted, argnums=(0, 1)))
+
+
+def cycle_gradient(phi, params: WheelParams, quantity: str, *, integrated: bool = False):
+    """d(quantity)/dφ and d(quantity)/d(params) (a WheelParams of partials) on the cycle.
+
+    ``quantity`` is one of ``QUANTITIES``. One jit serves all quantities and parameter
+    values (the quantity is picked by a weight vector; pass array parameters).
+    """
+    if quantity not in QUANTITIES:
+        from rimless_jax.errors import RimlessError
+
+        raise RimlessError(f"quantity must be one of {', '.join(QUANTITIES)}, got {quantity!r}")
+    from rimless_jax.model.params import as_array_params
+
+    w = jnp.zeros(len(QUANTITIES)).at[QUANTITIES.index(quantity)].set(1.0)
+    return _grad_weighted(jnp.asarray(phi, jnp.float64), as_array_params(params), w, integrated)

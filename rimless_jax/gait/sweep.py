@@ -1,0 +1,143 @@
+"""Slope sweeps of the nominal gait, and the paper's (φ0, θ̇*) pair.
+
+Everything here is vectorised over the slope γ with ``jax.vmap`` and uses only exact
+pieces: eq. (13) is minimised per slope (its minimiser φ* does not depend on γ at all — Ξ
+has no γ in it — as long as it lies in the interval), the walking boundary φ_min(γ) is a
+bisection on the closed-form stall margin, θ̇* is the closed-form fixed point
+(``exact_limit_cycle``) and the energetics are ``gait.energetics.cycle_energetics``.
+
+Because eq. (13) is unimodal on (γ, π/2 + γ) (checked per sweep), the constrained optimum of
+§3.5 is φ0 = max(φ*, φ_min), raised by ``STALL_MARGIN_RAD`` when φ_min is the active bound.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from rimless_jax.errors import RimlessError
+from rimless_jax.gait.energetics import cycle_energetics
+from rimless_jax.gait.torso import STALL_MARGIN_RAD, boundary_traced, count_local_minima, impact_optimal_torso_angle
+from rimless_jax.model.params import WheelParams, as_array_params, with_fields
+from rimless_jax.poincare.cycles import walking_boundary
+from rimless_jax.poincare.exact import exact_limit_cycle
+
+@eqx.filter_jit
+def _sweep_core(slopes, phi_star, p: WheelParams):
+    def one(gam):
+        q = eqx.tree_at(lambda t: t.slope, p, gam)
+        phi_min, never = boundary_traced(q)
+        bound = phi_min > phi_star
+        phi0 = jnp.where(bound, phi_min + STALL_MARGIN_RAD, phi_star)
+        e = cycle_energetics(phi0, q)
+        return phi_min, phi0, bound, never, e
+
+    return jax.vmap(one)(slopes)
+
+
+def slope_sweep(slopes_rad, params: WheelParams | None = None) -> dict[str, np.ndarray]:
+    """The nominal gait of §3.5 on each slope: φ*, φ_min, φ0, θ̇*, speed, energetics.
+
+    Returns a dict of numpy arrays (one entry per slope; angles in rad). Raises
+    :class:`RimlessError` if a slope is outside (−α, α) or admits no gait at any φ.
+    """
+    params = params if params is not None else WheelParams()
+    slopes = np.asarray(slopes_rad, dtype=float).ravel()
+    for g in (slopes.min(), slopes.max()):
+        q = with_fields(params, slope=float(g))  # validates |γ| < α
+        if count_local_minima(q) != 1:
+            raise RimlessError(f"eq. (13) is not unimodal on slope {g:.6f} rad; sweep needs the general optimiser")
+    # φ* is γ-independent; it must lie in every (γ, π/2 + γ) of the sweep
+    phi_star = impact_optimal_torso_angle(with_fields(params, slope=float(np.median(slopes))))
+    if not (slopes.max() < phi_star < slopes.min() + math.pi / 2):
+        raise RimlessError("the slope range is so wide that phi* leaves (slope, pi/2 + slope) for some slope")
+    p = as_array_params(params)
+    phi_min, phi0, bound, never, e = _sweep_core(jnp.asarray(slopes), jnp.asarray(phi_star), p)
+    if bool(jnp.any(never)):
+        bad = slopes[np.asarray(never)]
+        raise RimlessError(f"no torso angle gives a gait on slope(s) {bad.tolist()} rad")
+    return {
+        "slope": slopes,
+        "phi_star": np.full_like(slopes, phi_star),
+        "phi_min": np.asarray(phi_min),
+        "phi0": np.asarray(phi0),
+        "on_boundary": np.asarray(bound),
+        "theta_dot": np.asarray(e.theta_dot),
+        "period": np.asarray(e.period),
+        "speed": np.asarray(e.speed),
+        "energy_lost": np.asarray(e.energy_lost),
+        "motor_positive_work": np.asarray(e.motor_positive_work),
+        "motor_work_impact": np.asarray(e.motor_work_impact),
+        "gravity_work": np.asarray(e.gravity_work),
+        "cost_of_transport": np.asarray(e.cost_of_transport),
+        "balance_residual": np.asarray(e.balance_residual),
+        "status": np.asarray(e.status),
+    }
+
+
+def slope_for_boundary(phi, params: WheelParams | None = None) -> float:
+    """The slope γ at which the walking boundary is φ_min(γ) = ``phi`` (bisection in γ).
+
+    The stall margin at fixed φ increases with γ (downhill feeds energy in), so
+    φ_min(γ) = φ ⇔ margin(φ; γ) = 0 has one root in γ.
+    """
+    params = params if params is not None else WheelParams()
+    p = as_array_params(params)
+    a = params.alpha
+    margin = lambda g, _: exact_limit_cycle(phi, eqx.tree_at(lambda t: t.slope, p, g)).margin
+    lo, hi = max(-a + 1e-9, phi - math.pi / 2 + 1e-9), min(a - 1e-9, phi - 1e-9)
+    if not (float(margin(lo, None)) < 0 < float(margin(hi, None))):
+        raise RimlessError(f"phi = {phi:.6f} rad is the walking boundary of no slope in ({lo:.4f}, {hi:.4f}) rad")
+    sol = optx.root_find(margin, optx.Bisection(rtol=1e-14, atol=1e-14), jnp.asarray(0.5 * (lo + hi)),
+                         options=dict(lower=lo, upper=hi), max_steps=300, throw=False)
+    return float(sol.value)
+
+
+def slope_for_theta_dot(phi, theta_dot, params: WheelParams | None = None) -> float:
+    """The slope γ at which the constant-φ cycle has θ̇*(φ; γ) = ``theta_dot`` (bisection)."""
+    params = params if params is not None else WheelParams()
+    p = as_array_params(params)
+    gb = slope_for_boundary(phi, params)  # below it no gait at φ
+    f = lambda g, _: exact_limit_cycle(phi, eqx.tree_at(lambda t: t.slope, p, g)).theta_dot - theta_dot
+    lo, hi = gb + 1e-10, params.alpha - 1e-9
+    if not (float(f(lo, None)) > 0 > float(f(hi, None))):
+        raise RimlessError(f"theta_dot = {theta_dot} rad/s is not reached at phi = {phi:.6f} rad on any slope")
+    sol = optx.root_find(f, optx.Bisection(rtol=1e-14, atol=1e-14), jnp.asarray(0.5 * (lo + hi)),
+                         options=dict(lower=lo, upper=hi), max_steps=300, throw=False)
+    return float(sol.value)
+
+
+def paper_pair_analysis(phi_deg: float = 18.26, theta_dot: float = -0.65,
+                        params: WheelParams | None = None) -> dict:
+    """Can any slope reproduce the paper's pair (φ0 = 18.26°, θ̇* = −0.65 rad/s) under §3.5?
+
+    The procedure gives φ0 = max(φ*, φ_min(γ)) with φ* γ-independent (≈ 16.476° ≠ 18.26°),
+    so φ0 = 18.26° needs φ_min(γ) = 18.26°: one slope γ_b, where the gait is at its stall
+    boundary. θ̇* there is compared with −0.65; separately, γ_θ is the slope where θ̇*(18.26°)
+    = −0.65, and φ0 from the procedure is reported there.
+    """
+    params = params if params is not None else WheelParams()
+    phi = math.radians(phi_deg)
+    g_b = slope_for_boundary(phi, params)
+    q_b = with_fields(params, slope=g_b)
+    thd_b = float(exact_limit_cycle(phi + STALL_MARGIN_RAD, q_b).theta_dot)
+    g_t = slope_for_theta_dot(phi, theta_dot, params)
+    q_t = with_fields(params, slope=g_t)
+    phi_star = impact_optimal_torso_angle(q_t)
+    phi_min_t = walking_boundary(q_t)
+    return {
+        "phi_paper": phi,
+        "theta_dot_paper": theta_dot,
+        "phi_star": phi_star,
+        "slope_boundary": g_b,
+        "theta_dot_at_boundary": thd_b,
+        "slope_theta_dot": g_t,
+        "phi_min_at_slope_theta_dot": phi_min_t,
+        "phi0_at_slope_theta_dot": max(phi_star, phi_min_t) + (STALL_MARGIN_RAD if phi_min_t > phi_star else 0.0),
+        "pair_reproducible": bool(abs(thd_b - theta_dot) < 5e-3),
+    }

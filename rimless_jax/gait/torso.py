@@ -1,0 +1,213 @@
+"""The energy-optimal nominal torso angle of paper §3.5 (eq. 13), done exactly.
+
+Step (1b) of the paper minimises the impact-loss proxy of eq. (13),
+
+    f(φ) = ‖I − Ξ₂(φ)‖²_F = (1 − ξ1(φ))² + ξ2(φ)²,     γ < φ < π/2 + γ,
+
+(``model.impact_objective``). Its minimiser φ* may admit no gait (the wheel stalls and
+rocks back), and the paper then "repeats the optimisation with an increased lower bound
+for φ until a nominal limit cycle is found" (Propositions 1–2: raising φ feeds energy in).
+We do that step exactly: the smallest φ with a gait is the walking boundary φ_min(γ)
+(``poincare.walking_boundary``, closed form), so the nominal angle is the constrained optimum
+
+    φ0 = argmin f(φ)   over   [max(γ, φ_min), π/2 + γ].
+
+Numerics (both with optax):
+
+* φ* — the constraint is an *open* interval and the minimiser is interior, so we
+  reparameterise φ = γ + (π/2)·sigmoid(z) (a bijection R → (γ, π/2 + γ)) and run L-BFGS on
+  the unconstrained z: smooth, superlinear, and no iterate can leave the interval.
+* φ0 — the feasible set is closed and the optimum may sit *on* its lower bound (it does
+  whenever φ* < φ_min), which no sigmoid reparameterisation reaches; projected gradient
+  descent (optax.sgd step, then ``optax.projections.projection_box``) handles an active
+  bound exactly (KKT: f'(φ0) ≥ 0 at φ0 = lower bound).
+
+f is unimodal on (γ, π/2 + γ) for Table 1 (one local minimum on a 2·10⁵-point grid; see
+``count_local_minima`` and the tests), so both problems have one solution; both optimisers
+start from the best point of a dense grid, which also guards a non-unimodal design.
+
+At the stall boundary itself (φ0 = φ_min exactly) the stall margin min π² is zero and the
+wheel comes to rest at the apex: no cycle exists. We then raise φ0 by ``STALL_MARGIN_RAD``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from rimless_jax.errors import RimlessError
+from rimless_jax.model.impact import impact_objective
+from rimless_jax.model.params import WheelParams, as_array_params, check_torso_angle
+from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle, walking_boundary
+
+STALL_MARGIN_RAD = 1e-6
+"""Nudge above φ_min when the constrained optimum sits on the stall boundary [rad].
+
+Why 1e-6: the closed-form stall margin min (m̃θ̇)² grows like ≈ 3 (kg m²/s)²/rad · (φ − φ_min)
+(Table 1), so 1e-6 rad gives a margin of ≈ 3e-6, an apex speed of ≈ 3e-3 rad/s — far above the
+integrator's 1e-12 tolerances, so Newton on the integrated map converges — while the eq.
+(13) objective changes by only f'(φ_min)·1e-6 ≈ 2e-7 relative (γ = −0.41585°), and 1e-6 rad is the accuracy
+to which φ* itself is verified. (The gait there is fragile by construction: it is the
+paper's procedure pushed to its limit.)"""
+
+_GRID = 200_001
+
+
+class NominalGait(eqx.Module):
+    """The nominal gait of §3.5: eq. (13) optimum, walking boundary, φ0 and its cycle."""
+
+    phi_star: float
+    """Minimiser of eq. (13) on the open interval (γ, π/2 + γ) [rad]."""
+    phi_min: float
+    """Walking boundary φ_min(γ) [rad]: the smallest φ with a gait."""
+    phi0: float
+    """Nominal torso angle [rad]: the user's φ, else the constrained optimum of eq. (13)."""
+    cycle: LimitCycle
+    """The reduced-model limit cycle at φ0 (``find_limit_cycle``)."""
+    on_boundary: bool = False
+    """True when φ0 was nudged up from φ_min by ``STALL_MARGIN_RAD``."""
+
+
+@eqx.filter_jit
+def _objective_grid(lo, hi, p):
+    phis = lo + (hi - lo) * jnp.linspace(0.0, 1.0, _GRID)
+    return phis, jax.vmap(lambda ph: impact_objective(ph, p))(phis)
+
+
+def count_local_minima(params: WheelParams, lo: float | None = None, hi: float | None = None) -> int:
+    """Number of strict local minima of eq. (13) on a 2·10⁵-point grid of [lo, hi]."""
+    gam = float(params.slope)
+    lo = gam if lo is None else lo
+    hi = gam + math.pi / 2 if hi is None else hi
+    _, f = _objective_grid(jnp.asarray(lo), jnp.asarray(hi), as_array_params(params))
+    f = np.asarray(f)
+    inner = np.sum((f[1:-1] < f[:-2]) & (f[1:-1] < f[2:]))
+    return int(inner + (f[0] < f[1]) + (f[-1] < f[-2]))
+
+
+def _grid_argmin(lo: float, hi: float, p: WheelParams) -> float:
+    phis, f = _objective_grid(jnp.asarray(lo), jnp.asarray(hi), p)
+    return float(phis[int(jnp.argmin(f))])
+
+
+@eqx.filter_jit
+def _lbfgs_sigmoid(z0, gam, p, n_iter: int = 60):
+    """L-BFGS on z with φ = γ + (π/2)·sigmoid(z)."""
+    fz = lambda z: impact_objective(gam + 0.5 * jnp.pi * jax.nn.sigmoid(z), p)
+    opt = optax.lbfgs()
+    vg = optax.value_and_grad_from_state(fz)
+
+    def body(c, _):
+        z, s = c
+        v, g = vg(z, state=s)
+        u, s = opt.update(g, s, z, value=v, grad=g, value_fn=fz)
+        return (optax.apply_updates(z, u), s), None
+
+    (z, _), _ = jax.lax.scan(body, (z0, opt.init(z0)), None, length=n_iter)
+    return gam + 0.5 * jnp.pi * jax.nn.sigmoid(z)
+
+
+@eqx.filter_jit
+def _projected_gradient(x0, lo, hi, p, lr, n_iter: int = 200):
+    """Projected gradient descent: optax.sgd step, then projection onto [lo, hi]."""
+    f = lambda ph: impact_objective(ph, p)
+    opt = optax.sgd(lr)
+
+    def body(c, _):
+        x, s = c
+        u, s = opt.update(jax.grad(f)(x), s, x)
+        return (optax.projections.projection_box(optax.apply_updates(x, u), lo, hi), s), None
+
+    (x, _), _ = jax.lax.scan(body, (x0, opt.init(x0)), None, length=n_iter)
+    return x
+
+
+def boundary_traced(p: WheelParams):
+    """(φ_min, no_gait_flag) for traced parameters: jit/vmap-able twin of ``walking_boundary``.
+
+    80 halvings of (γ, π/2 + γ) on the closed-form stall margin (increasing in φ), i.e. to
+    round-off; φ_min = γ where the wheel walks at every φ, and the flag is set where it
+    walks at none.
+    """
+    from rimless_jax.poincare.exact import exact_limit_cycle
+
+    lo0, hi0 = p.slope + 1e-9, p.slope + 0.5 * jnp.pi - 1e-9
+    margin = lambda ph: exact_limit_cycle(ph, p).margin
+
+    def body(_, ab):
+        lo, hi = ab
+        m = 0.5 * (lo + hi)
+        up = margin(m) > 0
+        return jnp.where(up, lo, m), jnp.where(up, m, hi)
+
+    _, hi = jax.lax.fori_loop(0, 80, body, (lo0, hi0))
+    return jnp.where(margin(lo0) > 0, p.slope, hi), ~(margin(hi0) > 0)
+
+
+_boundary_jit = eqx.filter_jit(boundary_traced)
+
+
+def walking_boundary_fast(params: WheelParams) -> float:
+    """``poincare.walking_boundary`` through one cached jit (no recompiles per parameter value)."""
+    phi_min, never = _boundary_jit(as_array_params(params))
+    if bool(never):
+        return walking_boundary(params)  # raises its RimlessError
+    return float(phi_min)
+
+
+def impact_optimal_torso_angle(params: WheelParams | None = None) -> float:
+    """φ* = argmin of eq. (13) over γ < φ < π/2 + γ [rad] (optax L-BFGS, sigmoid-reparameterised)."""
+    params = params if params is not None else WheelParams()
+    p = as_array_params(params)
+    gam = float(params.slope)
+    x0 = _grid_argmin(gam + 1e-9, gam + math.pi / 2 - 1e-9, p)
+    s = (x0 - gam) / (0.5 * math.pi)
+    z0 = jnp.asarray(math.log(s / (1 - s)))
+    phi = float(_lbfgs_sigmoid(z0, jnp.asarray(gam), p))
+    if not (gam < phi < gam + math.pi / 2) or not math.isfinite(phi):
+        raise RimlessError(f"eq. (13) minimiser not found in (slope, pi/2 + slope) for slope {gam:.6f} rad")
+    return phi
+
+
+def constrained_impact_optimum(params: WheelParams, lo: float, hi: float) -> float:
+    """argmin of eq. (13) over the closed interval [lo, hi] (projected gradient, optax)."""
+    if not lo < hi:
+        raise RimlessError(f"empty torso-angle interval [{lo:.6f}, {hi:.6f}] rad")
+    p = as_array_params(params)
+    x0 = _grid_argmin(lo, hi, p)
+    # step 1/L with L a bound on |f''| over the interval, from the grid's second differences
+    phis, f = _objective_grid(jnp.asarray(lo), jnp.asarray(hi), p)
+    h = float(phis[1] - phis[0])
+    curv = float(jnp.max(jnp.abs(jnp.diff(f, 2)))) / h**2
+    lr = 1.0 / max(curv, 1e-12)
+    return float(_projected_gradient(jnp.asarray(x0), lo, hi, p, lr))
+
+
+def nominal_gait(params: WheelParams | None = None, *, phi: float | None = None) -> NominalGait:
+    """The nominal gait of paper §3.5 with the eq. (13) optimum constrained to walking angles.
+
+    ``phi`` given: use it as φ0 (checked against the papers' range); else
+    φ0 = argmin f over [max(γ, φ_min), π/2 + γ], nudged by ``STALL_MARGIN_RAD`` if it lands on
+    φ_min. Raises :class:`RimlessError` if no torso angle gives a gait.
+    """
+    params = params if params is not None else WheelParams()
+    gam = float(params.slope)
+    phi_star = impact_optimal_torso_angle(params)
+    phi_min = walking_boundary(params)  # raises RimlessError when no φ walks
+    on_boundary = False
+    if phi is not None:
+        check_torso_angle(phi, params)
+        phi0 = float(phi)
+    else:
+        lo = max(gam, phi_min)
+        hi = gam + math.pi / 2
+        phi0 = phi_star if phi_star >= lo else constrained_impact_optimum(params, lo, hi)
+        if phi0 < phi_min + STALL_MARGIN_RAD and phi_min > gam:
+            phi0, on_boundary = phi_min + STALL_MARGIN_RAD, True
+    cycle = find_limit_cycle(phi0, params)
+    return NominalGait(phi_star=phi_star, phi_min=phi_min, phi0=phi0, cycle=cycle, on_boundary=on_boundary)

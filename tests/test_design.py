@@ -1,0 +1,111 @@
+"""Tests for rimless_jax.design: CoT-optimal torso angle and mechanism design."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import rimless_jax  # noqa: F401
+from rimless_jax.design import cot_optimal_torso_angle, design_mechanism, projected_gradient_box
+from rimless_jax.design import mechanism as M
+from rimless_jax.design.gait_opt import _cot_objective, _grid, _speed, value_and_grad_at
+from rimless_jax.errors import RimlessError
+from rimless_jax.gait import STALL_MARGIN_RAD
+from rimless_jax.model import WheelParams, as_array_params
+from rimless_jax.poincare import walking_boundary
+
+BOX = dict(lower=(0.22, 0.04), upper=(0.30, 0.07))  # small box: cheap grid, l1 & l2 both free
+
+
+def _quadratic(x, c):
+    return jnp.sum((x - c) ** 2 * jnp.array([1.0, 10.0]))
+
+
+def test_projected_gradient_box_on_a_known_problem():
+    # minimiser of the unconstrained problem (0.5, 2) with the box [0,1]x[0,1]: (0.5, 1)
+    r = projected_gradient_box(_quadratic, [0.9, 0.1], [0.0, 0.0], [1.0, 1.0], jnp.array([0.5, 2.0]))
+    np.testing.assert_allclose(r.x, [0.5, 1.0], atol=1e-9)
+    assert r.converged and r.projected_gradient <= 1e-10
+    with pytest.raises(RimlessError, match="lower < upper"):
+        projected_gradient_box(_quadratic, [0.5], [1.0], [0.0], jnp.array([0.0]))
+
+
+_grad_x = value_and_grad_at  # the optimiser's own compiled value-and-gradient
+
+
+def test_cot_optimal_phi_level_ground_is_the_stall_boundary():
+    """CoT is increasing in φ: the optimum is the slowest gait, KKT at the active bound."""
+    p = WheelParams()
+    r = cot_optimal_torso_angle(p)
+    assert r.phi == pytest.approx(walking_boundary(p) + STALL_MARGIN_RAD, abs=1e-9)
+    assert r.active == "stall boundary" and r.projected_gradient == 0.0
+    _, g = _grad_x(_cot_objective, r.phi, as_array_params(p))
+    assert g[0] > 0  # multiplier of the active lower bound is positive
+    cot = np.asarray(_grid(jnp.linspace(r.lower, r.upper, 257), as_array_params(p))[0])  # the optimiser's grid shape
+    assert np.all(cot >= r.cost_of_transport - 1e-14) and np.all(np.diff(cot) > 0)
+    assert r.cost_of_transport < r.cost_of_transport_at_phi_star  # eq. (13)'s φ* is not CoT-optimal
+
+
+def test_cot_optimal_phi_at_required_speed():
+    p = WheelParams()
+    pa = as_array_params(p)
+    r = cot_optimal_torso_angle(p, speed=0.35)
+    assert r.active == "speed"
+    assert float(_speed(jnp.asarray(r.phi), pa)) == pytest.approx(0.35, abs=1e-10)
+    for d in (1e-4, 1e-3):  # every feasible perturbation is worse; infeasible ones are slower
+        assert _grad_x(_cot_objective, r.phi + d, pa)[0] > r.cost_of_transport
+        assert float(_speed(jnp.asarray(r.phi - d), pa)) < 0.35
+    with pytest.raises(RimlessError, match="not reachable"):
+        cot_optimal_torso_angle(p, speed=5.0)
+
+
+def test_impact_design_optimum_verified_against_grid():
+    r = design_mechanism("impact")
+    assert r.verified and r.projected_gradient <= 1e-6
+    assert r.value < r.value_start
+    a, b = r.extra["phi_range"]
+    args = (as_array_params(WheelParams()), ("l1", "l2"), jnp.asarray(a), jnp.asarray(b))
+    g1, g2 = np.meshgrid(np.linspace(0.15, 0.40, 41), np.linspace(0.01, 0.15, 41))
+    vals = jax.jit(jax.vmap(lambda x: M._impact_mean(x, args)))(jnp.asarray(np.stack([g1.ravel(), g2.ravel()], 1)))
+    assert r.value <= float(jnp.min(vals)) + 1e-14
+    assert r.extra["phi_min"] < b  # the design walks in the range
+
+
+def test_cot_design_gradient_and_optimum():
+    p = as_array_params(WheelParams())
+    args = (p, ("l1", "l2"), jnp.asarray(0.3))
+    r = design_mechanism("cot", speed=0.3, **BOX)
+    x = jnp.array([0.26, 0.05])
+    _, g = _grad_x(M._cot_at_speed, x, args)  # IFT through the speed-pinned torso angle
+    for i in range(2):
+        h = 1e-6
+        e = jnp.zeros(2).at[i].set(h)
+        fd = (float(M._cot_at_speed_jit(x + e, args)) - float(M._cot_at_speed_jit(x - e, args))) / (2 * h)
+        assert float(g[i]) == pytest.approx(fd, rel=1e-5)
+    assert r.verified and r.value < r.value_start
+    assert r.extra["speed"] == pytest.approx(0.3, abs=1e-9)
+
+
+def test_design_errors():
+    with pytest.raises(RimlessError, match="lower < upper"):
+        design_mechanism("impact", lower=(0.3, 0.05), upper=(0.2, 0.1))
+    with pytest.raises(RimlessError, match="not one of"):
+        design_mechanism("impact", names=("slope",), lower=(0.0,), upper=(0.1,))
+    with pytest.raises(RimlessError, match="no walking gait"):  # tiny torso: the wheel cannot walk on level ground
+        design_mechanism("impact", lower=(0.3, 0.0005), upper=(0.4, 0.001))
+    with pytest.raises(RimlessError, match="required speed"):
+        design_mechanism("cot", speed=5.0, **BOX)
+
+
+def test_cli_design_json_and_bad_input(capsys):
+    from rimless_jax.cli import main
+
+    assert main(["design", "--objective", "impact", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for k in ("optimum", "value_before", "value_after", "iterations", "verified", "projected_gradient"):
+        assert k in out
+    assert out["verified"]
+    assert main(["design", "--names", "l1,zz"]) == 2
+    assert "zz" in capsys.readouterr().err
