@@ -513,9 +513,14 @@ def _mark(ok, target):
 
 
 def print_table(rows, info, mode):
+    print_rows(rows, f"rimless_jax core benchmark ({mode}) — {info['cpu_model']}, nproc={info['nproc']}, "
+               f"jax {info['jax']}, devices {info['devices']}")
+
+
+def print_rows(rows, title):
+    """Print (#, measurement, value, note) rows under ``title`` (shared by the benchmarks)."""
     print()
-    print(f"rimless_jax core benchmark ({mode}) — {info['cpu_model']}, nproc={info['nproc']}, "
-          f"jax {info['jax']}, devices {info['devices']}")
+    print(title)
     w1 = max(len(r[1]) for r in rows)
     w2 = max(len(r[2]) for r in rows)
     print(f"{'#':<2} {'measurement':<{w1}}  {'value':<{w2}}  note")

@@ -95,7 +95,7 @@ from rimless_jax.model import WheelParams, as_array_params
 from rimless_jax.simulate import SolverConfig, Status, reduced_system, rollout
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_core import machine_info  # noqa: E402  (shared helper)
+from bench_core import machine_info, print_rows  # noqa: E402  (shared helpers)
 
 try:
     import pydrake  # noqa: F401
@@ -401,14 +401,8 @@ def bench(sz, rng, rows, res):
 
 
 def print_table(rows, info, mode):
-    print(f"\nrimless_jax vs Drake RimlessWheel ({mode}) — {info['cpu_model']}, nproc={info['nproc']}, "
-          f"jax {info['jax']}, drake {info['drake']}")
-    w1 = max(len(r[1]) for r in rows)
-    w2 = max(len(r[2]) for r in rows)
-    print(f"{'#':<2} {'measurement':<{w1}}  {'value':<{w2}}  note")
-    print("-" * (w1 + w2 + 30))
-    for r in rows:
-        print(f"{r[0]:<2} {r[1]:<{w1}}  {r[2]:<{w2}}  {r[3]}")
+    print_rows(rows, f"rimless_jax vs Drake RimlessWheel ({mode}) — {info['cpu_model']}, nproc={info['nproc']}, "
+               f"jax {info['jax']}, drake {info['drake']}")
 
 
 def main(argv=None):

@@ -72,33 +72,85 @@ def _deg(x: Any) -> Any:
     return math.degrees(x) if isinstance(x, (int, float)) else None
 
 
+CAPTIONS = {
+    "slope_sweep.png": "φ*, φ_min and φ0 against the slope, with θ̇*, speed and cost of transport of the nominal gait",
+    "fig2_ct_design.png": "Fig. 2 analogue: a(θ), b(θ), the periodic-Riccati gain k(θ) and φ_ref over (θ, θ̇)",
+    "fig3_closed_loop.png": "Fig. 3 analogue: full model from the paper's initial state under the DT and CT references (PFL, eq. 11)",
+    "terrain.png": "CT and DT controllers on a per-step varying slope",
+    "terrain_ct.gif": "animation of the CT-controlled wheel on the varying slope",
+    "roa.png": "Fig. 4 analogue: SOS and empirical regions of attraction against θ (left), DT steps-to-failure map (right)",
+    "pareto.png": "thesis Fig. 3.2: certified Pareto front of GII vs GDI with three designs drawn",
+    "mechanism_design.png": "cost of transport against φ, and the objective landscapes of the two mechanism designs",
+}
+
+
 def _comparison_table(st: dict) -> str:
     t = _Table()
     g = get(st, "gait.result", {})
     t.add("φ0 (deg), Table 1, level ground", SEED["phi0_deg"], _deg(get(g, "level.phi0")),
-          "procedure of §3.5 done exactly: φ0 = max(φ*, φ_min); the paper's slope is unstated")
-    t.add("θ̇* (rad/s) at φ0, level ground", SEED["theta_dot_star"], get(g, "level.theta_dot"),
+          "procedure of §3.5 done exactly: φ0 = max(φ*, φ_min); on level ground φ0 = φ* (interior)")
+    t.add("θ̇* (rad/s) at that φ0, level ground", SEED["theta_dot_star"], get(g, "level.theta_dot"),
           "same gait as the row above")
     t.add("θ̇* (rad/s) at the paper's φ0 = 18.26°, level ground", SEED["theta_dot_star"],
-          get(g, "paper_phi_level.theta_dot"), "the paper's φ0 on level ground: the slope must differ")
-    t.add("slope (deg) giving θ̇* = −0.65 at φ = 18.26°", None, _deg(get(g, "paper_pair.slope_for_theta_dot")),
-          get(g, "paper_pair.verdict", ""))
+          get(g, "paper_phi_level.theta_dot"), "the paper's slope is unstated; level ground is our default")
+    t.add("slope (deg) where φ_min = 18.26°", None, _deg(get(g, "paper_pair.slope_boundary")),
+          f"the only slope where the procedure gives φ0 = 18.26°; θ̇* there = {fmt(get(g, 'paper_pair.theta_dot_at_boundary'))} rad/s")
+    t.add("slope (deg) where θ̇*(18.26°) = −0.65", None, _deg(get(g, "paper_pair.slope_theta_dot")),
+          f"there φ_min = {fmt(_deg(get(g, 'paper_pair.phi_min_at_slope_theta_dot')))}° > φ*, so the procedure "
+          f"gives φ0 = φ_min, not 18.26°: no slope reproduces the paper's pair under our model")
+    t.add("CoT-optimal φ (deg), level ground", None, _deg(get(g, "cot_optimal.phi")),
+          f"true cost of transport {fmt(get(g, 'cot_optimal.cost_of_transport'))} vs "
+          f"{fmt(get(g, 'cot_optimal.cost_of_transport_at_phi_star'))} at eq. 13's φ*; optimum at the stall boundary")
     c = get(st, "controllers.result", {})
+    fit_note = ("our fit over the paper's sampling box, at φ0 = 18.26°, level ground (θ̇* = "
+                f"{fmt(get(c, 'theta_dot_star'))}); centred at the fixed point, so α00 is the fit's "
+                "fixed-point error; the paper's centring is not stated")
     for k, v in SEED["table2"].items():
-        t.add(f"Table 2 {k}", v, get(c, f"table2.{k}"), get(c, "table2_note", "fit of eq. 6 over the paper's ranges at our nominal gait"))
-    t.add("DLQR gain K (s)", SEED["K"], get(c, "dt.K"), get(c, "K_note", "Q, R unstated in the paper"))
+        key = f"a_{k[1:]}"
+        t.add(f"Table 2 α{k[1:]}", v, get(c, f"table2.fit2.coefficients.{key}"),
+              fit_note if k == "a00" else "coefficients depend on the sampling range (see controllers/controller_design.json)")
+    t.add("∂P/∂θ̇ at the fixed point: fit vs autodiff", get(c, "A_true"), get(c, "A_fit"),
+          "'seed' column here is the exact autodiff value; the wide-box linear fit is far from it")
+    t.add("∂P/∂φ at the fixed point: fit vs autodiff", get(c, "B_true"), get(c, "B_fit"), "as above")
+    t.add("DLQR on the paper's Table 2 (Q = R = 1), u = +K y", SEED["K"], get(c, "paper_K_interpretation.dlqr_on_table2_QR1_u_eq_plus_K_y"),
+          "the paper's |K| is reproduced; its sign is MATLAB's u = −K y. Used literally (φ_ref = φ0 + K y, "
+          f"K = −0.212) the true loop has multiplier {fmt(get(c, 'paper_K_interpretation.closed_loop_true_if_phi_ref_plus_K'))} (unstable)")
+    t.add("our DLQR gain K (s), u = φ − φ0 = K y", SEED["K"], get(c, "K"), "from our fit of the map (Q = R = 1)")
+    t.add("CT closed-loop linear multiplier (transverse LQR)", None, get(c, "ct.linear_multiplier_closed_loop"),
+          f"open loop {fmt(get(c, 'ct.linear_multiplier_open_loop'))}; Riccati periodic after {fmt(get(c, 'ct.riccati_periods'))} periods")
+    cl = get(st, "closed_loop.result", {})
+    for name in ("dt", "ct"):
+        mult = get(cl, f"runs.{name}.actual_cycle.multipliers_abs") or get(cl, f"runs.{name}.actual_cycle.multipliers")
+        t.add(f"{name.upper()} full-model closed-loop cycle θ̇ (rad/s)", None,
+              get(cl, f"runs.{name}.actual_cycle.theta_dot") or get(cl, f"runs.{name}.final_theta_dot"),
+              f"nominal {fmt(get(cl, 'nominal_theta_dot'))}; Floquet multipliers {fmt(mult)}; status "
+              f"{get(cl, f'runs.{name}.status')}")
+    t.add("Remark 2: motor work per step, blended to φ* (J)", None, get(cl, "remark2.blended.motor_work_per_step"),
+          f"without blending {fmt(get(cl, 'remark2.plain.motor_work_per_step'))} J")
     r = get(st, "roa.result", {})
-    t.add("ε_ROA (rad/s)", SEED["epsilon_roa"], get(r, "epsilon_roa"), get(r, "epsilon_note", ""))
+    t.add("ε_ROA (rad/s), SOS, CT − DT upper bound at θ = 0", SEED["epsilon_roa"], get(r, "epsilon_roa"),
+          "different nominal gait (θ̇* = −1.07 vs −0.65); the DT SOS uses the degree-2 fit, whose "
+          "level set misses the stall edge (flagged unsound)")
+    t.add("ε_ROA (rad/s), SOS capped to the model's domain", SEED["epsilon_roa"], get(r, "epsilon_roa_in_domain"), "")
+    t.add("ε_ROA (rad/s), empirical", SEED["epsilon_roa"], get(r, "epsilon_roa_empirical"),
+          "measured by simulation (batched bisection)")
     m = get(st, "manipulator.result.table_3_3", {})
     for kind in ("kinematic", "dynamic"):
         for key in ("GII", "GDI", "l1", "l2"):
-            why = ("GDI depends on the unstated masses (we use m1 = 1, m2 = 2, I = 0)"
+            why = ("GDI depends on the unstated masses (we use m1 = 1, m2 = 2, I = 0, fitted to this table)"
                    if key == "GDI" else "")
             t.add(f"Table 3.3 {kind} {key}", SEED["table_3_3"][kind][key], get(m, f"{kind}.{key}"), why)
     secs = get(st, "manipulator.result.seconds")
     n = len(get(st, "manipulator.result.gamma", []) or [])
     t.add(f"Pareto front time (min), {n} points", SEED["pareto_minutes"] if n == 101 else None,
-          secs / 60 if isinstance(secs, (int, float)) else None, "different machine; cvxpy Parameters reuse one compiled program")
+          secs / 60 if isinstance(secs, (int, float)) else None,
+          "different machine; cvxpy Parameters reuse one compiled program")
+    md = get(st, "mechanism.result", {})
+    for key, label in (("impact_design", "Remark 1 design (eq. 13 over φ* ± 5°)"),
+                       ("cot_design", "CoT design at a required speed")):
+        if get(md, key):
+            t.add(f"{label}: objective before → after", get(md, f"{key}.value_before"), get(md, f"{key}.value_after"),
+                  f"optimum {fmt(get(md, f'{key}.optimum'))}, verified {fmt(get(md, f'{key}.verified'))}")
     return t.markdown()
 
 
@@ -119,7 +171,7 @@ def _checks(st: dict) -> str:
     for name, v in (c.get("ift_gradient_vs_central_difference") or {}).items():
         rows.append((f"IFT dθ̇*/d{name} vs central difference (relative)", v.get("relative_error")))
     for key, label in (("roa.result.sos_exactness_max_abs", "SOS ρ vs exact univariate level set (max abs)"),
-                       ("roa.result.soundness_violations", "sampled states inside SOS estimates that failed")):
+                       ("roa.result.soundness_violations", "sampled failures inside the SOS estimates (paper method; see roa notes)")):
         rows.append((label, get(st, key)))
     body = "".join(f"| {n} | {fmt(v, 3)} |\n" for n, v in rows)
     return f"| check ({c.get('samples')} random samples each) | residual |\n|---|---|\n" + body
@@ -127,12 +179,11 @@ def _checks(st: dict) -> str:
 
 def _figures(st: dict, out: Path) -> str:
     lines = []
-    for name, rec in st.items():
-        figs = get(rec, "result.figures", []) or []
-        captions = get(rec, "result.captions", {}) or {}
-        for f in figs:
-            cap = captions.get(f, "")
-            lines.append(f"* `{name}/{f}`{': ' + cap if cap else ''}\n\n  ![{f}]({name}/{f})\n")
+    for name in st:
+        d = out / name
+        for f in sorted(d.glob("*.png")) + sorted(d.glob("*.gif")) if d.is_dir() else []:
+            cap = CAPTIONS.get(f.name, "")
+            lines.append(f"* `{name}/{f.name}`{': ' + cap if cap else ''}\n\n  ![{f.name}]({name}/{f.name})\n")
     return "\n".join(lines) if lines else "_no figures_\n"
 
 

@@ -116,7 +116,11 @@ def run(out_dir, quick: bool = False) -> dict:
     res["seconds"] = time.perf_counter() - t0
     write_json(out / "roa.json", clean(res))
     i0 = res["ct"]["theta"].index(0.0)
+    rho = [(a, b) for k in ("dt", "ct") for a, b in zip(np.atleast_1d(res[k]["sos_rho"]), np.atleast_1d(res[k]["sos_exact_rho"]))
+           if a is not None and b is not None]
     return clean({
+        "sos_exactness_max_abs": max((abs(a - b) for a, b in rho), default=None),
+        "soundness_violations": {k: len(res[k]["violations"]) for k in ("dt", "ct")},
         "epsilon_roa": res["epsilon_roa"],
         "epsilon_roa_in_domain": res["epsilon_roa_in_domain"],
         "epsilon_roa_empirical": res["epsilon_roa_empirical"],
