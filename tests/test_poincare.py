@@ -121,11 +121,12 @@ def test_newton_converges_quadratically():
     sys = reduced_system(jnp.asarray(PHI))
     exact = float(exact_limit_cycle(PHI, WheelParams()).theta_dot)
     guess = 1.2 * exact
-    solve = eqx.filter_jit(solve_limit_cycle)
-    cyc = solve(sys, guess, cfg, 1e-14, 6)
+    solve = eqx.filter_jit(solve_limit_cycle)  # xtol, max_iter as arrays: one compile for every k
+    tol = jnp.asarray(1e-14)
+    cyc = solve(sys, guess, cfg, tol, jnp.asarray(6))
     assert float(cyc.residual) <= 1e-12 and int(cyc.iterations) <= 6
     assert abs(float(cyc.theta_dot) - exact) < 1e-10
-    errs = [abs(float(solve(sys, guess, cfg, 1e-14, k).theta_dot) - float(cyc.theta_dot)) for k in (1, 2, 3)]
+    errs = [abs(float(solve(sys, guess, cfg, tol, jnp.asarray(k)).theta_dot) - float(cyc.theta_dot)) for k in (1, 2, 3)]
     e0 = abs(guess - float(cyc.theta_dot))
     seq = [e0] + errs
     for a, b in zip(seq, seq[1:]):
@@ -157,18 +158,21 @@ def test_cycle_gradients_by_implicit_function_theorem():
 
     def cycle(phi, p):
         c = solve_limit_cycle(reduced_system(phi, p), guess)
-        return c.theta_dot, c.period
+        return jnp.stack([c.theta_dot, c.period])
 
-    g_phi, g_p = jax.jit(jax.grad(lambda phi, p: cycle(phi, p)[0], argnums=(0, 1)))(jnp.asarray(PHI), base)
+    # one compiled reverse-mode Jacobian (two VJPs through the IFT) for both quantities
+    J_phi, J_p = jax.jit(jax.jacrev(cycle, argnums=(0, 1)))(jnp.asarray(PHI), base)
+    g_phi, g_T = J_phi[0], J_phi[1]
+    g_p = jax.tree_util.tree_map(lambda a: a[0], J_p)  # row 0: dθ̇*/dparams
     ex_phi, ex_p = jax.grad(lambda phi, p: exact_limit_cycle(phi, p).theta_dot, argnums=(0, 1))(PHI, base)
     assert abs(float(g_phi - ex_phi)) < 1e-6 * abs(float(ex_phi))
     for name in ("l1", "l2", "m1", "m2", "I1", "slope"):
         assert abs(float(getattr(g_p, name) - getattr(ex_p, name))) < 1e-6 * max(1.0, abs(float(getattr(ex_p, name)))), name
-    cj = jax.jit(cycle)
+    # period: central differences of converged closed-form cycles (an independent path)
+    T = lambda phi: float(exact_poincare_map(exact_limit_cycle(phi, base).theta_dot, phi, base).period)
     h = 1e-5
-    fd = (float(cj(jnp.asarray(PHI + h), base)[1]) - float(cj(jnp.asarray(PHI - h), base)[1])) / (2 * h)
-    g_T = float(jax.jit(jax.grad(lambda phi: cycle(phi, base)[1]))(jnp.asarray(PHI)))
-    assert abs(g_T - fd) < 1e-5 * max(1.0, abs(fd))
+    fd = (T(PHI + h) - T(PHI - h)) / (2 * h)
+    assert abs(float(g_T) - fd) < 1e-5 * max(1.0, abs(fd))
 
 
 def test_walking_boundary_and_no_gait_error():
