@@ -150,3 +150,94 @@ def test_cli_simulate_json_and_bad_input(capsys):
     assert out["status"] == "walking" and out["steps"] == 20
     assert main(["simulate", "--controller", "dt", "--phi-deg", "5", "--json"]) == 2
     assert "no nominal gait" in capsys.readouterr().err
+
+
+def test_ct_interpolants_extend_linearly_beyond_alpha(ct, p):
+    """Beyond ±α (terrain: θ⁺ = α + Δγ) k, p continue along the tangent of the Riccati solution,
+    not the exploding degree-64 polynomial; at exactly ±α the gradient is the polynomial's."""
+    a, field = p.alpha, ct.riccati_field()
+    b_of = lambda t: transverse_ab(t, ct.phi0, ct.theta_dot0, ct.params)[1]
+    for end in (1.0, -1.0):
+        th = end * a
+        # independent tangent: dp/dθ from the Riccati ODE, dk/dθ = −(b' p + b p')/R
+        p_end = float(ct.p_at(th))
+        dp = float(field(th, p_end))
+        dk = -(float(jax.grad(b_of)(th)) * p_end + float(b_of(th)) * dp) / ct.R
+        for d in (0.05, 0.15, 0.3):
+            t = (1 + d) * th
+            k_lin, p_lin = float(ct.k_at(th)) + dk * (t - th), p_end + dp * (t - th)
+            k, pp = float(ct.k_at(t)), float(ct.p_at(t))
+            assert np.isfinite(k) and np.isfinite(pp)
+            assert abs(k - k_lin) < 1e-3 * abs(k_lin) and abs(pp - p_lin) < 1e-3 * abs(p_lin)
+        # gradient at exactly ±α = one-sided polynomial derivative (numpy's chebder), no clip
+        dpoly = np.polynomial.chebyshev.chebval(end, np.polynomial.chebyshev.chebder(np.asarray(ct.k_cheb))) / a
+        assert abs(float(jax.grad(ct.k_at)(th)) - dpoly) < 1e-9 * abs(dpoly)
+        assert abs(float(jax.grad(ct.k_at)(1.2 * th)) - dpoly) < 1e-9 * abs(dpoly)  # C¹ across ±α
+    ks = jax.jit(jax.vmap(ct.k_at))(jnp.linspace(-1.4 * a, 1.4 * a, 9))  # jit/vmap-safe
+    assert np.all(np.isfinite(np.asarray(ks)))
+
+
+def test_closed_loop_stability_checks(ct, dt_small, monkeypatch):
+    import equinox as eqx
+
+    from rimless_jax.control import ct as ct_mod
+    from rimless_jax.control.dt import check_true_closed_loop, dlqr_scalar
+    from rimless_jax.errors import RimlessError
+
+    # default designs: true closed-loop multipliers inside the unit circle
+    assert abs(ct_mod.check_closed_loop(ct)) < 1
+    assert abs(float(dt_small.closed_loop_multiplier_true)) < 1
+    # CT: a jump large enough to make the true monodromy ≥ 1 is refused ...
+    with pytest.raises(RimlessError, match="closed-loop transverse monodromy"):
+        ct_mod.check_closed_loop(eqx.tree_at(lambda d: d.jump, ct, jnp.asarray(10.0)))
+    # ... and design_ct applies the check
+    monkeypatch.setattr(ct_mod, "linear_multiplier", lambda d, closed_loop=True: jnp.asarray(1.5))
+    with pytest.raises(RimlessError, match="does not stabilise"):
+        ct_mod.design_ct(ct.params, PHI0, R=0.1)
+    # DT: fit stable but true map not → refused, naming both multipliers
+    with pytest.raises(RimlessError, match=r"A \+ B K = 0.5.*A_true \+ B_true K = 1.1"):
+        check_true_closed_loop(0.7, 1.0, 1.3, 1.0, -0.2)
+    # DLQR: scipy failures / non-finite inputs become RimlessError naming A, B, Q, R
+    with pytest.raises(RimlessError, match=r"A = nan, B = 1.0, Q = 1.0, R = 1.0"):
+        dlqr_scalar(float("nan"), 1.0, 1.0, 1.0)
+
+    def fail(*a, **k):
+        raise np.linalg.LinAlgError("no stabilising solution")
+    monkeypatch.setattr("scipy.linalg.solve_discrete_are", fail)
+    with pytest.raises(RimlessError, match="DARE"):
+        dlqr_scalar(0.7, 1.0, 1.0, 1.0)
+
+
+def test_terrain_slope_reaches_pfl_and_frame_rotation(ct, p):
+    from rimless_jax.control.terrain import rotate_frame, with_slope
+    from rimless_jax.errors import RimlessError
+
+    sysf = full_closed_loop(make_reference("ct", PHI0, ct=ct), p)
+    s2 = with_slope(sysf, jnp.asarray(0.03))
+    assert float(s2.params.slope) == 0.03 and float(s2.policy.params.slope) == 0.03
+    assert float(s2.policy.reference.design.params.slope) == 0.0  # the design stays level-ground
+    for x in (jnp.array([0.1, 0.4, -1.0, 0.3]), jnp.array([-0.25, 0.2, -0.7, -1.1])):
+        ctx = s2.policy.at_section(x)
+        u = s2.policy(x, ctx)
+        assert abs(float(full_dynamics(x, u, s2.params)[3] - s2.policy.command(x, ctx))) < 1e-9
+    # frame rotation: θ (and φ for the full model) only
+    d = 0.02
+    xf = rotate_frame(sysf, jnp.array([0.3, 0.4, -1.0, 0.5]), d)
+    assert np.allclose(np.asarray(xf), [0.32, 0.42, -1.0, 0.5], atol=1e-15)
+    xr = rotate_frame(ReducedSystem(p, ConstantTorso(PHI0)), jnp.array([0.3, -1.0]), d)
+    assert np.allclose(np.asarray(xr), [0.32, -1.0], atol=1e-15)
+    with pytest.raises(RimlessError, match="ReducedSystem and FullSystem"):
+        rotate_frame(object(), jnp.zeros(4), d)
+
+
+def test_safe_sqrt_and_monomial_derivatives(dt_small, p):
+    thd0 = float(exact_limit_cycle(PHI0, p).theta_dot)
+    # θ̇*(θ) where the orbit cannot reach (z ≤ 0): value 0, finite gradient (was NaN)
+    far = 0.05  # ΔW(0.05) ≈ 5e-3 > π0²/2 for θ̇(0) = 0.05 θ̇*
+    assert float(nominal_theta_dot(far, PHI0, 0.05 * thd0, p)) == 0.0
+    assert np.isfinite(float(jax.grad(nominal_theta_dot)(far, PHI0, 0.05 * thd0, p)))
+    # fit: second derivatives at y = u = 0 are 2 α_20, α_11 (y**e with an int array gave NaN)
+    fit = dt_small.fit2
+    H = jax.hessian(fit.centred, argnums=(0, 1))(0.0, 0.0)
+    assert abs(float(H[0][0]) - 2 * fit.coefficient(2, 0)) < 1e-12
+    assert abs(float(H[0][1]) - fit.coefficient(1, 1)) < 1e-12

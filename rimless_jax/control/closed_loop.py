@@ -96,18 +96,28 @@ def simulate_jit(system, x0, n_steps: int, config: SolverConfig = SolverConfig()
     return rollout(system, x0, n_steps, config)
 
 
-def motor_work(steps, params: WheelParams) -> jax.Array:
-    """Net motor work per step [J] from the energy balance (full model)."""
-    E = jax.vmap(lambda x: total_energy(x, params))
-    return (E(steps.x_pre) - E(steps.x_start)) + (E(steps.x_end) - E(steps.x_post))
+def motor_work(steps, params: WheelParams, slopes=None) -> jax.Array:
+    """Net motor work per step [J] from the energy balance (full model).
+
+    ``slopes`` (a terrain run, ``terrain_rollout``): step k's pre-impact phase is on slope
+    γ_k and its post-impact phase on γ_{k+1}, each phase's energy in its own frame.
+    """
+    n = steps.x_start.shape[0]
+    if slopes is None:
+        ga = gb = jnp.broadcast_to(jnp.asarray(params.slope, jnp.float64), (n,))
+    else:
+        slopes = jnp.asarray(slopes, jnp.float64)
+        ga, gb = slopes[:n], slopes[1 : n + 1]
+    E = jax.vmap(lambda x, g: total_energy(x, eqx.tree_at(lambda q: q.slope, params, g)))
+    return (E(steps.x_pre, ga) - E(steps.x_start, ga)) + (E(steps.x_end, gb) - E(steps.x_post, gb))
 
 
-def summarize(run: Rollout, system: FullSystem, nominal_theta_dot: float) -> dict:
-    """Key numbers of a full-model run (the CLI's JSON)."""
+def summarize(run: Rollout, system: FullSystem, nominal_theta_dot: float, slopes=None) -> dict:
+    """Key numbers of a full-model run (the CLI's JSON); ``slopes`` for a terrain run."""
     st = run.steps
     n_ok = int(run.n_completed)
     y = np.asarray(st.x_end[:, 1:])
-    work = np.asarray(motor_work(st, system.params))
+    work = np.asarray(motor_work(st, system.params, slopes))
     ok = np.asarray(st.status) == Status.WALKING
     conv = bool(int(run.status) == Status.WALKING and n_ok >= 4
                 and np.max(np.abs(np.diff(y[-4:], axis=0))) < CONVERGED_TOL)

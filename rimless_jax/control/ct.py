@@ -7,9 +7,17 @@ p(θ) (``riccati``) give the gain k(θ) = −b(θ) p(θ)/R and the torso referen
 
 applied as a function of the phase θ (so the closed loop is autonomous). k and p are stored
 at Chebyshev–Lobatto nodes on [−α, α] and evaluated by their Chebyshev interpolant
-(Clenshaw recurrence): smooth, jit-able and differentiable. θ is not clipped to [−α, α]
-(after an impact on a changed slope θ can start a little beyond α; the interpolant and
-the closed-form θ̇*(θ) extend smoothly).
+(Clenshaw recurrence) inside [−α, α]. Outside (after an impact on a changed slope a stance
+starts at θ⁺ = α + Δγ) they are extended *linearly* with the end-point derivative: a
+degree-64 polynomial explodes there (k(1.142 α) = 169 instead of ≈ 2.2). The extension is
+a ``jnp.where`` (not a clip of θ, whose derivative at ±α — where every phase starts and
+ends — is ill-defined and corrupts reverse-mode Poincaré-map Jacobians), continuous in
+value and slope at ±α, so jit/vmap/grad-safe. The closed-form θ̇*(θ) extends by itself.
+
+The Riccati jump uses F = ξ_r(φ0), i.e. it treats the impact as uncontrolled (torso at φ0).
+With feedback the torso at impact is φ0 + k(−α) x⊥⁻, so the true closed-loop jump is
+F_cl = ξ_r + ξ_r'(φ0) θ̇*(−α) k(−α); ``linear_multiplier(closed_loop=True)`` is the true
+closed-loop transverse monodromy and ``design_ct`` checks that it is < 1 in magnitude.
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ import numpy as np
 from rimless_jax.control._common import clip_phi, nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.riccati import RiccatiField, periodic_riccati
 from rimless_jax.control.transverse import nominal_theta_dot, transverse_ab
+from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import xi_reduced
 from rimless_jax.model.params import WheelParams, as_array_params
 from rimless_jax.simulate.policies import TorsoAnglePolicy
@@ -39,6 +48,25 @@ def clenshaw(c: jax.Array, x):
     for ck in c[:0:-1]:
         b1, b2 = 2 * x * b1 - b2 + ck, b1
     return x * b1 - b2 + c[0]
+
+
+def chebyshev_linear_ext(c: jax.Array, x):
+    """Σ c_k T_k(x) on [−1, 1], extended linearly beyond ±1 with the end-point slope.
+
+    Uses T_k(±1) = (±1)^k and T_k'(±1) = (±1)^(k+1) k². Inside (|x| ≤ 1, ends included) the
+    value and derivative are the polynomial's; the non-selected polynomial branch is
+    evaluated at x = 0 so that it stays finite (no 0·inf in reverse mode).
+    """
+    c = jnp.asarray(c)
+    x = jnp.asarray(x)
+    k = jnp.arange(c.shape[0])
+    sign = jnp.where(x > 0, 1.0, -1.0)
+    sk = jnp.where(k % 2 == 0, 1.0, sign[..., None])  # (±1)^k
+    end = jnp.sum(c * sk, axis=-1)
+    slope = jnp.sum(c * sign[..., None] * sk * k * k, axis=-1)
+    inside = jnp.abs(x) <= 1
+    poly = clenshaw(c, jnp.where(inside, x, 0.0))
+    return jnp.where(inside, poly, end + slope * (x - sign))
 
 
 class CTDesign(eqx.Module):
@@ -62,7 +90,8 @@ class CTDesign(eqx.Module):
     k_cheb: jax.Array
     p_cheb: jax.Array
     jump: jax.Array
-    """F = ξ_r(φ0): x⊥⁺ = F x⊥⁻ at the impact (torso at φ0)."""
+    """F = ξ_r(φ0): x⊥⁺ = F x⊥⁻ at the impact with the torso at φ0 (the Riccati's jump; the
+    closed-loop jump F_cl is in ``linear_multiplier``)."""
     Q: float = eqx.field(static=True)
     R: float = eqx.field(static=True)
     periods: int = eqx.field(static=True)
@@ -73,18 +102,16 @@ class CTDesign(eqx.Module):
         return self.params.alpha
 
     def _s(self, theta):
-        # No clip: a clip's derivative at the ends ±α (exactly where every phase starts
-        # and ends) is ill-defined and corrupts reverse-mode Poincaré-map Jacobians. The
-        # polynomial extends smoothly a little beyond [−α, α] (terrain changes).
+        # No clip (see the module docstring): beyond ±1 the interpolants extend linearly.
         return jnp.asarray(theta) / self.alpha
 
     def k_at(self, theta):
-        """k(θ) [s] (Chebyshev interpolant)."""
-        return clenshaw(self.k_cheb, self._s(theta))
+        """k(θ) [s]: Chebyshev interpolant on [−α, α], linear extension outside."""
+        return chebyshev_linear_ext(self.k_cheb, self._s(theta))
 
     def p_at(self, theta):
-        """p(θ) (Chebyshev interpolant)."""
-        return clenshaw(self.p_cheb, self._s(theta))
+        """p(θ): Chebyshev interpolant on [−α, α], linear extension outside."""
+        return chebyshev_linear_ext(self.p_cheb, self._s(theta))
 
     def nominal_theta_dot(self, theta):
         """θ̇*(θ) on the nominal cycle (closed form; also valid a little beyond ±α)."""
@@ -147,7 +174,11 @@ def design_ct(
 ) -> CTDesign:
     """Algorithm 1, CT branch: transverse linearisation + periodic hybrid Riccati (LQR).
 
-    Raises RimlessError when there is no nominal gait or the Riccati iteration fails.
+    The Riccati jump is F = ξ_r(φ0) (impact treated as uncontrolled, see ``riccati``); the
+    design is accepted only if the true closed-loop monodromy (jump F_cl with the torso
+    offset at impact, ``linear_multiplier(closed_loop=True)``) has |λ| < 1.
+    Raises RimlessError when there is no nominal gait, the Riccati iteration fails or the
+    closed loop is not stable.
     """
     params = params if params is not None else WheelParams()
     phi0 = resolve_phi0(params, phi0)
@@ -162,11 +193,27 @@ def design_ct(
     k = -b * ps / R
     s = np.asarray(grid) / params.alpha
     cheb = lambda v: f(np.polynomial.chebyshev.chebfit(s, np.asarray(v), n_grid - 1))
-    return CTDesign(
+    design = CTDesign(
         params=pa, phi0=f(phi0), theta_dot0=f(thd0), theta=grid,
         theta_dot_star=thd_grid,
         a=a, b=b, k=k, p=ps, k_cheb=cheb(k), p_cheb=cheb(ps), jump=F, Q=float(Q), R=float(R), periods=periods,
     )
+    check_closed_loop(design)
+    return design
+
+
+def check_closed_loop(design: CTDesign) -> float:
+    """The true closed-loop transverse monodromy λ (``linear_multiplier(closed_loop=True)``,
+    impact jump F_cl included); RimlessError unless |λ| < 1."""
+    lam = float(linear_multiplier(design, True))
+    if not abs(lam) < 1:
+        raise RimlessError(
+            f"closed-loop transverse monodromy |lambda| = {abs(lam):.4g} >= 1 (open loop "
+            f"{float(linear_multiplier(design, False)):.4g}; Riccati jump F = xi_r = {float(design.jump):.4g}): "
+            f"the CT design does not stabilise this gait; try larger Q/R (Q = {design.Q:g}, R = {design.R:g}) "
+            "or another phi0"
+        )
+    return lam
 
 
 class CTTorso(TorsoAnglePolicy):

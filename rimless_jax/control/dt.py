@@ -91,16 +91,50 @@ class DTDesign(eqx.Module):
 
 
 def dlqr_scalar(A: float, B: float, Q: float, R: float) -> tuple[float, float]:
-    """Scalar DLQR in the u = +K y convention: returns (K, p). Raises if not stabilisable."""
+    """Scalar DLQR in the u = +K y convention: returns (K, p).
+
+    RimlessError (naming A, B, Q, R) if the weights are not positive, the pair is not
+    stabilisable, the DARE solver fails or |A + B K| ≥ 1.
+    """
     if not (Q > 0 and R > 0):
         raise RimlessError(f"DLQR weights must be positive, got Q = {Q}, R = {R}")
     if abs(B) < 1e-12 and abs(A) >= 1:
-        raise RimlessError("the linearised Poincaré map is not stabilisable (B = 0, |A| >= 1)")
-    p = float(scipy.linalg.solve_discrete_are(np.array([[A]]), np.array([[B]]), np.array([[Q]]), np.array([[R]]))[0, 0])
+        raise RimlessError(
+            f"the linearised Poincaré map is not stabilisable (A = {A}, B = {B}: B = 0 and |A| >= 1); "
+            "choose a phi0 with a stable or actuated gait"
+        )
+    try:
+        p = float(scipy.linalg.solve_discrete_are(np.array([[A]]), np.array([[B]]), np.array([[Q]]), np.array([[R]]))[0, 0])
+    except (np.linalg.LinAlgError, ValueError) as e:  # no stabilising solution / non-finite input
+        raise RimlessError(
+            f"DLQR (scalar DARE) failed for A = {A}, B = {B}, Q = {Q}, R = {R}: {e}; check that the "
+            "fitted Poincaré map is finite and stabilisable (B != 0), or refit it on a smaller range"
+        ) from None
+    if not (math.isfinite(p) and p > 0):
+        raise RimlessError(
+            f"DLQR (scalar DARE) gave p = {p} for A = {A}, B = {B}, Q = {Q}, R = {R}; check that the "
+            "fitted Poincaré map is finite and stabilisable (B != 0), or refit it on a smaller range"
+        )
     K = -A * B * p / (R + B * B * p)
     if not abs(A + B * K) < 1:
-        raise RimlessError(f"DLQR design is not stable: |A + B K| = {abs(A + B * K):.4f} >= 1")
+        raise RimlessError(
+            f"DLQR design is not stable: |A + B K| = {abs(A + B * K):.4f} >= 1 (A = {A}, B = {B}, Q = {Q}, "
+            f"R = {R}); change Q/R or refit the map"
+        )
     return K, p
+
+
+def check_true_closed_loop(A: float, B: float, A_true: float, B_true: float, K: float) -> float:
+    """A_true + B_true K, the true local closed-loop multiplier of the gain K designed on the
+    fit (A, B); RimlessError unless it is < 1 in magnitude."""
+    lam = A_true + B_true * K
+    if not abs(lam) < 1:
+        raise RimlessError(
+            f"the DT gain K = {K:.4g} designed on the fit (A + B K = {A + B * K:.4g}) does not stabilise the "
+            f"true map: A_true + B_true K = {lam:.4g} (A_true = {A_true:.4g}, B_true = {B_true:.4g}); "
+            "fit on a smaller theta_dot/phi range around the gait or change Q/R"
+        )
+    return lam
 
 
 @eqx.filter_jit
@@ -163,7 +197,8 @@ def design_dt(
     map (exact at constant φ); ``n_check`` of them are re-run on the integrated map and
     the largest disagreement is stored in ``integrated_vs_exact``. ``linearisation``
     picks the map that (A_true, B_true) are differentiated through (see
-    ``exact_linearisation``).
+    ``exact_linearisation``). RimlessError unless both the fit's closed-loop multiplier
+    A + B K and the true one A_true + B_true K are < 1 in magnitude.
     """
     params = params if params is not None else WheelParams()
     phi0 = resolve_phi0(params, phi0)
@@ -177,6 +212,7 @@ def design_dt(
     A, B = fit1.coefficient(1, 0), fit1.coefficient(0, 1)
     K, p = dlqr_scalar(A, B, Q, R)
     _, A_true, B_true = exact_linearisation(params, phi0, thd_star, config, linearisation)
+    check_true_closed_loop(A, B, A_true, B_true, K)
     err = float("nan")
     if n_check > 0:
         ok = np.flatnonzero(status == 0)[:n_check]

@@ -70,8 +70,9 @@ class PoincareFit(eqx.Module):
 
     def centred(self, y, u):
         """y_next = P(y, u) in centred coordinates."""
-        e = jnp.asarray(self.exponents)
-        terms = jnp.asarray(y)[..., None] ** e[:, 0] * jnp.asarray(u)[..., None] ** e[:, 1]
+        # integer_pow per static exponent: y**e with an exponent array has NaN derivatives at 0
+        y, u = jnp.asarray(y), jnp.asarray(u)
+        terms = jnp.stack([jax.lax.integer_pow(y, i) * jax.lax.integer_pow(u, j) for i, j in self.exponents_], -1)
         return terms @ self.coefficients
 
     def __call__(self, theta_dot, phi):

@@ -15,8 +15,17 @@ makes φ̈ = v exactly (eq. 11). φ_ref comes from a reduced-model reference (a
 ``TorsoAnglePolicy`` of the reduced state (θ, θ̇): DT, CT, constant). Its rate φ̇_ref =
 ∂φ_ref/∂θ θ̇ + ∂φ_ref/∂θ̇ θ̈ uses θ̈ at φ̈ = 0 (a one-pass estimate; the exact θ̈ depends on
 u, an algebraic loop we do not close). The DT reference is constant within a step, so its
-φ̇_ref = 0. An optional saturation |u| ≤ u_max clips the torque; when that makes the task
+φ̇_ref = 0. There is no φ̈_ref feed-forward in v either, so the tracking error
+e = φ − φ_ref obeys ë + k_d ė + k_p e = −φ̈_ref + k_d (φ̇_ref − dφ_ref/dt) — a PD-like
+filter driven by the reference's motion, not exactly the error dynamics eq. (11) designs
+(e → 0 only up to a lag of order φ̈_ref/k_p). This is deliberate and kept: the closed-loop
+results (actual cycles, motor work) are computed with exactly this law.
+An optional saturation |u| ≤ u_max clips the torque; when that makes the task
 infeasible the simulation's status reports the failure (stall, ...).
+
+``params`` is the PFL's model of the *plant* (eq. 11 cancels its gravity and Coriolis
+terms): it must equal the simulated system's parameters, slope included
+(``control.terrain.with_slope`` updates both).
 """
 
 from __future__ import annotations
@@ -56,6 +65,7 @@ class PFLTorque(TorquePolicy):
 
     reference: TorsoAnglePolicy
     params: WheelParams
+    """The plant model (must be the simulated system's, slope included)."""
     kp: jax.Array | float = 100.0
     kd: jax.Array | float = 20.0
     u_max: jax.Array | float = float("inf")
@@ -64,7 +74,8 @@ class PFLTorque(TorquePolicy):
     """Use φ̇_ref = dφ_ref/dt in the damping term (False: φ̇_ref = 0)."""
 
     def __check_init__(self):
-        if not isinstance(self.params.I1, jax.core.Tracer):
+        # only with concrete parameters (under jit/vmap any field may be a tracer)
+        if not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(self.params)):
             check_pfl(self.params)
 
     def at_section(self, x):

@@ -8,7 +8,11 @@ dt = dθ/θ̇*(θ)), the transverse system is
 
 with F = ξ_r(φ0): since θ̇*(α) = ξ_r θ̇*(−α) on the cycle and the impact surface θ = −α is
 itself the transversal section S(−α), the linearised jump is x⊥⁺ = ξ_r x⊥⁻ (with the
-torso at φ0 through the impact). For the cost ∫ (Q x⊥² + R δu²) dt the cost-to-go p x⊥²
+torso at φ0 through the impact). The Riccati thus treats the impact as uncontrolled: under
+feedback the torso at impact is φ0 + k(−α) x⊥⁻ and the true closed-loop jump is
+F_cl = ξ_r + ξ_r'(φ0) θ̇*(−α) k(−α) (≈ 0.69 vs ξ_r ≈ 0.84 for the default design); the true
+closed-loop monodromy is ``CTDesign.linear_multiplier(closed_loop=True)``, which
+``design_ct`` requires to be < 1 in magnitude. For the cost ∫ (Q x⊥² + R δu²) dt the cost-to-go p x⊥²
 obeys, backward in time,
 
     −dp/dt = 2 a p + Q − b² p² / R,    i.e.   dp/dθ = −(2 a p + Q − b² p²/R) / θ̇*(θ),

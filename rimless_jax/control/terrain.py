@@ -10,8 +10,14 @@ the new frame keeping the world angles θ − γ, φ − γ continuous:
     θ⁺ ← θ⁺ + (γ_{k+1} − γ_k),    φ⁺ ← φ⁺ + (γ_{k+1} − γ_k),    velocities unchanged.
 
 A "step" here runs from the section θ = 0 on segment k, through heel-strike, to the section
-on segment k+1. The controller (its design, nominal cycle and φ_ref range) is fixed; only
-the plant's slope changes.
+on segment k+1. For the reduced model (x = (θ, θ̇), φ set by the policy relative to the
+current terrain normal) only θ is rotated.
+
+What changes with the slope: the plant's parameters (``system.params``) and, for the full
+model under ``PFLTorque``, the PFL's plant model (``policy.params``; eq. 11 cancels the
+gravity of the *true* plant, so φ̈ = v holds on every segment). What does not: the
+controller's design (DT/CT gains, nominal cycle, φ_ref range), which is for level ground
+— the reference policy keeps its design parameters.
 """
 
 from __future__ import annotations
@@ -22,9 +28,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from rimless_jax.errors import RimlessError
+from rimless_jax.model.params import WheelParams
 from rimless_jax.simulate.rollout import Rollout, StepResult
 from rimless_jax.simulate.status import Status, first_failure
 from rimless_jax.simulate.swing import SolverConfig, integrate_swing
+from rimless_jax.simulate.systems import FullSystem, ReducedSystem
 
 
 def slope_sequence(n_steps: int, *, amplitude_deg: float = 3.0, period_steps: float = 12.0, seed: int = 0,
@@ -37,8 +45,28 @@ def slope_sequence(n_steps: int, *, amplitude_deg: float = 3.0, period_steps: fl
 
 
 def with_slope(system, slope):
-    """The system with its plant's slope replaced (an array leaf: no recompile)."""
-    return eqx.tree_at(lambda s: s.params.slope, system, slope)
+    """The system with its plant's slope replaced (an array leaf: no recompile).
+
+    Replaces ``system.params.slope`` and, when the policy carries a plant model
+    (``policy.params``, e.g. ``PFLTorque``), that model's slope too; the reference's
+    design parameters are left alone (the controller is designed for level ground).
+    """
+    system = eqx.tree_at(lambda s: s.params.slope, system, slope)
+    if isinstance(getattr(system.policy, "params", None), WheelParams):
+        system = eqx.tree_at(lambda s: s.policy.params.slope, system, slope)
+    return system
+
+
+def rotate_frame(system, x, d):
+    """Rotate the post-impact state into the next segment's frame: θ += d (and φ += d for
+    the full model); velocities unchanged. RimlessError for other systems."""
+    if isinstance(system, FullSystem):
+        return x.at[0].add(d).at[1].add(d)
+    if isinstance(system, ReducedSystem):
+        return x.at[0].add(d)
+    raise RimlessError(
+        f"terrain walking supports ReducedSystem and FullSystem, got {type(system).__name__}"
+    )
 
 
 def terrain_step(system, x0, slope, slope_next, config: SolverConfig = SolverConfig()) -> StepResult:
@@ -50,7 +78,7 @@ def terrain_step(system, x0, slope, slope_next, config: SolverConfig = SolverCon
     ok_a = a.status == Status.WALKING
     x_post = sa.impact(a.x_end, ctx)
     d = slope_next - slope
-    x_post = x_post.at[0].add(d).at[1].add(d)
+    x_post = rotate_frame(sa, x_post, d)
     x_post = jnp.where(ok_a, x_post, sa.benign_post_impact(x0))
     b = integrate_swing(sb, x_post, ctx, True, config)
     # energy lost at impact (same frame): K(x⁻) − K(x⁺)

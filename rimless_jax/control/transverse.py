@@ -29,10 +29,16 @@ from rimless_jax.model.params import WheelParams
 
 
 def nominal_theta_dot(theta, phi0, theta_dot0, p: WheelParams):
-    """θ̇*(θ) on the constant-φ0 nominal cycle through θ̇*(0) = ``theta_dot0`` (closed form)."""
+    """θ̇*(θ) on the constant-φ0 nominal cycle through θ̇*(0) = ``theta_dot0`` (closed form).
+
+    Where the orbit cannot reach θ (π0² − 2ΔW ≤ 0) it returns 0 with a zero (not NaN) gradient.
+    """
     pi0_2 = (reduced_mass(0.0, phi0, p) * theta_dot0) ** 2
     dW = reduced_first_integral_potential(theta, phi0, p) - reduced_first_integral_potential(0.0, phi0, p)
-    return -jnp.sqrt(jnp.maximum(pi0_2 - 2 * dW, 0.0)) / reduced_mass(theta, phi0, p)
+    z = pi0_2 - 2 * dW
+    # double where: sqrt's derivative at 0 is inf, and 0·inf = NaN through a plain maximum
+    root = jnp.where(z > 0, jnp.sqrt(jnp.where(z > 0, z, 1.0)), 0.0)
+    return -root / reduced_mass(theta, phi0, p)
 
 
 def _f2(theta, theta_dot, phi, p):
