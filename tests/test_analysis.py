@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import numpy.polynomial.polynomial as npoly
@@ -22,13 +23,17 @@ from rimless_jax.analysis.empirical import (
 )
 from rimless_jax.analysis.sos_roa import (
     OpenLoopCT,
+    _certificate_holds,
     ct_roa,
+    ct_tube,
     dt_dv,
     dt_roa,
     exact_level,
+    recentre_map,
     roa_level,
     taylor_coefficients,
 )
+from rimless_jax.sos import Poly
 from rimless_jax.model import WheelParams, as_array_params
 from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map
 from rimless_jax.simulate import ConstantTorso, Status, reduced_system
@@ -65,7 +70,8 @@ def test_sos_level_equals_exact_roots_dt(openloop):
         est = dt_roa(pv, c)
         rho_star, st = exact_level(pv, dt_dv(pv, est.map_coefficients))
         assert st == "optimal" and est.level.status == "optimal"
-        assert est.level.rho == pytest.approx(rho_star, rel=1e-6)
+        assert est.level.rho_sos == pytest.approx(rho_star, rel=1e-6)  # the SDP itself is exact
+        assert est.level.rho == min(est.level.rho_sos, rho_star)
         assert rho_star == pytest.approx(_grid_level(pv, dt_dv(pv, est.map_coefficients)), rel=1e-4)
 
 
@@ -86,17 +92,91 @@ def ct_design():
     return design_ct(WheelParams(), PHI)
 
 
-def test_sos_level_equals_exact_roots_ct_section(ct_design, openloop):
-    fam = ct_roa(ct_design, np.array([-0.2, 0.1]), degree=6)
+@pytest.fixture(scope="module")
+def ct_fam(ct_design):
+    a = float(ct_design.params.alpha) * (1 - 1e-9)
+    return ct_roa(ct_design, np.array([-a, -0.2, 0.0, 0.1, a]), degree=6)
+
+
+def test_sos_level_equals_exact_roots_ct_section(ct_fam, openloop):
+    fam = ct_fam
+    assert [fam.levels[i].status for i in (1, 3)] == ["optimal", "optimal"]  # θ = −0.2, 0.1
     for lv, coef in zip(fam.levels, fam.coefficients):
-        assert lv.status == "optimal"
-        assert lv.rho == pytest.approx(lv.exact_rho, rel=1e-6)
+        assert lv.status in ("optimal", "unbounded")
+        if lv.status == "unbounded":  # no real root of the degree-6 model at that section
+            assert math.isinf(lv.exact_rho) and math.isinf(_grid_level(lv.p, coef))
+            continue
+        assert lv.rho_sos == pytest.approx(lv.exact_rho, rel=1e-6)
+        assert lv.rho <= lv.exact_rho
         assert lv.exact_rho == pytest.approx(_grid_level(lv.p, coef), rel=1e-4)
     # the Taylor coefficients are derivatives of the true V̇: the truncation error is reported
     assert np.all(np.isfinite(fam.truncation_error))
     # open loop: V̇ is exactly a cubic in y (θ̈ is quadratic in θ̇ at fixed φ) → zero truncation
     ol = ct_roa(openloop[4], np.array([-0.2]), degree=6)
     assert np.max(np.abs(ol.coefficients[0][4:])) < 1e-9 and ol.truncation_error[0] < 1e-9
+
+
+def test_high_multiplier_degree_is_capped_by_the_roots(openloop):
+    """A long multiplier basis makes the SDP overshoot ρ*; the reported ρ must not."""
+    p, phi, ts, _, _ = openloop
+    c = taylor_coefficients(lambda y: exact_poincare_map(ts + y, phi, p).theta_dot_next - ts, 6)
+    dv = dt_dv(1.7, recentre_map(c)[0])  # degree 12
+    rho_star = _grid_level(1.7, dv)  # independent of numpy's roots
+    over = []
+    for m in (6, 8, 10):
+        lv = roa_level(1.7, dv, multiplier_degree=m)
+        assert lv.rho <= lv.exact_rho * (1 + 1e-6) and lv.rho == pytest.approx(rho_star, rel=1e-4)
+        if lv.rho_sos > lv.exact_rho * (1 + 1e-6):
+            over.append(m)
+            assert lv.status == "unverified"
+    assert over  # the overshoot this guards against does happen (measured: 0.67 % at m = 10)
+    dflt = roa_level(1.7, dv)  # default degree 4: the SDP is exact and verified
+    assert dflt.status == "optimal" and dflt.rho_sos == pytest.approx(dflt.exact_rho, rel=1e-6)
+
+
+def test_certificate_check_catches_odd_tails_and_dips():
+    poly = lambda c: Poly(np.arange(len(c)).reshape(-1, 1), np.asarray(c, float))
+    assert _certificate_holds(poly([0, 0, 1.0, 0, 1.0]), 1.0)  # y² + y⁴ ≥ 0
+    assert not _certificate_holds(poly([0, 0, 1.0, 0, 1.0, -1e-6]), 1.0)  # odd degree: → −∞ as y → ∞
+    assert not _certificate_holds(poly([0, 0, 1.0, 0, -1.0]), 1.0)  # negative leading coefficient
+    assert not _certificate_holds(poly([1.0, 0, -2.001, 0, 1.0]), 1.0)  # (y² − 1)² − 0.001 y²: dips < 0
+    # odd-degree dV: the default multiplier degree keeps deg F even, and the SDP stays exact
+    dv = npoly.polymul([0, 0, 1.0], [-1.0, 0.3, -0.2, 0.1, -0.05, -0.02])  # y² q, deg 7
+    lv = roa_level(1.0, dv)
+    assert lv.status == "optimal" and lv.rho_sos == pytest.approx(lv.exact_rho, rel=1e-6)
+    assert lv.exact_rho == pytest.approx(_grid_level(1.0, dv), rel=1e-4)
+
+
+def test_ct_tube_is_one_level_with_impact_and_clip_checked(ct_design, ct_fam):
+    from rimless_jax.control import CTTorso
+    from rimless_jax.simulate.systems import ReducedSystem
+
+    tube = ct_tube(ct_design, ct_fam)
+    d = ct_design
+    assert 0 < tube.rho <= min(lv.rho for lv in ct_fam.levels) and tube.impact_ok
+    assert tube.rho == min(tube.caps.values())
+    np.testing.assert_allclose(tube.p * tube.half_width**2, tube.rho, rtol=1e-12)  # one level of V
+    # independent impact check through the hybrid system's own impact with the clipped policy
+    sysm, a = ReducedSystem(d.params, CTTorso(d)), float(d.params.alpha)
+
+    @jax.jit
+    def impact_check(s, rho):  # pre-impact slice |y| < √(ρ/p(−α)) through the system's impact
+        ys = s * jnp.sqrt(rho / d.p_at(-a))
+        xp = jax.vmap(lambda y: sysm.impact(jnp.stack([-a + 0 * y, d.nominal_theta_dot(-a) + y]), None))(ys)
+        return xp, d.p_at(a) * (xp[:, 1] - d.nominal_theta_dot(a)) ** 2
+
+    xp, vp = impact_check(jnp.linspace(-1, 1, 201), tube.rho)
+    np.testing.assert_allclose(xp[:, 0], a, rtol=1e-15)
+    assert np.all(np.asarray(vp) < tube.rho)
+
+    @jax.jit
+    def laws(th, y):  # inside the tube the clip is inactive: the running law equals SOS's unclipped one
+        x = jnp.stack([th, d.nominal_theta_dot(th) + y], 1)
+        return jax.vmap(lambda v: CTTorso(d)(v, None))(x), jax.vmap(d.phi_ref)(x), x
+
+    run, ref, x = laws(jnp.repeat(tube.theta, 2), jnp.asarray(tube.intervals.ravel()))
+    np.testing.assert_allclose(run, ref, rtol=0, atol=1e-14)
+    assert np.all(x[:, 1] < 0)
 
 
 def test_failed_and_edge_programs_are_statuses():

@@ -17,20 +17,35 @@ The certificate used here (Parrilo's / Tedrake's form, with d = 1):
 
 It is linear in (ρ, λ), so ρ is maximised in one semidefinite program (no bisection).
 Soundness: if dV(y₀) = 0 with y₀ ≠ 0 then F(y₀) = y₀² (V(y₀) − ρ) ≥ 0, so V(y₀) ≥ ρ: no
-nonzero zero of dV lies in {V < ρ}. We check that dV is negative near 0 (dV = y² q(y) with
-q(0) < 0); {V < ρ} is the interval |y| < √(ρ/p), so by continuity dV < 0 on {V < ρ} − {0}:
-V decreases strictly along trajectories (DT: from step to step) that start in the set, the set
-is invariant and the trajectories converge to y = 0 — {V < ρ} ⊂ ROA (for the model dV).
+nonzero zero of dV lies in {V < ρ}. With dV = y² q(y), q(0) < 0, and {V < ρ} the interval
+|y| < √(ρ/p), continuity gives dV < 0 on {V < ρ} − {0}.
 
 Exactness in one variable. A nonnegative univariate polynomial is SOS, and for every
 ρ < ρ* := p · min{r² : q(r) = 0, r real} the choice λ = c q (c large) makes
 F/y² = V − ρ + c q² > 0, so the SDP optimum is exactly ρ*, the largest level set computable
-directly from the real roots of dV (:func:`exact_level`, numpy). Tests check ρ_SOS = ρ*.
+directly from the real roots of dV (:func:`exact_level`, numpy). In 1-D that root computation
+is itself the proof (q has no real root in |y| < √(ρ*/p) and q(0) < 0). The interior-point
+solution is not: with a long monomial basis it can overshoot ρ* (measured 1.6 % at multiplier
+degree 10). So the reported level is ``rho = min(rho_sos, ρ*)``; ``rho_sos`` (the SDP value)
+is kept so tests can compare SOS against the roots.
+
+What is proven, and for what. DT: {V < ρ} on θ = 0 is forward invariant for the polynomial
+map y ↦ P_cl(y) and every start in it converges to y_f (V decreases from step to step) — for
+the *model* map (the degree-2 fit, or a Taylor polynomial of the exact map), not the exact map.
+CT: per section θ_i only, V̇ < 0 on |y| < √(ρ_i/p(θ_i)) for the degree-``degree`` Taylor
+polynomial in y of the reduced flow's V̇ at that θ_i, with the *unclipped* law φ = φ0 + k(θ)y.
+That is a **per-section slice estimate**: it is not an invariant tube over θ, it says nothing
+between grid sections, nothing about the impact step V(x⁺) ≤ V(x⁻), and nothing about the
+clipped law ``CTTorso`` runs. :func:`ct_tube` adds a single level ρ_tube over all sections
+with an impact and a clip check (closer to thesis Thm 2.3.1's one compact D = {V ≤ ρ}); see
+there for what it still does not prove.
 
 Statuses (never exceptions for a failed program): ``optimal``; ``unbounded`` (dV has no nonzero
-real root: every level set is certified, ρ = inf); ``infeasible``/``solver_error`` (from
-Clarabel); ``unstable`` (q(0) ≥ 0: dV is not locally negative, no ρ > 0); ``invalid``
-(non-finite data, p ≤ 0, dV(0) or dV'(0) ≠ 0).
+real root: every level set is certified, ρ = inf); ``unverified`` (the SDP returned ρ_SOS >
+ρ*(1 + 1e-6), or its F fails the a-posteriori check of :func:`_certificate_holds`; ``rho`` is
+still min(ρ_SOS, ρ*), certified by the roots); ``optimal_inaccurate``; ``infeasible`` /
+``solver_error`` (from Clarabel); ``unstable`` (q(0) ≥ 0: dV is not locally negative, no
+ρ > 0); ``invalid`` (non-finite data, p ≤ 0, dV(0) or dV'(0) ≠ 0).
 """
 
 from __future__ import annotations
@@ -52,7 +67,7 @@ from rimless_jax.poincare.exact import exact_poincare_map
 from rimless_jax.sos import Poly, free_poly, monomials, solve, sos_constraint
 
 __all__ = [
-    "CTFamily", "DTEstimate", "LevelSet", "OpenLoopCT", "ct_lie_derivative", "ct_roa",
+    "CTFamily", "CTTube", "DTEstimate", "LevelSet", "OpenLoopCT", "ct_lie_derivative", "ct_roa", "ct_tube",
     "dt_dv", "dt_exact_map", "dt_roa", "exact_level", "recentre_map", "roa_level", "taylor_coefficients",
 ]
 
@@ -63,13 +78,15 @@ class LevelSet:
     """Largest certified level set {p y² < ρ} on one section."""
 
     rho: float
-    """ρ (inf when unbounded, 0 when unstable, nan when the program failed)."""
+    """Certified ρ = min(ρ_SOS, ρ*) (inf when unbounded, 0 when unstable, nan when the program failed)."""
     p: float
     status: str
     exact_rho: float
     """ρ* from the real roots of dV (:func:`exact_level`)."""
     message: str = ""
     seconds: float = 0.0
+    rho_sos: float = float("nan")
+    """The SDP's own optimum ρ_SOS (may exceed ρ* through solver error; nan if not solved)."""
 
     @property
     def half_width(self) -> float:
@@ -99,7 +116,8 @@ class LevelSet:
         cap = self.p * min(lo * lo, hi * hi) if lo < 0 < hi else 0.0
         if self.rho <= cap:
             return self
-        return LevelSet(cap, self.p, self.status, self.exact_rho, "capped to the model's domain", self.seconds)
+        return LevelSet(cap, self.p, self.status, self.exact_rho, "capped to the model's domain", self.seconds,
+                        self.rho_sos)
 
 
 def _trim(c: np.ndarray, rel: float = 1e-13) -> np.ndarray:
@@ -147,7 +165,8 @@ def roa_level(p: float, dv: np.ndarray, *, multiplier_degree: int | None = None)
     """Maximise ρ with y²(V − ρ) + λ dV SOS (see the module docstring); never raises.
 
     ``dv``: ascending coefficients of dV(y). ``multiplier_degree`` defaults to
-    min(deg dV − 2, 4); when that solve fails (solver error, or a solution that does not pass
+    min(deg dV − 2, 4), lowered by one if that makes deg F odd (an odd-degree F tends to −∞ on
+    one side and cannot be SOS); when that solve fails (solver error, or a solution that does not pass
     the a-posteriori check) lower multiplier degrees are tried and the first verified one is
     returned. The data are normalised (V/p, dV/max|dV|) before the solve; ρ is reported for
     the original V.
@@ -155,13 +174,20 @@ def roa_level(p: float, dv: np.ndarray, *, multiplier_degree: int | None = None)
     first = _roa_level(p, dv, multiplier_degree)
     if first.status in ("optimal", "unbounded", "unstable", "invalid") or multiplier_degree is not None:
         return first
-    m0 = min(len(_trim(dv)) - 3, 4)
+    m0 = _default_multiplier_degree(len(_trim(dv)) - 1)
     for m in range(m0 - 1, -1, -1):
         again = _roa_level(p, dv, m)
         if again.status in ("optimal", "unbounded"):
             return LevelSet(again.rho, again.p, again.status, again.exact_rho,
-                            f"multiplier degree {m} (degree {m0}: {first.status})", again.seconds + first.seconds)
+                            f"multiplier degree {m} (degree {m0}: {first.status})", again.seconds + first.seconds,
+                            again.rho_sos)
     return first
+
+
+def _default_multiplier_degree(deg_dv: int) -> int:
+    """min(deg dV − 2, 4), made even-total: deg F = deg λ + deg dV must be even to be SOS."""
+    m = min(deg_dv - 2, 4)
+    return m - 1 if m > 0 and (m + deg_dv) % 2 else m
 
 
 def _roa_level(p: float, dv: np.ndarray, multiplier_degree: int | None) -> LevelSet:
@@ -174,7 +200,7 @@ def _roa_level(p: float, dv: np.ndarray, multiplier_degree: int | None) -> Level
     dv_n = dv / np.max(np.abs(dv))
     # deg λ = deg dV − 2 is always enough in exact arithmetic, but a long monomial basis is
     # ill-conditioned (measured: deg 10 overshoots ρ* by 1.6 %); 4 reproduces ρ* to 1e-9.
-    m = multiplier_degree if multiplier_degree is not None else min(len(dv) - 3, 4)
+    m = multiplier_degree if multiplier_degree is not None else _default_multiplier_degree(len(dv) - 1)
     y = Poly.variable(0, 1)
     rho = cp.Variable()
     lam = free_poly(monomials(1, max(m, 0)))
@@ -185,30 +211,42 @@ def _roa_level(p: float, dv: np.ndarray, multiplier_degree: int | None) -> Level
     if res.status == "optimal":
         rho_n = float(rho.value)
         status = "optimal" if res.accurate else "optimal_inaccurate"
-        if not _certificate_holds(F.value(), rho_n):
-            status = "unverified"
-        return LevelSet(rho_n * p, p, status, exact, res.message, res.seconds)
+        msg = res.message
+        if rho_n * p > exact * (1 + 1e-6):
+            status, msg = "unverified", f"rho_sos = {rho_n * p:.9g} > exact rho* = {exact:.9g}; reporting rho*"
+        elif not _certificate_holds(F.value(), rho_n):
+            status, msg = "unverified", "the solved F fails the a-posteriori nonnegativity check"
+        return LevelSet(min(rho_n * p, exact), p, status, exact, msg, res.seconds, rho_n * p)
     if res.status == "unbounded":
-        return LevelSet(float("inf"), p, "unbounded", exact, res.message, res.seconds)
+        status = "unbounded" if math.isinf(exact) else "unverified"  # the roots bound ρ: trust them
+        return LevelSet(exact, p, status, exact, res.message, res.seconds, float("inf"))
     return LevelSet(float("nan"), p, res.status, exact, res.message, res.seconds)
 
 
 def _certificate_holds(F: Poly, rho_n: float) -> bool:
-    """A-posteriori check that the solved F is ≥ 0 on ℝ: F at every real critical point.
+    """A-posteriori check that the solved F is ≥ 0 on ℝ (a diagnostic of the SDP solution).
 
-    Interior-point solutions meet F = ZᵀQZ only to ~1e-8 and with a long monomial basis
-    (|Z(y)|² ~ 1e7 at y ≈ 2) that slack can hide a narrow negative dip that a grid misses
-    (measured: deg λ = 8 "optimal" with ρ 0.5 % above ρ*). Critical points are exact (numpy roots).
+    F (as solved, untrimmed) must have even degree and a positive leading coefficient (else
+    F → −∞ on a side), then F ≥ −tol at every real critical point (the minima of an even,
+    positive-leading polynomial are among them) and at ±R beyond all of them. tol = 1e-7 × the
+    absolute-value sum of the terms at that point (round-off scale): interior-point solutions
+    meet F = ZᵀQZ only to ~1e-8 and touch 0 at the optimum. The reported ρ never rests on this
+    check alone: it is capped by ρ* from the roots (module docstring).
     """
     c = np.asarray(F.align(np.arange(F.degree + 1).reshape(-1, 1)), dtype=np.float64)
+    nz = np.flatnonzero(c != 0.0)
+    if not nz.size:
+        return True
+    c = c[: nz[-1] + 1]
+    if (len(c) - 1) % 2 or not c[-1] > 0:
+        return False
     crit = npoly.polyroots(npoly.polyder(c)) if len(c) > 2 else np.zeros(0)
     crit = crit[np.abs(crit.imag) <= 1e-6 * (1 + np.abs(crit))].real
-    if not crit.size:
-        return bool(c[-1] >= 0)
-    vals = npoly.polyval(crit, c)
-    # round-off scale at each point: the same sum with absolute values of every term
-    scale = npoly.polyval(np.abs(crit), np.abs(c)) + math.sqrt(max(rho_n, 1e-12)) ** 4
-    return bool(np.all(vals >= -1e-7 * scale) and c[-1] >= 0)
+    big = 2.0 * (1.0 + (np.max(np.abs(crit)) if crit.size else 1.0))
+    pts = np.concatenate([crit, [-big, big]])
+    vals = npoly.polyval(pts, c)
+    scale = npoly.polyval(np.abs(pts), np.abs(c)) + math.sqrt(max(rho_n, 1e-12)) ** 4
+    return bool(np.all(vals >= -1e-7 * scale))
 
 
 # ----------------------------------------------------------------------------- Taylor expansion
@@ -393,7 +431,8 @@ def _ct_true_on_grid(design, thetas, ys):
 
 @dataclass
 class CTFamily:
-    """The CT family of SOS programs, one per section θ_i."""
+    """The CT family of SOS programs, one per section θ_i: per-section slice estimates
+    (see :func:`ct_roa` for exactly what each one proves)."""
 
     theta: np.ndarray
     levels: list[LevelSet]
@@ -405,7 +444,9 @@ class CTFamily:
     relative_truncation_error: np.ndarray
     """truncation_error / max |dV_true| on the same interval."""
     true_dv_negative: np.ndarray
-    """Is the true (untruncated) dV < 0 on the certified interval (a fine grid, y ≠ 0)?"""
+    """Is the true (untruncated) dV < 0 on the certified open interval? A heuristic, not a
+    proof: ``n_check`` grid points with 0 < |y| < half-width (the two ends are excluded: the set
+    is open and the model dV vanishes there); nothing is checked between grid points."""
     seconds: float = 0.0
     notes: list[str] = field(default_factory=list)
 
@@ -419,14 +460,22 @@ class CTFamily:
 
 
 def ct_roa(design, thetas, *, degree: int = 6, n_check: int = 401) -> CTFamily:
-    """SOS ROA on each section θ_i: V = p(θ_i) y², dV = Taylor_degree(V̇) in y (JAX derivatives).
+    """Per-section slice estimates: SOS level p(θ_i) y² < ρ_i of V̇ on each section θ_i.
+
+    What level ρ_i proves: V̇ < 0 on 0 < |y| < √(ρ_i/p(θ_i)) for dV = the degree-``degree``
+    Taylor polynomial in y of V̇ = p'(θ)θ̇y² + 2p(θ)yẏ of the reduced flow at θ = θ_i, with the
+    unclipped law φ = φ0 + k(θ)y. It is not an invariant tube over θ, it covers neither the
+    points between sections, nor the impact step V(x⁺) ≤ V(x⁻), nor the clipped law ``CTTorso``
+    runs, nor the Taylor remainder (measured, not bounded: ``truncation_error``). For one level
+    over all sections with the impact and the clip checked, see :func:`ct_tube`.
 
     ``design`` has ``nominal_theta_dot, p_at, k_at, phi_ref, phi0, params`` (``CTDesign`` or
     :class:`OpenLoopCT`); the CT law is φ = φ0 + k(θ) y. The expansion is Taylor-mode AD in y
     at each section with θ̇*(θ), θ̇*'(θ), p, p', k frozen (first derivatives by ``jax.grad``).
 
     The truncation error of the Taylor polynomial is measured against the true V̇ on
-    ``n_check`` points of each certified interval, where the true V̇ must also be negative.
+    ``n_check`` points of each certified interval, where the true V̇ must also be negative
+    (``true_dv_negative``, a grid heuristic).
     """
     import time
 
@@ -446,6 +495,104 @@ def ct_roa(design, thetas, *, degree: int = 6, n_check: int = 401) -> CTFamily:
     approx = np.stack([npoly.polyval(ys[i], coef[i]) for i in range(len(thetas))])
     err = np.max(np.abs(true - approx), axis=1)
     scale = np.maximum(np.max(np.abs(true), axis=1), 1e-300)
-    nz = (np.abs(s) > 1e-12) & (np.abs(s) < 0.999)  # the boundary itself is a root of the model dV
+    nz = (s != 0.0) & (np.abs(s) < 1.0)  # open set: the ends (a root of the model dV) are not in it
     neg = np.all(true[:, nz] < 0, axis=1) | (h == 0)
     return CTFamily(thetas, levels, coef, int(degree), err, err / scale, neg, time.perf_counter() - t0)
+
+
+# ----------------------------------------------------------------------------- CT tube
+@dataclass
+class CTTube:
+    """One level ρ_tube of V(θ, y) = p(θ) y² over all sections: D = {V < ρ_tube} (see :func:`ct_tube`)."""
+
+    rho: float
+    """ρ_tube = min(rho_sections, rho_clip, rho_domain, rho_impact); nan if a section failed."""
+    theta: np.ndarray
+    p: np.ndarray
+    """p(θ_i) per section."""
+    caps: dict
+    """The individual bounds on ρ (``sections``, ``clip``, ``domain``, ``impact``)."""
+    impact_ok: bool
+    """Does the impact check hold at ρ_tube (dense grid)?"""
+    n_impact_grid: int
+
+    @property
+    def half_width(self) -> np.ndarray:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.sqrt(self.rho / self.p) if self.rho >= 0 else np.full(len(self.p), np.nan)
+
+    @property
+    def intervals(self) -> np.ndarray:
+        """(S, 2): |y| < √(ρ_tube/p(θ_i)) on each section."""
+        h = self.half_width
+        return np.stack([-h, h], 1)
+
+
+def _impact_image(design, y):
+    """p(+α) x⊥⁺(y)² after the exact reduced impact from (−α, θ̇*(−α) + y), φ = CTTorso's (clipped) law."""
+    from rimless_jax.control._common import clip_phi
+    from rimless_jax.model.impact import xi_reduced
+
+    a = design.params.alpha
+    thd_m = design.nominal_theta_dot(-a) + y
+    phi = clip_phi(design.phi0 + design.k_at(-a) * y, design.params)
+    x_perp = xi_reduced(phi, design.params) * thd_m - design.nominal_theta_dot(a)
+    return design.p_at(a) * x_perp**2
+
+
+@eqx.filter_jit
+def _tube_data(design, thetas):
+    """|k(θ_i)|, θ̇*(θ_i) and p(−α) in one compiled call."""
+    a = design.params.alpha
+    return (jnp.abs(jax.vmap(design.k_at)(thetas)), jax.vmap(design.nominal_theta_dot)(thetas), design.p_at(-a))
+
+
+@eqx.filter_jit
+def _impact_on_grid(design, y):
+    g = jax.vmap(lambda v: _impact_image(design, v))
+    return jnp.maximum(g(y), g(-y))
+
+
+def ct_tube(design, family: CTFamily, *, n_grid: int = 4001) -> CTTube:
+    """A tube estimate D = {p(θ) y² < ρ_tube} with one ρ over all sections (cf. thesis Thm 2.3.1).
+
+    ρ_tube is the minimum of
+
+    * ``sections``: min_i ρ_i of the per-section slices (V̇ < 0 on every slice of D);
+    * ``clip``: min_i p(θ_i) (d/|k(θ_i)|)², d = distance of φ0 to the nearer clip bound of
+      ``CTTorso`` (γ + ε, π/2 + γ − ε): inside D the clipped and unclipped laws agree, so the
+      slices' V̇ (computed with the unclipped law) is the running law's;
+    * ``domain``: min_i p(θ_i) θ̇*(θ_i)² (θ̇ < 0, needed by the transverse coordinate, eq. 8);
+    * ``impact``: the largest ρ ≤ the above with p(+α) x⊥⁺(y)² < ρ for all |y| < √(ρ/p(−α)),
+      x⊥⁺ = ξ_r(φ) θ̇⁻ − θ̇*(+α) the exact reduced impact (eq. 4) at the closed-loop φ (impact
+      maps D's pre-impact slice into its post-impact slice), checked on ``n_grid`` points.
+
+    Still not a proof: the sections and the impact check are grids (nothing between sections
+    or grid points), and each slice's V̇ is a Taylor model (see :func:`ct_roa`).
+    """
+    theta = np.asarray(family.theta, dtype=np.float64)
+    pv = np.array([lv.p for lv in family.levels])
+    rhos = np.array([lv.rho for lv in family.levels])
+    k, star, pm = (np.asarray(v) for v in _tube_data(design, jnp.asarray(theta)))
+    from rimless_jax.control._common import PHI_EPS
+
+    g, phi0 = float(design.params.slope), float(design.phi0)
+    d = min(phi0 - (g + PHI_EPS), (g + math.pi / 2 - PHI_EPS) - phi0)
+    with np.errstate(divide="ignore"):
+        caps = {"sections": float(np.min(rhos)) if not np.any(np.isnan(rhos)) else float("nan"),
+                "clip": float(np.min(pv * (d / k) ** 2)),
+                "domain": float(np.min(pv * star**2))}
+    rho0 = min(caps.values()) if not math.isnan(caps["sections"]) else float("nan")
+    if not (rho0 > 0 and math.isfinite(rho0)):
+        caps["impact"] = rho0
+        return CTTube(rho0, theta, pv, caps, bool(rho0 == 0), 0)
+    # grid 0 ≤ y ≤ h (both signs): ρ_j = p(−α) y_j² is admissible iff max g over |y| ≤ y_j is < ρ_j
+    h = math.sqrt(rho0 / float(pm))
+    y = np.linspace(0.0, h, int(n_grid))
+    gy = np.asarray(_impact_on_grid(design, jnp.asarray(y)))
+    run_max = np.maximum.accumulate(gy)
+    rho_j = float(pm) * y**2
+    ok = (run_max < rho_j) & (rho_j > 0)
+    rho_imp = rho0 if ok[-1] else (float(rho_j[np.flatnonzero(ok)[-1]]) if ok.any() else 0.0)
+    caps["impact"] = rho_imp
+    return CTTube(min(rho0, rho_imp), theta, pv, caps, bool(ok.any()), int(n_grid))

@@ -11,8 +11,13 @@ Reduced-model study (φ0 = 18.26° by default, the paper's):
 * DT: section θ = 0. SOS from the paper's degree-2 fit of the map (``sos``) and from the
   degree-``dt_degree`` Taylor expansion of the exact closed-loop map (``sos_taylor``); the
   empirical interval from exact closed-form runs (a DT step is a constant-φ step).
-* CT: ``sections`` sections in [−α, α] (θ = 0 always included); SOS per section from the
-  degree-``ct_degree`` Taylor expansion of V̇; empirical from integrated runs (diffrax).
+* CT: ``sections`` sections in [−α, α] (θ = 0 always included); empirical from integrated runs
+  (diffrax). ``sos``: per-section slice estimates — each proves only V̇ < 0 on
+  |y| < √(ρ_i/p(θ_i)) for the degree-``ct_degree`` Taylor model of V̇ at that θ_i with the
+  unclipped law (no tube over θ, no impact step, nothing between sections; ``sos_roa.ct_roa``).
+  ``sos_tube``: one level ρ_tube over all sections (min of the slices' ρ_i, capped by the φ clip,
+  θ̇ < 0 and a dense-grid impact check; ``sos_roa.ct_tube``), interval ±√(ρ_tube/p(θ_i)).
+  ``sound``/``sound_tube`` compare each against every empirical sample.
 * Open loop (φ ≡ φ0) for contrast: closed-form empirical intervals on the CT sections.
 * Full model (``full_model=True``): PFL (eq. 11) tracking each reference, θ = 0, δφ ∈ {0, 0.05}.
 """
@@ -39,7 +44,7 @@ def _interval_list(a) -> list:
 
 
 def _sections(n: int, alpha: float) -> np.ndarray:
-    """n sections in [−α, α] (ends pulled in by 1e-9 rad: the CT interpolants clip at ±α), 0 included."""
+    """n sections in [−α, α] (ends pulled in by 1e-9 rad; harmless: the CT interpolants are C¹ at ±α and extend linearly beyond), 0 included."""
     th = np.linspace(-alpha, alpha, n) * (1 - 1e-9) if n > 1 else np.zeros(1)
     return np.unique(np.append(th, 0.0))
 
@@ -89,6 +94,7 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
         "sos_taylor_status": [tay.level.status],
         "sos_exact_rho": [fit.level.exact_rho],
         "sos_rho": [fit.level.rho],
+        "sos_rho_sdp": [fit.level.rho_sos],
         "empirical": _interval_list(emp.interval),
         "empirical_open_ends": emp.open_ends.tolist(),
         "conservativeness": [float(s_fit.conservativeness[0])],
@@ -113,18 +119,20 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
 
 def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree, batch_kw):
     from rimless_jax.analysis.empirical import IntegratedEngine, empirical_roa, soundness
-    from rimless_jax.analysis.sos_roa import ct_roa
+    from rimless_jax.analysis.sos_roa import ct_roa, ct_tube
     from rimless_jax.control import CTTorso, design_ct
     from rimless_jax.simulate.systems import ReducedSystem
 
     design = design_ct(params, phi0)
     fam = ct_roa(design, thetas, degree=ct_degree)
+    tube = ct_tube(design, fam)
     eng = IntegratedEngine(
         ReducedSystem(design.params, CTTorso(design)), design.theta_dot0, jnp.asarray(conv_tol),
         design.phi0, n_steps,
     )
     emp = empirical_roa(eng, thetas, design.nominal_theta_dot, y, n_bisect=n_bisect, **batch_kw)
     snd = soundness(emp, fam.intervals, label="CT")
+    snd_tube = soundness(emp, tube.intervals, label="CT tube")
     # transverse coordinates (eq. 8) need θ̇ < 0: y < −θ̇*(θ)
     inside = [lv.within(-np.inf, -float(ts)) for lv, ts in zip(fam.levels, emp.theta_dot_star)]
     snd_in = soundness(emp, [lv.interval for lv in inside], label="CT within theta_dot < 0")
@@ -132,10 +140,20 @@ def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree,
         "theta": thetas.tolist(),
         "theta_dot_star": emp.theta_dot_star.tolist(),
         "sos": _interval_list(fam.intervals),
+        "sos_kind": "per-section slice estimates",
         "sos_status": fam.statuses,
+        "sos_tube": _interval_list(tube.intervals),
+        "sos_tube_rho": tube.rho,
+        "sos_tube_caps": tube.caps,
+        "sos_tube_impact_ok": tube.impact_ok,
+        "sound_tube": bool(snd_tube.sound),
+        "violations_tube": snd_tube.violations[:20],
+        "n_violations_tube": len(snd_tube.violations),
+        "conservativeness_tube": snd_tube.conservativeness.tolist(),
         "sos_in_domain": _interval_list([lv.interval for lv in inside]),
         "sound_in_domain": bool(snd_in.sound),
         "sos_rho": [lv.rho for lv in fam.levels],
+        "sos_rho_sdp": [lv.rho_sos for lv in fam.levels],
         "sos_exact_rho": [lv.exact_rho for lv in fam.levels],
         "p": [lv.p for lv in fam.levels],
         "taylor_degree": fam.degree,

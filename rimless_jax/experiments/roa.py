@@ -32,9 +32,20 @@ NOTES = [
     "fit misses the stall/backward-roll failure (a non-polynomial edge of the map's domain), so its "
     "level set is far larger than the true ROA and fails the soundness check. The same holds for the "
     "Taylor expansion of the exact map beyond its radius of convergence.",
-    "CT per-section SOS certifies V decrease of the continuous flow at a section, not recovery of the "
-    "hybrid system; with a Taylor expansion of V-dot it is a model estimate. Intervals capped to the "
-    "model's domain (sos_in_domain: DT where one step walks, CT theta_dot < 0) are reported beside.",
+    "CT 'sos' are per-section slice estimates: each proves only V-dot < 0 on |y| < sqrt(rho_i/p(theta_i)) "
+    "for the Taylor model (in y) of the reduced flow's V-dot at that section, with the unclipped law "
+    "phi0 + k y. That is not an invariant tube over theta, nothing between sections, not the impact step "
+    "V(x+) <= V(x-), not the clipped law CTTorso runs, so not recovery of the hybrid system.",
+    "CT 'sos_tube' is one level rho_tube over all sections (closer to thesis Thm 2.3.1's single compact "
+    "D = {V <= rho}): min_i rho_i, capped so the phi clip is inactive (|y| < dist(phi0, clip)/|k|) and "
+    "theta_dot < 0, and so that the exact reduced impact at the closed-loop phi maps the pre-impact slice "
+    "|y| < sqrt(rho/p(-alpha)) into p(+alpha) x_perp+^2 < rho (checked on a dense 1-D grid, not proven). "
+    "Interval per section: +-sqrt(rho_tube/p(theta_i)); sound_tube compares it with the samples.",
+    "Each SOS level is reported as rho = min(rho_SDP, rho*), rho* from the real roots of dV (in one "
+    "variable the roots are themselves a proof); status 'unverified' when rho_SDP > rho*(1 + 1e-6). "
+    "sos_rho_sdp keeps the SDP value; sos_exactness_max_abs compares it with rho*.",
+    "Intervals capped to the model's domain (sos_in_domain: DT where one step walks, CT theta_dot < 0) "
+    "are reported beside.",
     "Eq. 12 as printed is infeasible (it equals -rho at y = 0); we use y^2 (V - rho) + lambda dV SOS.",
 ]
 
@@ -50,7 +61,12 @@ def _figure(res: dict, dmap: dict, path: Path) -> None:
         sos = np.array([[np.nan if v is None else v for v in iv] for iv in r["sos"]], float)
         emp = np.array([[np.nan if v is None else v for v in iv] for iv in r["empirical"]], float)
         if len(th) > 1:
-            ax.fill_between(th, star + sos[:, 0], star + sos[:, 1], color=colour, alpha=0.2, label=f"{label} SOS")
+            ax.fill_between(th, star + sos[:, 0], star + sos[:, 1], color=colour, alpha=0.2,
+                            label=f"{label} SOS (per-section slices)")
+            if "sos_tube" in r:
+                tb = np.array([[np.nan if v is None else v for v in iv] for iv in r["sos_tube"]], float)
+                ax.plot(th, star + tb[:, 1], "-.", color=colour, lw=1.2, label=f"{label} SOS tube (one rho)")
+                ax.plot(th, star + tb[:, 0], "-.", color=colour, lw=1.2)
             ax.plot(th, star + emp[:, 1], "-", color=colour, lw=1.5, label=f"{label} empirical")
             ax.plot(th, star + emp[:, 0], "--", color=colour, lw=1.0,
                     label=f"{label} empirical lower end (dashed: grid edge, still recovering)")
@@ -116,11 +132,13 @@ def run(out_dir, quick: bool = False) -> dict:
     res["seconds"] = time.perf_counter() - t0
     write_json(out / "roa.json", clean(res))
     i0 = res["ct"]["theta"].index(0.0)
-    rho = [(a, b) for k in ("dt", "ct") for a, b in zip(np.atleast_1d(res[k]["sos_rho"]), np.atleast_1d(res[k]["sos_exact_rho"]))
+    rho = [(a, b) for k in ("dt", "ct")
+           for a, b in zip(np.atleast_1d(res[k]["sos_rho_sdp"]), np.atleast_1d(res[k]["sos_exact_rho"]))
            if a is not None and b is not None]
     return clean({
         "sos_exactness_max_abs": max((abs(a - b) for a, b in rho), default=None),
         "soundness_violations": {k: len(res[k]["violations"]) for k in ("dt", "ct")},
+        "soundness_violations_ct_tube": res["ct"]["n_violations_tube"],
         "epsilon_roa": res["epsilon_roa"],
         "epsilon_roa_in_domain": res["epsilon_roa_in_domain"],
         "epsilon_roa_empirical": res["epsilon_roa_empirical"],
@@ -130,6 +148,10 @@ def run(out_dir, quick: bool = False) -> dict:
         "dt_empirical_theta0": res["dt"]["empirical"][0],
         "ct_sos_theta0": res["ct"]["sos"][i0],
         "ct_empirical_theta0": res["ct"]["empirical"][i0],
+        "ct_sos_tube_theta0": res["ct"]["sos_tube"][i0],
+        "ct_tube_rho": res["ct"]["sos_tube_rho"],
+        "ct_tube_caps": res["ct"]["sos_tube_caps"],
+        "ct_tube_sound": res["ct"]["sound_tube"],
         "dt_sound": res["dt"]["sound"],
         "ct_sound": res["ct"]["sound"],
         "dt_sound_in_domain": res["dt"]["sound_in_domain"],
