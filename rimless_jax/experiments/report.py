@@ -143,6 +143,13 @@ def _comparison_table(st: dict) -> str:
           "different nominal gait (θ̇* = −1.07 vs −0.65); the DT SOS uses the degree-2 fit, whose "
           "level set misses the stall edge (flagged unsound)")
     t.add("ε_ROA (rad/s), SOS capped to the model's domain", SEED["epsilon_roa"], get(r, "epsilon_roa_in_domain"), "")
+    t.add("DT SOS interval of y at θ = 0 (degree-2 fit, paper's method)", None, get(r, "dt_sos_theta0"),
+          f"empirical {fmt(get(r, 'dt_empirical_theta0'))}; sound: {fmt(get(r, 'dt_sound'))}")
+    t.add("CT SOS slice interval of y at θ = 0", None, get(r, "ct_sos_theta0"),
+          f"empirical {fmt(get(r, 'ct_empirical_theta0'))}; per-section slice estimate, sound: {fmt(get(r, 'ct_sound'))}")
+    t.add("CT SOS tube interval of y at θ = 0 (one level set, impact and clip checked)", None,
+          get(r, "ct_sos_tube_theta0"), f"sound: {fmt(get(r, 'ct_tube_sound'))}; binding cap "
+          f"{fmt(get(r, 'ct_tube_caps'))}")
     t.add("ε_ROA (rad/s), empirical", SEED["epsilon_roa"], get(r, "epsilon_roa_empirical"),
           "measured by simulation (batched bisection)")
     m = get(st, "manipulator.result.table_3_3", {})
