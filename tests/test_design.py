@@ -1,6 +1,7 @@
 """Tests for rimless_jax.design: CoT-optimal torso angle and mechanism design."""
 
 import json
+import math
 
 import jax
 import jax.numpy as jnp
@@ -12,7 +13,8 @@ from rimless_jax.design import cot_optimal_torso_angle, design_mechanism, projec
 from rimless_jax.design import mechanism as M
 from rimless_jax.design.gait_opt import _cot_objective, _grid, _speed, value_and_grad_at
 from rimless_jax.errors import RimlessError
-from rimless_jax.gait import STALL_MARGIN_RAD
+from rimless_jax.gait import cycle_energetics_jit
+from rimless_jax.gait import STALL_MARGIN_RAD, impact_optimal_torso_angle
 from rimless_jax.model import WheelParams, as_array_params
 from rimless_jax.poincare import walking_boundary
 
@@ -66,6 +68,8 @@ def test_impact_design_optimum_verified_against_grid():
     assert r.verified and r.projected_gradient <= 1e-6
     assert r.value < r.value_start
     a, b = r.extra["phi_range"]
+    ps = impact_optimal_torso_angle(WheelParams())  # default range is φ* ± 5°, computed
+    assert (a, b) == pytest.approx((ps - math.radians(5), ps + math.radians(5)), abs=1e-12)
     args = (as_array_params(WheelParams()), ("l1", "l2"), jnp.asarray(a), jnp.asarray(b))
     g1, g2 = np.meshgrid(np.linspace(0.15, 0.40, 41), np.linspace(0.01, 0.15, 41))
     vals = jax.jit(jax.vmap(lambda x: M._impact_mean(x, args)))(jnp.asarray(np.stack([g1.ravel(), g2.ravel()], 1)))
@@ -86,6 +90,24 @@ def test_cot_design_gradient_and_optimum():
         assert float(g[i]) == pytest.approx(fd, rel=1e-5)
     assert r.verified and r.value < r.value_start
     assert r.extra["speed"] == pytest.approx(0.3, abs=1e-9)
+
+
+def test_cot_design_gradient_with_inactive_speed_constraint():
+    """At v = 0.01 m/s the slowest gait (φ_min + δ) is fast enough: the gradient must carry
+    dφ_min/dp (IFT on the stall margin), checked against central differences."""
+    args = (as_array_params(WheelParams()), ("l1", "l2"), jnp.asarray(0.01))
+    x = jnp.array([0.26, 0.05])
+    val, g = _grad_x(M._cot_at_speed, x, args)
+    slowest = cycle_energetics_jit(walking_boundary(WheelParams()) + STALL_MARGIN_RAD, WheelParams())
+    assert val == pytest.approx(float(slowest.cost_of_transport), rel=1e-12)  # φ = φ_min + δ
+    for i in range(2):
+        h = 1e-6
+        e = jnp.zeros(2).at[i].set(h)
+        fd = (_grad_x(M._cot_at_speed, x + e, args)[0] - _grad_x(M._cot_at_speed, x - e, args)[0]) / (2 * h)
+        assert float(g[i]) == pytest.approx(fd, rel=1e-5)
+    # an infeasible design: +inf with a finite (zero) gradient, no NaN
+    v, g_bad = _grad_x(M._cot_at_speed, jnp.array([0.26, 0.05]), (args[0], args[1], jnp.asarray(5.0)))
+    assert v == float("inf") and np.all(np.isfinite(g_bad))
 
 
 def test_design_errors():

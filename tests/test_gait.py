@@ -10,10 +10,13 @@ import pytest
 import rimless_jax  # noqa: F401
 from rimless_jax.errors import RimlessError
 from rimless_jax.gait import (
+    OPEN_EDGE_RAD,
     STALL_MARGIN_RAD,
     count_local_minima,
     impact_optimal_torso_angle,
     nominal_gait,
+    nominal_torso_angle,
+    walking_lower_bound,
 )
 from rimless_jax.model import WheelParams, impact_objective, with_fields
 from rimless_jax.poincare import exact_limit_cycle, walking_boundary
@@ -76,6 +79,27 @@ def test_user_phi_and_bad_phi():
         nominal_gait(WheelParams(), phi=math.radians(10.0))
     with pytest.raises(RimlessError, match="outside"):
         nominal_gait(WheelParams(), phi=2.0)
+
+
+def test_steep_downhill_beyond_phi_star_uses_lower_edge():
+    """γ in (φ*, α): f is increasing on (γ, π/2 + γ), so φ* is the open interval's lower edge
+    γ + 1e-9; the wheel walks at every φ and the nominal gait exists there."""
+    gam = math.radians(17.0)
+    q = with_fields(WheelParams(), slope=gam)
+    ps = impact_optimal_torso_angle(q)
+    assert ps == gam + OPEN_EDGE_RAD
+    assert float(jax.grad(impact_objective)(ps, q)) > 0  # KKT at the lower edge
+    ng = nominal_gait(q)
+    assert ng.phi_min == gam and ng.phi0 == ps and not ng.on_boundary
+    assert float(ng.cycle.residual) < 1e-9
+
+
+def test_phi0_rule_is_one_helper():
+    gam = 0.01
+    assert float(walking_lower_bound(0.2, gam)) == 0.2 + STALL_MARGIN_RAD
+    assert float(walking_lower_bound(gam, gam)) == gam + OPEN_EDGE_RAD
+    assert float(nominal_torso_angle(0.3, 0.2, gam)) == 0.3
+    assert float(nominal_torso_angle(0.2 + 1e-7, 0.2, gam)) == 0.2 + STALL_MARGIN_RAD  # inside the nudge
 
 
 # --- energetics ----------------------------------------------------------------------------
@@ -183,6 +207,10 @@ def test_ift_gradients_against_finite_differences_of_converged_cycles(level):
         np.testing.assert_allclose(float(g_phi), fd_phi[i], rtol=2e-5, atol=1e-7)
         np.testing.assert_allclose(float(g_p.l1), fd_l1[i], rtol=2e-5, atol=1e-7)
         np.testing.assert_allclose(float(g_p.m2), fd_m2[i], rtol=2e-5, atol=1e-7)
+    # below φ_min there is no gait: gradients stay finite (θ̇* = 0, status STALL flags it)
+    g0_phi, g0_p = cycle_gradient(0.1, base, "cost_of_transport")
+    assert int(cycle_energetics_jit(0.1, base).status) != 0
+    assert np.isfinite(float(g0_phi)) and all(np.isfinite(float(v)) for v in jax.tree_util.tree_leaves(g0_p))
     g_ift_phi, g_ift_p = jax.grad(exact_cycle_ift, argnums=(0, 1))(PHI, base)
     np.testing.assert_allclose(float(g_ift_phi), fd_phi[0], rtol=2e-6)
     np.testing.assert_allclose(float(g_ift_p.l1), fd_l1[0], rtol=2e-6)

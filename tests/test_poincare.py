@@ -43,6 +43,31 @@ def test_integrated_map_matches_closed_form(slope_deg):
             assert abs(float(period - ex.period)) <= 1e-9
 
 
+def test_exact_period_near_stall_boundary_matches_integrated_map():
+    """Near φ_min the apex is almost a rest point and m̃/|π| nearly singular: the sinh-mapped
+    quadrature of ``exact.swing_time`` still gives the integrator's period to 1e-6 relative
+    (plain Gauss–Legendre was 6 % off at φ_min + 1e-6)."""
+    p = as_array_params(WheelParams())
+    pm = walking_boundary(WheelParams())
+    for d in (1e-4, 1e-6):
+        phi = pm + d
+        thd = exact_limit_cycle(phi, p).theta_dot
+        _, period, status = _map(jnp.asarray(phi), p, thd)
+        ex = exact_poincare_map(thd, phi, p)
+        assert int(status) == int(ex.status) == Status.WALKING
+        assert float(ex.period) == pytest.approx(float(period), rel=1e-6), d
+
+
+def test_no_gait_gradients_are_zero_not_nan():
+    """Where no gait exists θ̇* = 0 (safe square root): its gradient is 0, never NaN."""
+    p = as_array_params(WheelParams())
+    g_phi, g_p = jax.grad(lambda ph, q: exact_limit_cycle(ph, q).theta_dot, argnums=(0, 1))(jnp.asarray(0.1), p)
+    assert float(exact_limit_cycle(0.1, p).margin) < 0
+    assert float(g_phi) == 0.0 and all(float(v) == 0.0 for v in jax.tree_util.tree_leaves(g_p))
+    g_map = jax.grad(lambda y: exact_poincare_map(y, 0.1, p).period)(jnp.asarray(-0.05))  # stalls
+    assert int(exact_poincare_map(-0.05, 0.1, p).status) == Status.STALL and np.isfinite(float(g_map))
+
+
 def test_passive_wheel_on_a_slope_matches_its_closed_form():
     """m2 = 0 on a downhill slope: energy balance over a step plus the impact ξ_r give
     θ̇⁻² = K/(1 − ξ²), K = 4 m g l sinα sinγ/(I1 + m l²), and the multiplier is ξ²."""

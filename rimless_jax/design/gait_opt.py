@@ -15,10 +15,15 @@ interval [φ_v, π/2 + γ] with speed(φ_v) = v_req (bisection on the closed for
 whole feasible set is a box — projected gradient handles it exactly, with a KKT certificate
 (projected-gradient norm), where a penalty would only approximate the speed.
 
-Finding (Table 1, every slope in −2°…5°): CoT is increasing in φ on the whole walking range
-— the holding torque ≈ m2 g l2 sin(φ − γ) grows with φ and with it the work, and a faster
-gait also loses more at impact — so the CoT-optimal φ is always the *lowest admissible* one:
-the stall boundary φ_min (no speed requirement; the slowest gait) or φ_v (speed required).
+Finding (Table 1; checked on φ grids at several slopes in −2°…8°): CoT is increasing in φ on
+the walking range — the holding torque ≈ m2 g l2 sin(φ − γ) grows with φ and with it the
+work, and a faster gait also loses more at impact — so the CoT-optimal φ is then the *lowest
+admissible* one: the stall boundary φ_min (no speed requirement; the slowest gait) or φ_v
+(speed required). This is a grid observation (257-point φ grids at γ = −2°, 0°, 5°, 8°), not a
+theorem: it fails near φ ≈ π/2 + γ for steeper slopes γ ≳ 10°, where CoT decreases again
+(from φ ≈ 99.65° at γ = 10°, ≈ 101.1° at γ = 15°), so ``cot_optimal_torso_angle`` always
+runs the grid start plus projected gradient over the whole admissible interval rather than
+assuming the lower bound.
 Eq. (13)'s φ* ≈ 16.476° instead minimises a speed- and gravity-free measure of how far the
 impact matrix is from the identity; it is interior and ignores the holding work.
 """
@@ -37,8 +42,9 @@ import optax
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.gait.energetics import cycle_energetics, cycle_energetics_jit, cycle_speed
-from rimless_jax.gait.torso import STALL_MARGIN_RAD, impact_optimal_torso_angle, walking_boundary_fast
+from rimless_jax.gait.torso import OPEN_EDGE_RAD, impact_optimal_torso_angle, walking_lower_bound
 from rimless_jax.model.params import WheelParams, as_array_params
+from rimless_jax.poincare.cycles import walking_boundary
 
 
 class BoxResult(eqx.Module):
@@ -185,9 +191,9 @@ def cot_optimal_torso_angle(params: WheelParams | None = None, *, speed: float |
     if speed is not None and not (math.isfinite(speed) and speed > 0):
         raise RimlessError(f"required speed must be a positive number of m/s, got {speed!r}")
     gam = float(params.slope)
-    phi_min = walking_boundary_fast(params)
-    lo = phi_min + STALL_MARGIN_RAD if phi_min > gam else gam + 1e-9
-    hi = gam + math.pi / 2 - 1e-9
+    phi_min = walking_boundary(params)
+    lo = float(walking_lower_bound(phi_min, gam))
+    hi = gam + math.pi / 2 - OPEN_EDGE_RAD
     active_lo = "stall boundary" if phi_min > gam else "slope (torso hanging down)"
     if speed is not None:
         phi_v = speed_lower_bound(params, speed, lo, hi)

@@ -13,11 +13,13 @@ exactly with ``jax.grad`` and minimised by projected gradient with optax
 
 (b) ``cot`` — the cost of transport of the constant-torso gait at a required speed v:
     J_b = CoT(φ_v(p), p) with speed(φ_v, p) = v on the closed-form limit cycle. Because the
-    cycle speed is increasing in φ and CoT is too (``gait_opt``), this is also the CoT-optimal
+    cycle speed is increasing in φ and CoT is too on the slopes checked (``gait_opt``), this is the CoT-optimal
     gait of design p at speed ≥ v. φ_v is located by bisection and then differentiated by the
     implicit function theorem, dφ_v/dp = −(∂s/∂p)/(∂s/∂φ): one Newton correction
     φ_v = φ̂ − (s(φ̂, p) − v)/∂s/∂φ with φ̂ and ∂s/∂φ held fixed has the exact value and the
     exact first derivative (gradients through the limit cycle, never through iterations).
+    When even the slowest gait is fast enough, φ_v = φ_min(p) + δ and dφ_min/dp comes from
+    the IFT on the stall margin, margin(φ_min, p) = 0.
     Designs with no gait at speed v get J = +inf, which the line search rejects.
 
 Each optimum is verified: projected-gradient norm ≈ 0 (KKT on the box) and no ±δ
@@ -36,9 +38,11 @@ import numpy as np
 from rimless_jax.design.gait_opt import projected_gradient_box, speed_lower_bound, value_and_grad_at
 from rimless_jax.errors import RimlessError
 from rimless_jax.gait.energetics import cycle_energetics, cycle_energetics_jit, cycle_speed
-from rimless_jax.gait.torso import STALL_MARGIN_RAD, boundary_traced, walking_boundary_fast
+from rimless_jax.gait.torso import OPEN_EDGE_RAD, impact_optimal_torso_angle, walking_lower_bound
 from rimless_jax.model.impact import impact_objective
 from rimless_jax.model.params import WheelParams, as_array_params, with_fields
+from rimless_jax.poincare.cycles import walking_boundary
+from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
 
 DESIGNABLE = ("l1", "l2", "m1", "m2", "I1", "I2")
 _GLX, _GLW = np.polynomial.legendre.leggauss(32)
@@ -99,15 +103,32 @@ def _impact_mean(x, args):
 # --- (b) cost of transport at a required speed -------------------------------------------------
 
 
+def _margin(phi, p):
+    return exact_limit_cycle(phi, p).margin
+
+
 def _phi_at_speed(p: WheelParams, v):
-    """φ_v with cycle speed(φ_v) = v on [φ_min + δ, π/2 + γ]; (φ_v, feasible). IFT-differentiable."""
+    """φ_v = max(φ_lb, φ with speed(φ) = v) on [φ_lb, π/2 + γ]; (φ_v, feasible). IFT-differentiable.
+
+    φ_lb = ``walking_lower_bound``(φ_min, γ). Both branches carry the implicit-function
+    derivative of the equation that pins them (values are computed on stop-gradient copies):
+
+    * speed active: speed(φ_v, p) = v  ⇒  dφ_v/dp = −s_p/s_φ;
+    * slowest gait already fast enough: φ_v = φ_min(p) + δ with margin(φ_min, p) = 0
+      ⇒  dφ_v/dp = −m_p/m_φ at φ_min (zero where φ_min = γ: φ_lb then depends on γ only).
+
+    Each is one Newton correction φ̂ − (g(φ̂, p) − sg(g(φ̂, p)))/sg(∂g/∂φ): value unchanged,
+    exact first derivative.
+    """
     sg = jax.lax.stop_gradient
     ps = jax.tree_util.tree_map(sg, p)
     speed = cycle_speed
-    phi_min, never = boundary_traced(ps)
-    lo = jnp.where(phi_min > ps.slope, phi_min + STALL_MARGIN_RAD, ps.slope + 1e-9)
-    hi = ps.slope + 0.5 * jnp.pi - 1e-9
+    phi_min, never = walking_boundary_traced(ps)
+    active_stall = phi_min > ps.slope
+    lo = walking_lower_bound(phi_min, ps.slope)
+    hi = ps.slope + 0.5 * jnp.pi - OPEN_EDGE_RAD
     s_lo, s_hi = speed(lo, ps), speed(hi, ps)
+    feasible = ~never & (s_hi >= v)
 
     def body(_, ab):
         a, b = ab
@@ -116,11 +137,23 @@ def _phi_at_speed(p: WheelParams, v):
         return jnp.where(fast, a, m), jnp.where(fast, m, b)
 
     _, b = jax.lax.fori_loop(0, 60, body, (lo, hi))
-    b = jnp.where(s_lo >= v, lo, b)  # the slowest gait is already fast enough: φ = lower bound
-    dsdphi = sg(jax.grad(speed)(b, ps))
-    corr = jnp.where(s_lo >= v, 0.0, (speed(b, p) - v) / dsdphi)  # IFT step (value unchanged)
-    feasible = ~never & (s_hi >= v)
-    return b - corr, feasible
+    at_lo = s_lo >= v  # the slowest gait is already fast enough: φ = lower bound
+    b = jnp.where(at_lo, lo, b)
+
+    def newton_tangent(g, x):
+        """−(g(x, p) − sg(g(x, p)))/sg(∂g/∂φ(x)): value 0, derivative −g_p/g_φ (guarded)."""
+        gx = g(x, p)
+        d = sg(jax.grad(g)(x, ps))
+        ok = feasible & jnp.isfinite(d) & (d != 0)
+        return jnp.where(ok, -(gx - sg(gx)) / jnp.where(ok, d, 1.0), 0.0)
+
+    t_speed = newton_tangent(lambda ph, q: speed(ph, q) - v, b)
+    t_stall = newton_tangent(_margin, phi_min)
+    edge = (p.slope - ps.slope)  # φ_lb = γ + 1e-9: value 0, derivative dγ
+    t_lo = jnp.where(active_stall, t_stall, edge)
+    phi = jnp.where(at_lo, lo + t_lo, b + t_speed)
+    # infeasible designs: a fixed, harmless φ (the objective is +inf there; no NaN cotangents)
+    return jnp.where(feasible, phi, sg(hi)), feasible
 
 
 def _cot_at_speed(x, args):
@@ -128,7 +161,7 @@ def _cot_at_speed(x, args):
     q = _set(p, names, x)
     phi, ok = _phi_at_speed(q, v)
     cot = cycle_energetics(phi, q).cost_of_transport
-    return jnp.where(ok, cot, jnp.inf)
+    return jnp.where(ok, cot, jnp.inf)  # φ is a safe point where not ok: no NaN cotangent
 
 
 def _value(fun):
@@ -192,8 +225,9 @@ def design_mechanism(
 ) -> MechanismResult:
     """Optimise the design variables ``names`` in the box [lower, upper] (see module doc).
 
-    ``objective='impact'``: mean of eq. (13) over ``phi_range`` (rad; default φ* ± 5°, i.e.
-    [11.476°, 21.476°] + γ). ``objective='cot'``: CoT of the gait at ``speed`` m/s.
+    ``objective='impact'``: mean of eq. (13) over ``phi_range`` (rad; default φ* ± 5° with φ*
+    the base design's eq. (13) minimiser, ``impact_optimal_torso_angle``; Table 1:
+    [11.476°, 21.476°]). ``objective='cot'``: CoT of the gait at ``speed`` m/s.
     Start: ``params`` (default Table 1) clipped into the box (``value_before`` is the
     objective there); the best point of a 5ⁿ grid over the box is the global check — if the
     local optimum is worse, the descent is restarted from that grid point. Raises :class:`RimlessError`
@@ -205,7 +239,10 @@ def design_mechanism(
     x0 = np.clip(np.array([float(getattr(base, n)) for n in names]), lo, hi)
     gam = float(base.slope)
     if objective == "impact":
-        a, b = phi_range if phi_range is not None else (gam + math.radians(16.476 - 5), gam + math.radians(16.476 + 5))
+        if phi_range is None:
+            ps = impact_optimal_torso_angle(base)
+            phi_range = (ps - math.radians(5.0), ps + math.radians(5.0))
+        a, b = phi_range
         if not (gam <= a < b <= gam + math.pi / 2):
             raise RimlessError(f"phi_range must satisfy slope <= a < b <= pi/2 + slope, got ({a}, {b})")
         args = (p, names, jnp.asarray(a), jnp.asarray(b))
@@ -256,7 +293,7 @@ def _grid_start(jfun, args, lo, hi, x0, objective, speed):
 
 def _extra(objective, q: WheelParams, args, x) -> dict:
     try:
-        phi_min = walking_boundary_fast(q)
+        phi_min = walking_boundary(q)
     except RimlessError as e:
         raise RimlessError(f"the optimal design {dict(zip(args[1], map(float, x)))} has no walking gait: {e}") from None
     out = {"phi_min": phi_min}
@@ -271,8 +308,8 @@ def _extra(objective, q: WheelParams, args, x) -> dict:
                 "narrow the bounds (e.g. a longer torso l2) or move phi_range up"
             )
     else:
-        lo = phi_min + STALL_MARGIN_RAD if phi_min > float(q.slope) else float(q.slope) + 1e-9
-        phi = speed_lower_bound(q, float(args[2]), lo, float(q.slope) + 0.5 * math.pi - 1e-9, check=False)
+        lo = float(walking_lower_bound(phi_min, float(q.slope)))
+        phi = speed_lower_bound(q, float(args[2]), lo, float(q.slope) + 0.5 * math.pi - OPEN_EDGE_RAD, check=False)
         e = cycle_energetics_jit(phi, q)
         out.update(phi=float(phi), speed=float(e.speed), theta_dot=float(e.theta_dot),
                    required_speed=float(args[2]))

@@ -14,20 +14,23 @@ from rimless_jax.gait.energetics import (
 )
 from rimless_jax.gait.sweep import paper_pair_analysis, slope_for_boundary, slope_for_theta_dot, slope_sweep
 from rimless_jax.gait.torso import (
+    OPEN_EDGE_RAD,
     STALL_MARGIN_RAD,
     NominalGait,
-    boundary_traced,
     constrained_impact_optimum,
     count_local_minima,
     impact_optimal_torso_angle,
     nominal_gait,
-    walking_boundary_fast,
+    nominal_torso_angle,
+    walking_boundary_traced,
+    walking_lower_bound,
 )
 
 __all__ = [
-    "QUANTITIES", "STALL_MARGIN_RAD", "NominalGait", "StepEnergetics", "boundary_traced",
+    "OPEN_EDGE_RAD", "QUANTITIES", "STALL_MARGIN_RAD", "NominalGait", "StepEnergetics",
     "constrained_impact_optimum", "count_local_minima", "cycle_energetics", "cycle_energetics_jit", "cycle_gradient",
     "cycle_quantities", "cycle_speed", "exact_cycle_ift", "impact_optimal_torso_angle", "nominal_gait",
     "paper_pair_analysis", "slope_for_boundary", "slope_for_theta_dot", "slope_sweep",
-    "step_energetics", "step_energetics_jit", "walking_boundary_fast",
+    "step_energetics", "step_energetics_jit", "walking_boundary_traced", "walking_lower_bound",
+    "nominal_torso_angle",
 ]

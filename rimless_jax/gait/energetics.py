@@ -34,13 +34,17 @@ Energy balance over one cycle (K returns to itself): W_sw + W_grav = ΔK, with g
 W_grav = m_t g d sin γ per step (the robot descends d sin γ, d = 2 l1 sin α); equivalently
 W_sw + W_imp + W_grav = D_ground. Tested.
 
-Step period: ∫ m̃/|π| dθ per half-step, by Gauss–Legendre after the substitution
-θ = θ_apex + δ sinh t that removes the near-singularity at the apex close to the stall
-boundary (``_swing_time``; plain GL is 2 % off there).
+Step period: ∫ m̃/|π| dθ per half-step, ``poincare.exact.swing_time`` (Gauss–Legendre after
+the substitution θ = θ_apex + δ sinh t that removes the near-singularity at the apex close to
+the stall boundary; the same function gives ``exact_poincare_map``'s period).
 
 Cost of transport (dimensionless): the motor's positive work per step,
 W⁺ = W_sw⁺ + max(W_imp, 0), over m_t g d (the motor cannot recover energy: negative work is
-not credited).
+not credited). Two caveats: (i) W_imp rests on the Kelvin-midpoint split of the impulsive
+motor work, a *convention* (the proportional-impulse assumption above), not a consequence of
+the rigid-impact model, which fixes only U and ΔK; (ii) max(W_imp, 0) makes CoT(φ) kinked
+where W_imp changes sign — on level ground (Table 1) at φ ≈ 15.15°, 1.3° above
+φ_min = 13.82° — so derivatives there are one-sided.
 """
 
 from __future__ import annotations
@@ -54,9 +58,8 @@ from rimless_jax.model.dynamics import holding_torque, reduced_mass
 from rimless_jax.model.dynamics import reduced_first_integral_potential as W
 from rimless_jax.model.impact import xi_reduced
 from rimless_jax.model.params import WheelParams
-from rimless_jax.poincare.exact import exact_limit_cycle, exact_poincare_map
+from rimless_jax.poincare.exact import GL_NODES, GL_WEIGHTS, safe_sqrt, exact_limit_cycle, exact_poincare_map, swing_time
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(96)
 _PX, _PW = np.polynomial.legendre.leggauss(24)
 _PANELS = 8
 _BISECT = 54
@@ -92,7 +95,8 @@ class StepEnergetics(eqx.Module):
     gravity_work: jax.Array
     """Work of gravity per step, m_t g d sin γ [J]."""
     cost_of_transport: jax.Array
-    """motor_positive_work / (m_t g d) (dimensionless)."""
+    """motor_positive_work / (m_t g d) (dimensionless). Conventions: W_imp by Kelvin's midpoint
+    split (proportional-impulse assumption); max(W_imp, 0) kinks CoT where W_imp changes sign."""
     balance_residual: jax.Array
     """W_sw + W_grav − ΔK − (K_end − K_start): zero up to round-off [J]."""
     status: jax.Array
@@ -102,7 +106,7 @@ class StepEnergetics(eqx.Module):
 def _theta_dot_along(th, pi2_0, th0, phi, p):
     """θ̇(θ) < 0 on a half-step from the first integral (π² clipped at 0 at a stall)."""
     pi2 = pi2_0 - 2 * (W(th, phi, p) - W(th0, phi, p))
-    return -jnp.sqrt(jnp.maximum(pi2, 0.0)) / reduced_mass(th, phi, p)
+    return -safe_sqrt(pi2) / reduced_mass(th, phi, p)
 
 
 def _torque(th, pi2_0, th0, phi, p):
@@ -110,29 +114,7 @@ def _torque(th, pi2_0, th0, phi, p):
     return holding_torque(x, phi, p)
 
 
-def _swing_time(pi2_0, th0, lo, hi, phi, p):
-    """∫_lo^hi m̃/|π| dθ, with θ = θ_c + δ sinh(t) around the apex θ_c (clipped to [lo, hi]).
-
-    Near the stall boundary π² ≈ π²(θ_c) + ½ (π²)''(θ_c) (θ − θ_c)² nearly vanishes at the apex
-    and m̃/|π| has a near-log singularity that plain Gauss–Legendre resolves badly (2 % error
-    in the period at a margin of 3e-6). With δ = √(π²(θ_c)/κ), κ = −½(π²)'' = W''(θ_c)·(−1)
-    the map makes dθ/|π| ≈ dt/√κ smooth, so GL in t is accurate again; far from the boundary
-    δ is large and the map is nearly linear.
-    """
-    from rimless_jax.poincare.exact import apex_angle
-
-    pi2 = lambda th: pi2_0 - 2 * (W(th, phi, p) - W(th0, phi, p))
-    th_c = jnp.clip(apex_angle(phi, p), lo, hi)
-    kappa = jnp.maximum(-jax.grad(jax.grad(lambda t: W(t, phi, p)))(th_c), 1e-12 * (1 + jnp.abs(pi2(th_c))))
-    delta = jnp.sqrt(jnp.maximum(pi2(th_c), 1e-300) / kappa)
-    ta, tb = jnp.arcsinh((lo - th_c) / delta), jnp.arcsinh((hi - th_c) / delta)
-    t = 0.5 * (tb - ta) * jnp.asarray(_GL_X) + 0.5 * (tb + ta)
-    th = th_c + delta * jnp.sinh(t)
-    integrand = reduced_mass(th, phi, p) * delta * jnp.cosh(t) / jnp.sqrt(jnp.maximum(pi2(th), 1e-300))
-    return 0.5 * (tb - ta) * jnp.sum(jnp.asarray(_GL_W) * integrand)
-
-
-def _gl(f, lo, hi, x=_GL_X, w=_GL_W):
+def _gl(f, lo, hi, x=GL_NODES, w=GL_WEIGHTS):
     th = 0.5 * (hi - lo) * jnp.asarray(x) + 0.5 * (hi + lo)
     return 0.5 * (hi - lo) * jnp.sum(jnp.asarray(w) * jax.vmap(f)(th))
 
@@ -186,7 +168,7 @@ def step_energetics(theta_dot, phi, params: WheelParams) -> StepEnergetics:
     u_pre = lambda th: _torque(th, pi2_0, 0.0, phi, p)
     u_post = lambda th: _torque(th, pi2_p, a, phi, p)
     w_sw = _gl(u_pre, -a, 0.0) + _gl(u_post, 0.0, a)
-    period = _swing_time(pi2_0, 0.0, -a, 0.0, phi, p) + _swing_time(pi2_p, a, 0.0, a, phi, p)
+    period = swing_time(pi2_0, 0.0, -a, 0.0, phi, p) + swing_time(pi2_p, a, 0.0, a, phi, p)
     sg = jax.lax.stop_gradient
     u_pre_ng = lambda th: _torque(th, sg(pi2_0), 0.0, sg(phi), jax.tree_util.tree_map(sg, p))
     u_post_ng = lambda th: _torque(th, sg(pi2_p), a, sg(phi), jax.tree_util.tree_map(sg, p))
@@ -238,9 +220,9 @@ def cycle_speed(phi, params: WheelParams):
     thd = exact_limit_cycle(phi, p).theta_dot
     pi2_0 = (reduced_mass(0.0, phi, p) * thd) ** 2
     pi2_m = pi2_0 - 2 * (W(-a, phi, p) - W(0.0, phi, p))
-    thp = xi_reduced(phi, p) * (-jnp.sqrt(jnp.maximum(pi2_m, 0.0)) / reduced_mass(-a, phi, p))
+    thp = xi_reduced(phi, p) * (-safe_sqrt(pi2_m) / reduced_mass(-a, phi, p))
     pi2_p = (reduced_mass(a, phi, p) * thp) ** 2
-    T = _swing_time(pi2_0, 0.0, -a, 0.0, phi, p) + _swing_time(pi2_p, a, 0.0, a, phi, p)
+    T = swing_time(pi2_0, 0.0, -a, 0.0, phi, p) + swing_time(pi2_p, a, 0.0, a, phi, p)
     return 2 * p.l1 * jnp.sin(a) / T
 
 

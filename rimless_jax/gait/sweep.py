@@ -7,7 +7,8 @@ bisection on the closed-form stall margin, θ̇* is the closed-form fixed point
 (``exact_limit_cycle``) and the energetics are ``gait.energetics.cycle_energetics``.
 
 Because eq. (13) is unimodal on (γ, π/2 + γ) (checked per sweep), the constrained optimum of
-§3.5 is φ0 = max(φ*, φ_min), raised by ``STALL_MARGIN_RAD`` when φ_min is the active bound.
+§3.5 is φ0 = max(φ*, φ_min + ``STALL_MARGIN_RAD``) (``gait.torso.nominal_torso_angle``, the
+one φ0 rule shared with ``nominal_gait``).
 """
 
 from __future__ import annotations
@@ -22,18 +23,24 @@ import optimistix as optx
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.gait.energetics import cycle_energetics
-from rimless_jax.gait.torso import STALL_MARGIN_RAD, boundary_traced, count_local_minima, impact_optimal_torso_angle
+from rimless_jax.gait.torso import (
+    count_local_minima,
+    impact_optimal_torso_angle,
+    nominal_torso_angle,
+    walking_lower_bound,
+)
 from rimless_jax.model.params import WheelParams, as_array_params, with_fields
 from rimless_jax.poincare.cycles import walking_boundary
-from rimless_jax.poincare.exact import exact_limit_cycle
+from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
+
 
 @eqx.filter_jit
 def _sweep_core(slopes, phi_star, p: WheelParams):
     def one(gam):
         q = eqx.tree_at(lambda t: t.slope, p, gam)
-        phi_min, never = boundary_traced(q)
-        bound = phi_min > phi_star
-        phi0 = jnp.where(bound, phi_min + STALL_MARGIN_RAD, phi_star)
+        phi_min, never = walking_boundary_traced(q)
+        phi0 = nominal_torso_angle(phi_star, phi_min, gam)
+        bound = (phi_min > gam) & (phi0 <= walking_lower_bound(phi_min, gam))
         e = cycle_energetics(phi0, q)
         return phi_min, phi0, bound, never, e
 
@@ -125,7 +132,7 @@ def paper_pair_analysis(phi_deg: float = 18.26, theta_dot: float = -0.65,
     phi = math.radians(phi_deg)
     g_b = slope_for_boundary(phi, params)
     q_b = with_fields(params, slope=g_b)
-    thd_b = float(exact_limit_cycle(phi + STALL_MARGIN_RAD, q_b).theta_dot)
+    thd_b = float(exact_limit_cycle(walking_lower_bound(phi, g_b), q_b).theta_dot)
     g_t = slope_for_theta_dot(phi, theta_dot, params)
     q_t = with_fields(params, slope=g_t)
     phi_star = impact_optimal_torso_angle(q_t)
@@ -138,6 +145,6 @@ def paper_pair_analysis(phi_deg: float = 18.26, theta_dot: float = -0.65,
         "theta_dot_at_boundary": thd_b,
         "slope_theta_dot": g_t,
         "phi_min_at_slope_theta_dot": phi_min_t,
-        "phi0_at_slope_theta_dot": max(phi_star, phi_min_t) + (STALL_MARGIN_RAD if phi_min_t > phi_star else 0.0),
+        "phi0_at_slope_theta_dot": float(nominal_torso_angle(phi_star, phi_min_t, g_t)),
         "pair_reproducible": bool(abs(thd_b - theta_dot) < 5e-3),
     }

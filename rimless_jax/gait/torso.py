@@ -10,7 +10,11 @@ for φ until a nominal limit cycle is found" (Propositions 1–2: raising φ fee
 We do that step exactly: the smallest φ with a gait is the walking boundary φ_min(γ)
 (``poincare.walking_boundary``, closed form), so the nominal angle is the constrained optimum
 
-    φ0 = argmin f(φ)   over   [max(γ, φ_min), π/2 + γ].
+    φ0 = argmin f(φ)   over   [φ_lb, π/2 + γ],   φ_lb = ``walking_lower_bound``(φ_min, γ),
+
+i.e. φ0 = max(φ*, φ_lb) (``nominal_torso_angle``) since f is unimodal; φ_lb = φ_min + δ when
+the stall boundary is active (see below), else the open interval's edge γ + 1e-9. This is
+the single φ0 rule used by ``nominal_gait``, ``gait.sweep`` and ``design``.
 
 Numerics (both with optax):
 
@@ -27,7 +31,8 @@ f is unimodal on (γ, π/2 + γ) for Table 1 (one local minimum on a 2·10⁵-po
 start from the best point of a dense grid, which also guards a non-unimodal design.
 
 At the stall boundary itself (φ0 = φ_min exactly) the stall margin min π² is zero and the
-wheel comes to rest at the apex: no cycle exists. We then raise φ0 by ``STALL_MARGIN_RAD``.
+wheel comes to rest at the apex: no cycle exists. The lower bound is therefore φ_min + δ,
+δ = ``STALL_MARGIN_RAD``.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import impact_objective
 from rimless_jax.model.params import WheelParams, as_array_params, check_torso_angle
 from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle, walking_boundary
+from rimless_jax.poincare.exact import walking_boundary_traced  # noqa: F401  (re-exported by gait)
 
 STALL_MARGIN_RAD = 1e-6
 """Nudge above φ_min when the constrained optimum sits on the stall boundary [rad].
@@ -70,7 +76,7 @@ class NominalGait(eqx.Module):
     cycle: LimitCycle
     """The reduced-model limit cycle at φ0 (``find_limit_cycle``)."""
     on_boundary: bool = False
-    """True when φ0 was nudged up from φ_min by ``STALL_MARGIN_RAD``."""
+    """True when φ0 sits on the stall bound φ_min + ``STALL_MARGIN_RAD`` (bound active)."""
 
 
 @eqx.filter_jit
@@ -127,45 +133,45 @@ def _projected_gradient(x0, lo, hi, p, lr, n_iter: int = 200):
     return x
 
 
-def boundary_traced(p: WheelParams):
-    """(φ_min, no_gait_flag) for traced parameters: jit/vmap-able twin of ``walking_boundary``.
+OPEN_EDGE_RAD = 1e-9
+"""Distance kept from the ends of the open interval (γ, π/2 + γ) [rad]."""
 
-    80 halvings of (γ, π/2 + γ) on the closed-form stall margin (increasing in φ), i.e. to
-    round-off; φ_min = γ where the wheel walks at every φ, and the flag is set where it
-    walks at none.
+
+def walking_lower_bound(phi_min, slope):
+    """Lowest admissible nominal torso angle: φ_min + δ if the boundary is active, else γ + 1e-9.
+
+    δ = ``STALL_MARGIN_RAD`` (at φ_min itself no cycle exists); where the wheel walks at
+    every φ (φ_min = γ) the bound is the open interval's lower edge γ + ``OPEN_EDGE_RAD``.
+    Traced-safe (``jnp.where``); floats in, a 0-d array out.
     """
-    from rimless_jax.poincare.exact import exact_limit_cycle
-
-    lo0, hi0 = p.slope + 1e-9, p.slope + 0.5 * jnp.pi - 1e-9
-    margin = lambda ph: exact_limit_cycle(ph, p).margin
-
-    def body(_, ab):
-        lo, hi = ab
-        m = 0.5 * (lo + hi)
-        up = margin(m) > 0
-        return jnp.where(up, lo, m), jnp.where(up, m, hi)
-
-    _, hi = jax.lax.fori_loop(0, 80, body, (lo0, hi0))
-    return jnp.where(margin(lo0) > 0, p.slope, hi), ~(margin(hi0) > 0)
+    return jnp.where(phi_min > slope, phi_min + STALL_MARGIN_RAD, slope + OPEN_EDGE_RAD)
 
 
-_boundary_jit = eqx.filter_jit(boundary_traced)
+def nominal_torso_angle(phi_star, phi_min, slope):
+    """φ0 = max(φ*, ``walking_lower_bound``): the §3.5 constrained optimum when eq. (13) is unimodal.
 
-
-def walking_boundary_fast(params: WheelParams) -> float:
-    """``poincare.walking_boundary`` through one cached jit (no recompiles per parameter value)."""
-    phi_min, never = _boundary_jit(as_array_params(params))
-    if bool(never):
-        return walking_boundary(params)  # raises its RimlessError
-    return float(phi_min)
+    Traced-safe. (``nominal_gait`` runs the general constrained optimiser instead, which gives
+    the same value on unimodal designs and guards the others.)
+    """
+    return jnp.maximum(phi_star, walking_lower_bound(phi_min, slope))
 
 
 def impact_optimal_torso_angle(params: WheelParams | None = None) -> float:
-    """φ* = argmin of eq. (13) over γ < φ < π/2 + γ [rad] (optax L-BFGS, sigmoid-reparameterised)."""
+    """φ* = argmin of eq. (13) over γ < φ < π/2 + γ [rad] (optax L-BFGS, sigmoid-reparameterised).
+
+    On steep downhill slopes γ above the unconstrained minimiser (≈ 16.476° < γ < α = 18° for
+    Table 1) f is increasing on the whole open interval and has no minimiser in it: the
+    infimum is approached as φ → γ⁺. We then return the open interval's lower edge
+    γ + ``OPEN_EDGE_RAD`` — the constrained optimum at the boundary, which is also where the
+    wheel walks (it walks at every φ there), so ``nominal_gait`` stays defined.
+    """
     params = params if params is not None else WheelParams()
     p = as_array_params(params)
     gam = float(params.slope)
-    x0 = _grid_argmin(gam + 1e-9, gam + math.pi / 2 - 1e-9, p)
+    edge = gam + OPEN_EDGE_RAD
+    x0 = _grid_argmin(edge, gam + math.pi / 2 - OPEN_EDGE_RAD, p)
+    if x0 == edge and float(jax.grad(impact_objective)(jnp.asarray(edge), p)) >= 0:
+        return edge  # infimum at φ → γ⁺ (see docstring)
     s = (x0 - gam) / (0.5 * math.pi)
     z0 = jnp.asarray(math.log(s / (1 - s)))
     phi = float(_lbfgs_sigmoid(z0, jnp.asarray(gam), p))
@@ -192,8 +198,8 @@ def nominal_gait(params: WheelParams | None = None, *, phi: float | None = None)
     """The nominal gait of paper §3.5 with the eq. (13) optimum constrained to walking angles.
 
     ``phi`` given: use it as φ0 (checked against the papers' range); else
-    φ0 = argmin f over [max(γ, φ_min), π/2 + γ], nudged by ``STALL_MARGIN_RAD`` if it lands on
-    φ_min. Raises :class:`RimlessError` if no torso angle gives a gait.
+    φ0 = argmin f over [``walking_lower_bound``(φ_min, γ), π/2 + γ] (= ``nominal_torso_angle``
+    for unimodal f). Raises :class:`RimlessError` if no torso angle gives a gait.
     """
     params = params if params is not None else WheelParams()
     gam = float(params.slope)
@@ -204,10 +210,9 @@ def nominal_gait(params: WheelParams | None = None, *, phi: float | None = None)
         check_torso_angle(phi, params)
         phi0 = float(phi)
     else:
-        lo = max(gam, phi_min)
-        hi = gam + math.pi / 2
+        lo = float(walking_lower_bound(phi_min, gam))
+        hi = gam + math.pi / 2 - OPEN_EDGE_RAD
         phi0 = phi_star if phi_star >= lo else constrained_impact_optimum(params, lo, hi)
-        if phi0 < phi_min + STALL_MARGIN_RAD and phi_min > gam:
-            phi0, on_boundary = phi_min + STALL_MARGIN_RAD, True
+        on_boundary = phi_min > gam and phi0 <= lo
     cycle = find_limit_cycle(phi0, params)
     return NominalGait(phi_star=phi_star, phi_min=phi_min, phi0=phi0, cycle=cycle, on_boundary=on_boundary)

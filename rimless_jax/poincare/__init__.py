@@ -1,11 +1,18 @@
 """Poincaré maps (integrated and closed-form), limit cycles, walking boundary."""
 
 from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle, solve_limit_cycle, walking_boundary
-from rimless_jax.poincare.exact import ExactCycle, ExactStep, apex_angle, exact_limit_cycle, exact_poincare_map
+from rimless_jax.poincare.exact import (
+    ExactCycle,
+    ExactStep,
+    apex_angle,
+    exact_limit_cycle,
+    exact_poincare_map,
+    walking_boundary_traced,
+)
 from rimless_jax.poincare.maps import poincare_map
 
 __all__ = [
     "ExactCycle", "ExactStep", "LimitCycle", "apex_angle", "exact_limit_cycle",
     "exact_poincare_map", "find_limit_cycle", "poincare_map", "solve_limit_cycle",
-    "walking_boundary",
+    "walking_boundary", "walking_boundary_traced",
 ]

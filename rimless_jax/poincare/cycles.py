@@ -1,4 +1,4 @@
-"""Limit cycles by Newton's method on the autodiff Jacobian, and the walking boundary.
+"""Limit cycles by Newton's method on the autodiff Jacobian, and the (checked) walking boundary.
 
 A period-one gait is a fixed point y* = P(y*) of the Poincaré map. Newton iterates
 
@@ -17,11 +17,10 @@ import math
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, as_array_params, check_torso_angle
-from rimless_jax.poincare.exact import exact_limit_cycle
+from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import ConstantTorso
 from rimless_jax.simulate.rollout import StepResult
@@ -210,30 +209,23 @@ def _no_gait_message(phi: float, params: WheelParams) -> str:
     return msg
 
 
+_walking_boundary_jit = eqx.filter_jit(walking_boundary_traced)
+
+
 def walking_boundary(params: WheelParams | None = None, *, tol: float = 1e-13) -> float:
     """φ_min(γ): the smallest torso angle in (γ, π/2 + γ) at which a reduced gait exists.
 
-    Found by bisection (optimistix) on the closed-form stall margin of the cycle
-    (``exact_limit_cycle(...).margin``), which is increasing in φ: raising the torso forward
-    feeds energy in. If a gait exists at every φ in the range (steep downhill slopes, where
-    the passive wheel walks), the lower end γ is returned.
+    The checked, jitted-once wrapper of ``poincare.exact.walking_boundary_traced`` (bisection
+    on the closed-form stall margin, to round-off; ``tol`` is accepted for compatibility and
+    is always met). If a gait exists at every φ in the range (steep downhill slopes, where
+    the passive wheel walks), the lower end γ is returned; if at none, raises
+    :class:`RimlessError`.
     """
     params = params if params is not None else WheelParams()
-    lo = float(params.slope) + 1e-9
-    hi = float(params.slope) + math.pi / 2 - 1e-9
-
-    def margin(phi, args):
-        return exact_limit_cycle(phi, params).margin
-
-    if float(margin(lo, None)) > 0:
-        return float(params.slope)
-    if not float(margin(hi, None)) > 0:
+    phi_min, no_gait = _walking_boundary_jit(as_array_params(params))
+    if bool(no_gait):
         raise RimlessError(
             f"no torso angle in (slope, pi/2 + slope) gives a gait on slope {float(params.slope):.6f} rad "
             "with these parameters: try a smaller uphill slope, a longer/heavier torso (l2, m2)"
         )
-    sol = optx.root_find(
-        margin, optx.Bisection(rtol=tol, atol=tol), jnp.asarray(0.5 * (lo + hi)),
-        options=dict(lower=lo, upper=hi), max_steps=400, throw=False,
-    )
-    return float(sol.value)
+    return float(phi_min)
