@@ -60,12 +60,18 @@ def _diff(seed: Any, ours: Any) -> str:
     return "—"
 
 
+def _cell(text: str) -> str:
+    """A markdown table cell: a literal | would end the cell."""
+    return str(text).replace("|", "\\|")
+
+
 class _Table:
     def __init__(self) -> None:
         self.rows: list[tuple[str, str, str, str, str]] = []
 
     def add(self, quantity: str, seed: Any, ours: Any, why: str = "", digits: int = 5) -> None:
-        self.rows.append((quantity, fmt(seed, digits), fmt(ours, digits), _diff(seed, ours), why))
+        row = (quantity, fmt(seed, digits), fmt(ours, digits), _diff(seed, ours), why)
+        self.rows.append(tuple(_cell(c) for c in row))
 
     def markdown(self) -> str:
         head = "| quantity | seed (or reference) | ours | ours − seed | why they differ / note |\n|---|---|---|---|---|\n"
@@ -132,8 +138,9 @@ def _comparison_table(st: dict) -> str:
               f"{get(cl, f'runs.{name}.status')}")
     t.add("Remark 2: motor work per step, CT blended to φ* (J)", get(cl, "remark2.ct.motor_work_per_step"),
           get(cl, "remark2.ct_blend.motor_work_per_step"),
-          f"'seed' column: plain CT; blending saves {fmt(100 * get(cl, 'remark2.work_saving_fraction', float('nan')), 3)} % "
-          f"per step but walks slower ({fmt(get(cl, 'remark2.ct_blend.speed'))} vs {fmt(get(cl, 'remark2.ct.speed'))} m/s)")
+          (f"'seed' column: plain CT; blending saves {fmt(100 * get(cl, 'remark2.work_saving_fraction'), 3)} % "
+           f"per step but walks slower ({fmt(get(cl, 'remark2.ct_blend.speed'))} vs {fmt(get(cl, 'remark2.ct.speed'))} m/s)")
+          if get(cl, "remark2") else "full run only")
     for amp, rec in (get(cl, "terrain.amplitudes", {}) or {}).items():
         t.add(f"varying slope ±{amp}° nominal amplitude: CT / DT steps walked", None, None,
               f"slopes {fmt(rec.get('slope_range_deg'))}°: CT {rec['ct']['status']} after {rec['ct']['steps']}, "
@@ -148,7 +155,7 @@ def _comparison_table(st: dict) -> str:
     t.add("CT SOS slice interval of y at θ = 0", None, get(r, "ct_sos_theta0"),
           f"empirical {fmt(get(r, 'ct_empirical_theta0'))}; per-section slice estimate, sound: {fmt(get(r, 'ct_sound'))}")
     t.add("CT SOS tube interval of y at θ = 0 (one level set, impact and clip checked)", None,
-          get(r, "ct_sos_tube_theta0"), f"sound: {fmt(get(r, 'ct_tube_sound'))}; binding cap "
+          get(r, "ct_sos_tube_theta0"), f"sound: {fmt(get(r, 'ct_tube_sound'))}; caps on ρ: "
           f"{fmt(get(r, 'ct_tube_caps'))}")
     t.add("ε_ROA (rad/s), empirical", SEED["epsilon_roa"], get(r, "epsilon_roa_empirical"),
           "measured by simulation (batched bisection)")
@@ -191,7 +198,7 @@ def _checks(st: dict) -> str:
     for key, label in (("roa.result.sos_exactness_max_abs", "SOS ρ vs exact univariate level set (max abs)"),
                        ("roa.result.soundness_violations", "sampled failures inside the SOS estimates (paper method; see roa notes)")):
         rows.append((label, get(st, key)))
-    body = "".join(f"| {n} | {fmt(v, 3)} |\n" for n, v in rows)
+    body = "".join(f"| {_cell(n)} | {_cell(fmt(v, 3))} |\n" for n, v in rows)
     return f"| check ({c.get('samples')} random samples each) | residual |\n|---|---|\n" + body
 
 
