@@ -79,11 +79,16 @@ def _cmd_cycle(args) -> int:
         ("walking boundary phi_min", f"{out['phi_min']:.6f} rad ({math.degrees(out['phi_min']):.4f} deg)"),
         ("Newton iterations / residual", f"{out['newton_iterations']} / {out['residual']:.2e}"),
     ]
+    print_rows("Reduced-model gait (rimless wheel with torso)", rows)
+    return 0
+
+
+def print_rows(title: str, rows: list[tuple[str, str]]) -> None:
+    """The human-readable output of a command: a title and aligned (name, value) rows."""
     w = max(len(k) for k, _ in rows)
-    print("Reduced-model gait (rimless wheel with torso)")
+    print(title)
     for k, v in rows:
         print(f"  {k:<{w}}  {v}")
-    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:

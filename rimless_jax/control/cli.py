@@ -62,7 +62,7 @@ def _x0(text, params):
 
 
 def run(args: argparse.Namespace) -> int:
-    from rimless_jax.cli import _params
+    from rimless_jax.cli import _params, print_rows
     from rimless_jax.control._common import nominal_theta_dot0, resolve_phi0
     from rimless_jax.control.closed_loop import full_closed_loop, make_reference, simulate_jit, summarize
 
@@ -104,10 +104,7 @@ def run(args: argparse.Namespace) -> int:
         ("final theta_dot at theta = 0", "-" if out["final_theta_dot"] is None else f"{out['final_theta_dot']:.6f} rad/s"),
         ("motor work, last step", "-" if out["motor_work_per_step"] is None else f"{out['motor_work_per_step']:.6f} J"),
     ]
-    w = max(len(k) for k, _ in rows)
-    print("Closed-loop full model (PFL torso tracking)")
-    for k, v in rows:
-        print(f"  {k:<{w}}  {v}")
+    print_rows("Closed-loop full model (PFL torso tracking)", rows)
     return 0
 
 

@@ -55,7 +55,7 @@ def report(params) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rimless_jax.cli import _params
+    from rimless_jax.cli import _params, print_rows
 
     out = report(_params(args))
     if args.json:
@@ -74,8 +74,5 @@ def run(args: argparse.Namespace) -> int:
         ("cost of transport", f"{out['cost_of_transport']:.6e}"),
         ("Floquet multiplier", f"{out['multiplier']:.8f}"),
     ]
-    w = max(len(k) for k, _ in rows)
-    print("Energy-optimal nominal gait (paper §3.5, eq. 13)")
-    for k, v in rows:
-        print(f"  {k:<{w}}  {v}")
+    print_rows("Energy-optimal nominal gait (paper §3.5, eq. 13)", rows)
     return 0
