@@ -42,10 +42,14 @@ there for what it still does not prove.
 
 Statuses (never exceptions for a failed program): ``optimal``; ``unbounded`` (dV has no nonzero
 real root: every level set is certified, ρ = inf); ``unverified`` (the SDP returned ρ_SOS >
-ρ*(1 + 1e-6), or its F fails the a-posteriori check of :func:`_certificate_holds`; ``rho`` is
-still min(ρ_SOS, ρ*), certified by the roots); ``optimal_inaccurate``; ``infeasible`` /
-``solver_error`` (from Clarabel); ``unstable`` (q(0) ≥ 0: dV is not locally negative, no
-ρ > 0); ``invalid`` (non-finite data, p ≤ 0, dV(0) or dV'(0) ≠ 0).
+ρ*(1 + 1e-6), its F fails the a-posteriori check of :func:`_certificate_holds`, or the SDP
+failed outright — solver error, infeasible or inaccurate from round-off; ``rho`` is then
+min(ρ_SOS, ρ*) or ρ* alone, certified by the roots, never nan); ``optimal_inaccurate``;
+``unstable`` (q(0) ≥ 0: dV is not locally negative, no ρ > 0); ``invalid`` (non-finite data,
+p ≤ 0, dV(0) or dV'(0) ≠ 0).
+
+Conditioning. The program is solved in z = y/s with s = √(ρ*/p), so the certified interval is
+|z| ≤ 1 and the monomial Gram basis stays O(1) there (:func:`_solve_scaled_program`).
 """
 
 from __future__ import annotations
@@ -78,7 +82,8 @@ class LevelSet:
     """Largest certified level set {p y² < ρ} on one section."""
 
     rho: float
-    """Certified ρ = min(ρ_SOS, ρ*) (inf when unbounded, 0 when unstable, nan when the program failed)."""
+    """Certified ρ = min(ρ_SOS, ρ*): ρ* alone when the SDP failed (status ``unverified``), inf when
+    unbounded, 0 when unstable, nan only for invalid data."""
     p: float
     status: str
     exact_rho: float
@@ -111,7 +116,7 @@ class LevelSet:
         where the step walks; the transverse coordinates of eq. 8 need θ̇ < 0). A sound
         estimate must also lie inside that domain.
         """
-        if not self.ok:
+        if not (self.ok or self.status == "unverified"):
             return self
         cap = self.p * min(lo * lo, hi * hi) if lo < 0 < hi else 0.0
         if self.rho <= cap:
@@ -190,6 +195,42 @@ def _default_multiplier_degree(deg_dv: int) -> int:
     return m - 1 if m > 0 and (m + deg_dv) % 2 else m
 
 
+def _root_scale(p: float, dv: np.ndarray, exact: float) -> float:
+    """A length s with the certified interval near |y| ≤ s, used to condition the SDP.
+
+    s = √(ρ*/p) (the smallest real root of q) when it is finite; otherwise the geometric
+    balance (|q_0| / |q_d|)^(1/d) of q's end coefficients, a standard root-size estimate.
+    """
+    if math.isfinite(exact) and exact > 0:
+        return math.sqrt(exact / p)
+    q = _trim(dv)[2:]
+    if len(q) < 2 or q[-1] == 0:
+        return 1.0
+    s = (abs(q[0]) / abs(q[-1])) ** (1.0 / (len(q) - 1))
+    return s if math.isfinite(s) and s > 0 else 1.0
+
+
+def _solve_scaled_program(dv: np.ndarray, s: float, m: int):
+    """The SDP of the module docstring in the scaled variable z = y / s.
+
+    y = s z turns y²(y² − ρ_n) + λ(y) dV(y) into s⁴ [z²(z² − ρ_z) + λ̃(z) dṼ(z)] with
+    ρ_z = ρ_n / s² and dṼ(z) = dV(s z) / max|coef|: the same certificate (SOS is invariant
+    under scaling), but with the certified interval near |z| ≤ 1 the monomials 1, z, …, z^k
+    stay O(1) there and a long Gram basis is well-posed (issue 16: unscaled, deg λ = 8 made
+    Clarabel fail on some CPUs). Returns (solve result, ρ_z or nan, solved F or None).
+    """
+    dz = dv * s ** np.arange(len(dv))
+    dz = dz / np.max(np.abs(dz))
+    z = Poly.variable(0, 1)
+    rho = cp.Variable()
+    lam = free_poly(monomials(1, max(m, 0)))
+    F = (z**2) * (z**2 - rho) + lam * Poly(np.arange(len(dz)).reshape(-1, 1), dz)
+    res = solve(cp.Problem(cp.Maximize(rho), sos_constraint(F).constraints))
+    if res.status != "optimal" or rho.value is None:
+        return res, float("nan"), None
+    return res, float(rho.value), F.value()
+
+
 def _roa_level(p: float, dv: np.ndarray, multiplier_degree: int | None) -> LevelSet:
     p = float(p)
     exact, exact_status = exact_level(p, dv)
@@ -197,30 +238,29 @@ def _roa_level(p: float, dv: np.ndarray, multiplier_degree: int | None) -> Level
         _, why = _split_dv(dv) if np.isfinite(p) and p > 0 else (None, "invalid: p must be finite and > 0")
         return LevelSet(0.0 if exact_status == "unstable" else float("nan"), p, exact_status, exact, why)
     dv = _trim(dv)
-    dv_n = dv / np.max(np.abs(dv))
-    # deg λ = deg dV − 2 is always enough in exact arithmetic, but a long monomial basis is
-    # ill-conditioned (measured: deg 10 overshoots ρ* by 1.6 %); 4 reproduces ρ* to 1e-9.
+    # deg λ = deg dV − 2 is always enough in exact arithmetic, but a long basis is less well
+    # conditioned even after scaling; 4 reproduces ρ* to 1e-9.
     m = multiplier_degree if multiplier_degree is not None else _default_multiplier_degree(len(dv) - 1)
-    y = Poly.variable(0, 1)
-    rho = cp.Variable()
-    lam = free_poly(monomials(1, max(m, 0)))
-    dv_poly = Poly(np.arange(len(dv_n)).reshape(-1, 1), dv_n)
-    F = (y**2) * (y**2 - rho) + lam * dv_poly
-    cert = sos_constraint(F)
-    res = solve(cp.Problem(cp.Maximize(rho), cert.constraints))
+    s = _root_scale(p, dv, exact)
+    res, rho_z, F = _solve_scaled_program(dv, s, m)
     if res.status == "optimal":
-        rho_n = float(rho.value)
+        rho_sos = rho_z * s * s * p
         status = "optimal" if res.accurate else "optimal_inaccurate"
-        msg = res.message
-        if rho_n * p > exact * (1 + 1e-6):
-            status, msg = "unverified", f"rho_sos = {rho_n * p:.9g} > exact rho* = {exact:.9g}; reporting rho*"
-        elif not _certificate_holds(F.value(), rho_n):
+        msg = res.message if res.accurate else "Clarabel reports the solution as inaccurate"
+        if rho_sos > exact * (1 + 1e-6):
+            status, msg = "unverified", f"rho_sos = {rho_sos:.9g} > exact rho* = {exact:.9g}; reporting rho*"
+        elif not _certificate_holds(F, rho_z):
             status, msg = "unverified", "the solved F fails the a-posteriori nonnegativity check"
-        return LevelSet(min(rho_n * p, exact), p, status, exact, msg, res.seconds, rho_n * p)
+        return LevelSet(min(rho_sos, exact), p, status, exact, msg, res.seconds, rho_sos)
     if res.status == "unbounded":
         status = "unbounded" if math.isinf(exact) else "unverified"  # the roots bound ρ: trust them
         return LevelSet(exact, p, status, exact, res.message, res.seconds, float("inf"))
-    return LevelSet(float("nan"), p, res.status, exact, res.message, res.seconds)
+    # The SDP failed (solver error, or infeasible/inaccurate from round-off). In one variable
+    # the real roots of q are themselves the proof (module docstring), so ρ* is still
+    # reported; the status says the SDP did not confirm it.
+    return LevelSet(exact, p, "unverified", exact,
+                    f"SDP {res.status} ({res.message or res.solver_status}); rho is the exact real-root "
+                    "level rho*, a proof in one variable, not confirmed by the SDP", res.seconds)
 
 
 def _certificate_holds(F: Poly, rho_n: float) -> bool:
