@@ -56,6 +56,7 @@ KP, KD = 200.0, 20.0  # PDTorsoHold defaults
 SCIPY_RTOL = SCIPY_ATOL = 1e-10
 T_MAX = 20.0  # same as SolverConfig.t_max
 CHUNK = 2000  # chunk size of the lax.map-batched variant
+THETA = SolverConfig(engine="theta")  # the θ-parameterised engine (simulate.theta)
 
 SIZES = {
     "default": dict(n_reduced=100_000, n_scipy=1000, n_scipy_tight=300, n_latency=3000,
@@ -64,7 +65,8 @@ SIZES = {
                           "Newton: eqx.filter_jit(solve_limit_cycle)", "Newton: find_limit_cycle(phi)")),
     "quick": dict(n_reduced=10_000, n_scipy=40, n_scipy_tight=0, n_latency=500,
                   n_full=2_000, n_full_scipy=30, n_full_scipy_tight=0, repeats=2,
-                  cold=("reduced poincare_map (jax.jit)", "Newton: eqx.filter_jit(solve_limit_cycle)")),
+                  cold=("reduced poincare_map (jax.jit)", "Newton: eqx.filter_jit(solve_limit_cycle)",
+                        "Newton: find_limit_cycle(phi)")),
 }
 
 
@@ -289,7 +291,7 @@ t_import = time.perf_counter() - t_start
 
 COLD_SNIPPETS = {
     "reduced poincare_map (jax.jit)": """
-f = jax.jit(lambda y: poincare_map(reduced_system(phi), y, SolverConfig())[0])
+f = jax.jit(lambda y: poincare_map(reduced_system(phi), y, SolverConfig(engine="theta"))[0])
 y = jnp.asarray(-1.07)
 t0 = time.perf_counter(); jax.block_until_ready(f(y)); first = time.perf_counter() - t0
 t0 = time.perf_counter(); jax.block_until_ready(f(y)); second = time.perf_counter() - t0
@@ -305,13 +307,13 @@ t0 = time.perf_counter(); jax.block_until_ready(f(y)); second = time.perf_counte
 f = eqx.filter_jit(solve_limit_cycle)
 sys_ = reduced_system(jnp.asarray(phi))
 y = jnp.asarray(-1.0)
-t0 = time.perf_counter(); c = jax.block_until_ready(f(sys_, y, SolverConfig())); first = time.perf_counter() - t0
-t0 = time.perf_counter(); jax.block_until_ready(f(sys_, y, SolverConfig())); second = time.perf_counter() - t0
+t0 = time.perf_counter(); c = jax.block_until_ready(f(sys_, y, SolverConfig(engine="theta"))); first = time.perf_counter() - t0
+t0 = time.perf_counter(); jax.block_until_ready(f(sys_, y, SolverConfig(engine="theta"))); second = time.perf_counter() - t0
 assert abs(float(c.theta_dot) + 1.0737) < 1e-3, float(c.theta_dot)
 """,
     "Newton: find_limit_cycle(phi)": """
-t0 = time.perf_counter(); c = find_limit_cycle(phi); jax.block_until_ready(c.theta_dot); first = time.perf_counter() - t0
-t0 = time.perf_counter(); c = find_limit_cycle(phi); jax.block_until_ready(c.theta_dot); second = time.perf_counter() - t0
+t0 = time.perf_counter(); c = find_limit_cycle(phi, config=SolverConfig(engine="theta")); jax.block_until_ready(c.theta_dot); first = time.perf_counter() - t0
+t0 = time.perf_counter(); c = find_limit_cycle(phi, config=SolverConfig(engine="theta")); jax.block_until_ready(c.theta_dot); second = time.perf_counter() - t0
 assert abs(float(c.theta_dot) + 1.0737) < 1e-3, float(c.theta_dot)
 """,
 }
@@ -352,15 +354,14 @@ def bench_reduced(sz, rng, rows, res):
     ex_y, ex_ok = np.asarray(ex.theta_dot_next), np.asarray(ex.status) == 0
 
     out = {}
-    configs = [("jax default (rtol=atol=1e-12)", SolverConfig())]
-    if sz["n_scipy_tight"]:  # extra tolerances, default mode only
-        configs.append(("jax rtol=atol=1e-10", SolverConfig(rtol=1e-10, atol=1e-10)))
-        configs.append(("jax rtol=atol=1e-13", SolverConfig(rtol=1e-13, atol=1e-13)))
-    cfg0 = SolverConfig()
+    configs = [("jax theta engine", SolverConfig(engine="theta")),
+               ("jax time engine (diffrax events, rtol=atol=1e-12)", SolverConfig(engine="time"))]
+    if sz["n_scipy_tight"]:  # extra settings, default mode only
+        configs.append(("jax theta engine, theta_steps=4", SolverConfig(engine="theta", theta_steps=4)))
     variants = [(name, jax.jit(jax.vmap(lambda v, cfg=cfg: poincare_map(sysr, v, cfg)))) for name, cfg in configs]
     # the same map batched in cache-sized chunks: jit(lax.map(..., batch_size=CHUNK)) = vmap per chunk
-    variants.insert(1, (f"jax default, lax.map batch_size={CHUNK}",
-                        jax.jit(lambda v: jax.lax.map(lambda w: poincare_map(sysr, w, cfg0), v, batch_size=CHUNK))))
+    variants.insert(1, (f"jax theta engine, lax.map batch_size={CHUNK}",
+                        jax.jit(lambda v: jax.lax.map(lambda w: poincare_map(sysr, w, THETA), v, batch_size=CHUNK))))
     for name, f in variants:
         first, walls, cpus, (yn, step) = time_batched(f, y, sz["repeats"])
         yn, ok = np.asarray(yn), np.asarray(step.status) == 0
@@ -385,33 +386,36 @@ def bench_reduced(sz, rng, rows, res):
                          max_abs_err_vs_exact=float(err.max()), median_abs_err_vs_exact=float(np.median(err)))
     res["reduced_batched"] = out
 
-    jd = out["jax default (rtol=atol=1e-12)"]
+    jd = out["jax theta engine"]
     s10, s12 = out["scipy DOP853 rtol=atol=1e-10"], out.get("scipy DOP853 rtol=atol=1e-12")
     ratio = s10["extrapolated_wall_s"] / jd["best_wall_s"]
     res["reduced_batched"]["ratio_scipy1e-10_over_jax_default"] = ratio
     more_acc = jd["max_abs_err_vs_exact"] < s10["max_abs_err_vs_exact"]
-    rows.append(("1", f"reduced map, {n:.0e} samples, jit(vmap), jax default tol 1e-12",
+    rows.append(("1", f"reduced map, {n:.0e} samples, jit(vmap), jax theta engine",
                  f"{jd['best_wall_s']:.3f} s ({jd['per_sample_us']:.1f} us/sample)", ""))
     rows.append(("1", f"  scipy DOP853 1e-10 loop ({s10['n_timed']} timed, extrapolated to {n:.0e})",
                  f"{s10['extrapolated_wall_s']:.1f} s ({s10['per_sample_us'] / 1e3:.2f} ms/sample)", ""))
-    rows.append(("1", "  speed-up scipy(1e-10) / jax(default)", f"{ratio:.0f}x", _mark(ratio >= 300, ">= 300x")))
-    jc = out[f"jax default, lax.map batch_size={CHUNK}"]
+    rows.append(("1", "  speed-up scipy(1e-10) / jax(theta)", f"{ratio:.0f}x", _mark(ratio >= 1000, ">= 1000x")))
+    jt = out["jax time engine (diffrax events, rtol=atol=1e-12)"]
+    rt = s10["extrapolated_wall_s"] / jt["best_wall_s"]
+    res["reduced_batched"]["ratio_scipy1e-10_over_jax_time_engine"] = rt
+    rows.append(("1", "  time engine (reference) batched / speed-up vs scipy 1e-10 / max |err|",
+                 f"{jt['best_wall_s']:.3f} s / {rt:.0f}x / {jt['max_abs_err_vs_exact']:.1e}", ""))
+    jc = out[f"jax theta engine, lax.map batch_size={CHUNK}"]
     rc = s10["extrapolated_wall_s"] / jc["best_wall_s"]
     res["reduced_batched"]["ratio_scipy1e-10_over_jax_default_chunked"] = rc
     rows.append(("1", f"  same map, jit(lax.map(batch_size={CHUNK})) / speed-up vs scipy 1e-10",
-                 f"{jc['best_wall_s']:.3f} s / {rc:.0f}x", _mark(rc >= 300, ">= 300x")))
-    rows.append(("1", "  max |err| vs exact map: jax default (all N; scipy's subset) / scipy 1e-10",
+                 f"{jc['best_wall_s']:.3f} s / {rc:.0f}x", _mark(rc >= 1000, ">= 1000x")))
+    rows.append(("1", "  max |err| vs exact map: jax theta (all N; scipy's subset) / scipy 1e-10",
                  f"{jd['max_abs_err_vs_exact']:.1e} ({jd['max_abs_err_vs_exact_on_scipy_subset']:.1e}) / "
                  f"{s10['max_abs_err_vs_exact']:.1e}",
                  "jax MORE accurate" if more_acc else "jax LESS accurate"))
-    for tol in ("1e-10", "1e-13"):
-        jt = out.get(f"jax rtol=atol={tol}")
-        if jt is None:
-            continue
-        r = s10["extrapolated_wall_s"] / jt["best_wall_s"]
-        res["reduced_batched"][f"ratio_scipy1e-10_over_jax{tol}"] = r
-        rows.append(("1", f"  jax tol {tol} batched / speed-up vs scipy 1e-10",
-                     f"{jt['best_wall_s']:.3f} s / {r:.0f}x", f"jax err {jt['max_abs_err_vs_exact']:.1e}"))
+    j4 = out.get("jax theta engine, theta_steps=4")
+    if j4 is not None:
+        r = s10["extrapolated_wall_s"] / j4["best_wall_s"]
+        res["reduced_batched"]["ratio_scipy1e-10_over_jax_theta4"] = r
+        rows.append(("1", "  theta engine, 4 steps per phase / speed-up vs scipy 1e-10",
+                     f"{j4['best_wall_s']:.3f} s / {r:.0f}x", f"jax err {j4['max_abs_err_vs_exact']:.1e}"))
     if s12 is not None:
         r = s12["extrapolated_wall_s"] / jd["best_wall_s"]
         res["reduced_batched"]["ratio_scipy1e-12_over_jax_default"] = r
@@ -427,8 +431,8 @@ def bench_latency(sz, rows, res):
     p = WheelParams()
     sysr = reduced_system(PHI)
     y = jnp.asarray(-1.07)
-    f = jax.jit(lambda v: poincare_map(sysr, v, SolverConfig())[0])
-    f_full = jax.jit(lambda v: poincare_map(sysr, v, SolverConfig()))
+    f = jax.jit(lambda v: poincare_map(sysr, v, THETA)[0])
+    f_full = jax.jit(lambda v: poincare_map(sysr, v, THETA))
     g = jax.jit(lambda v: exact_poincare_map(v, PHI, p).theta_dot_next)
     triv = jax.jit(lambda v: v + 1.0)
     n = sz["n_latency"]
@@ -442,7 +446,7 @@ def bench_latency(sz, rows, res):
     m = out["poincare_map -> y only"]["median_us"]
     rows.append(("2", "single jitted reduced map call (returns y), median",
                  f"{m:.0f} us (p10 {out['poincare_map -> y only']['p10_us']:.0f}, p90 {out['poincare_map -> y only']['p90_us']:.0f})",
-                 _mark(m <= 50, "<= 50 us")))
+                 _mark(m <= 20, "<= 20 us")))
     rows.append(("2", "  same, returning (y, StepResult)", f"{out['poincare_map -> (y, StepResult)']['median_us']:.0f} us", ""))
     rows.append(("2", "  closed-form exact_poincare_map, jitted", f"{out['exact_poincare_map']['median_us']:.1f} us", ""))
     rows.append(("2", "  jit dispatch floor (v + 1)", f"{out['trivial jit (v + 1), dispatch floor']['median_us']:.1f} us", ""))
@@ -459,7 +463,7 @@ def bench_cold(sz, rows, res):
         else:
             rows.append(("3", f"cold first call: {name}",
                          f"{r['first_call_s']:.2f} s (import {r['import_s']:.1f} s)",
-                         _mark(r["first_call_s"] <= 10, "<= 10 s")))
+                         _mark(r["first_call_s"] <= 3, "<= 3 s")))
     res["cold_compile"] = out
 
 
@@ -490,9 +494,9 @@ def bench_full(sz, rng, rows, res):
                  f"{min(walls):.3f} s ({min(walls) / n * 1e6:.1f} us/sample)", f"{ok.sum()}/{n} walking"))
     rows.append(("4", f"  scipy DOP853 1e-10 loop ({m} timed, extrapolated)",
                  f"{wall / m * n:.1f} s ({wall / m * 1e3:.2f} ms/sample)", f"{oks.sum()}/{m} walking"))
-    rows.append(("4", "  speed-up scipy(1e-10) / jax(default)", f"{ratio:.0f}x", ""))
+    rows.append(("4", "  speed-up scipy(1e-10) / jax(default)", f"{ratio:.0f}x", _mark(ratio >= 300, ">= 300x")))
     rows.append(("4", "  max |y_jax - y_scipy1e-10| (phi, thd, phid) / status mismatches",
-                 f"{d.max():.1e} / {int((oks != ok[:m]).sum())}", ""))
+                 f"{d.max():.1e} / {int((oks != ok[:m]).sum())}", _mark(d.max() <= 1e-9, "<= 1e-9")))
     mt = sz["n_full_scipy_tight"]
     if mt:
         ys12, oks12, wall12, _ = time_scipy_loop(

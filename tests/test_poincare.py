@@ -52,7 +52,10 @@ def test_exact_period_near_stall_boundary_matches_integrated_map():
     for d in (1e-4, 1e-6):
         phi = pm + d
         thd = exact_limit_cycle(phi, p).theta_dot
-        _, period, status = _map(jnp.asarray(phi), p, thd)
+        # the reference time engine: the θ engine flags this step near_stall (its time is approximate)
+        _, step = poincare_map(reduced_system(jnp.asarray(phi), p), thd, SolverConfig(engine="time"))
+        period, status = step.t_end, step.status
+        assert bool(poincare_map(reduced_system(jnp.asarray(phi), p), thd, SolverConfig(engine="theta"))[1].near_stall)
         ex = exact_poincare_map(thd, phi, p)
         assert int(status) == int(ex.status) == Status.WALKING
         assert float(ex.period) == pytest.approx(float(period), rel=1e-6), d

@@ -42,9 +42,12 @@ def test_failures_are_status_codes_and_do_not_poison_the_batch():
     """A batch mixing walking, stalling (too slow to climb over the foot) and reverse rolling."""
     sys = reduced_system(jnp.asarray(PHI))
     x0 = jnp.array([[0.0, -1.0], [0.25, -0.05], [0.0, -2.0], [0.0, 0.3], [0.0, -1.5]])
-    step = jax.jit(jax.vmap(lambda x: hybrid_step(sys, x)))(x0)
+    step = jax.jit(jax.vmap(lambda x: hybrid_step(sys, x, SolverConfig(engine="theta", fallback=True))))(x0)
     status = np.asarray(step.status)
     assert list(status) == [Status.WALKING, Status.STALL, Status.WALKING, Status.BACKWARD, Status.WALKING]
+    # without the fallback the θ engine reports the rolling-back start as outside its domain
+    plain = jax.jit(jax.vmap(lambda x: hybrid_step(sys, x, SolverConfig(engine="theta"))))(x0)
+    assert list(np.asarray(plain.status)) == [0, 1, 0, Status.ROLLBACK, 0]
     assert np.all(np.isfinite(np.asarray(step.x_end)))
     # walking members agree with the closed form, as if simulated alone
     ok = status == Status.WALKING
@@ -125,7 +128,7 @@ def test_rollout_freezes_after_failure():
 
 def test_max_steps_is_reported():
     sys = reduced_system(jnp.asarray(PHI))
-    step = jax.jit(lambda y: hybrid_step(sys, sys.from_section(y), SolverConfig(max_steps=3)))(jnp.asarray(-1.0))
+    step = jax.jit(lambda y: hybrid_step(sys, sys.from_section(y), SolverConfig(engine="time", max_steps=3)))(jnp.asarray(-1.0))
     assert int(step.status) == Status.MAX_STEPS
 
 

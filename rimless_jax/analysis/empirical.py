@@ -48,7 +48,9 @@ __all__ = [
     "empirical_roa", "evaluate", "soundness", "steps_map",
 ]
 
-BATCH_CONFIG = SolverConfig(rtol=1e-9, atol=1e-9, event_tol=1e-11)
+BATCH_CONFIG = SolverConfig(rtol=1e-9, atol=1e-9, event_tol=1e-11, fallback=True)
+"""Reduced model: θ engine; samples that start rolling back (θ̇0 > 0) or pass near stall go to the
+time engine (fallback). Full model: the time engine."""
 """Integrator settings for classification runs: 1e-9 is far below any boundary resolution we
 report (the bisection stops at ~1e-4 rad/s) and ~2× cheaper than the 1e-12 defaults."""
 

@@ -29,9 +29,9 @@ import numpy as np
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
-from rimless_jax.simulate.rollout import Rollout, StepResult
+from rimless_jax.simulate.rollout import Rollout, StepResult, integrate_phase
 from rimless_jax.simulate.status import Status, first_failure
-from rimless_jax.simulate.swing import SolverConfig, integrate_swing
+from rimless_jax.simulate.swing import SolverConfig
 from rimless_jax.simulate.systems import FullSystem, ReducedSystem
 
 
@@ -74,17 +74,17 @@ def terrain_step(system, x0, slope, slope_next, config: SolverConfig = SolverCon
     sa = with_slope(system, slope)
     sb = with_slope(system, slope_next)
     ctx = sa.policy.at_section(x0)
-    a = integrate_swing(sa, x0, ctx, False, config)
+    a = integrate_phase(sa, x0, ctx, False, config)
     ok_a = a.status == Status.WALKING
     x_post = sa.impact(a.x_end, ctx)
     d = slope_next - slope
     x_post = rotate_frame(sa, x_post, d)
     x_post = jnp.where(ok_a, x_post, sa.benign_post_impact(x0))
-    b = integrate_swing(sb, x_post, ctx, True, config)
+    b = integrate_phase(sb, x_post, ctx, True, config)
     # energy lost at impact (same frame): K(x⁻) − K(x⁺)
     lost = sa.kinetic_energy(a.x_end, ctx) - sa.kinetic_energy(x_post, ctx)
     return StepResult(x0, a.x_end, x_post, b.x_end, a.duration, a.duration + b.duration, lost,
-                      first_failure(a.status, b.status))
+                      first_failure(a.status, b.status), jnp.asarray(a.near_stall | b.near_stall))
 
 
 @eqx.filter_jit

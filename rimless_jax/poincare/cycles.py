@@ -2,7 +2,8 @@
 
 A period-one gait is a fixed point y* = P(y*) of the Poincaré map. Newton iterates
 
-    y ← y − (DP(y) − I)⁻¹ (P(y) − y),     DP by reverse-mode autodiff (``jax.jacrev``),
+    y ← y − (DP(y) − I)⁻¹ (P(y) − y),     DP by forward-mode autodiff (``jax.jacfwd``; reverse
+                                           mode for the time-domain engine),
 
 inside ``lax.while_loop`` with a bounded iteration count. Its derivative with respect to
 the system (parameters, torso angle, policy) is given by the implicit function theorem at
@@ -12,6 +13,7 @@ the Newton iterations themselves. The Floquet multipliers are the eigenvalues of
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import equinox as eqx
@@ -30,10 +32,24 @@ from rimless_jax.simulate.systems import ReducedSystem, reduced_system
 
 
 def _residual_and_jacobian(system, y, config):
-    """F(y) = P(y) − y and DP(y), from one forward pass and n reverse passes (VJPs)."""
+    """F(y) = P(y) − y and DP(y).
+
+    θ engine: one forward pass carrying n tangents (``jax.linearize`` + vmapped JVPs, i.e.
+    ``jacfwd``). Time engine (diffrax's reverse-only adjoint): one forward pass and n VJPs.
+    """
     f = lambda v: jnp.atleast_1d(poincare_map(system, v, config)[0])
-    fy, vjp = jax.vjp(f, y)
-    J = jax.vmap(vjp)(jnp.eye(fy.size))[0].reshape(fy.size, fy.size)
+    if config.engine_for(system) == "theta":
+        n = jnp.size(y)
+        basis = jnp.eye(n, dtype=jnp.result_type(y, jnp.float64)).reshape((n,) + jnp.shape(y))
+        if n == 1:  # one tangent: no vmap over the basis (less to trace and compile)
+            fy, col = jax.jvp(f, (y,), (basis[0],))
+            J = col.reshape(1, 1)
+        else:
+            fy, cols = jax.vmap(lambda t: jax.jvp(f, (y,), (t,)), out_axes=(None, 0))(basis)
+            J = cols.reshape(n, fy.size).T
+    else:
+        fy, vjp = jax.vjp(f, y)
+        J = jax.vmap(vjp)(jnp.eye(fy.size))[0].reshape(fy.size, fy.size)
     return fy - jnp.atleast_1d(y), J
 
 
@@ -187,6 +203,11 @@ def find_limit_cycle(
     # Python floats would be static under filter_jit (a recompile per value): make them arrays.
     system = eqx.tree_at(lambda s: s.params, system, as_array_params(system.params))
     cyc = _solve_limit_cycle_jit(system, jnp.asarray(y_guess, jnp.float64), config, xtol, max_iter)
+    if config.engine_for(system) == "theta" and bool(cyc.step.near_stall) and int(cyc.status) == Status.WALKING:
+        # Close to stalling the θ engine's step time is less accurate (simulate.theta): polish
+        # the cycle with the time-domain event engine (compiled only when this happens).
+        time_config = dataclasses.replace(config, engine="time")
+        cyc = _solve_limit_cycle_jit(system, cyc.section_state, time_config, xtol, max_iter)
     if int(cyc.status) != Status.WALKING or not float(cyc.residual) <= 1e-9:
         raise RimlessError(
             f"Newton did not find a gait: residual {float(cyc.residual):.3e} after "

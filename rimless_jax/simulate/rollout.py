@@ -16,7 +16,8 @@ import jax
 import jax.numpy as jnp
 
 from rimless_jax.simulate.status import Status, first_failure
-from rimless_jax.simulate.swing import SolverConfig, integrate_swing
+from rimless_jax.simulate.swing import PhaseResult, SolverConfig, integrate_swing
+from rimless_jax.simulate.theta import integrate_swing_theta
 
 
 class StepResult(eqx.Module):
@@ -36,26 +37,88 @@ class StepResult(eqx.Module):
     energy_lost: jax.Array
     """Kinetic energy lost in the impact, K(x⁻) − K(x⁺) [J]."""
     status: jax.Array
+    near_stall: jax.Array
+    """θ engine: a phase came close to stalling, so the times (and the full model's φ, φ̇) are
+    less accurate than usual (``simulate.theta``); False for the time engine."""
+
+
+def integrate_phase(system, x0: jax.Array, ctx, to_section: bool, config: SolverConfig) -> PhaseResult:
+    """One swing phase with the engine ``config.engine`` selects (see :class:`SolverConfig`).
+
+    The θ engine (default) reports a phase outside its domain as ROLLBACK and flags a
+    near-stall phase; with ``config.fallback`` such a phase is integrated by the time-domain
+    event engine instead (``lax.cond``: a real branch unbatched, both engines under ``vmap``).
+    """
+    if config.engine_for(system) == "time":
+        return integrate_swing(system, x0, ctx, to_section, config)
+    goal = 0.0 if to_section else -system.params.alpha
+    return _with_fallback(integrate_swing_theta(system, x0, ctx, goal, config),
+                          lambda: integrate_swing(system, x0, ctx, to_section, config), config)
+
+
+def _with_fallback(res: PhaseResult, time_phase, config: SolverConfig) -> PhaseResult:
+    if not config.fallback:
+        return res
+    # STALL too, so that a stalled phase reports where it stalled (the θ engine reports its start).
+    hand_over = (res.status == Status.ROLLBACK) | (res.status == Status.STALL) | res.near_stall
+    return jax.lax.cond(hand_over, time_phase, lambda: res)
+
+
+def _finite(v):
+    return jnp.where(jnp.isfinite(v), v, jnp.zeros_like(v))
+
+
+def _theta_phases(system, x0, ctx, config):
+    """Both swing phases of a step with the θ engine, as a ``lax.scan`` over the two phases.
+
+    One phase body in the graph instead of two halves compile time; phase 1 starts from the
+    impact of phase 0's end (or a benign state if phase 0 failed).
+    """
+    alpha = system.params.alpha
+
+    def body(x_prev, p):
+        first = p == 0
+        x_post = jnp.where(x_prev[1] == Status.WALKING, system.impact(x_prev[0], ctx),
+                           system.benign_post_impact(x0))
+        start = jnp.where(first, x0, x_post)
+        res = integrate_swing_theta(system, start, ctx, jnp.where(first, -alpha, 0.0), config)
+        if config.fallback:
+            res = jax.lax.cond(first, lambda: _with_fallback(res, lambda: integrate_swing(system, start, ctx, False, config), config),
+                               lambda: _with_fallback(res, lambda: integrate_swing(system, start, ctx, True, config), config))
+        return (res.x_end, res.status), (res, start)
+
+    # the carry's first state feeds only the (discarded) impact of phase 0: keep it finite, so a
+    # NaN start cannot put 0 · NaN into a parameter gradient
+    init = (jnp.zeros_like(x0), jnp.asarray(Status.WALKING, jnp.int32))
+    _, (res, starts) = jax.lax.scan(body, init, jnp.arange(2))
+    a = jax.tree_util.tree_map(lambda v: v[0], res)
+    b = jax.tree_util.tree_map(lambda v: v[1], res)
+    return a, starts[1], b
 
 
 def hybrid_step(system, x0: jax.Array, config: SolverConfig = SolverConfig()) -> StepResult:
-    """Run one hybrid step of ``system`` from ``x0`` (any state with θ in [−α, α])."""
+    """Run one hybrid step of ``system`` from ``x0`` (any state with θ in [−α, α]).
+
+    Every field of the record is finite, also for a failed or non-finite start.
+    """
     ctx = system.policy.at_section(x0)
-    a = integrate_swing(system, x0, ctx, False, config)
-    ok_a = a.status == Status.WALKING
-    x_post = system.impact(a.x_end, ctx)
-    x_post = jnp.where(ok_a, x_post, system.benign_post_impact(x0))
-    b = integrate_swing(system, x_post, ctx, True, config)
+    if config.engine_for(system) == "theta":
+        a, x_post, b = _theta_phases(system, x0, ctx, config)
+    else:
+        a = integrate_swing(system, x0, ctx, False, config)
+        x_post = jnp.where(a.status == Status.WALKING, system.impact(a.x_end, ctx), system.benign_post_impact(x0))
+        b = integrate_swing(system, x_post, ctx, True, config)
     lost = system.kinetic_energy(a.x_end, ctx) - system.kinetic_energy(x_post, ctx)
     return StepResult(
-        x_start=x0,
-        x_pre=a.x_end,
-        x_post=x_post,
-        x_end=b.x_end,
-        t_impact=a.duration,
-        t_end=a.duration + b.duration,
-        energy_lost=lost,
+        x_start=_finite(x0),
+        x_pre=_finite(a.x_end),
+        x_post=_finite(x_post),
+        x_end=_finite(b.x_end),
+        t_impact=_finite(a.duration),
+        t_end=_finite(a.duration + b.duration),
+        energy_lost=_finite(lost),
         status=first_failure(a.status, b.status),
+        near_stall=jnp.asarray(a.near_stall | b.near_stall),
     )
 
 

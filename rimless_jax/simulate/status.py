@@ -24,6 +24,10 @@ class Status(enum.IntEnum):
     """No event within ``SolverConfig.t_max`` seconds of a phase."""
     NONFINITE = 5
     """The state became non-finite (e.g. a controller's output blew up)."""
+    ROLLBACK = 6
+    """The phase starts rolling back or at rest (θ̇ ≥ 0) or beyond its goal: outside the
+    θ-parameterised engine's domain. Use ``SolverConfig(fallback=True)`` (per-phase fallback to
+    the time-domain engine) or ``SolverConfig(engine="time")``."""
 
 
 def status_name(code: int) -> str:

@@ -27,16 +27,49 @@ from rimless_jax.simulate.status import Status
 class SolverConfig(eqx.Module):
     """Integrator settings (static: changing them recompiles).
 
-    The defaults give reduced Poincaré maps accurate to ~1e-10 against the closed-form map
-    (measured: tests/test_poincare.py); the map is smooth down to a noise floor of ~1e-11.
+    ``engine="theta"`` integrates each swing phase in the wheel angle θ with a fixed number of
+    explicit Runge–Kutta steps (``simulate.theta``): no event location, forward and reverse
+    mode, equal cost per batch member. ``engine="time"`` is the reference: diffrax in time with
+    event location (this module; reverse mode only), tolerances ``rtol``/``atol``/
+    ``event_tol``/``max_steps``; it stays the default until the θ engine passes the whole suite
+    (issue 11). ``engine="auto"`` is "theta" for the reduced model and "time" for the full model: a stiff torso loop (PD, kd/I ≈ 400 1/s) needs ~48 explicit
+    steps per phase for 1e-8, which is slower than adaptive stepping (benchmarks/README.md). ``fallback=True`` lets the θ engine hand a phase that starts
+    rolling back (status ROLLBACK) to the time engine (``lax.cond``: under ``vmap`` both run).
+    ``t_max`` bounds a phase's duration for both (status TIMEOUT).
     """
 
+    engine: str = eqx.field(static=True, default="time")
+    """"time" (default: diffrax with events), "theta" (θ-parameterised fixed-step RK) or "auto"."""
+    theta_steps: int | None = eqx.field(static=True, default=None)
+    """θ engine: Dopri8 steps per swing phase (a half-step, |Δθ| ≤ α); None: 8 for the reduced
+    model, 32 for the full model (a stiff torso loop, e.g. PD kd/I ≈ 400 1/s, needs the smaller
+    steps for the explicit tableau's stability)."""
+    fallback: bool = eqx.field(static=True, default=False)
+    """θ engine: integrate ROLLBACK phases with the time engine instead of reporting them."""
     rtol: float = eqx.field(static=True, default=1e-12)
     atol: float = eqx.field(static=True, default=1e-12)
     event_tol: float = eqx.field(static=True, default=1e-13)
     max_steps: int = eqx.field(static=True, default=4096)
     t_max: float = eqx.field(static=True, default=20.0)
     """Longest allowed phase [s]; a phase that reaches it has status TIMEOUT."""
+
+    def engine_for(self, system) -> str:
+        """The engine used for ``system``: "theta" or "time" (``engine="auto"`` resolved)."""
+        if self.engine != "auto":
+            return self.engine
+        return "theta" if system.theta_dot_index == 1 else "time"
+
+    def steps_for(self, system) -> int:
+        """θ-engine steps per phase for ``system`` (``theta_steps`` or the model's default)."""
+        if self.theta_steps is not None:
+            return self.theta_steps
+        return 8 if system.theta_dot_index == 1 else 32
+
+    def __check_init__(self):
+        if self.engine not in ("auto", "theta", "time"):
+            raise ValueError(f"SolverConfig.engine must be 'auto', 'theta' or 'time', got {self.engine!r}")
+        if self.theta_steps is not None and not (isinstance(self.theta_steps, int) and self.theta_steps >= 1):
+            raise ValueError(f"SolverConfig.theta_steps must be an integer >= 1, got {self.theta_steps!r}")
 
 
 class PhaseResult(eqx.Module):
@@ -46,6 +79,10 @@ class PhaseResult(eqx.Module):
     """Time from the start of the phase to its end [s]."""
     status: jax.Array
     """int32 :class:`Status`."""
+    near_stall: jax.Array = False
+    """θ engine: E = θ̇² fell below ``NEAR_STALL`` × its largest value in the phase, where the
+    phase's duration (and the full model's φ, φ̇) carry more than the usual error; always False
+    for the time engine."""
 
 
 def _theta(x):
@@ -115,4 +152,4 @@ def integrate_swing(system, x0: jax.Array, ctx, to_section: bool, config: Solver
     status = jnp.where(jnp.all(jnp.isfinite(x_end)), status, Status.NONFINITE).astype(jnp.int32)
     # A failed solve must not hand NaN/inf to the next phase (or to a batch's gradient).
     x_end = jnp.where(jnp.isfinite(x_end), x_end, 0.0)
-    return PhaseResult(x_end=x_end, duration=sol.ts[-1], status=status)
+    return PhaseResult(x_end=x_end, duration=sol.ts[-1], status=status, near_stall=jnp.asarray(False))

@@ -1,0 +1,216 @@
+"""One swing phase integrated in the wheel angle θ (Hénon's trick): no event location at all.
+
+While the wheel rolls forward (θ̇ < 0) θ is strictly monotone, so it can replace time as the
+independent variable (M. Hénon, "On the numerical computation of Poincaré maps", Physica D 5,
+1982). A phase runs between *fixed* end points — the start θ₀ (the section θ = 0, the
+post-impact θ = +α, or any initial θ₀ ∈ [−α, α]) and its goal (heel-strike θ = −α or the
+section θ = 0) — so heel-strike and the section need no root finding.
+
+State and equations. With x = (θ, θ̇) (reduced, eq. 2) or (θ, φ, θ̇, φ̇) (full, eq. 1) and
+ẋ = f(x) the time-domain flow, the θ-domain state is z = (t, x without θ, with θ̇ replaced by
+the kinetic variable E = θ̇²), and
+
+    dt/dθ = 1/θ̇,   dxⱼ/dθ = fⱼ(x)/θ̇ (j ≠ θ, θ̇),   dE/dθ = 2 θ̈,   θ̇ = −√E.
+
+E is regular where θ̇ → 0: for the reduced model at constant φ, dE/dθ = a(θ) E + b(θ) is even
+linear in E, so the map and the stall boundary are as accurate near stall as anywhere.
+
+Stall. The phase stalls (the wheel stops and falls back) iff E reaches 0 before the goal. E is
+known at the nodes θ_k together with dE/dθ; its minimum inside a step is located on the cubic
+Hermite interpolant, the state there is recomputed by one Runge–Kutta step from the node, and
+one Newton step on dE/dθ = 0 (with d²E/dθ² from a JVP of the θ-field) gives the minimum to
+O(h⁶); the status is STALL iff that minimum (or any node value) is ≤ 0. The walking boundary of
+the reduced map then agrees with the closed form (``poincare.exact``) to ~1e-12 rad/s.
+
+Integration. A fixed number of steps of an explicit Runge–Kutta tableau (diffrax's Dopri8,
+order 8, reused from ``diffrax.Dopri8.tableau``) in ``lax.scan``, so ``jit``, ``vmap``,
+``grad`` and forward mode (``jax.jvp``/``jax.jacfwd``) all go through, and every member of a
+batch costs the same (a NaN member does not make the batch slower).
+
+Domain rule. The θ-domain needs θ̇ < 0 from the start of the phase, and θ₀ on the near side of
+the goal. A phase that starts rolling back or at rest (θ̇₀ ≥ 0, possible only for an initial
+state: after an impact θ̇⁺ = ξ θ̇⁻ < 0) or beyond its goal gets status ROLLBACK here; with
+``SolverConfig(fallback=True)`` :func:`rimless_jax.simulate.rollout.hybrid_step` integrates such
+a phase with the time-domain event engine instead. Near stall nothing falls back: the status
+and the reduced map are exact there, only the step *time* (∫ dθ/√E, peaked where E is small)
+and the full model's φ, φ̇ (dφ/dθ = φ̇/θ̇) lose accuracy. Such a phase is flagged
+``near_stall`` (min E < ``NEAR_STALL`` · max E); with ``fallback=True`` it is integrated by the
+time engine, and ``find_limit_cycle`` re-solves a near-stall cycle with the time engine.
+"""
+
+from __future__ import annotations
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from rimless_jax.simulate.status import Status
+from rimless_jax.simulate.swing import PhaseResult
+
+_TABLEAU = diffrax.Dopri8.tableau
+_C = tuple(float(c) for c in np.asarray(_TABLEAU.c))
+_A = tuple(tuple(float(a) for a in np.asarray(row)) for row in _TABLEAU.a_lower)
+_B = tuple(float(b) for b in np.asarray(_TABLEAU.b_sol))
+
+NEAR_STALL = 0.15
+"""A phase with min E < NEAR_STALL · max E is flagged ``near_stall`` (its time is less accurate:
+tests/test_theta_engine.py measures the period error against the closed form on both sides)."""
+
+_E_FLOOR = 1e-300
+"""Smallest E used inside √E (the stall itself is decided on the unclipped E)."""
+
+
+def to_theta_state(system, x: jax.Array) -> jax.Array:
+    """z(x) = (t = 0, x without θ, with θ̇ replaced by E = θ̇²)."""
+    i = system.theta_dot_index
+    rest = x[1:].at[i - 1].set(x[i] ** 2)
+    return jnp.concatenate([jnp.zeros((1,), x.dtype), rest])
+
+
+def from_theta_state(system, theta, z: jax.Array) -> jax.Array:
+    """x(θ, z) on a forward-rolling phase (θ̇ = −√E)."""
+    i = system.theta_dot_index
+    e = z[i]
+    big = e > _E_FLOOR
+    thd = -jnp.sqrt(jnp.where(big, e, _E_FLOOR))  # double-where: finite gradients at a stall
+    return jnp.concatenate([jnp.reshape(theta, (1,)), z[1:].at[i - 1].set(thd)])
+
+
+def theta_field(system, theta, z: jax.Array, ctx) -> jax.Array:
+    """dz/dθ: the time-domain flow divided by θ̇, with dE/dθ = 2 θ̈ (module docstring)."""
+    i = system.theta_dot_index
+    x = from_theta_state(system, theta, z)
+    f = system.vector_field(x, ctx)
+    inv = 1.0 / x[i]
+    return jnp.concatenate([jnp.reshape(inv, (1,)), (f[1:] * inv).at[i - 1].set(2.0 * f[i])])
+
+
+def _rk_step(system, theta, z, k1, h, ctx):
+    """One explicit RK step of the tableau from (θ, z) with dz/dθ = k1 there."""
+    ks = [k1]
+    for c, row in zip(_C, _A):
+        zi = z + h * sum(a * k for a, k in zip(row, ks) if a != 0.0)
+        ks.append(theta_field(system, theta + c * h, zi, ctx))
+    return z + h * sum(b * k for b, k in zip(_B, ks) if b != 0.0)
+
+
+def _hermite_min(e0, e1, d0, d1):
+    """Interior minimum of the cubic Hermite interpolant on s ∈ (0, 1): (value, s), (inf, 0.5) if none.
+
+    ``d0``/``d1`` are the end slopes times the step (dE/ds). p'(s) = a s² + b s + c.
+    """
+    a = 6 * e0 + 3 * d0 - 6 * e1 + 3 * d1
+    b = -6 * e0 - 4 * d0 + 6 * e1 - 2 * d1
+    c = d0
+    disc = b * b - 4 * a * c
+    pos = disc > 0
+    sq = jnp.where(pos, jnp.sqrt(jnp.where(pos, disc, 1.0)), 0.0)  # double-where: no NaN gradient at 0
+    small_a = jnp.abs(a) <= 1e-12 * (jnp.abs(b) + jnp.abs(c) + 1e-300)
+    a_safe = jnp.where(small_a, 1.0, a)
+    b_safe = jnp.where(jnp.abs(b) > 0, b, 1.0)
+    roots = jnp.stack([
+        jnp.where(small_a, -c / b_safe, (-b - sq) / (2 * a_safe)),
+        jnp.where(small_a, -c / b_safe, (-b + sq) / (2 * a_safe)),
+    ])
+
+    def p(s):
+        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+        return h00 * e0 + h10 * d0 + h01 * e1 + h11 * d1
+
+    curv = 2 * a * roots + b  # p''(s)
+    valid = (disc >= 0) & (roots > 0) & (roots < 1) & (curv > 0)
+    vals = jnp.where(valid, p(jnp.where(valid, roots, 0.5)), jnp.inf)
+    j = jnp.argmin(vals)
+    return vals[j], jnp.where(valid[j], roots[j], 0.5)
+
+
+def integrate_swing_theta(system, x0: jax.Array, ctx, goal, config) -> PhaseResult:
+    """Integrate one swing phase of ``system`` from ``x0`` to the wheel angle ``goal``, in θ.
+
+    Arguments:
+        system: a ``ReducedSystem`` or ``FullSystem`` (pytree; differentiable).
+        x0: initial state (θ₀ first; θ̇₀ < 0 and θ₀ ≥ goal for the θ-domain).
+        ctx: the policy's per-step context (from ``policy.at_section``).
+        goal: end angle: the section 0 or heel-strike −α (may be traced).
+        config: ``SolverConfig``; ``theta_steps`` RK steps per phase, ``t_max`` bounds the time.
+
+    Returns:
+        ``PhaseResult`` with the state at the goal, the phase's duration, a status (WALKING,
+        STALL, TIMEOUT, NONFINITE or ROLLBACK: outside the θ-domain, see the module docstring)
+        and the ``near_stall`` flag. Every field is finite whatever the input; a failed phase
+        reports its start state and duration 0.
+    """
+    n = config.steps_for(system)
+    i = system.theta_dot_index
+    goal = jnp.asarray(goal, x0.dtype)
+    # Non-finite or absurd (|x| ≥ 1e100: E = θ̇² would overflow) starts are NONFINITE data.
+    finite_in = jnp.all(jnp.isfinite(x0) & (jnp.abs(x0) < 1e100))
+    in_domain = finite_in & (x0[i] < 0) & (x0[0] >= goal)
+    # Outside the domain integrate a harmless state instead (double-where: no NaN, no NaN gradient).
+    benign = jnp.zeros_like(x0).at[0].set(goal + 0.5).at[i].set(-1.0)
+    x_start = jnp.where(in_domain, x0, benign)
+    th0 = x_start[0]
+    h = (goal - th0) / n  # ≤ 0: θ decreases
+    field = lambda th, z: theta_field(system, th, z, ctx)
+    z0 = to_theta_state(system, x_start)
+    k0 = field(th0, z0)
+    inf = jnp.asarray(jnp.inf, x0.dtype)
+
+    # Iterations 0..n-1 are the grid steps; iteration n is one more step, from the node before
+    # the smallest interior minimum of E's Hermite interpolant to that minimum θ_m (one RK step
+    # body in the graph, not two: compile time).
+    def body(c, k):
+        grid = k < n
+        th_in = jnp.where(grid, th0 + k * h, c["best_th"])
+        z_in = jnp.where(grid, c["z"], c["best_z"])
+        dz_in = jnp.where(grid, c["dz"], c["best_dz"])
+        h_in = jnp.where(grid, h, c["best_s"] * h)
+        z1 = _rk_step(system, th_in, z_in, dz_in, h_in, ctx)
+        dz1 = field(th_in + h_in, z1)
+        e_h, s_h = _hermite_min(z_in[i], z1[i], h * dz_in[i], h * dz1[i])
+        better = grid & (e_h < c["best_e"])
+        pick = lambda new, old: jnp.where(better, new, old)
+        return {
+            "z": jnp.where(grid, z1, c["z"]), "dz": jnp.where(grid, dz1, c["dz"]),
+            "best_e": pick(e_h, c["best_e"]), "best_th": pick(th_in, c["best_th"]), "best_s": pick(s_h, c["best_s"]),
+            "best_z": pick(z_in, c["best_z"]), "best_dz": pick(dz_in, c["best_dz"]),
+            "z_m": z1, "dz_m": dz1, "th_m": th_in + h_in,
+            # fmin/fmax skip NaN: a phase that blows up (1/θ̇ at a stall) keeps its finite history
+            "e_lo": jnp.where(grid, jnp.fmin(c["e_lo"], z1[i]), c["e_lo"]),
+            "e_hi": jnp.where(grid, jnp.fmax(c["e_hi"], z1[i]), c["e_hi"]),
+        }, None
+
+    init = {"z": z0, "dz": k0, "best_e": inf, "best_th": th0, "best_s": jnp.asarray(0.5, x0.dtype),
+            "best_z": z0, "best_dz": k0, "z_m": z0, "dz_m": k0, "th_m": th0, "e_lo": z0[i], "e_hi": z0[i]}
+    c, _ = jax.lax.scan(body, init, jnp.arange(n + 1))
+    z_end = c["z"]
+    # One Newton step on dE/dθ = 0 at θ_m: E_min ≈ E(θ_m) − E'²/(2E''), E'' by a JVP along the flow.
+    _, ddz_m = jax.jvp(field, (c["th_m"], c["z_m"]), (jnp.ones_like(th0), c["dz_m"]))
+    e1, e2 = c["dz_m"][i], ddz_m[i]
+    newton = jnp.where(e2 > 0, e1 * e1 / (2 * jnp.where(e2 > 0, e2, 1.0)), 0.0)
+    e_refined = jnp.where(jnp.isfinite(c["best_e"]), c["z_m"][i] - newton, inf)
+    e_min = jnp.minimum(c["e_lo"], e_refined)
+    x_end = from_theta_state(system, goal, z_end)
+    duration = z_end[0]
+    finite_out = jnp.all(jnp.isfinite(z_end))
+    # A blow-up after E fell to near zero is the 1/θ̇ singularity of a stall (full model: φ̇/θ̇).
+    stalled = (e_min <= 0.0) | (~finite_out & (c["e_lo"] < NEAR_STALL * c["e_hi"]))
+    status = jnp.where(
+        ~finite_in, Status.NONFINITE,
+        jnp.where(~in_domain, Status.ROLLBACK,
+                  jnp.where(stalled, Status.STALL,
+                            jnp.where(~finite_out, Status.NONFINITE,
+                                      jnp.where(duration > config.t_max, Status.TIMEOUT, Status.WALKING))))
+    ).astype(jnp.int32)
+    alive = (status == Status.WALKING) | (status == Status.TIMEOUT)
+    near = alive & (e_min < NEAR_STALL * c["e_hi"])
+    # Near stall the time may be inaccurate (even past t_max): trust the E-based status then.
+    status = jnp.where(near & (status == Status.TIMEOUT), Status.WALKING, status).astype(jnp.int32)
+    ok = status == Status.WALKING
+    x_end = jnp.where(ok, x_end, jnp.where(jnp.isfinite(x_start), x_start, 0.0))
+    duration = jnp.where(ok & jnp.isfinite(duration), duration, 0.0)
+    return PhaseResult(x_end=x_end, duration=duration, status=status, near_stall=near)
+
+
+__all__ = ["from_theta_state", "integrate_swing_theta", "theta_field", "to_theta_state"]

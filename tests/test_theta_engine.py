@@ -1,0 +1,216 @@
+"""The θ-parameterised swing engine (default) against independent truths.
+
+Truths: the closed-form reduced map and walking boundary (``poincare.exact``), the time-domain
+event engine (diffrax, the reference), central finite differences, and reverse-mode autodiff.
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from rimless_jax.control import CTTorso, DTTorso, design_ct, design_dt
+from rimless_jax.control.pfl import PFLTorque
+from rimless_jax.model import WheelParams, as_array_params
+from rimless_jax.model.dynamics import reduced_first_integral_potential as W
+from rimless_jax.model.dynamics import reduced_mass
+from rimless_jax.model.impact import xi_reduced
+from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_limit_cycle, poincare_map
+from rimless_jax.poincare.exact import _max_W
+from rimless_jax.simulate import (
+    PDTorsoHold, ReducedSystem, SolverConfig, Status, ZeroTorque, full_system, hybrid_step, reduced_system, rollout,
+)
+
+PHI0 = math.radians(18.26)
+THETA = SolverConfig(engine="theta")
+TIME = SolverConfig(engine="time")
+THETA_STIFF = SolverConfig(engine="theta", theta_steps=64)  # PD torso hold: kd/I ≈ 400 1/s
+
+
+def _map_batch(system, config):
+    return jax.jit(jax.vmap(lambda y: poincare_map(system, y, config)))
+
+
+def closed_form_boundary(phi, p):
+    """Smallest |θ̇0| that completes a step, from the first integral (independent of any integrator)."""
+    a = p.alpha
+    m0, mm, mp = (reduced_mass(t, phi, p) for t in (0.0, -a, a))
+    w0 = W(0.0, phi, p)
+    pre = 2 * (_max_W(-a, 0.0, phi, p) - w0)
+    post = 2 * (W(-a, phi, p) - w0) + mm**2 * 2 * (_max_W(0.0, a, phi, p) - W(a, phi, p)) / (mp * xi_reduced(phi, p)) ** 2
+    return -math.sqrt(max(float(pre), float(post), 0.0)) / float(m0)
+
+
+@pytest.mark.parametrize("phi_deg,slope", [(18.26, 0.0), (14.0, 0.0), (25.0, 0.03), (12.0, -0.02)])
+def test_reduced_map_equals_closed_form_on_random_states(phi_deg, slope):
+    p = WheelParams(slope=slope)
+    phi = math.radians(phi_deg)
+    ys = jnp.asarray(np.random.default_rng(1).uniform(-3.5, -0.02, 3000))
+    y1, step = _map_batch(reduced_system(jnp.asarray(phi), p), THETA)(ys)
+    ex = jax.vmap(lambda y: exact_poincare_map(y, phi, p))(ys)
+    np.testing.assert_array_equal(np.asarray(step.status), np.asarray(ex.status))
+    ok = np.asarray(ex.status) == Status.WALKING
+    assert ok.sum() > 100
+    assert np.max(np.abs(np.asarray(y1 - ex.theta_dot_next))[ok]) <= 1e-10
+    # the step period where the flag says it is accurate (far from stall)
+    far = ok & ~np.asarray(step.near_stall)
+    assert far.sum() > 100
+    rel = np.abs(np.asarray(step.t_end - ex.period)) / np.asarray(ex.period)
+    assert np.max(rel[far]) <= 1e-8
+
+
+@pytest.mark.parametrize("phi_deg,slope", [(14.0, 0.0), (10.0, -0.01), (8.0, 0.01)])
+def test_walking_boundary_from_status_matches_closed_form(phi_deg, slope):
+    """Bisection on the θ engine's status gives the closed-form boundary to 1e-8 rad/s."""
+    p = WheelParams(slope=slope)
+    phi = math.radians(phi_deg)
+    b = closed_form_boundary(phi, p)
+    assert b < -1e-3  # a real boundary inside the walking direction
+    status = jax.jit(lambda y: poincare_map(reduced_system(jnp.asarray(phi), p), y, THETA)[1].status)
+    lo, hi = b - 0.1, b + 0.05  # walks at lo, stalls at hi
+    assert int(status(lo)) == Status.WALKING and int(status(hi)) == Status.STALL
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if int(status(mid)) == Status.WALKING else (lo, mid)
+    assert abs(0.5 * (lo + hi) - b) <= 1e-8
+    for d in (1e-7, 1e-8):  # both sides right, just outside the 1e-8 band
+        assert int(status(b - 2 * d)) == Status.WALKING and int(status(b + 2 * d)) == Status.STALL
+
+
+def _engines_agree(system, ys, tol, theta=THETA):
+    a = _map_batch(system, theta)(ys)
+    b = _map_batch(system, TIME)(ys)
+    np.testing.assert_array_equal(np.asarray(a[1].status), np.asarray(b[1].status))
+    ok = np.asarray(b[1].status) == Status.WALKING
+    assert ok.sum() >= 0.5 * len(ok)
+    far = ok & ~np.asarray(a[1].near_stall)
+    assert far.sum() >= 0.4 * len(ok)
+    # reduced model: the map is exact near stall too; full model: φ, φ̇ only away from it (flagged)
+    mapped = ok if system.theta_dot_index == 1 else far
+    assert np.max(np.abs(np.asarray(a[0] - b[0]))[mapped]) <= tol
+    assert np.max(np.abs(np.asarray(a[1].t_end - b[1].t_end))[far]) <= tol
+
+
+def test_full_model_engines_agree_pd_and_free_torso():
+    rng = np.random.default_rng(2)
+    n = 64
+    ys = jnp.asarray(np.stack([PHI0 + rng.uniform(-0.05, 0.05, n), rng.uniform(-2.5, -0.9, n),
+                               rng.uniform(-0.5, 0.5, n)], 1))
+    _engines_agree(full_system(PDTorsoHold(phi_ref=PHI0)), ys, 5e-9, THETA_STIFF)  # stiff: 64 steps give ~2e-9
+    ys0 = ys.at[:, 2].set(0.0)
+    _engines_agree(full_system(ZeroTorque()), ys0, 1e-9)
+
+
+@pytest.fixture(scope="module")
+def designs():
+    p = WheelParams()
+    thd = float(exact_limit_cycle(PHI0, p).theta_dot)
+    dt = design_dt(p, PHI0, theta_dot_range=(thd - 0.05, thd + 0.05), phi_range=(PHI0 - 0.02, PHI0 + 0.02),
+                   n_samples=400, n_check=0, linearisation="closed_form")
+    return p, dt, design_ct(p, PHI0)
+
+
+def test_engines_agree_with_controller_policies(designs):
+    """Reduced model under the DT and CT laws, full model under PFL tracking both references."""
+    p, dt, ct = designs
+    rng = np.random.default_rng(3)
+    yr = jnp.asarray(rng.uniform(-1.4, -0.8, 24))
+    _engines_agree(ReducedSystem(p, DTTorso(dt)), yr, 1e-9)
+    _engines_agree(ReducedSystem(p, CTTorso(ct)), yr, 1e-9)
+    yf = jnp.asarray(np.stack([PHI0 + rng.uniform(-0.02, 0.02, 24), rng.uniform(-1.4, -0.8, 24), np.zeros(24)], 1))
+    for ref in (DTTorso(dt), CTTorso(ct)):
+        _engines_agree(full_system(PFLTorque(ref, p), p), yf, 1e-8)
+
+
+def test_forward_mode_equals_reverse_mode_and_finite_differences():
+    p = as_array_params(WheelParams())
+    f = lambda y, l2: poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set(p, l2)), y, THETA)[0]
+    y0, l20 = jnp.asarray(-1.2), jnp.asarray(0.05)
+    fwd = jax.jacfwd(f, argnums=(0, 1))(y0, l20)
+    rev = jax.jacrev(f, argnums=(0, 1))(y0, l20)
+    h = 1e-6
+    fd = ((f(y0 + h, l20) - f(y0 - h, l20)) / (2 * h), (f(y0, l20 + h) - f(y0, l20 - h)) / (2 * h))
+    for a, b, c in zip(fwd, rev, fd):
+        assert float(a) == pytest.approx(float(b), rel=1e-12)
+        assert float(a) == pytest.approx(float(c), rel=1e-7)
+    # the closed form's derivative in y is an independent truth
+    ex = jax.grad(lambda y: exact_poincare_map(y, PHI0, WheelParams()).theta_dot_next)(y0)
+    assert float(fwd[0]) == pytest.approx(float(ex), rel=1e-9)
+    # full model, 3×3 Jacobian
+    sysf = full_system(PDTorsoHold(phi_ref=PHI0))
+    g = lambda y: poincare_map(sysf, y, THETA_STIFF)[0]
+    y3 = jnp.asarray([PHI0 + 0.01, -1.1, 0.1])
+    np.testing.assert_allclose(jax.jacfwd(g)(y3), jax.jacrev(g)(y3), rtol=1e-10, atol=1e-12)
+    auto = SolverConfig(engine="auto")
+    assert auto.engine_for(sysf) == "time" and auto.engine_for(reduced_system(0.3)) == "theta"
+
+
+def eqx_set(p, l2):
+    import equinox as eqx
+
+    return eqx.tree_at(lambda q: q.l2, p, l2)
+
+
+def test_bad_members_are_finite_data_and_do_not_poison_gradients():
+    sysr = reduced_system(jnp.asarray(PHI0))
+    ys = jnp.asarray([-1.1, jnp.nan, jnp.inf, -jnp.inf, -1e300, 1e300, -1.0, 0.5])
+    y1, st = _map_batch(sysr, THETA)(ys)
+    for leaf in jax.tree_util.tree_leaves(st):
+        assert np.all(np.isfinite(np.asarray(leaf)))
+    s = np.asarray(st.status)
+    assert s[0] == s[6] == Status.WALKING
+    assert list(s[1:4]) == [Status.NONFINITE] * 3 and s[7] == Status.ROLLBACK
+    assert s[4] == s[5] == Status.NONFINITE  # |θ̇| ≥ 1e100 is refused as data (E = θ̇² would overflow)
+
+    def masked_mean(l1):
+        system = reduced_system(jnp.asarray(PHI0), eqx_set_l1(as_array_params(WheelParams()), l1))
+        y, step = jax.vmap(lambda v: poincare_map(system, v, THETA))(ys)
+        ok = step.status == Status.WALKING
+        return jnp.sum(jnp.where(ok, y, 0.0)) / jnp.sum(ok)
+
+    g = jax.grad(masked_mean)(jnp.asarray(0.26))
+    good = lambda l1: (poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set_l1(as_array_params(WheelParams()), l1)),
+                                    jnp.asarray(-1.1), THETA)[0] + poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set_l1(
+                                        as_array_params(WheelParams()), l1)), jnp.asarray(-1.0), THETA)[0]) / 2
+    assert np.isfinite(float(g)) and float(g) == pytest.approx(float(jax.grad(good)(jnp.asarray(0.26))), rel=1e-12)
+
+
+def eqx_set_l1(p, l1):
+    import equinox as eqx
+
+    return eqx.tree_at(lambda q: q.l1, p, l1)
+
+
+def test_rollback_start_is_a_status_or_falls_back_to_the_time_engine():
+    """The paper's initial state rolls backward first: outside the θ-domain."""
+    p = WheelParams()
+    sysf = full_system(PDTorsoHold(phi_ref=PHI0), p)
+    x0 = jnp.asarray([0.0, PHI0, 0.03, 0.0])  # turns before the apex, then walks
+    assert int(hybrid_step(sysf, x0, THETA_STIFF).status) == Status.ROLLBACK
+    ref = hybrid_step(sysf, x0, TIME)
+    assert int(ref.status) == Status.WALKING
+    fb_cfg = SolverConfig(engine="theta", theta_steps=64, fallback=True)
+    fb = jax.jit(lambda x: hybrid_step(sysf, x, fb_cfg))(x0)
+    assert int(fb.status) == int(ref.status)
+    np.testing.assert_allclose(np.asarray(fb.x_end), np.asarray(ref.x_end), atol=1e-9)
+    # a rollout with fallback walks on in the θ engine after the first step
+    r = rollout(sysf, x0, 4, fb_cfg)
+    r_ref = rollout(sysf, x0, 4, TIME)
+    np.testing.assert_array_equal(np.asarray(r.steps.status), np.asarray(r_ref.steps.status))
+    np.testing.assert_allclose(np.asarray(r.steps.x_end), np.asarray(r_ref.steps.x_end), atol=1e-8)
+
+
+def test_near_stall_cycle_period_is_polished_by_the_time_engine():
+    """Within a degree of the walking boundary the θ engine flags the step; find_limit_cycle
+    then re-solves with the time engine, so the period matches the closed form there too."""
+    p = WheelParams()
+    for phi_deg in (13.84, 18.26):
+        phi = math.radians(phi_deg)
+        cyc = find_limit_cycle(phi, p, config=THETA)
+        ex = exact_limit_cycle(phi, p)
+        assert float(cyc.theta_dot) == pytest.approx(float(ex.theta_dot), abs=1e-9)
+        period = float(exact_poincare_map(ex.theta_dot, phi, p).period)
+        assert float(cyc.period) == pytest.approx(period, rel=1e-8)
+        assert abs(complex(cyc.multipliers[0]) - float(ex.multiplier)) <= 1e-6  # time engine: adaptive noise
