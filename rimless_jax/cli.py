@@ -129,6 +129,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # A repeated command reuses compiled executables (rimless_jax.compilation_cache; opt out
+    # with RIMLESS_JAX_NO_CACHE=1). reproduce keeps its own cache beside its results.
+    if args.command != "reproduce":
+        from rimless_jax.compilation_cache import enable_compilation_cache
+
+        enable_compilation_cache()
     try:
         return args.func(args)
     except RimlessError as e:

@@ -64,8 +64,11 @@ def test_rollout_transient_matches_closed_form(params):
         for k in range(n_steps):
             assert abs(-float(r.steps.x_pre[i, k, 1]) - w_pre) < 1e-9
             assert abs(float(r.steps.x_post[i, k, 1]) + math.cos(2 * A) * w_pre) < 1e-9
-            # absolute times accumulate the per-phase event error (~1e-10 each, measured)
-            assert abs(float(r.steps.t_impact[i, k]) - t) < 5e-9
+            # absolute times accumulate the per-phase error (~1e-10 each away from stall); a step
+            # the θ engine flags near_stall (slow w0 = 0.6 over the top) is documented as less
+            # accurate in time (simulate.theta): measured 6e-9 there with 4 steps per phase
+            tol = 5e-8 if bool(r.steps.near_stall[i, k]) else 5e-9
+            assert abs(float(r.steps.t_impact[i, k]) - t) < tol
             w_post = math.cos(2 * A) * w_pre
             w_pre = math.sqrt(w_post**2 + 4 * K * math.sin(A) * math.sin(GAM))
             t += stance_time(GAM - A, w_post, GAM + A)

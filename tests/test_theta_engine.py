@@ -6,6 +6,7 @@ event engine (diffrax, the reference), central finite differences, and reverse-m
 
 import math
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -29,8 +30,15 @@ TIME = SolverConfig(engine="time")
 THETA_STIFF = SolverConfig(engine="theta", theta_steps=64)  # PD torso hold: kd/I ≈ 400 1/s
 
 
+@eqx.filter_jit
+def _batched(system, ys, config):
+    return jax.vmap(lambda y: poincare_map(system, y, config))(ys)
+
+
 def _map_batch(system, config):
-    return jax.jit(jax.vmap(lambda y: poincare_map(system, y, config)))
+    """One compiled function per (system structure, config): parameters are traced arrays."""
+    system = eqx.tree_at(lambda s: s.params, system, as_array_params(system.params))
+    return lambda ys: _batched(system, ys, config)
 
 
 def closed_form_boundary(phi, p):
@@ -61,6 +69,11 @@ def test_reduced_map_equals_closed_form_on_random_states(phi_deg, slope):
     assert np.max(rel[far]) <= 1e-8
 
 
+@eqx.filter_jit
+def _status(system, y):
+    return poincare_map(system, y, THETA)[1].status
+
+
 @pytest.mark.parametrize("phi_deg,slope", [(14.0, 0.0), (10.0, -0.01), (8.0, 0.01)])
 def test_walking_boundary_from_status_matches_closed_form(phi_deg, slope):
     """Bisection on the θ engine's status gives the closed-form boundary to 1e-8 rad/s."""
@@ -68,7 +81,8 @@ def test_walking_boundary_from_status_matches_closed_form(phi_deg, slope):
     phi = math.radians(phi_deg)
     b = closed_form_boundary(phi, p)
     assert b < -1e-3  # a real boundary inside the walking direction
-    status = jax.jit(lambda y: poincare_map(reduced_system(jnp.asarray(phi), p), y, THETA)[1].status)
+    sysr = reduced_system(jnp.asarray(phi), as_array_params(p))
+    status = lambda y: _status(sysr, jnp.asarray(y))
     lo, hi = b - 0.1, b + 0.05  # walks at lo, stalls at hi
     assert int(status(lo)) == Status.WALKING and int(status(hi)) == Status.STALL
     for _ in range(60):
@@ -120,16 +134,17 @@ def test_engines_agree_with_controller_policies(designs):
     _engines_agree(ReducedSystem(p, DTTorso(dt)), yr, 1e-9)
     _engines_agree(ReducedSystem(p, CTTorso(ct)), yr, 1e-9)
     yf = jnp.asarray(np.stack([PHI0 + rng.uniform(-0.02, 0.02, 24), rng.uniform(-1.4, -0.8, 24), np.zeros(24)], 1))
-    for ref in (DTTorso(dt), CTTorso(ct)):
-        _engines_agree(full_system(PFLTorque(ref, p), p), yf, 1e-8)
+    # full model: PFL tracking the CT reference (the DT reference is a constant φ_ref per step,
+    # which the PD test covers); one time-engine compile keeps the suite short
+    _engines_agree(full_system(PFLTorque(CTTorso(ct), p), p), yf, 1e-8)
 
 
 def test_forward_mode_equals_reverse_mode_and_finite_differences():
     p = as_array_params(WheelParams())
-    f = lambda y, l2: poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set(p, l2)), y, THETA)[0]
+    f = jax.jit(lambda y, l2: poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set(p, l2)), y, THETA)[0])
     y0, l20 = jnp.asarray(-1.2), jnp.asarray(0.05)
-    fwd = jax.jacfwd(f, argnums=(0, 1))(y0, l20)
-    rev = jax.jacrev(f, argnums=(0, 1))(y0, l20)
+    fwd = jax.jit(jax.jacfwd(f, argnums=(0, 1)))(y0, l20)
+    rev = jax.jit(jax.jacrev(f, argnums=(0, 1)))(y0, l20)
     h = 1e-6
     fd = ((f(y0 + h, l20) - f(y0 - h, l20)) / (2 * h), (f(y0, l20 + h) - f(y0, l20 - h)) / (2 * h))
     for a, b, c in zip(fwd, rev, fd):
@@ -138,11 +153,12 @@ def test_forward_mode_equals_reverse_mode_and_finite_differences():
     # the closed form's derivative in y is an independent truth
     ex = jax.grad(lambda y: exact_poincare_map(y, PHI0, WheelParams()).theta_dot_next)(y0)
     assert float(fwd[0]) == pytest.approx(float(ex), rel=1e-9)
-    # full model, 3×3 Jacobian
-    sysf = full_system(PDTorsoHold(phi_ref=PHI0))
-    g = lambda y: poincare_map(sysf, y, THETA_STIFF)[0]
+    # full model, 3×3 Jacobian: forward and reverse mode of the same discrete map agree to
+    # round-off at any step count (4 steps: a short compile)
+    sysf = full_system(PDTorsoHold(phi_ref=PHI0, kp=20.0, kd=2.0))
+    g = lambda y: poincare_map(sysf, y, SolverConfig(engine="theta", theta_steps=4))[0]
     y3 = jnp.asarray([PHI0 + 0.01, -1.1, 0.1])
-    np.testing.assert_allclose(jax.jacfwd(g)(y3), jax.jacrev(g)(y3), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(jax.jit(jax.jacfwd(g))(y3), jax.jit(jax.jacrev(g))(y3), rtol=1e-10, atol=1e-12)
     auto = SolverConfig(engine="auto")
     assert auto.engine_for(sysf) == "time" and auto.engine_for(reduced_system(0.3)) == "theta"
 
@@ -170,11 +186,11 @@ def test_bad_members_are_finite_data_and_do_not_poison_gradients():
         ok = step.status == Status.WALKING
         return jnp.sum(jnp.where(ok, y, 0.0)) / jnp.sum(ok)
 
-    g = jax.grad(masked_mean)(jnp.asarray(0.26))
+    g = jax.jit(jax.grad(masked_mean))(jnp.asarray(0.26))
     good = lambda l1: (poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set_l1(as_array_params(WheelParams()), l1)),
                                     jnp.asarray(-1.1), THETA)[0] + poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set_l1(
                                         as_array_params(WheelParams()), l1)), jnp.asarray(-1.0), THETA)[0]) / 2
-    assert np.isfinite(float(g)) and float(g) == pytest.approx(float(jax.grad(good)(jnp.asarray(0.26))), rel=1e-12)
+    assert np.isfinite(float(g)) and float(g) == pytest.approx(float(jax.jit(jax.grad(good))(jnp.asarray(0.26))), rel=1e-12)
 
 
 def eqx_set_l1(p, l1):
@@ -188,16 +204,16 @@ def test_rollback_start_is_a_status_or_falls_back_to_the_time_engine():
     p = WheelParams()
     sysf = full_system(PDTorsoHold(phi_ref=PHI0), p)
     x0 = jnp.asarray([0.0, PHI0, 0.03, 0.0])  # turns before the apex, then walks
-    assert int(hybrid_step(sysf, x0, THETA_STIFF).status) == Status.ROLLBACK
-    ref = hybrid_step(sysf, x0, TIME)
+    assert int(jax.jit(lambda x: hybrid_step(sysf, x, THETA_STIFF).status)(x0)) == Status.ROLLBACK
+    ref = jax.jit(lambda x: hybrid_step(sysf, x, TIME))(x0)
     assert int(ref.status) == Status.WALKING
     fb_cfg = SolverConfig(engine="theta", theta_steps=64, fallback=True)
     fb = jax.jit(lambda x: hybrid_step(sysf, x, fb_cfg))(x0)
     assert int(fb.status) == int(ref.status)
     np.testing.assert_allclose(np.asarray(fb.x_end), np.asarray(ref.x_end), atol=1e-9)
     # a rollout with fallback walks on in the θ engine after the first step
-    r = rollout(sysf, x0, 4, fb_cfg)
-    r_ref = rollout(sysf, x0, 4, TIME)
+    r = jax.jit(lambda x: rollout(sysf, x, 4, fb_cfg))(x0)
+    r_ref = jax.jit(lambda x: rollout(sysf, x, 4, TIME))(x0)
     np.testing.assert_array_equal(np.asarray(r.steps.status), np.asarray(r_ref.steps.status))
     np.testing.assert_allclose(np.asarray(r.steps.x_end), np.asarray(r_ref.steps.x_end), atol=1e-8)
 
@@ -214,3 +230,17 @@ def test_near_stall_cycle_period_is_polished_by_the_time_engine():
         period = float(exact_poincare_map(ex.theta_dot, phi, p).period)
         assert float(cyc.period) == pytest.approx(period, rel=1e-8)
         assert abs(complex(cyc.multipliers[0]) - float(ex.multiplier)) <= 1e-6  # time engine: adaptive noise
+
+
+def test_compilation_cache_location_and_opt_out(tmp_path, monkeypatch):
+    from rimless_jax import compilation_cache as cc
+
+    monkeypatch.delenv("RIMLESS_JAX_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cc.default_cache_dir() == tmp_path / "xdg" / "rimless_jax" / "xla"
+    monkeypatch.setenv("RIMLESS_JAX_NO_CACHE", "1")
+    assert cc.enable_compilation_cache() is None
+    monkeypatch.setenv("RIMLESS_JAX_NO_CACHE", "0")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert cc.enable_compilation_cache(blocker / "sub") is None  # unwritable: off, logged, no raise

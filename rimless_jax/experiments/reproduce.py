@@ -20,6 +20,7 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
+from rimless_jax.compilation_cache import enable_compilation_cache
 from rimless_jax.experiments.io import atomic_write_bytes, write_json
 
 FORMAT = 1
@@ -97,18 +98,6 @@ def run_stage(stage: Stage, out: Path, quick: bool, force: bool) -> dict:
     return rec
 
 
-def _enable_compilation_cache(path: Path) -> None:
-    """Keep XLA executables on disk: a rerun (or a resumed run) skips most compile time,
-    which dominates the quick run on a small CPU machine."""
-    import jax
-
-    try:
-        jax.config.update("jax_compilation_cache_dir", str(path))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-    except Exception:  # an older JAX without these options: run uncached
-        pass
-
-
 def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool = False,
               only: list[str] | None = None) -> dict:
     """Run the stages (all, or those named in ``only``); write results.json and report.md."""
@@ -122,7 +111,7 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
     stages = [s for s in STAGES if not only or s.name in only]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    _enable_compilation_cache(out / ".jax_cache")
+    enable_compilation_cache(out / ".jax_cache")
     records: dict[str, dict] = {}
     t_start = time.perf_counter()
     for i, stage in enumerate(stages):

@@ -34,13 +34,14 @@ from rimless_jax.simulate.systems import ReducedSystem, reduced_system
 def _residual_and_jacobian(system, y, config):
     """F(y) = P(y) − y and DP(y).
 
-    θ engine: one forward pass carrying n tangents (``jax.linearize`` + vmapped JVPs, i.e.
-    ``jacfwd``). Time engine (diffrax's reverse-only adjoint): one forward pass and n VJPs.
+    θ engine: one forward pass carrying n tangents (JVPs, i.e. ``jacfwd``). Time engine, or the
+    θ engine with ``fallback`` (its ``lax.cond`` holds a diffrax solve, whose adjoint is
+    reverse-only): one forward pass and n VJPs.
     """
     f = lambda v: jnp.atleast_1d(poincare_map(system, v, config)[0])
-    if config.engine_for(system) == "theta":
+    if config.engine_for(system) == "theta" and not config.fallback:
         n = jnp.size(y)
-        basis = jnp.eye(n, dtype=jnp.result_type(y, jnp.float64)).reshape((n,) + jnp.shape(y))
+        basis = jnp.eye(n, dtype=jnp.asarray(y).dtype).reshape((n,) + jnp.shape(y))
         if n == 1:  # one tangent: no vmap over the basis (less to trace and compile)
             fy, col = jax.jvp(f, (y,), (basis[0],))
             J = col.reshape(1, 1)

@@ -31,21 +31,25 @@ class SolverConfig(eqx.Module):
     explicit Runge–Kutta steps (``simulate.theta``): no event location, forward and reverse
     mode, equal cost per batch member. ``engine="time"`` is the reference: diffrax in time with
     event location (this module; reverse mode only), tolerances ``rtol``/``atol``/
-    ``event_tol``/``max_steps``; it stays the default until the θ engine passes the whole suite
-    (issue 11). ``engine="auto"`` is "theta" for the reduced model and "time" for the full model: a stiff torso loop (PD, kd/I ≈ 400 1/s) needs ~48 explicit
-    steps per phase for 1e-8, which is slower than adaptive stepping (benchmarks/README.md). ``fallback=True`` lets the θ engine hand a phase that starts
-    rolling back (status ROLLBACK) to the time engine (``lax.cond``: under ``vmap`` both run).
-    ``t_max`` bounds a phase's duration for both (status TIMEOUT).
+    ``event_tol``/``max_steps``. ``engine="auto"`` (default) is "theta" for the reduced model and
+    "time" for the full model: a stiff torso loop (PD, kd/I ≈ 400 1/s) needs ~48 explicit
+    steps per phase for 1e-8, which is slower than adaptive stepping (benchmarks/README.md).
+    ``fallback=True`` lets the θ engine hand a phase that starts rolling back (status ROLLBACK),
+    stalls, or is flagged ``near_stall`` to the time engine (``lax.cond``: under ``vmap`` both
+    run; Newton then uses reverse-mode Jacobians). ``t_max`` bounds a phase's duration for
+    both (status TIMEOUT; the θ engine does not apply it to a near-stall phase, whose time is
+    approximate).
     """
 
-    engine: str = eqx.field(static=True, default="time")
-    """"time" (default: diffrax with events), "theta" (θ-parameterised fixed-step RK) or "auto"."""
+    engine: str = eqx.field(static=True, default="auto")
+    """"auto" (default: θ for the reduced model, time for the full), "theta" or "time"."""
     theta_steps: int | None = eqx.field(static=True, default=None)
-    """θ engine: Dopri8 steps per swing phase (a half-step, |Δθ| ≤ α); None: 8 for the reduced
-    model, 32 for the full model (a stiff torso loop, e.g. PD kd/I ≈ 400 1/s, needs the smaller
+    """θ engine: Dopri8 steps per swing phase (a half-step, |Δθ| ≤ α); None: 4 for the reduced
+    model (map error ~4e-15, step time ~4e-10 relative away from stall: benchmarks/README.md),
+    32 for the full model (a stiff torso loop, e.g. PD kd/I ≈ 400 1/s, needs the smaller
     steps for the explicit tableau's stability)."""
     fallback: bool = eqx.field(static=True, default=False)
-    """θ engine: integrate ROLLBACK phases with the time engine instead of reporting them."""
+    """θ engine: integrate ROLLBACK, STALL and near-stall phases with the time engine."""
     rtol: float = eqx.field(static=True, default=1e-12)
     atol: float = eqx.field(static=True, default=1e-12)
     event_tol: float = eqx.field(static=True, default=1e-13)
@@ -63,7 +67,7 @@ class SolverConfig(eqx.Module):
         """θ-engine steps per phase for ``system`` (``theta_steps`` or the model's default)."""
         if self.theta_steps is not None:
             return self.theta_steps
-        return 8 if system.theta_dot_index == 1 else 32
+        return 4 if system.theta_dot_index == 1 else 32
 
     def __check_init__(self):
         if self.engine not in ("auto", "theta", "time"):

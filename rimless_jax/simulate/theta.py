@@ -139,7 +139,10 @@ def integrate_swing_theta(system, x0: jax.Array, ctx, goal, config) -> PhaseResu
         ``PhaseResult`` with the state at the goal, the phase's duration, a status (WALKING,
         STALL, TIMEOUT, NONFINITE or ROLLBACK: outside the θ-domain, see the module docstring)
         and the ``near_stall`` flag. Every field is finite whatever the input; a failed phase
-        reports its start state and duration 0.
+        reports the state it was integrated from (its start, or a benign substitute when the
+        start is outside the domain) and duration 0 — with ``fallback=True`` the time engine
+        reports where a stall happened. A near-stall phase whose approximate time exceeds
+        ``t_max`` keeps its (E-based, exact) WALKING status rather than TIMEOUT.
     """
     n = config.steps_for(system)
     i = system.theta_dot_index
@@ -168,21 +171,25 @@ def integrate_swing_theta(system, x0: jax.Array, ctx, goal, config) -> PhaseResu
         h_in = jnp.where(grid, h, c["best_s"] * h)
         z1 = _rk_step(system, th_in, z_in, dz_in, h_in, ctx)
         dz1 = field(th_in + h_in, z1)
-        e_h, s_h = _hermite_min(z_in[i], z1[i], h * dz_in[i], h * dz1[i])
+        # Everything below only decides the status: no tangents (a much smaller reverse pass).
+        sg = jax.lax.stop_gradient
+        e_h, s_h = _hermite_min(*(sg(v) for v in (z_in[i], z1[i], h * dz_in[i], h * dz1[i])))
         better = grid & (e_h < c["best_e"])
-        pick = lambda new, old: jnp.where(better, new, old)
+        pick = lambda new, old: jnp.where(better, sg(new), old)
         return {
             "z": jnp.where(grid, z1, c["z"]), "dz": jnp.where(grid, dz1, c["dz"]),
             "best_e": pick(e_h, c["best_e"]), "best_th": pick(th_in, c["best_th"]), "best_s": pick(s_h, c["best_s"]),
             "best_z": pick(z_in, c["best_z"]), "best_dz": pick(dz_in, c["best_dz"]),
-            "z_m": z1, "dz_m": dz1, "th_m": th_in + h_in,
+            "z_m": sg(z1), "dz_m": sg(dz1), "th_m": sg(th_in + h_in),
             # fmin/fmax skip NaN: a phase that blows up (1/θ̇ at a stall) keeps its finite history
-            "e_lo": jnp.where(grid, jnp.fmin(c["e_lo"], z1[i]), c["e_lo"]),
-            "e_hi": jnp.where(grid, jnp.fmax(c["e_hi"], z1[i]), c["e_hi"]),
+            "e_lo": jnp.where(grid, jnp.fmin(c["e_lo"], sg(z1[i])), c["e_lo"]),
+            "e_hi": jnp.where(grid, jnp.fmax(c["e_hi"], sg(z1[i])), c["e_hi"]),
         }, None
 
-    init = {"z": z0, "dz": k0, "best_e": inf, "best_th": th0, "best_s": jnp.asarray(0.5, x0.dtype),
-            "best_z": z0, "best_dz": k0, "z_m": z0, "dz_m": k0, "th_m": th0, "e_lo": z0[i], "e_hi": z0[i]}
+    sg = jax.lax.stop_gradient
+    init = {"z": z0, "dz": k0, "best_e": inf, "best_th": sg(th0), "best_s": jnp.asarray(0.5, x0.dtype),
+            "best_z": sg(z0), "best_dz": sg(k0), "z_m": sg(z0), "dz_m": sg(k0), "th_m": sg(th0),
+            "e_lo": sg(z0[i]), "e_hi": sg(z0[i])}
     c, _ = jax.lax.scan(body, init, jnp.arange(n + 1))
     z_end = c["z"]
     # One Newton step on dE/dθ = 0 at θ_m: E_min ≈ E(θ_m) − E'²/(2E''), E'' by a JVP along the flow.
@@ -190,7 +197,9 @@ def integrate_swing_theta(system, x0: jax.Array, ctx, goal, config) -> PhaseResu
     e1, e2 = c["dz_m"][i], ddz_m[i]
     newton = jnp.where(e2 > 0, e1 * e1 / (2 * jnp.where(e2 > 0, e2, 1.0)), 0.0)
     e_refined = jnp.where(jnp.isfinite(c["best_e"]), c["z_m"][i] - newton, inf)
-    e_min = jnp.minimum(c["e_lo"], e_refined)
+    # A refinement that blew up (full model: 1/θ̇ right at a stall) counts as reaching E = 0.
+    e_refined = jnp.where(jnp.isnan(e_refined), 0.0, e_refined)
+    e_min = jnp.fmin(c["e_lo"], e_refined)
     x_end = from_theta_state(system, goal, z_end)
     duration = z_end[0]
     finite_out = jnp.all(jnp.isfinite(z_end))
