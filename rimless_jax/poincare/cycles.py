@@ -167,6 +167,8 @@ def solve_limit_cycle(
 
 
 _solve_limit_cycle_jit = eqx.filter_jit(solve_limit_cycle)
+# one compile instead of dozens of eager per-op dispatches (each compiled on first use)
+_exact_limit_cycle_jit = eqx.filter_jit(exact_limit_cycle)
 
 
 def find_limit_cycle(
@@ -194,7 +196,7 @@ def find_limit_cycle(
         check_torso_angle(phi, params, allow_outside=allow_outside)
         system = reduced_system(jnp.asarray(phi, jnp.float64), params)
     if isinstance(system, ReducedSystem) and isinstance(system.policy, ConstantTorso):
-        exact = exact_limit_cycle(system.policy.phi, system.params)
+        exact = _exact_limit_cycle_jit(jnp.asarray(system.policy.phi, jnp.float64), as_array_params(system.params))
         if not float(exact.margin) > 0:
             raise RimlessError(_no_gait_message(float(system.policy.phi), system.params))
         if y_guess is None:
