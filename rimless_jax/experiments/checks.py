@@ -73,8 +73,8 @@ def _energy_drift(x0, p):
 
 
 @eqx.filter_jit
-def _map_error(phi, y, p):
-    y1, step = poincare_map(reduced_system(phi, p), y)
+def _map_error(phi, y, p, config=SolverConfig()):
+    y1, step = poincare_map(reduced_system(phi, p), y, config)
     ex = exact_poincare_map(y, phi, p)
     ok = (step.status == 0) & (ex.status == 0)
     return jnp.where(ok, jnp.abs(y1 - ex.theta_dot_next), 0.0), jnp.where(ok, jnp.abs(step.t_end - ex.period), 0.0), ok
@@ -143,7 +143,9 @@ def run(out_dir: str | Path, quick: bool = False) -> dict:
 
     phis = jnp.asarray(rng.uniform(0.3, 1.3, n))
     ys = jnp.asarray(rng.uniform(-3.0, -0.9, n))
-    e_thd, e_t, ok = jax.vmap(_map_error, (0, 0, None))(phis, ys, p)
+    e_thd, e_t, ok = jax.vmap(_map_error, (0, 0, None))(phis, ys, p)  # default: the θ engine
+    time_engine = SolverConfig(engine="time")
+    r_thd, r_t, _ = jax.vmap(lambda a, b: _map_error(a, b, p, time_engine))(phis, ys)
 
     out = {
         "samples": n,
@@ -153,6 +155,8 @@ def run(out_dir: str | Path, quick: bool = False) -> dict:
         "unforced_swing_energy_drift_max_rel": drift,
         "map_vs_closed_form_theta_dot_max_abs": float(jnp.max(e_thd)),
         "map_vs_closed_form_period_max_abs": float(jnp.max(e_t)),
+        "map_vs_closed_form_theta_dot_max_abs_time_engine": float(jnp.max(r_thd)),
+        "map_vs_closed_form_period_max_abs_time_engine": float(jnp.max(r_t)),
         "map_samples_walking": int(jnp.sum(ok)),
         "passive_wheel": _passive_wheel(),
         "ift_gradient_vs_central_difference": _ift_gradient(WheelParams()),
