@@ -19,7 +19,7 @@ from rimless_jax.gait import (
     walking_lower_bound,
 )
 from rimless_jax.model import WheelParams, impact_objective, with_fields
-from rimless_jax.poincare import exact_limit_cycle, walking_boundary
+from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, walking_boundary
 
 UPHILL = math.radians(-0.41585)  # the slope where θ̇*(18.26°) = −0.65 (paper's number)
 
@@ -183,8 +183,13 @@ def test_closed_form_energetics_match_integrated_cycle(level, uphill):
         e = cycle_energetics_jit(ng.phi0, p)
         assert float(e.theta_dot) == pytest.approx(float(ng.cycle.theta_dot), abs=1e-9)
         assert float(e.energy_lost) == pytest.approx(float(ng.cycle.energy_lost), rel=1e-8)
-        # the period quadrature stays accurate at the stall boundary (sinh map at the apex)
-        assert float(e.period) == pytest.approx(float(ng.cycle.period), rel=1e-6)
+        # the period quadrature stays accurate at the stall boundary (sinh map at the apex). The
+        # uphill gait sits on that boundary (φ0 = φ_min), where the period is ill-conditioned in
+        # θ̇* (log singularity: 1e-11 in θ̇* moves it by ~1e-6): compare at the same θ̇*, and the
+        # two cycles' periods only to what their θ̇* agreement allows
+        same = exact_poincare_map(ng.cycle.theta_dot, ng.phi0, p).period
+        assert float(same) == pytest.approx(float(ng.cycle.period), rel=1e-6)
+        assert float(e.period) == pytest.approx(float(ng.cycle.period), rel=5e-6)
 
 
 def test_ift_gradients_against_finite_differences_of_converged_cycles(level):

@@ -154,7 +154,10 @@ def test_newton_converges_quadratically():
     cyc = solve(sys, guess, cfg, tol, jnp.asarray(6))
     assert float(cyc.residual) <= 1e-12 and int(cyc.iterations) <= 6
     assert abs(float(cyc.theta_dot) - exact) < 1e-10
-    errs = [abs(float(solve(sys, guess, cfg, tol, jnp.asarray(k)).theta_dot) - float(cyc.theta_dot)) for k in (1, 2, 3)]
+    # max_iter = k evaluates P and DP k times; the returned point is the k-th evaluated one,
+    # i.e. after k − 1 Newton updates
+    errs = [abs(float(solve(sys, guess, cfg, tol, jnp.asarray(k + 1)).theta_dot) - float(cyc.theta_dot))
+            for k in (1, 2, 3)]
     e0 = abs(guess - float(cyc.theta_dot))
     seq = [e0] + errs
     for a, b in zip(seq, seq[1:]):

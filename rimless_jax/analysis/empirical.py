@@ -48,11 +48,13 @@ __all__ = [
     "empirical_roa", "evaluate", "soundness", "steps_map",
 ]
 
-BATCH_CONFIG = SolverConfig(rtol=1e-9, atol=1e-9, event_tol=1e-11, fallback=True)
-"""Reduced model: θ engine; samples that start rolling back (θ̇0 > 0) or pass near stall go to the
-time engine (fallback). Full model: the time engine."""
-"""Integrator settings for classification runs: 1e-9 is far below any boundary resolution we
-report (the bisection stops at ~1e-4 rad/s) and ~2× cheaper than the 1e-12 defaults."""
+BATCH_CONFIG = SolverConfig(engine="time", rtol=1e-9, atol=1e-9, event_tol=1e-11)
+"""The time engine for both models: ROA samples include rolling-back and near-stall starts,
+which the θ engine hands to the time engine anyway (``fallback``), and under ``vmap`` a
+fallback runs both engines for every lane (measured: the quick ``reproduce`` roa stage got
+slower with it). Moving the batches onto the θ engine is ROA work (issue 12). Tolerance 1e-9 is far below any
+boundary resolution we report (the bisection stops at ~1e-4 rad/s) and ~2× cheaper than the
+1e-12 defaults."""
 
 
 class Outcome(eqx.Module):

@@ -31,55 +31,70 @@ from rimless_jax.simulate.swing import SolverConfig
 from rimless_jax.simulate.systems import ReducedSystem, reduced_system
 
 
-def _residual_and_jacobian(system, y, config):
-    """F(y) = P(y) − y and DP(y).
+def _map_residual_jacobian(system, y, config):
+    """F(y) = P(y) − y, DP(y) and the step record at y, from one forward pass.
 
-    θ engine: one forward pass carrying n tangents (JVPs, i.e. ``jacfwd``). Time engine, or the
-    θ engine with ``fallback`` (its ``lax.cond`` holds a diffrax solve, whose adjoint is
-    reverse-only): one forward pass and n VJPs.
+    θ engine: the pass carries n tangents (JVPs, i.e. ``jacfwd``). Time engine, or the θ engine
+    with ``fallback`` (its ``lax.cond`` holds a diffrax solve, whose adjoint is reverse-only):
+    one forward pass and n VJPs.
     """
-    f = lambda v: jnp.atleast_1d(poincare_map(system, v, config)[0])
+    def f(v):
+        y1, step = poincare_map(system, v, config)
+        return jnp.atleast_1d(y1), step
+
     if config.engine_for(system) == "theta" and not config.fallback:
         n = jnp.size(y)
         basis = jnp.eye(n, dtype=jnp.asarray(y).dtype).reshape((n,) + jnp.shape(y))
         if n == 1:  # one tangent: no vmap over the basis (less to trace and compile)
-            fy, col = jax.jvp(f, (y,), (basis[0],))
+            fy, col, step = jax.jvp(f, (y,), (basis[0],), has_aux=True)
             J = col.reshape(1, 1)
         else:
-            fy, cols = jax.vmap(lambda t: jax.jvp(f, (y,), (t,)), out_axes=(None, 0))(basis)
+            fy, cols, step = jax.vmap(lambda t: jax.jvp(f, (y,), (t,), has_aux=True),
+                                      out_axes=(None, 0, None))(basis)
             J = cols.reshape(n, fy.size).T
     else:
-        fy, vjp = jax.vjp(f, y)
+        fy, vjp, step = jax.vjp(f, y, has_aux=True)
         J = jax.vmap(vjp)(jnp.eye(fy.size))[0].reshape(fy.size, fy.size)
-    return fy - jnp.atleast_1d(y), J
+    return fy - jnp.atleast_1d(y), J, step
+
+
+def _residual_and_jacobian(system, y, config):
+    """F(y) = P(y) − y and DP(y) (see :func:`_map_residual_jacobian`)."""
+    F, J, _ = _map_residual_jacobian(system, y, config)
+    return F, J
 
 
 def _newton(system, y0, config, xtol, max_iter):
-    """Newton on F(y) = P(y) − y. Returns (y, DP at the last iterate, iterations).
+    """Newton on F(y) = P(y) − y. Returns (y, DP(y), iterations, the step record from y).
 
+    The returned y is the last point at which P and DP were evaluated, so DP and the step
+    record belong to it exactly (no extra map evaluation after the loop: less to compile).
     Stops when the step |Δy| ≤ xtol (1 + |y|), after ``max_iter`` iterations, or when |F|
     stops halving below 1e-8: the integrated map is smooth only down to the integrator's
-    noise floor (~1e-12 at the default tolerances), where no further progress is possible.
+    noise floor, where no further progress is possible.
     """
 
     def cond(c):
-        return ~c[3] & (c[2] < max_iter)
+        return ~c["done"] & (c["k"] < max_iter)
 
     def body(c):
-        y, _, k, _, f_prev = c
-        F, J = _residual_and_jacobian(system, y, config)
+        y = c["y_next"]
+        F, J, step = _map_residual_jacobian(system, y, config)
         dy = jnp.linalg.solve(J - jnp.eye(F.size), F).reshape(jnp.shape(y))
         ok = jnp.all(jnp.isfinite(dy))
-        y_new = jnp.where(ok, y - dy, y)
         f = jnp.max(jnp.abs(F))
         small = jnp.max(jnp.abs(dy)) <= xtol * (1 + jnp.max(jnp.abs(y)))
-        stagnant = (k >= 1) & (f > 0.5 * f_prev) & (f < 1e-8)
-        return y_new, J, k + 1, small | stagnant | ~ok, f
+        stagnant = (c["k"] >= 1) & (f > 0.5 * c["f"]) & (f < 1e-8)
+        return {"y_next": jnp.where(ok, y - dy, y), "y": y, "J": J, "step": step, "k": c["k"] + 1,
+                "done": small | stagnant | ~ok, "f": f}
 
     n = jnp.size(y0)
-    init = (y0, jnp.zeros((n, n)), jnp.zeros((), jnp.int32), jnp.asarray(False), jnp.asarray(jnp.inf))
-    y, J, k, _, _ = jax.lax.while_loop(cond, body, init)
-    return y, J, k
+    step0 = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype),
+                                   jax.eval_shape(lambda v: poincare_map(system, v, config)[1], y0))
+    init = {"y_next": y0, "y": y0, "J": jnp.zeros((n, n)), "step": step0, "k": jnp.zeros((), jnp.int32),
+            "done": jnp.asarray(False), "f": jnp.asarray(jnp.inf)}
+    c = jax.lax.while_loop(cond, body, init)
+    return c["y"], c["J"], c["k"], c["step"]
 
 
 @eqx.filter_custom_vjp
@@ -93,13 +108,27 @@ def _fixed_point_fwd(perturbed, system, y0, config, xtol, max_iter):
     return out, out[0]
 
 
+def _zeros_for_none(cotangent, primal):
+    return jax.tree_util.tree_map(
+        lambda c, o: (jnp.zeros_like(o) if c is None else c) if eqx.is_inexact_array(o) else None,
+        cotangent, primal, is_leaf=lambda x: x is None)
+
+
 @_fixed_point.def_bwd
 def _fixed_point_bwd(y_star, g, perturbed, system, y0, config, xtol, max_iter):
-    # Implicit function theorem: w = (I − DPᵀ)⁻¹ ȳ, then system̄ = (∂P/∂system)ᵀ w.
+    """Implicit function theorem for y* and for the step record S(system, y*) beside it:
+
+    w = (I − DPᵀ)⁻¹ (ȳ + (∂S/∂y)ᵀ S̄),   system̄ = (∂P/∂system)ᵀ w + (∂S/∂system)ᵀ S̄.
+    """
+    g_y, _, _, g_step = g
+    out, vjp = eqx.filter_vjp(lambda s, y: poincare_map(s, y, config), system, y_star)
+    g_step = _zeros_for_none(g_step, out[1])
+    g_y = jnp.zeros_like(out[0]) if g_y is None else jnp.reshape(g_y, jnp.shape(out[0]))
+    _, y_extra = vjp((jnp.zeros_like(out[0]), g_step))
     _, J = _residual_and_jacobian(system, y_star, config)
-    w = jnp.linalg.solve((jnp.eye(J.shape[0]) - J).T, jnp.atleast_1d(g[0]))
-    _, vjp = jax.vjp(lambda s: jnp.atleast_1d(poincare_map(s, y_star, config)[0]), system)
-    return vjp(w)[0]
+    rhs = jnp.atleast_1d(g_y) + jnp.atleast_1d(y_extra)
+    w = jnp.linalg.solve((jnp.eye(J.shape[0]) - J).T, rhs).reshape(jnp.shape(out[0]))
+    return vjp((w, g_step))[0]
 
 
 class LimitCycle(eqx.Module):
@@ -122,7 +151,7 @@ class LimitCycle(eqx.Module):
     residual: jax.Array
     """max |P(y*) − y*| at the returned point."""
     iterations: jax.Array
-    """Newton iterations used."""
+    """Newton iterations used: evaluations of P and DP (the returned point is the last one)."""
     status: jax.Array
     """Status of the step from y* (WALKING unless the cycle is not a gait)."""
     step: StepResult
@@ -146,8 +175,8 @@ def solve_limit_cycle(
     and no exceptions: inspect ``residual`` and ``status`` (``find_limit_cycle`` does).
     """
     y_guess = jnp.asarray(y_guess, jnp.float64)
-    y_star, J, iters = _fixed_point(system, y_guess, config, xtol, max_iter)
-    y_next, step = poincare_map(system, y_star, config)
+    y_star, J, iters, step = _fixed_point(system, y_guess, config, xtol, max_iter)
+    y_next = system.to_section(step.x_end)
     mult = jnp.linalg.eigvals(jax.lax.stop_gradient(J))
     p = system.params
     length = 2 * p.l1 * jnp.sin(p.alpha)
