@@ -244,3 +244,13 @@ def test_compilation_cache_location_and_opt_out(tmp_path, monkeypatch):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert cc.enable_compilation_cache(blocker / "sub") is None  # unwritable: off, logged, no raise
+
+
+@pytest.mark.parametrize("bad", [dict(engine="bogus"), dict(engine=None), dict(theta_steps=0),
+                                 dict(theta_steps=2.5), dict(theta_steps=True), dict(theta_steps=-3)])
+def test_solver_config_rejects_bad_values_by_name(bad):
+    from rimless_jax.errors import RimlessError
+
+    name = next(iter(bad))
+    with pytest.raises(RimlessError, match=f"SolverConfig.{name}"):
+        SolverConfig(**bad)

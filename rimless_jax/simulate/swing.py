@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
+from rimless_jax.errors import RimlessError
 from rimless_jax.simulate.status import Status
 
 
@@ -71,9 +72,10 @@ class SolverConfig(eqx.Module):
 
     def __check_init__(self):
         if self.engine not in ("auto", "theta", "time"):
-            raise ValueError(f"SolverConfig.engine must be 'auto', 'theta' or 'time', got {self.engine!r}")
-        if self.theta_steps is not None and not (isinstance(self.theta_steps, int) and self.theta_steps >= 1):
-            raise ValueError(f"SolverConfig.theta_steps must be an integer >= 1, got {self.theta_steps!r}")
+            raise RimlessError(f"SolverConfig.engine must be 'auto', 'theta' or 'time', got {self.engine!r}")
+        steps = self.theta_steps
+        if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):
+            raise RimlessError(f"SolverConfig.theta_steps must be None or an integer >= 1, got {self.theta_steps!r}")
 
 
 class PhaseResult(eqx.Module):
