@@ -91,7 +91,7 @@ import rimless_jax  # noqa: F401  (float64)
 import jax
 import jax.numpy as jnp
 
-from rimless_jax.model import WheelParams, as_array_params
+from rimless_jax.model import WheelParams
 from rimless_jax.simulate import SolverConfig, Status, reduced_system, rollout
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -254,8 +254,8 @@ class DrakeWheel:
 
 
 def jax_params() -> WheelParams:
-    return as_array_params(WheelParams(l1=LENGTH, l2=0.0, m1=MASS, m2=0.0, I1=0.0, I2=0.0,
-                                       g=G, slope=SLOPE, n_spokes=N_SPOKES))
+    return WheelParams(l1=LENGTH, l2=0.0, m1=MASS, m2=0.0, I1=0.0, I2=0.0,
+                                       g=G, slope=SLOPE, n_spokes=N_SPOKES)
 
 
 def jax_batched_rollout(n_steps, config):

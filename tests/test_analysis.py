@@ -34,7 +34,7 @@ from rimless_jax.analysis.sos_roa import (
     taylor_coefficients,
 )
 from rimless_jax.sos import Poly
-from rimless_jax.model import WheelParams, as_array_params
+from rimless_jax.model import WheelParams
 from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map
 from rimless_jax.simulate import ConstantTorso, Status, reduced_system
 
@@ -43,7 +43,7 @@ PHI = math.radians(18.26)
 
 @pytest.fixture(scope="module")
 def openloop():
-    p = as_array_params(WheelParams())
+    p = WheelParams()
     phi = jnp.asarray(PHI)
     ts = exact_limit_cycle(phi, p).theta_dot
     eng = ClosedFormEngine(p, ConstantTorso(phi), ts, jnp.asarray(0.05), n_steps=25)
@@ -253,11 +253,11 @@ def test_sharded_two_devices_equals_unsharded(openloop, tmp_path):
     code = textwrap.dedent(f"""
         import math, jax, jax.numpy as jnp, numpy as np, rimless_jax
         from rimless_jax.analysis.empirical import ClosedFormEngine, evaluate
-        from rimless_jax.model import WheelParams, as_array_params
+        from rimless_jax.model import WheelParams
         from rimless_jax.poincare import exact_limit_cycle
         from rimless_jax.simulate import ConstantTorso
         assert len(jax.devices()) == 2, jax.devices()
-        p = as_array_params(WheelParams()); phi = jnp.asarray({PHI!r})
+        p = WheelParams(); phi = jnp.asarray({PHI!r})
         ts = exact_limit_cycle(phi, p).theta_dot
         eng = ClosedFormEngine(p, ConstantTorso(phi), ts, jnp.asarray(0.05), n_steps=25)
         rng = np.random.default_rng(0)

@@ -11,7 +11,7 @@ import pytest
 
 from rimless_jax.control import CTTorso, DTTorso, design_ct, design_dt, nominal_theta_dot, transverse_ab
 from rimless_jax.control.closed_loop import (
-    full_closed_loop, make_reference, paper_initial_state, simulate_jit, summarize,
+    full_closed_loop, make_reference, paper_initial_state, rollout, summarize,
 )
 from rimless_jax.control.pfl import PFLTorque
 from rimless_jax.control.ct import linear_multiplier
@@ -133,7 +133,7 @@ def test_reduced_closed_loops_converge(dt_small, ct, p):
 
 def test_full_model_ct_from_paper_state_walks(ct, p):
     sysf = full_closed_loop(make_reference("ct", PHI0, ct=ct), p)
-    out = summarize(simulate_jit(sysf, paper_initial_state(p), 20), sysf, float(ct.theta_dot0))
+    out = summarize(rollout(sysf, paper_initial_state(p), 20), sysf, float(ct.theta_dot0))
     assert out["status"] == "walking" and out["converged"]
     # the actual cycle is close to (not on) the nominal one: the full impact differs from eq. (4)
     assert abs(out["final_theta_dot"] - float(ct.theta_dot0)) < 0.01

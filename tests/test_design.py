@@ -13,9 +13,9 @@ from rimless_jax.design import cot_optimal_torso_angle, design_mechanism, projec
 from rimless_jax.design import mechanism as M
 from rimless_jax.design.gait_opt import _cot_objective, _grid, _speed, value_and_grad_at
 from rimless_jax.errors import RimlessError
-from rimless_jax.gait import cycle_energetics_jit
+from rimless_jax.gait import cycle_energetics
 from rimless_jax.gait import STALL_MARGIN_RAD, impact_optimal_torso_angle
-from rimless_jax.model import WheelParams, as_array_params
+from rimless_jax.model import WheelParams
 from rimless_jax.poincare import walking_boundary
 
 BOX = dict(lower=(0.22, 0.04), upper=(0.30, 0.07))  # small box: cheap grid, l1 & l2 both free
@@ -43,16 +43,16 @@ def test_cot_optimal_phi_level_ground_is_the_stall_boundary():
     r = cot_optimal_torso_angle(p)
     assert r.phi == pytest.approx(walking_boundary(p) + STALL_MARGIN_RAD, abs=1e-9)
     assert r.active == "stall boundary" and r.projected_gradient == 0.0
-    _, g = _grad_x(_cot_objective, r.phi, as_array_params(p))
+    _, g = _grad_x(_cot_objective, r.phi, p)
     assert g[0] > 0  # multiplier of the active lower bound is positive
-    cot = np.asarray(_grid(jnp.linspace(r.lower, r.upper, 257), as_array_params(p))[0])  # the optimiser's grid shape
+    cot = np.asarray(_grid(jnp.linspace(r.lower, r.upper, 257), p)[0])  # the optimiser's grid shape
     assert np.all(cot >= r.cost_of_transport - 1e-14) and np.all(np.diff(cot) > 0)
     assert r.cost_of_transport < r.cost_of_transport_at_phi_star  # eq. (13)'s φ* is not CoT-optimal
 
 
 def test_cot_optimal_phi_at_required_speed():
     p = WheelParams()
-    pa = as_array_params(p)
+    pa = p
     r = cot_optimal_torso_angle(p, speed=0.35)
     assert r.active == "speed"
     assert float(_speed(jnp.asarray(r.phi), pa)) == pytest.approx(0.35, abs=1e-10)
@@ -70,7 +70,7 @@ def test_impact_design_optimum_verified_against_grid():
     a, b = r.extra["phi_range"]
     ps = impact_optimal_torso_angle(WheelParams())  # default range is φ* ± 5°, computed
     assert (a, b) == pytest.approx((ps - math.radians(5), ps + math.radians(5)), abs=1e-12)
-    args = (as_array_params(WheelParams()), ("l1", "l2"), jnp.asarray(a), jnp.asarray(b))
+    args = (WheelParams(), ("l1", "l2"), jnp.asarray(a), jnp.asarray(b))
     g1, g2 = np.meshgrid(np.linspace(0.15, 0.40, 41), np.linspace(0.01, 0.15, 41))
     vals = jax.jit(jax.vmap(lambda x: M._impact_mean(x, args)))(jnp.asarray(np.stack([g1.ravel(), g2.ravel()], 1)))
     assert r.value <= float(jnp.min(vals)) + 1e-14
@@ -78,7 +78,7 @@ def test_impact_design_optimum_verified_against_grid():
 
 
 def test_cot_design_gradient_and_optimum():
-    p = as_array_params(WheelParams())
+    p = WheelParams()
     args = (p, ("l1", "l2"), jnp.asarray(0.3))
     r = design_mechanism("cot", speed=0.3, **BOX)
     x = jnp.array([0.26, 0.05])
@@ -95,10 +95,10 @@ def test_cot_design_gradient_and_optimum():
 def test_cot_design_gradient_with_inactive_speed_constraint():
     """At v = 0.01 m/s the slowest gait (φ_min + δ) is fast enough: the gradient must carry
     dφ_min/dp (IFT on the stall margin), checked against central differences."""
-    args = (as_array_params(WheelParams()), ("l1", "l2"), jnp.asarray(0.01))
+    args = (WheelParams(), ("l1", "l2"), jnp.asarray(0.01))
     x = jnp.array([0.26, 0.05])
     val, g = _grad_x(M._cot_at_speed, x, args)
-    slowest = cycle_energetics_jit(walking_boundary(WheelParams()) + STALL_MARGIN_RAD, WheelParams())
+    slowest = cycle_energetics(walking_boundary(WheelParams()) + STALL_MARGIN_RAD, WheelParams())
     assert val == pytest.approx(float(slowest.cost_of_transport), rel=1e-12)  # φ = φ_min + δ
     for i in range(2):
         h = 1e-6

@@ -105,12 +105,12 @@ def test_phi0_rule_is_one_helper():
 # --- energetics ----------------------------------------------------------------------------
 
 from rimless_jax.gait import (  # noqa: E402
-    cycle_energetics_jit,
+    cycle_energetics,
     cycle_gradient,
     exact_cycle_ift,
     paper_pair_analysis,
     slope_sweep,
-    step_energetics_jit,
+    step_energetics,
 )
 from rimless_jax.model import holding_torque, mass_matrix  # noqa: E402
 from rimless_jax.poincare import find_limit_cycle  # noqa: E402
@@ -133,7 +133,7 @@ def test_energy_balance_over_a_cycle(slope_deg, phi_deg):
     """Net swing motor work + gravity work = kinetic energy lost at impact; and with the
     impulsive motor work, = energy absorbed by the foot (checked against the ground impulse)."""
     p = with_fields(WheelParams(), slope=math.radians(slope_deg))
-    e = cycle_energetics_jit(math.radians(phi_deg), p)
+    e = cycle_energetics(math.radians(phi_deg), p)
     assert int(e.status) == 0
     assert abs(float(e.theta_dot_end - e.theta_dot)) < 1e-12  # on the cycle
     assert abs(float(e.motor_work_swing + e.gravity_work - e.energy_lost)) < 1e-12
@@ -154,7 +154,7 @@ def test_positive_work_quadrature_against_dense_trapezoid():
     """W⁺ = ∫ max(u, 0)|dθ| with a sign change of u (a fast step with the torso hanging low)."""
     p = with_fields(WheelParams(), slope=math.radians(4.0))
     phi, thd0 = math.radians(5.0), -4.0
-    e = step_energetics_jit(thd0, phi, p)
+    e = step_energetics(thd0, phi, p)
     # dense trapezoid in θ from the integrated-free first integral, half by half
     from rimless_jax.model import reduced_first_integral_potential as W, reduced_mass
 
@@ -180,7 +180,7 @@ def test_positive_work_quadrature_against_dense_trapezoid():
 def test_closed_form_energetics_match_integrated_cycle(level, uphill):
     for ng, slope in ((level, 0.0), (uphill, UPHILL)):
         p = with_fields(WheelParams(), slope=slope)
-        e = cycle_energetics_jit(ng.phi0, p)
+        e = cycle_energetics(ng.phi0, p)
         assert float(e.theta_dot) == pytest.approx(float(ng.cycle.theta_dot), abs=1e-9)
         assert float(e.energy_lost) == pytest.approx(float(ng.cycle.energy_lost), rel=1e-8)
         # the period quadrature stays accurate at the stall boundary (sinh map at the apex). The
@@ -199,7 +199,7 @@ def test_ift_gradients_against_finite_differences_of_converged_cycles(level):
 
     def q_of(phi, p):
         c = find_limit_cycle(phi, p)
-        cot = step_energetics_jit(c.theta_dot, phi, p).cost_of_transport
+        cot = step_energetics(c.theta_dot, phi, p).cost_of_transport
         return np.array([float(c.theta_dot), float(c.period), float(c.speed), float(cot)])
 
     h = 1e-5
@@ -214,7 +214,7 @@ def test_ift_gradients_against_finite_differences_of_converged_cycles(level):
         np.testing.assert_allclose(float(g_p.m2), fd_m2[i], rtol=2e-5, atol=1e-7)
     # below φ_min there is no gait: gradients stay finite (θ̇* = 0, status STALL flags it)
     g0_phi, g0_p = cycle_gradient(0.1, base, "cost_of_transport")
-    assert int(cycle_energetics_jit(0.1, base).status) != 0
+    assert int(cycle_energetics(0.1, base).status) != 0
     assert np.isfinite(float(g0_phi)) and all(np.isfinite(float(v)) for v in jax.tree_util.tree_leaves(g0_p))
     g_ift_phi, g_ift_p = jax.grad(exact_cycle_ift, argnums=(0, 1))(PHI, base)
     np.testing.assert_allclose(float(g_ift_phi), fd_phi[0], rtol=2e-6)

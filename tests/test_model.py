@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 from rimless_jax import RimlessError
 from rimless_jax.model import (
     WheelParams,
-    as_array_params,
     check_torso_angle,
     full_dynamics,
     holding_torque,
@@ -30,7 +29,7 @@ from rimless_jax.model.reference import angular_momenta, euler_lagrange_accelera
 from rimless_jax.simulate import SolverConfig, ZeroTorque, full_system, integrate_swing
 
 params_st = st.builds(
-    lambda **kw: as_array_params(WheelParams(**kw)),
+    lambda **kw: WheelParams(**kw),
     l1=st.floats(0.1, 1.0),
     l2=st.floats(0.0, 0.5),
     m1=st.floats(0.5, 5.0),

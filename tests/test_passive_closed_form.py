@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.special import ellipkinc
 
-from rimless_jax.model import WheelParams, as_array_params
+from rimless_jax.model import WheelParams
 from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map
 from rimless_jax.simulate import Status, reduced_system, rollout
 
@@ -54,7 +54,7 @@ def test_steady_rolling_speed_and_period(params):
 def test_rollout_transient_matches_closed_form(params):
     w0s = np.array([0.6, 2.0, 3.0])
     n_steps = 3
-    system = reduced_system(jnp.asarray(0.3), as_array_params(params))
+    system = reduced_system(jnp.asarray(0.3), params)
     x0 = jnp.stack([jnp.zeros(3), -jnp.asarray(w0s)], -1)
     r = jax.jit(jax.vmap(lambda x: rollout(system, x, n_steps)))(x0)
     assert np.all(np.asarray(r.status) == Status.WALKING)

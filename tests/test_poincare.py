@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rimless_jax import RimlessError
-from rimless_jax.model import WheelParams, as_array_params, xi_reduced
+from rimless_jax.model import WheelParams, xi_reduced
 from rimless_jax.poincare import (
     exact_limit_cycle,
     exact_poincare_map,
@@ -33,7 +33,7 @@ def _map(phi, p, y):
 @pytest.mark.parametrize("slope_deg", [-1.0, 0.0, 2.0])
 def test_integrated_map_matches_closed_form(slope_deg):
     """The integrator against the exact quadrature map: ≤ 1e-9 in θ̇ and in the period."""
-    p = as_array_params(WheelParams(slope=math.radians(slope_deg)))
+    p = WheelParams(slope=math.radians(slope_deg))
     for phi in (0.45, PHI + 0.2, 1.2):
         for y in (-0.9, -1.6, -2.8):
             y1, period, status = _map(jnp.asarray(phi), p, jnp.asarray(y))
@@ -47,7 +47,7 @@ def test_exact_period_near_stall_boundary_matches_integrated_map():
     """Near φ_min the apex is almost a rest point and m̃/|π| nearly singular: the sinh-mapped
     quadrature of ``exact.swing_time`` still gives the integrator's period to 1e-6 relative
     (plain Gauss–Legendre was 6 % off at φ_min + 1e-6)."""
-    p = as_array_params(WheelParams())
+    p = WheelParams()
     pm = walking_boundary(WheelParams())
     for d in (1e-4, 1e-6):
         phi = pm + d
@@ -63,7 +63,7 @@ def test_exact_period_near_stall_boundary_matches_integrated_map():
 
 def test_no_gait_gradients_are_zero_not_nan():
     """Where no gait exists θ̇* = 0 (safe square root): its gradient is 0, never NaN."""
-    p = as_array_params(WheelParams())
+    p = WheelParams()
     g_phi, g_p = jax.grad(lambda ph, q: exact_limit_cycle(ph, q).theta_dot, argnums=(0, 1))(jnp.asarray(0.1), p)
     assert float(exact_limit_cycle(0.1, p).margin) < 0
     assert float(g_phi) == 0.0 and all(float(v) == 0.0 for v in jax.tree_util.tree_leaves(g_p))
@@ -127,7 +127,7 @@ def test_jacobian_matches_saltation_formula_and_central_differences():
 
 
 def test_parameter_gradient_of_map_matches_central_differences():
-    base = as_array_params(WheelParams())
+    base = WheelParams()
     y = jnp.asarray(-1.3)
 
     def P(p):
@@ -184,7 +184,7 @@ def test_cycle_quantities_and_multiplier_against_closed_form():
 def test_cycle_gradients_by_implicit_function_theorem():
     """dθ̇*/dφ and dθ̇*/dparams through Newton (IFT) against the closed-form cycle's autodiff and
     against finite differences of converged cycles; the period gradient likewise."""
-    base = as_array_params(WheelParams())
+    base = WheelParams()
     guess = jnp.asarray(-1.07)
 
     def cycle(phi, p):

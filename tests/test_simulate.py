@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rimless_jax.model import WheelParams, as_array_params
+from rimless_jax.model import WheelParams
 from rimless_jax.poincare import exact_poincare_map, poincare_map
 from rimless_jax.simulate import (
     PDTorsoHold,
@@ -75,7 +75,7 @@ def test_grad_of_batch_is_finite_despite_failures():
 def test_vmap_over_parameters():
     """A batch of spoke lengths in one call: each equals its own closed-form map."""
     l1s = jnp.array([0.22, 0.26, 0.30])
-    base = as_array_params(WheelParams())
+    base = WheelParams()
 
     @jax.jit
     @jax.vmap

@@ -14,7 +14,7 @@ import pytest
 
 from rimless_jax.control import CTTorso, DTTorso, design_ct, design_dt
 from rimless_jax.control.pfl import PFLTorque
-from rimless_jax.model import WheelParams, as_array_params
+from rimless_jax.model import WheelParams
 from rimless_jax.model.dynamics import reduced_first_integral_potential as W
 from rimless_jax.model.dynamics import reduced_mass
 from rimless_jax.model.impact import xi_reduced
@@ -37,7 +37,7 @@ def _batched(system, ys, config):
 
 def _map_batch(system, config):
     """One compiled function per (system structure, config): parameters are traced arrays."""
-    system = eqx.tree_at(lambda s: s.params, system, as_array_params(system.params))
+    system = eqx.tree_at(lambda s: s.params, system, system.params)
     return lambda ys: _batched(system, ys, config)
 
 
@@ -81,7 +81,7 @@ def test_walking_boundary_from_status_matches_closed_form(phi_deg, slope):
     phi = math.radians(phi_deg)
     b = closed_form_boundary(phi, p)
     assert b < -1e-3  # a real boundary inside the walking direction
-    sysr = reduced_system(jnp.asarray(phi), as_array_params(p))
+    sysr = reduced_system(jnp.asarray(phi), p)
     status = lambda y: _status(sysr, jnp.asarray(y))
     lo, hi = b - 0.1, b + 0.05  # walks at lo, stalls at hi
     assert int(status(lo)) == Status.WALKING and int(status(hi)) == Status.STALL
@@ -140,7 +140,7 @@ def test_engines_agree_with_controller_policies(designs):
 
 
 def test_forward_mode_equals_reverse_mode_and_finite_differences():
-    p = as_array_params(WheelParams())
+    p = WheelParams()
     f = jax.jit(lambda y, l2: poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set(p, l2)), y, THETA)[0])
     y0, l20 = jnp.asarray(-1.2), jnp.asarray(0.05)
     fwd = jax.jit(jax.jacfwd(f, argnums=(0, 1)))(y0, l20)
@@ -181,15 +181,15 @@ def test_bad_members_are_finite_data_and_do_not_poison_gradients():
     assert s[4] == s[5] == Status.NONFINITE  # |θ̇| ≥ 1e100 is refused as data (E = θ̇² would overflow)
 
     def masked_mean(l1):
-        system = reduced_system(jnp.asarray(PHI0), eqx_set_l1(as_array_params(WheelParams()), l1))
+        system = reduced_system(jnp.asarray(PHI0), eqx_set_l1(WheelParams(), l1))
         y, step = jax.vmap(lambda v: poincare_map(system, v, THETA))(ys)
         ok = step.status == Status.WALKING
         return jnp.sum(jnp.where(ok, y, 0.0)) / jnp.sum(ok)
 
     g = jax.jit(jax.grad(masked_mean))(jnp.asarray(0.26))
-    good = lambda l1: (poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set_l1(as_array_params(WheelParams()), l1)),
+    good = lambda l1: (poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set_l1(WheelParams(), l1)),
                                     jnp.asarray(-1.1), THETA)[0] + poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set_l1(
-                                        as_array_params(WheelParams()), l1)), jnp.asarray(-1.0), THETA)[0]) / 2
+                                        WheelParams(), l1)), jnp.asarray(-1.0), THETA)[0]) / 2
     assert np.isfinite(float(g)) and float(g) == pytest.approx(float(jax.jit(jax.grad(good))(jnp.asarray(0.26))), rel=1e-12)
 
 

@@ -204,15 +204,14 @@ def _full_part(out, y, *, n_steps, n_bisect, conv_tol, batch_kw, dphi=(0.0, 0.05
 def _open_loop_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, batch_kw):
     from rimless_jax.analysis.empirical import ClosedFormEngine, empirical_roa
     from rimless_jax.analysis.sos_roa import OpenLoopCT
-    from rimless_jax.model.params import as_array_params
     from rimless_jax.poincare.exact import exact_limit_cycle
     from rimless_jax.simulate.policies import ConstantTorso
 
-    pa = as_array_params(params)
+
     phi = jnp.asarray(phi0, jnp.float64)
-    ts = exact_limit_cycle(phi, pa).theta_dot
-    ref = OpenLoopCT(pa, phi, ts)
-    eng = ClosedFormEngine(pa, ConstantTorso(phi), ts, jnp.asarray(conv_tol), n_steps)
+    ts = exact_limit_cycle(phi, params).theta_dot
+    ref = OpenLoopCT(params, phi, ts)
+    eng = ClosedFormEngine(params, ConstantTorso(phi), ts, jnp.asarray(conv_tol), n_steps)
     emp = empirical_roa(eng, thetas, ref.nominal_theta_dot, y, n_bisect=n_bisect, **batch_kw)
     return {"theta": thetas.tolist(), "theta_dot_star": emp.theta_dot_star.tolist(),
             "empirical": _interval_list(emp.interval), "empirical_open_ends": emp.open_ends.tolist(),
@@ -246,7 +245,6 @@ def study(
     for c in controllers:
         if c not in ("dt", "ct"):
             raise RimlessError(f"unknown controller {c!r}: use dt, ct or both")
-    params = params if params is not None else WheelParams()
     phi0 = float(phi0) if phi0 is not None else math.radians(PHI_PAPER_DEG)
     thetas = _sections(int(n_sections), float(params.alpha))
     y = _y_grid(int(n_samples), y_range)

@@ -64,7 +64,7 @@ def _x0(text, params):
 def run(args: argparse.Namespace) -> int:
     from rimless_jax.cli import _params, print_rows
     from rimless_jax.control._common import nominal_theta_dot0, resolve_phi0
-    from rimless_jax.control.closed_loop import full_closed_loop, make_reference, simulate_jit, summarize
+    from rimless_jax.control.closed_loop import full_closed_loop, make_reference, rollout, summarize
 
     if args.steps < 1 or args.steps > 1000:
         raise RimlessError(f"--steps must be in 1..1000, got {args.steps}")
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         gain = 0.0
     system = full_closed_loop(make_reference(args.controller, phi0, dt=dt, ct=ct), params, kp=args.kp,
                               kd=args.kd, u_max=float("inf") if args.u_max is None else args.u_max)
-    out = summarize(simulate_jit(system, x0, args.steps), system, thd_star)
+    out = summarize(rollout(system, x0, args.steps), system, thd_star)
     out.update(controller=args.controller, phi0=phi0, slope=float(params.slope), gain=gain)
     if args.plot:
         _plot(args.plot, system, x0, args.steps, phi0, params, thd_star)
@@ -115,10 +115,10 @@ def _plot(path, system, x0, n_steps, phi0, params, thd_star):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from rimless_jax.control.closed_loop import dense_trajectory, phase_breaks, simulate_jit
+    from rimless_jax.control.closed_loop import dense_trajectory, phase_breaks, rollout
     from rimless_jax.control.transverse import nominal_theta_dot
 
-    run = simulate_jit(system, x0, n_steps)
+    run = rollout(system, x0, n_steps)
     _, X, seg = dense_trajectory(system, run, 30)
     X = phase_breaks(X, seg)
     th = np.linspace(-params.alpha, params.alpha, 200)

@@ -26,7 +26,7 @@ from rimless_jax.control._common import PHI_EPS
 from rimless_jax.control.pfl import PFLTorque
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.dynamics import total_energy
-from rimless_jax.model.params import WheelParams, as_array_params
+from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle
 from rimless_jax.simulate.policies import ConstantTorso, TorsoAnglePolicy
 from rimless_jax.simulate.rollout import Rollout, rollout
@@ -85,15 +85,9 @@ def make_reference(controller: str, phi0: float, *, dt=None, ct=None) -> TorsoAn
 def full_closed_loop(reference: TorsoAnglePolicy, params: WheelParams, *, kp=100.0, kd=20.0,
                      u_max=float("inf")) -> FullSystem:
     """The full model driven by the PFL torque (eq. 11) tracking ``reference``."""
-    pa = as_array_params(params)
+    pa = params
     f = lambda v: jnp.asarray(v, jnp.float64)
     return FullSystem(pa, PFLTorque(reference, pa, f(kp), f(kd), f(u_max)))
-
-
-@eqx.filter_jit
-def simulate_jit(system, x0, n_steps: int, config: SolverConfig = SolverConfig()) -> Rollout:
-    """``rollout`` under ``filter_jit`` (n_steps static)."""
-    return rollout(system, x0, n_steps, config)
 
 
 def motor_work(steps, params: WheelParams, slopes=None) -> jax.Array:

@@ -32,7 +32,7 @@ from rimless_jax.control.riccati import RiccatiField, periodic_riccati
 from rimless_jax.control.transverse import nominal_theta_dot, transverse_ab
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import xi_reduced
-from rimless_jax.model.params import WheelParams, as_array_params
+from rimless_jax.model.params import WheelParams
 from rimless_jax.simulate.policies import TorsoAnglePolicy
 
 
@@ -163,7 +163,7 @@ def _grid_values(grid, phi0, thd0, pa):
 
 
 def design_ct(
-    params: WheelParams | None = None,
+    params: WheelParams = WheelParams(),
     phi0: float | None = None,
     *,
     Q: float = 1.0,
@@ -180,10 +180,9 @@ def design_ct(
     Raises RimlessError when there is no nominal gait, the Riccati iteration fails or the
     closed loop is not stable.
     """
-    params = params if params is not None else WheelParams()
     phi0 = resolve_phi0(params, phi0)
     thd0 = nominal_theta_dot0(params, phi0)
-    pa = as_array_params(params)
+    pa = params
     f = lambda v: jnp.asarray(v, jnp.float64)
     grid = f(chebyshev_nodes(n_grid, params.alpha))
     field = RiccatiField(f(phi0), f(thd0), pa, f(Q), f(R))

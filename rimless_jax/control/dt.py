@@ -28,7 +28,7 @@ import scipy.linalg
 from rimless_jax.control._common import clip_phi, nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.fit import PoincareFit, fit_poincare_map, sample_section
 from rimless_jax.errors import RimlessError
-from rimless_jax.model.params import WheelParams, as_array_params
+from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.exact import exact_poincare_map
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import TorsoAnglePolicy
@@ -170,7 +170,7 @@ def exact_linearisation(params: WheelParams, phi0: float, theta_dot_star: float,
         raise RimlessError(f"linearisation method must be 'integrated' or 'closed_form', got {method!r}")
     fn = _map_and_grad if method == "integrated" else (lambda t, ph, pa, c: _exact_map_and_grad(t, ph, pa))
     y1, gA, gB, status = fn(
-        jnp.asarray(theta_dot_star), jnp.asarray(phi0), as_array_params(params), config
+        jnp.asarray(theta_dot_star), jnp.asarray(phi0), params, config
     )
     if int(status) != 0:
         raise RimlessError("the nominal gait's step does not walk on the integrated model")
@@ -178,7 +178,7 @@ def exact_linearisation(params: WheelParams, phi0: float, theta_dot_star: float,
 
 
 def design_dt(
-    params: WheelParams | None = None,
+    params: WheelParams = WheelParams(),
     phi0: float | None = None,
     *,
     Q: float = 1.0,
@@ -200,12 +200,11 @@ def design_dt(
     ``exact_linearisation``). RimlessError unless both the fit's closed-loop multiplier
     A + B K and the true one A_true + B_true K are < 1 in magnitude.
     """
-    params = params if params is not None else WheelParams()
     phi0 = resolve_phi0(params, phi0)
     thd_star = nominal_theta_dot0(params, phi0)
     g = float(params.slope)
     phi_range = phi_range if phi_range is not None else (g, g + math.pi / 2)
-    pa = as_array_params(params)
+    pa = params
     thd, phi, nxt, status = sample_section(pa, theta_dot_range, phi_range, n_samples, seed)
     fit1 = fit_poincare_map(thd, phi, nxt, status, 1, thd_star, phi0)
     fit2 = fit_poincare_map(thd, phi, nxt, status, 2, thd_star, phi0)

@@ -41,9 +41,9 @@ import numpy as np
 import optax
 
 from rimless_jax.errors import RimlessError
-from rimless_jax.gait.energetics import cycle_energetics, cycle_energetics_jit, cycle_speed
+from rimless_jax.gait.energetics import cycle_energetics, cycle_speed
 from rimless_jax.gait.torso import OPEN_EDGE_RAD, impact_optimal_torso_angle, walking_lower_bound
-from rimless_jax.model.params import WheelParams, as_array_params
+from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.cycles import walking_boundary
 
 
@@ -160,7 +160,7 @@ def speed_lower_bound(params: WheelParams, speed: float, lo: float, hi: float, *
     ``check``: first verify on a 257-point grid that the speed is increasing (so that
     {speed ≥ v} is the interval [φ_v, hi]); otherwise only the end points are evaluated.
     """
-    p = as_array_params(params)
+    p = params
     s = lambda ph: float(_speed(jnp.asarray(ph), p))
     if check:
         sv = np.asarray(_grid(jnp.linspace(lo, hi, 257), p)[1])
@@ -185,9 +185,8 @@ def speed_lower_bound(params: WheelParams, speed: float, lo: float, hi: float, *
     return b
 
 
-def cot_optimal_torso_angle(params: WheelParams | None = None, *, speed: float | None = None) -> GaitOptimum:
+def cot_optimal_torso_angle(params: WheelParams = WheelParams(), *, speed: float | None = None) -> GaitOptimum:
     """argmin of the cost of transport over walking torso angles (optionally speed ≥ ``speed`` m/s)."""
-    params = params if params is not None else WheelParams()
     if speed is not None and not (math.isfinite(speed) and speed > 0):
         raise RimlessError(f"required speed must be a positive number of m/s, got {speed!r}")
     gam = float(params.slope)
@@ -199,15 +198,15 @@ def cot_optimal_torso_angle(params: WheelParams | None = None, *, speed: float |
         phi_v = speed_lower_bound(params, speed, lo, hi)
         if phi_v > lo:
             lo, active_lo = phi_v, "speed"
-    p = as_array_params(params)
+    p = params
     grid = np.linspace(lo, hi, 257)
     start = grid[int(np.argmin(np.asarray(_grid(jnp.asarray(grid), p)[0])))]
     res = projected_gradient_box(_cot_objective, [start], [lo], [hi], p)
     phi = float(res.x[0])
     active = active_lo if phi - lo < 1e-9 else ("upper" if hi - phi < 1e-9 else "none")
-    e = cycle_energetics_jit(phi, p)
+    e = cycle_energetics(phi, p)
     ps = impact_optimal_torso_angle(params)
-    es = cycle_energetics_jit(ps, p)
+    es = cycle_energetics(ps, p)
     return GaitOptimum(
         phi=phi, cost_of_transport=float(e.cost_of_transport), speed=float(e.speed),
         theta_dot=float(e.theta_dot), lower=lo, upper=hi, active=active,

@@ -37,10 +37,10 @@ import numpy as np
 
 from rimless_jax.design.gait_opt import projected_gradient_box, speed_lower_bound, value_and_grad_at
 from rimless_jax.errors import RimlessError
-from rimless_jax.gait.energetics import cycle_energetics, cycle_energetics_jit, cycle_speed
+from rimless_jax.gait.energetics import cycle_energetics, cycle_speed
 from rimless_jax.gait.torso import OPEN_EDGE_RAD, impact_optimal_torso_angle, walking_lower_bound
 from rimless_jax.model.impact import impact_objective
-from rimless_jax.model.params import WheelParams, as_array_params, with_fields
+from rimless_jax.model.params import WheelParams, with_fields
 from rimless_jax.poincare.cycles import walking_boundary
 from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
 
@@ -217,7 +217,7 @@ def design_mechanism(
     names=("l1", "l2"),
     lower=(0.15, 0.01),
     upper=(0.40, 0.15),
-    params: WheelParams | None = None,
+    params: WheelParams = WheelParams(),
     phi_range: tuple[float, float] | None = None,
     speed: float = 0.3,
     max_iter: int = 500,
@@ -233,9 +233,9 @@ def design_mechanism(
     local optimum is worse, the descent is restarted from that grid point. Raises :class:`RimlessError`
     for bad bounds, an unreachable speed, or an optimum with no walking gait.
     """
-    base = params if params is not None else WheelParams()
+    base = params
     names, lo, hi = _check_box(names, lower, upper, base)
-    p = as_array_params(base)
+    p = base
     x0 = np.clip(np.array([float(getattr(base, n)) for n in names]), lo, hi)
     gam = float(base.slope)
     if objective == "impact":
@@ -300,7 +300,7 @@ def _extra(objective, q: WheelParams, args, x) -> dict:
     if objective == "impact":
         a, b = float(args[2]), float(args[3])
         ph = jnp.linspace(a, b, 2001)
-        f = jax.vmap(lambda t: impact_objective(t, as_array_params(q)))(ph)
+        f = jax.vmap(lambda t: impact_objective(t, q))(ph)
         out.update(phi_range=[a, b], worst_case=float(jnp.max(f)))
         if not phi_min < b:
             raise RimlessError(
@@ -310,7 +310,7 @@ def _extra(objective, q: WheelParams, args, x) -> dict:
     else:
         lo = float(walking_lower_bound(phi_min, float(q.slope)))
         phi = speed_lower_bound(q, float(args[2]), lo, float(q.slope) + 0.5 * math.pi - OPEN_EDGE_RAD, check=False)
-        e = cycle_energetics_jit(phi, q)
+        e = cycle_energetics(phi, q)
         out.update(phi=float(phi), speed=float(e.speed), theta_dot=float(e.theta_dot),
                    required_speed=float(args[2]))
     return out

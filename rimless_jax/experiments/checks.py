@@ -24,7 +24,6 @@ import numpy as np
 from rimless_jax.experiments.io import write_json
 from rimless_jax.model import (
     WheelParams,
-    as_array_params,
     full_dynamics,
     impact_map,
     reduced_impact_map,
@@ -100,7 +99,7 @@ def _passive_wheel(gamma: float = 0.08) -> dict:
 
 def _ift_gradient(p: WheelParams) -> dict:
     """d θ̇*/d(φ, l2, m2) by IFT through Newton vs central differences of the closed form."""
-    pa = as_array_params(p)
+    pa = p
 
     def newton(phi, l2, m2):
         q = with_fields(pa, l2=l2, m2=m2)
@@ -128,7 +127,7 @@ def _ift_gradient(p: WheelParams) -> dict:
 def run(out_dir: str | Path, quick: bool = False) -> dict:
     n = 16 if quick else 128
     rng = np.random.default_rng(0)
-    p = as_array_params(WheelParams())
+    p = WheelParams()
 
     xs = jnp.asarray(rng.uniform([-0.3, -1.0, -3.0, -3.0], [0.3, 1.5, 3.0, 3.0], (n, 4)))
     us = jnp.asarray(rng.uniform(-5.0, 5.0, n))

@@ -29,7 +29,7 @@ def run(out_dir, quick: bool = False) -> dict:
 
     from rimless_jax.control.closed_loop import (
         BlendToOptimal, actual_cycle, dense_trajectory, full_closed_loop, make_reference, motor_work,
-        paper_initial_state, simulate_jit, summarize,
+        paper_initial_state, rollout, summarize,
     )
     from rimless_jax.control.ct import design_ct
     from rimless_jax.control.dt import design_dt
@@ -52,7 +52,7 @@ def run(out_dir, quick: bool = False) -> dict:
     systems, runs = {}, {}
     for name in ("dt", "ct") if quick else ("dt", "ct", "none"):
         systems[name] = full_closed_loop(make_reference(name, phi0, dt=dt, ct=ct), p)
-        runs[name] = simulate_jit(systems[name], x0, n)
+        runs[name] = rollout(systems[name], x0, n)
         res["runs"][name] = summarize(runs[name], systems[name], thd_star)
     cycles = {}
     if not quick:
@@ -73,11 +73,11 @@ def run(out_dir, quick: bool = False) -> dict:
     _fig3(out_dir / "fig3_closed_loop.png", runs, systems, cycles, thd_star, ct, p, dense_trajectory, nominal_theta_dot,
           portrait=not quick)  # the phase portrait re-integrates every step (compile time)
     if not quick:
-        res["remark2"] = _remark2(p, phi0, ct, x0, BlendToOptimal, full_closed_loop, make_reference, simulate_jit,
+        res["remark2"] = _remark2(p, phi0, ct, x0, BlendToOptimal, full_closed_loop, make_reference, rollout,
                                   summarize, motor_work)
         res["terrain"] = _terrain(out_dir, p, phi0, ct, dt, x0, full_closed_loop, make_reference, dense_trajectory)
         sat = full_closed_loop(make_reference("ct", phi0, ct=ct), p, u_max=1.0)
-        res["saturation"] = {"u_max": 1.0, **{k: v for k, v in summarize(simulate_jit(sat, x0, n), sat, thd_star).items()
+        res["saturation"] = {"u_max": 1.0, **{k: v for k, v in summarize(rollout(sat, x0, n), sat, thd_star).items()
                                                if k in ("status", "steps", "converged")}}
     res["seconds"] = time.time() - t0
     write_json(out_dir / "closed_loop.json", res)
@@ -134,7 +134,7 @@ def _fig3(path, runs, systems, cycles, thd_star, ct, p, dense_trajectory, nomina
     save_figure(fig, path, dpi=110)
 
 
-def _remark2(p, phi0, ct, x0, BlendToOptimal, full_closed_loop, make_reference, simulate_jit, summarize, motor_work):
+def _remark2(p, phi0, ct, x0, BlendToOptimal, full_closed_loop, make_reference, rollout, summarize, motor_work):
     import jax.numpy as jnp
 
     from rimless_jax.gait import impact_optimal_torso_angle
@@ -144,7 +144,7 @@ def _remark2(p, phi0, ct, x0, BlendToOptimal, full_closed_loop, make_reference, 
     base = make_reference("ct", phi0, ct=ct)
     for name, ref in (("ct", base), ("ct_blend", BlendToOptimal(base, jnp.asarray(phi_star), jnp.asarray(0.0), p.alpha))):
         s = full_closed_loop(ref, p)
-        r = simulate_jit(s, x0, 40)
+        r = rollout(s, x0, 40)
         summ = summarize(r, s, float(ct.theta_dot0))
         w = np.asarray(motor_work(r.steps, s.params))
         out[name] = {"status": summ["status"], "converged": summ["converged"], "motor_work_per_step": summ["motor_work_per_step"],

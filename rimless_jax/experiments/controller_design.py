@@ -33,7 +33,7 @@ def run(out_dir, quick: bool = False) -> dict:
     from rimless_jax.control.dt import design_dt, dlqr_scalar
     from rimless_jax.control.fit import fit_poincare_map, sample_section
     from rimless_jax.experiments.io import write_json
-    from rimless_jax.model import WheelParams, as_array_params
+    from rimless_jax.model import WheelParams
 
     t0 = time.time()
     out_dir = Path(out_dir)
@@ -44,7 +44,7 @@ def run(out_dir, quick: bool = False) -> dict:
                    linearisation="closed_form" if quick else "integrated")
     thd = float(dt.theta_dot_star)
     # range dependence: boxes around the fixed point, shrinking to the paper's full box
-    pa = as_array_params(p)
+    pa = p
     ranges = {}
     for frac in ((1.0, 0.25, 0.05) if quick else (1.0, 0.5, 0.25, 0.1, 0.02)):
         if frac == 1.0:

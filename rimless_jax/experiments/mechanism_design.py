@@ -24,7 +24,7 @@ from rimless_jax.design import cot_optimal_torso_angle, design_mechanism
 from rimless_jax.design import mechanism as M
 from rimless_jax.design.gait_opt import _grid
 from rimless_jax.experiments.io import save_figure, write_json
-from rimless_jax.model import WheelParams, as_array_params
+from rimless_jax.model import WheelParams
 
 BOX_A = dict(lower=(0.15, 0.01), upper=(0.40, 0.15))
 BOX_B = dict(lower=(0.20, 0.03), upper=(0.35, 0.10))
@@ -43,7 +43,7 @@ def _gait_opt() -> dict:
                     "speed_at_phi_star": r.speed_at_phi_star}
     lo, hi = out["free"]["phi"], math.pi / 2 - 1e-9
     phis = np.linspace(lo, hi, 257)
-    cot, speed = _grid(jnp.asarray(phis), as_array_params(p))
+    cot, speed = _grid(jnp.asarray(phis), p)
     curve = {"phi_deg": np.degrees(phis), "cost_of_transport": np.asarray(cot), "speed": np.asarray(speed)}
     return out, curve
 
@@ -92,7 +92,7 @@ def run(out_dir, quick: bool = False) -> dict:
     gait, curve = _gait_opt()
     ra = design_mechanism("impact", **BOX_A)
     res_a = ra.report()
-    args_a = (as_array_params(WheelParams()), ("l1", "l2"), jnp.asarray(res_a["phi_range"][0]),
+    args_a = (WheelParams(), ("l1", "l2"), jnp.asarray(res_a["phi_range"][0]),
               jnp.asarray(res_a["phi_range"][1]))
     land_a = _landscape(M._impact_mean, args_a, BOX_A, 61)
     res_a["landscape_min"] = float(np.min(land_a[2]))
@@ -102,7 +102,7 @@ def run(out_dir, quick: bool = False) -> dict:
     if not quick:
         rb = design_mechanism("cot", speed=SPEED_B, **BOX_B)
         res_b = rb.report()
-        land_b = _landscape(M._cot_at_speed, (as_array_params(WheelParams()), ("l1", "l2"), jnp.asarray(SPEED_B)),
+        land_b = _landscape(M._cot_at_speed, (WheelParams(), ("l1", "l2"), jnp.asarray(SPEED_B)),
                             BOX_B, 21)
         res_b["landscape_min"] = float(np.nanmin(np.where(np.isfinite(land_b[2]), land_b[2], np.nan)))
         res["cot_design"] = res_b

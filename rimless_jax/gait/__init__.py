@@ -4,13 +4,11 @@ from rimless_jax.gait.energetics import (
     QUANTITIES,
     StepEnergetics,
     cycle_energetics,
-    cycle_energetics_jit,
     cycle_gradient,
     cycle_quantities,
     cycle_speed,
     exact_cycle_ift,
     step_energetics,
-    step_energetics_jit,
 )
 from rimless_jax.gait.sweep import paper_pair_analysis, slope_for_boundary, slope_for_theta_dot, slope_sweep
 from rimless_jax.gait.torso import (
@@ -28,9 +26,9 @@ from rimless_jax.gait.torso import (
 
 __all__ = [
     "OPEN_EDGE_RAD", "QUANTITIES", "STALL_MARGIN_RAD", "NominalGait", "StepEnergetics",
-    "constrained_impact_optimum", "count_local_minima", "cycle_energetics", "cycle_energetics_jit", "cycle_gradient",
+    "constrained_impact_optimum", "count_local_minima", "cycle_energetics", "cycle_gradient",
     "cycle_quantities", "cycle_speed", "exact_cycle_ift", "impact_optimal_torso_angle", "nominal_gait",
     "paper_pair_analysis", "slope_for_boundary", "slope_for_theta_dot", "slope_sweep",
-    "step_energetics", "step_energetics_jit", "walking_boundary_traced", "walking_lower_bound",
+    "step_energetics", "walking_boundary_traced", "walking_lower_bound",
     "nominal_torso_angle",
 ]

@@ -32,11 +32,11 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def report(params) -> dict:
     """The numbers the subcommand prints (also used by experiments)."""
-    from rimless_jax.gait.energetics import step_energetics_jit
+    from rimless_jax.gait.energetics import step_energetics
     from rimless_jax.gait.torso import nominal_gait
 
     ng = nominal_gait(params)
-    e = step_energetics_jit(ng.cycle.theta_dot, ng.phi0, params)
+    e = step_energetics(ng.cycle.theta_dot, ng.phi0, params)
     mult = complex(ng.cycle.multipliers[0])
     return {
         "phi_star": ng.phi_star,

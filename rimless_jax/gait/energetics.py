@@ -150,6 +150,7 @@ def _positive_part_integral(f, f_nograd, lo, hi):
     return jnp.sum(jax.vmap(panel)(a_s, b_s))
 
 
+@jax.jit
 def step_energetics(theta_dot, phi, params: WheelParams) -> StepEnergetics:
     """Energetics of one constant-φ step from θ̇ = ``theta_dot`` < 0 at θ = 0 (closed form + GL).
 
@@ -203,6 +204,7 @@ def step_energetics(theta_dot, phi, params: WheelParams) -> StepEnergetics:
     )
 
 
+@jax.jit
 def cycle_energetics(phi, params: WheelParams) -> StepEnergetics:
     """Per-step energetics on the constant-φ limit cycle, all in closed form.
 
@@ -257,25 +259,6 @@ def _ift_bwd(res, g):
 _ift_theta_dot.defvjp(_ift_fwd, _ift_bwd)
 
 
-def cycle_energetics_jit(phi, params: WheelParams) -> StepEnergetics:
-    """``cycle_energetics`` through one cached jit (use from Python: eager dispatch is ~20 s)."""
-    from rimless_jax.model.params import as_array_params
-
-    return _cycle_energetics_jit(jnp.asarray(phi, jnp.float64), as_array_params(params))
-
-
-def step_energetics_jit(theta_dot, phi, params: WheelParams) -> StepEnergetics:
-    """``step_energetics`` through one cached jit."""
-    from rimless_jax.model.params import as_array_params
-
-    return _step_energetics_jit(jnp.asarray(theta_dot, jnp.float64), jnp.asarray(phi, jnp.float64),
-                                as_array_params(params))
-
-
-_cycle_energetics_jit = eqx.filter_jit(cycle_energetics)
-_step_energetics_jit = eqx.filter_jit(step_energetics)
-
-
 QUANTITIES = ("theta_dot", "period", "speed", "cost_of_transport")
 """Limit-cycle quantities that ``cycle_quantities`` returns, in order."""
 
@@ -317,7 +300,6 @@ def cycle_gradient(phi, params: WheelParams, quantity: str, *, integrated: bool 
         from rimless_jax.errors import RimlessError
 
         raise RimlessError(f"quantity must be one of {', '.join(QUANTITIES)}, got {quantity!r}")
-    from rimless_jax.model.params import as_array_params
 
     w = jnp.zeros(len(QUANTITIES)).at[QUANTITIES.index(quantity)].set(1.0)
-    return _grad_weighted(jnp.asarray(phi, jnp.float64), as_array_params(params), w, integrated)
+    return _grad_weighted(jnp.asarray(phi, jnp.float64), params, w, integrated)

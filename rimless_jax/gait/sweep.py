@@ -29,7 +29,7 @@ from rimless_jax.gait.torso import (
     nominal_torso_angle,
     walking_lower_bound,
 )
-from rimless_jax.model.params import WheelParams, as_array_params, with_fields
+from rimless_jax.model.params import WheelParams, with_fields
 from rimless_jax.poincare.cycles import walking_boundary
 from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
 
@@ -47,13 +47,12 @@ def _sweep_core(slopes, phi_star, p: WheelParams):
     return jax.vmap(one)(slopes)
 
 
-def slope_sweep(slopes_rad, params: WheelParams | None = None) -> dict[str, np.ndarray]:
+def slope_sweep(slopes_rad, params: WheelParams = WheelParams()) -> dict[str, np.ndarray]:
     """The nominal gait of §3.5 on each slope: φ*, φ_min, φ0, θ̇*, speed, energetics.
 
     Returns a dict of numpy arrays (one entry per slope; angles in rad). Raises
     :class:`RimlessError` if a slope is outside (−α, α) or admits no gait at any φ.
     """
-    params = params if params is not None else WheelParams()
     slopes = np.asarray(slopes_rad, dtype=float).ravel()
     for g in (slopes.min(), slopes.max()):
         q = with_fields(params, slope=float(g))  # validates |γ| < α
@@ -63,7 +62,7 @@ def slope_sweep(slopes_rad, params: WheelParams | None = None) -> dict[str, np.n
     phi_star = impact_optimal_torso_angle(with_fields(params, slope=float(np.median(slopes))))
     if not (slopes.max() < phi_star < slopes.min() + math.pi / 2):
         raise RimlessError("the slope range is so wide that phi* leaves (slope, pi/2 + slope) for some slope")
-    p = as_array_params(params)
+    p = params
     phi_min, phi0, bound, never, e = _sweep_core(jnp.asarray(slopes), jnp.asarray(phi_star), p)
     if bool(jnp.any(never)):
         bad = slopes[np.asarray(never)]
@@ -87,14 +86,13 @@ def slope_sweep(slopes_rad, params: WheelParams | None = None) -> dict[str, np.n
     }
 
 
-def slope_for_boundary(phi, params: WheelParams | None = None) -> float:
+def slope_for_boundary(phi, params: WheelParams = WheelParams()) -> float:
     """The slope γ at which the walking boundary is φ_min(γ) = ``phi`` (bisection in γ).
 
     The stall margin at fixed φ increases with γ (downhill feeds energy in), so
     φ_min(γ) = φ ⇔ margin(φ; γ) = 0 has one root in γ.
     """
-    params = params if params is not None else WheelParams()
-    p = as_array_params(params)
+    p = params
     a = params.alpha
     margin = lambda g, _: exact_limit_cycle(phi, eqx.tree_at(lambda t: t.slope, p, g)).margin
     lo, hi = max(-a + 1e-9, phi - math.pi / 2 + 1e-9), min(a - 1e-9, phi - 1e-9)
@@ -105,10 +103,9 @@ def slope_for_boundary(phi, params: WheelParams | None = None) -> float:
     return float(sol.value)
 
 
-def slope_for_theta_dot(phi, theta_dot, params: WheelParams | None = None) -> float:
+def slope_for_theta_dot(phi, theta_dot, params: WheelParams = WheelParams()) -> float:
     """The slope γ at which the constant-φ cycle has θ̇*(φ; γ) = ``theta_dot`` (bisection)."""
-    params = params if params is not None else WheelParams()
-    p = as_array_params(params)
+    p = params
     gb = slope_for_boundary(phi, params)  # below it no gait at φ
     f = lambda g, _: exact_limit_cycle(phi, eqx.tree_at(lambda t: t.slope, p, g)).theta_dot - theta_dot
     lo, hi = gb + 1e-10, params.alpha - 1e-9
@@ -120,7 +117,7 @@ def slope_for_theta_dot(phi, theta_dot, params: WheelParams | None = None) -> fl
 
 
 def paper_pair_analysis(phi_deg: float = 18.26, theta_dot: float = -0.65,
-                        params: WheelParams | None = None) -> dict:
+                        params: WheelParams = WheelParams()) -> dict:
     """Can any slope reproduce the paper's pair (φ0 = 18.26°, θ̇* = −0.65 rad/s) under §3.5?
 
     The procedure gives φ0 = max(φ*, φ_min(γ)) with φ* γ-independent (≈ 16.476° ≠ 18.26°),
@@ -128,7 +125,6 @@ def paper_pair_analysis(phi_deg: float = 18.26, theta_dot: float = -0.65,
     boundary. θ̇* there is compared with −0.65; separately, γ_θ is the slope where θ̇*(18.26°)
     = −0.65, and φ0 from the procedure is reported there.
     """
-    params = params if params is not None else WheelParams()
     phi = math.radians(phi_deg)
     g_b = slope_for_boundary(phi, params)
     q_b = with_fields(params, slope=g_b)

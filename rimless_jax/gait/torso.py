@@ -47,7 +47,7 @@ import optax
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import impact_objective
-from rimless_jax.model.params import WheelParams, as_array_params, check_torso_angle
+from rimless_jax.model.params import WheelParams, check_torso_angle
 from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle, walking_boundary
 from rimless_jax.poincare.exact import walking_boundary_traced  # noqa: F401  (re-exported by gait)
 
@@ -90,7 +90,7 @@ def count_local_minima(params: WheelParams, lo: float | None = None, hi: float |
     gam = float(params.slope)
     lo = gam if lo is None else lo
     hi = gam + math.pi / 2 if hi is None else hi
-    _, f = _objective_grid(jnp.asarray(lo), jnp.asarray(hi), as_array_params(params))
+    _, f = _objective_grid(jnp.asarray(lo), jnp.asarray(hi), params)
     f = np.asarray(f)
     inner = np.sum((f[1:-1] < f[:-2]) & (f[1:-1] < f[2:]))
     return int(inner + (f[0] < f[1]) + (f[-1] < f[-2]))
@@ -156,7 +156,7 @@ def nominal_torso_angle(phi_star, phi_min, slope):
     return jnp.maximum(phi_star, walking_lower_bound(phi_min, slope))
 
 
-def impact_optimal_torso_angle(params: WheelParams | None = None) -> float:
+def impact_optimal_torso_angle(params: WheelParams = WheelParams()) -> float:
     """φ* = argmin of eq. (13) over γ < φ < π/2 + γ [rad] (optax L-BFGS, sigmoid-reparameterised).
 
     On steep downhill slopes γ above the unconstrained minimiser (≈ 16.476° < γ < α = 18° for
@@ -165,8 +165,7 @@ def impact_optimal_torso_angle(params: WheelParams | None = None) -> float:
     γ + ``OPEN_EDGE_RAD`` — the constrained optimum at the boundary, which is also where the
     wheel walks (it walks at every φ there), so ``nominal_gait`` stays defined.
     """
-    params = params if params is not None else WheelParams()
-    p = as_array_params(params)
+    p = params
     gam = float(params.slope)
     edge = gam + OPEN_EDGE_RAD
     x0 = _grid_argmin(edge, gam + math.pi / 2 - OPEN_EDGE_RAD, p)
@@ -184,7 +183,7 @@ def constrained_impact_optimum(params: WheelParams, lo: float, hi: float) -> flo
     """argmin of eq. (13) over the closed interval [lo, hi] (projected gradient, optax)."""
     if not lo < hi:
         raise RimlessError(f"empty torso-angle interval [{lo:.6f}, {hi:.6f}] rad")
-    p = as_array_params(params)
+    p = params
     x0 = _grid_argmin(lo, hi, p)
     # step 1/L with L a bound on |f''| over the interval, from the grid's second differences
     phis, f = _objective_grid(jnp.asarray(lo), jnp.asarray(hi), p)
@@ -194,14 +193,13 @@ def constrained_impact_optimum(params: WheelParams, lo: float, hi: float) -> flo
     return float(_projected_gradient(jnp.asarray(x0), lo, hi, p, lr))
 
 
-def nominal_gait(params: WheelParams | None = None, *, phi: float | None = None) -> NominalGait:
+def nominal_gait(params: WheelParams = WheelParams(), *, phi: float | None = None) -> NominalGait:
     """The nominal gait of paper §3.5 with the eq. (13) optimum constrained to walking angles.
 
     ``phi`` given: use it as φ0 (checked against the papers' range); else
     φ0 = argmin f over [``walking_lower_bound``(φ_min, γ), π/2 + γ] (= ``nominal_torso_angle``
     for unimodal f). Raises :class:`RimlessError` if no torso angle gives a gait.
     """
-    params = params if params is not None else WheelParams()
     gam = float(params.slope)
     phi_star = impact_optimal_torso_angle(params)
     phi_min = walking_boundary(params)  # raises RimlessError when no φ walks

@@ -27,10 +27,10 @@ from rimless_jax.model.impact import (
     xi2,
     xi_reduced,
 )
-from rimless_jax.model.params import WheelParams, as_array_params, check_torso_angle, validate, with_fields
+from rimless_jax.model.params import WheelParams, check_torso_angle, validate, with_fields
 
 __all__ = [
-    "B", "WheelParams", "as_array_params", "check_torso_angle", "coriolis_matrix",
+    "B", "WheelParams", "check_torso_angle", "coriolis_matrix",
     "full_dynamics", "gravity_vector", "hip_position", "holding_torque", "impact_map",
     "impact_objective", "kinetic_energy", "lagrangian", "mass_matrix", "potential_energy",
     "reduced_dynamics", "reduced_first_integral_potential", "reduced_gravity",

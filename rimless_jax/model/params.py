@@ -23,8 +23,58 @@ def _is_concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
 
+# field -> (predicate, allowed range as text, unit)
+_RULES = {
+    "l1": (lambda v: v > 0, "> 0", "m"),
+    "l2": (lambda v: v >= 0, ">= 0", "m"),
+    "m1": (lambda v: v > 0, "> 0", "kg"),
+    "m2": (lambda v: v >= 0, ">= 0", "kg"),
+    "I1": (lambda v: v >= 0, ">= 0", "kg m^2"),
+    "I2": (lambda v: v >= 0, ">= 0", "kg m^2"),
+    "g": (lambda v: v > 0, "> 0", "m/s^2"),
+    "slope": (lambda v: jnp.abs(v) < math.pi / 3, "in (-pi/3, pi/3)", "rad"),
+}
+"""The traced check of ``slope`` is the loosest one (n ≥ 3); the exact |γ| < π/n needs
+``n_spokes`` and is checked on concrete values in :func:`validate`."""
+
+
+def _to_array(name: str):
+    """Field converter: a real float64 array, refusing bools, strings and non-numbers.
+
+    Concrete values become numpy arrays (no JAX device work at construction, so a
+    ``WheelParams()`` default costs nothing and does not initialise a backend); JAX arrays
+    stay JAX arrays. A traced value is checked with ``eqx.error_if``, so a bad value built
+    inside ``jit``/``vmap`` raises at run time instead of walking (``l1 = 0`` used to give
+    P = −3.43).
+    """
+    ok, text, unit = _RULES[name]
+
+    def convert(v):
+        if isinstance(v, jax.core.Tracer):
+            v = jnp.asarray(v, jnp.float64)
+            return eqx.error_if(v, ~(jnp.isfinite(v) & ok(v)), f"WheelParams.{name} must be {text} [{unit}] and finite")
+        dtype = getattr(v, "dtype", None)
+        if isinstance(v, (bool, np.bool_, str, bytes)) or (dtype is not None and not np.issubdtype(dtype, np.number)):
+            raise RimlessError(f"{name} must be a real number [{unit}], got {v!r}")
+        try:
+            return jnp.asarray(v, jnp.float64) if isinstance(v, jax.Array) else np.asarray(v, np.float64)
+        except (TypeError, ValueError):
+            raise RimlessError(f"{name} must be a real number [{unit}], got {v!r}") from None
+
+    return convert
+
+
+def _param(name: str, default: float):
+    return eqx.field(default=default, converter=_to_array(name))
+
+
 class WheelParams(eqx.Module):
     """Physical parameters; defaults are Table 1 of the paper, level ground.
+
+    Every continuous field is converted to a float64 array at construction (numpy for
+    concrete values, JAX for JAX arrays and tracers), so a ``WheelParams`` is ready for
+    ``jax.jit``/``jax.grad``/``jax.vmap`` as it is: ``eqx.filter_jit`` traces its fields
+    instead of recompiling per value. Batched (array-valued) fields are allowed.
 
     Attributes:
         l1: spoke length [m] (hip to foot).
@@ -37,18 +87,20 @@ class WheelParams(eqx.Module):
         slope: ground slope γ [rad]; γ > 0 is downhill in the walking direction.
         n_spokes: number of spokes n (static); half inter-spoke angle α = π/n.
 
-    Concrete values are validated at construction (traced values, e.g. inside ``jit``,
-    are checked where they enter through the public API instead).
+    Raises:
+        RimlessError: a concrete field outside its range, not finite, or not a real number
+            (bools and strings are refused); the message names the field.
+        EquinoxRuntimeError: at run time, a traced field outside its range.
     """
 
-    l1: Scalar = 0.26
-    l2: Scalar = 0.05
-    m1: Scalar = 2.32
-    m2: Scalar = 4.194
-    I1: Scalar = 0.0784160
-    I2: Scalar = 0.0380256
-    g: Scalar = 9.81
-    slope: Scalar = 0.0
+    l1: Scalar = _param("l1", 0.26)
+    l2: Scalar = _param("l2", 0.05)
+    m1: Scalar = _param("m1", 2.32)
+    m2: Scalar = _param("m2", 4.194)
+    I1: Scalar = _param("I1", 0.0784160)
+    I2: Scalar = _param("I2", 0.0380256)
+    g: Scalar = _param("g", 9.81)
+    slope: Scalar = _param("slope", 0.0)
     n_spokes: int = eqx.field(static=True, default=10)
 
     def __check_init__(self):
@@ -65,18 +117,6 @@ class WheelParams(eqx.Module):
         return self.m1 + self.m2
 
 
-# field -> (predicate, allowed range as text)
-_RULES = {
-    "m1": (lambda v: v > 0, "> 0"),
-    "m2": (lambda v: v >= 0, ">= 0"),
-    "l1": (lambda v: v > 0, "> 0"),
-    "l2": (lambda v: v >= 0, ">= 0"),
-    "I1": (lambda v: v >= 0, ">= 0"),
-    "I2": (lambda v: v >= 0, ">= 0"),
-    "g": (lambda v: v > 0, "> 0"),
-}
-
-
 def validate(p: WheelParams) -> None:
     """Raise :class:`RimlessError` naming the first field outside its allowed range.
 
@@ -85,9 +125,9 @@ def validate(p: WheelParams) -> None:
     n = p.n_spokes
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
         raise RimlessError(f"n_spokes must be an integer >= 3, got {n!r}")
-    for name, (ok, text) in _RULES.items():
+    for name, (ok, text, _) in _RULES.items():
         v = getattr(p, name)
-        if _is_concrete(v):
+        if name != "slope" and _is_concrete(v):
             a = np.asarray(v, dtype=float)
             if not np.all(np.isfinite(a)) or not np.all(ok(a)):
                 raise RimlessError(f"{name} must be {text} (and finite), got {v!r}")
@@ -131,8 +171,3 @@ def with_fields(params: WheelParams, **changes) -> WheelParams:
     kwargs = {f: getattr(params, f) for f in fields}
     kwargs.update(changes)
     return WheelParams(**kwargs)
-
-
-def as_array_params(params: WheelParams) -> WheelParams:
-    """Convert every continuous field to a float64 jnp array (so it can be traced)."""
-    return jax.tree_util.tree_map(lambda v: jnp.asarray(v, dtype=jnp.float64), params)

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from rimless_jax.errors import RimlessError
-from rimless_jax.model.params import WheelParams, as_array_params, check_torso_angle
+from rimless_jax.model.params import WheelParams, check_torso_angle
 from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import ConstantTorso
@@ -202,7 +202,7 @@ _exact_limit_cycle_jit = eqx.filter_jit(exact_limit_cycle)
 
 def find_limit_cycle(
     phi=None,
-    params: WheelParams | None = None,
+    params: WheelParams = WheelParams(),
     *,
     system=None,
     y_guess=None,
@@ -221,11 +221,10 @@ def find_limit_cycle(
     if system is None:
         if phi is None:
             raise RimlessError("give either phi (torso angle, rad) or system=")
-        params = params if params is not None else WheelParams()
         check_torso_angle(phi, params, allow_outside=allow_outside)
         system = reduced_system(jnp.asarray(phi, jnp.float64), params)
     if isinstance(system, ReducedSystem) and isinstance(system.policy, ConstantTorso):
-        exact = _exact_limit_cycle_jit(jnp.asarray(system.policy.phi, jnp.float64), as_array_params(system.params))
+        exact = _exact_limit_cycle_jit(jnp.asarray(system.policy.phi, jnp.float64), system.params)
         if not float(exact.margin) > 0:
             raise RimlessError(_no_gait_message(float(system.policy.phi), system.params))
         if y_guess is None:
@@ -233,7 +232,7 @@ def find_limit_cycle(
     if y_guess is None:
         raise RimlessError("y_guess (a section state near the gait) is required for this system")
     # Python floats would be static under filter_jit (a recompile per value): make them arrays.
-    system = eqx.tree_at(lambda s: s.params, system, as_array_params(system.params))
+    system = eqx.tree_at(lambda s: s.params, system, system.params)
     cyc = _solve_limit_cycle_jit(system, jnp.asarray(y_guess, jnp.float64), config, xtol, max_iter)
     if config.engine_for(system) == "theta" and bool(cyc.step.near_stall) and int(cyc.status) == Status.WALKING:
         # Close to stalling the θ engine's step time is less accurate (simulate.theta): polish
@@ -265,7 +264,7 @@ def _no_gait_message(phi: float, params: WheelParams) -> str:
 _walking_boundary_jit = eqx.filter_jit(walking_boundary_traced)
 
 
-def walking_boundary(params: WheelParams | None = None, *, tol: float = 1e-13) -> float:
+def walking_boundary(params: WheelParams = WheelParams(), *, tol: float = 1e-13) -> float:
     """φ_min(γ): the smallest torso angle in (γ, π/2 + γ) at which a reduced gait exists.
 
     The checked, jitted-once wrapper of ``poincare.exact.walking_boundary_traced`` (bisection
@@ -274,8 +273,7 @@ def walking_boundary(params: WheelParams | None = None, *, tol: float = 1e-13) -
     the passive wheel walks), the lower end γ is returned; if at none, raises
     :class:`RimlessError`.
     """
-    params = params if params is not None else WheelParams()
-    phi_min, no_gait = _walking_boundary_jit(as_array_params(params))
+    phi_min, no_gait = _walking_boundary_jit(params)
     if bool(no_gait):
         raise RimlessError(
             f"no torso angle in (slope, pi/2 + slope) gives a gait on slope {float(params.slope):.6f} rad "

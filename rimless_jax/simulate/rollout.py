@@ -138,8 +138,23 @@ class Rollout(eqx.Module):
 def rollout(system, x0: jax.Array, n_steps: int, config: SolverConfig = SolverConfig()) -> Rollout:
     """Simulate ``n_steps`` hybrid steps from ``x0`` with ``lax.scan``.
 
-    ``jit``/``vmap``/``grad`` go through; ``n_steps`` is static.
+    Compiled once per system structure and ``n_steps`` (``eqx.filter_jit``; ``n_steps`` is
+    static); ``jit``/``vmap``/``grad`` go through.
+
+    Arguments:
+        system: a ``ReducedSystem`` or ``FullSystem``.
+        x0: the initial state, (θ, θ̇) or (θ, φ, θ̇, φ̇).
+        n_steps: number of hybrid steps (static).
+        config: solver settings.
+
+    Returns:
+        A :class:`Rollout` whose records stop changing at the first failure.
     """
+    return _rollout(system, jnp.asarray(x0, jnp.float64), n_steps, config)
+
+
+@eqx.filter_jit
+def _rollout(system, x0: jax.Array, n_steps: int, config: SolverConfig) -> Rollout:
 
     def body(carry, _):
         x, t, status = carry

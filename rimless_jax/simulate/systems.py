@@ -92,14 +92,14 @@ class FullSystem(eqx.Module):
         return kinetic_energy(x[:2], x[2:], self.params)
 
 
-def reduced_system(phi, params: WheelParams | None = None) -> ReducedSystem:
+def reduced_system(phi, params: WheelParams = WheelParams()) -> ReducedSystem:
     """The reduced system at constant torso angle φ (Table 1 parameters by default)."""
-    return ReducedSystem(params if params is not None else WheelParams(), ConstantTorso(phi))
+    return ReducedSystem(params, ConstantTorso(phi))
 
 
-def full_system(policy: TorquePolicy, params: WheelParams | None = None) -> FullSystem:
+def full_system(policy: TorquePolicy, params: WheelParams = WheelParams()) -> FullSystem:
     """The full system driven by a torque policy (Table 1 parameters by default)."""
-    return FullSystem(params if params is not None else WheelParams(), policy)
+    return FullSystem(params, policy)
 
 
 __all__ = ["FullSystem", "ReducedSystem", "full_system", "reduced_system"]
