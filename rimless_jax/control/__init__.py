@@ -4,10 +4,10 @@ full-model implementation by partial feedback linearisation (eq. 11)."""
 from rimless_jax.control.ct import CTDesign, CTTorso, design_ct
 from rimless_jax.control.dt import DTDesign, DTTorso, design_dt, dlqr_scalar, exact_linearisation
 from rimless_jax.control.fit import PoincareFit, fit_poincare_map, monomial_exponents, sample_section
-from rimless_jax.control.transverse import nominal_theta_dot, transverse_ab, transverse_field
+from rimless_jax.control.transverse import AbstractTransverseLaw, nominal_theta_dot, transverse_ab, transverse_field
 
 __all__ = [
-    "CTDesign", "CTTorso", "DTDesign", "DTTorso", "PoincareFit", "design_ct", "design_dt", "dlqr_scalar",
-    "exact_linearisation", "fit_poincare_map", "monomial_exponents", "nominal_theta_dot", "sample_section",
+    "AbstractTransverseLaw", "CTDesign", "CTTorso", "DTDesign", "DTTorso", "PoincareFit", "design_ct", "design_dt",
+    "dlqr_scalar", "exact_linearisation", "fit_poincare_map", "monomial_exponents", "nominal_theta_dot", "sample_section",
     "transverse_ab", "transverse_field",
 ]

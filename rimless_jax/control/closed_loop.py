@@ -22,8 +22,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rimless_jax.control._common import PHI_EPS
 from rimless_jax.control.pfl import PFLTorque
+from rimless_jax.control.torso_range import PHI_EPS
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.dynamics import total_energy
 from rimless_jax.model.params import WheelParams

@@ -27,9 +27,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rimless_jax.control._common import clip_phi, nominal_theta_dot0, resolve_phi0
+from rimless_jax.control.nominal import nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.riccati import RiccatiField, periodic_riccati
-from rimless_jax.control.transverse import nominal_theta_dot, transverse_ab
+from rimless_jax.control.torso_range import clip_phi
+from rimless_jax.control.transverse import AbstractTransverseLaw, nominal_theta_dot, transverse_ab
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import xi_reduced
 from rimless_jax.model.params import WheelParams
@@ -69,8 +70,13 @@ def chebyshev_linear_ext(c: jax.Array, x):
     return jnp.where(inside, poly, end + slope * (x - sign))
 
 
-class CTDesign(eqx.Module):
-    """The CT design on the θ grid (Chebyshev–Lobatto nodes over [−α, α])."""
+class CTDesign(AbstractTransverseLaw):
+    """The CT design on the θ grid (Chebyshev–Lobatto nodes over [−α, α]).
+
+    φ_ref = φ0 + k(θ) x⊥ and V = p(θ) x⊥² with k, p from the periodic Riccati equation
+    (``nominal_theta_dot``, ``transverse`` and ``phi_ref`` from :class:`AbstractTransverseLaw`;
+    ``CTTorso`` clips φ_ref).
+    """
 
     params: WheelParams
     phi0: jax.Array
@@ -112,18 +118,6 @@ class CTDesign(eqx.Module):
     def p_at(self, theta):
         """p(θ): Chebyshev interpolant on [−α, α], linear extension outside."""
         return chebyshev_linear_ext(self.p_cheb, self._s(theta))
-
-    def nominal_theta_dot(self, theta):
-        """θ̇*(θ) on the nominal cycle (closed form; also valid a little beyond ±α)."""
-        return nominal_theta_dot(theta, self.phi0, self.theta_dot0, self.params)
-
-    def transverse(self, x):
-        """x⊥ = θ̇ − θ̇*(θ) of the reduced state x = (θ, θ̇)."""
-        return x[1] - self.nominal_theta_dot(x[0])
-
-    def phi_ref(self, x):
-        """φ_ref = φ0 + k(θ)(θ̇ − θ̇*(θ)) (unclipped; ``CTTorso`` clips)."""
-        return self.phi0 + self.k_at(x[0]) * self.transverse(x)
 
     def riccati_field(self) -> RiccatiField:
         """The Riccati right-hand side dp/dθ this design solved."""

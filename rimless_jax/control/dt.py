@@ -25,8 +25,9 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
 
-from rimless_jax.control._common import clip_phi, nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.fit import PoincareFit, fit_poincare_map, sample_section
+from rimless_jax.control.nominal import nominal_theta_dot0, resolve_phi0
+from rimless_jax.control.torso_range import clip_phi
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.exact import exact_poincare_map

@@ -17,10 +17,18 @@ Substituting τ̇ = θ̇/θ̇*(θ) and Π f(x*) = θ̈* = θ̇*' θ̇* into eq. 
     a(θ) = ∂f₂/∂θ̇ (θ, θ̇*(θ), φ0) − dθ̇*/dθ,      b(θ) = ∂f₂/∂φ (θ, θ̇*(θ), φ0),
 
 with f₂ = θ̈ of eq. (2). All derivatives are autodiff (``jax.grad``), none by differences.
+
+:class:`AbstractTransverseLaw` is the interface of a torso law written in these coordinates,
+φ_ref = φ0 + k(θ) x⊥ with a Lyapunov weight p(θ): the CT design (``control.ct.CTDesign``) and
+the open loop (``analysis.ct_certificate.OpenLoopCT``, k ≡ 0) are the two, and the CT region-of-
+attraction code is written once against it.
 """
 
 from __future__ import annotations
 
+import abc
+
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 
@@ -59,3 +67,40 @@ def transverse_field(theta, x_perp, phi, phi0, theta_dot0, p: WheelParams):
     thd_star, dthd = jax.value_and_grad(nominal_theta_dot)(theta, phi0, theta_dot0, p)
     thd = thd_star + x_perp
     return _f2(theta, thd, phi, p) - dthd * thd
+
+
+class AbstractTransverseLaw(eqx.Module):
+    """A torso law on the constant-φ0 nominal cycle in transverse form (eq. 8), with a Lyapunov weight:
+
+        φ_ref(θ, θ̇) = φ0 + k(θ) x⊥,      V(θ, x⊥) = p(θ) x⊥²,      x⊥ = θ̇ − θ̇*(θ),
+
+    θ̇*(θ) the nominal cycle through θ̇*(0) = ``theta_dot0`` (:func:`nominal_theta_dot`).
+    Subclasses hold ``params``, ``phi0`` and ``theta_dot0`` as fields and give the gain ``k_at``
+    and the weight ``p_at``; the other methods are final.
+    """
+
+    params: eqx.AbstractVar[WheelParams]
+    phi0: eqx.AbstractVar[jax.Array]
+    """φ0 [rad], the nominal gait's constant torso angle."""
+    theta_dot0: eqx.AbstractVar[jax.Array]
+    """θ̇*(0) [rad/s]."""
+
+    @abc.abstractmethod
+    def k_at(self, theta):
+        """The feedback gain k(θ) [s] (traceable, differentiable in θ)."""
+
+    @abc.abstractmethod
+    def p_at(self, theta):
+        """The Lyapunov weight p(θ) > 0 of V = p(θ) x⊥² (traceable, differentiable in θ)."""
+
+    def nominal_theta_dot(self, theta):
+        """θ̇*(θ) on the nominal cycle (closed form; also valid a little beyond ±α)."""
+        return nominal_theta_dot(theta, self.phi0, self.theta_dot0, self.params)
+
+    def transverse(self, x):
+        """x⊥ = θ̇ − θ̇*(θ) of the reduced state x = (θ, θ̇)."""
+        return x[1] - self.nominal_theta_dot(x[0])
+
+    def phi_ref(self, x):
+        """φ_ref = φ0 + k(θ)(θ̇ − θ̇*(θ)) of the reduced state x = (θ, θ̇) (unclipped; the policies clip)."""
+        return self.phi0 + self.k_at(x[0]) * self.transverse(x)

@@ -1,0 +1,47 @@
+"""The torso-angle range a controller's reference is kept in: (γ, π/2 + γ), strictly inside.
+
+The papers let the torso move only between upright on the slope (φ = γ) and horizontal
+(φ = π/2 + γ). Every reduced-model law here clips its reference φ_ref to
+[γ + ε, π/2 + γ − ε] with ε = :data:`PHI_EPS`; the full model's PFL (eq. 11) could track angles
+outside it, but the reduced model and the papers never go there.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+from rimless_jax.model.params import WheelParams
+
+__all__ = ["PHI_EPS", "clip_distance", "clip_phi"]
+
+PHI_EPS = 1e-6
+"""Clip margin ε [rad] keeping φ_ref strictly inside the papers' range (γ, π/2 + γ)."""
+
+
+def clip_phi(phi, params: WheelParams):
+    """Clip a torso reference into the range.
+
+    Arguments:
+        phi: torso angle(s) φ [rad] (traceable).
+        params: the wheel; ``params.slope`` is γ.
+
+    Returns:
+        clip(φ, γ + ε, π/2 + γ − ε).
+    """
+    return jnp.clip(phi, params.slope + PHI_EPS, params.slope + jnp.pi / 2 - PHI_EPS)
+
+
+def clip_distance(phi: float, slope: float) -> float:
+    """Distance of an angle inside the range to the nearer clip bound (Python floats).
+
+    Arguments:
+        phi: torso angle φ [rad], e.g. a nominal gait's φ0.
+        slope: γ [rad].
+
+    Returns:
+        d = min(φ − (γ + ε), (π/2 + γ − ε) − φ) [rad]: |φ_ref − φ| < d keeps :func:`clip_phi`
+        inactive. Negative when φ is outside the range.
+    """
+    return min(phi - (slope + PHI_EPS), (slope + math.pi / 2 - PHI_EPS) - phi)
