@@ -1,7 +1,13 @@
-"""Status codes of a hybrid simulation: failures are data, never exceptions or NaNs.
+"""Status enumerations: failures are data, never exceptions or NaNs.
 
-Every simulation output carries an int32 ``status`` per trajectory (per step in a rollout),
-so one failed member of a vmapped batch neither raises nor poisons the others.
+One place for every status the package reports, grouped by what reports it; every member
+carries its message (``member.message``, as diffrax's ``RESULTS`` do):
+
+* :class:`Status` — a hybrid simulation (integer codes, traced in JAX). Every simulation output
+  carries an int32 ``status`` per trajectory (per step in a rollout), so one failed member of a
+  vmapped batch neither raises nor poisons the others.
+* :class:`LevelStatus` — one SOS / region-of-attraction level set (``analysis.level_set``),
+  a string member (``LevelStatus.OPTIMAL == "optimal"``), so JSON output holds the plain word.
 """
 
 from __future__ import annotations
@@ -11,23 +17,35 @@ import enum
 import jax.numpy as jnp
 
 
+def _member_with_message(cls, value, message: str):
+    """``__new__`` of the enumerations here: a member is declared ``NAME = value, message``.
+
+    The member is ``value`` (an int or a str, by the enumeration's data type) and keeps
+    ``message`` as ``member.message``.
+    """
+    member = cls._member_type_.__new__(cls, value)
+    member._value_ = value
+    member.message = message
+    return member
+
+
 class Status(enum.IntEnum):
-    WALKING = 0
-    """The phase/step/rollout finished as asked (reached heel-strike and the section)."""
-    STALL = 1
-    """θ̇ rose through 0 before heel-strike: the wheel stopped and falls back."""
-    BACKWARD = 2
-    """θ reached +α with θ̇ > 0: impact on the rear spoke (rolling backwards)."""
-    MAX_STEPS = 3
-    """The ODE solver used up its step budget (``SolverConfig.max_steps``)."""
-    TIMEOUT = 4
-    """No event within ``SolverConfig.t_max`` seconds of a phase."""
-    NONFINITE = 5
-    """The state became non-finite (e.g. a controller's output blew up)."""
-    ROLLBACK = 6
-    """The phase starts rolling back or at rest (θ̇ ≥ 0) or beyond its goal: outside the
-    θ-parameterised engine's domain. Use ``SolverConfig(fallback=True)`` (per-phase fallback to
-    the time-domain engine) or ``SolverConfig(engine="time")``."""
+    """Outcome of a hybrid simulation phase, step or rollout (an int32 code in JAX arrays)."""
+
+    __new__ = _member_with_message
+    message: str
+
+    WALKING = 0, "The phase/step/rollout finished as asked (reached heel-strike and the section)."
+    STALL = 1, "θ̇ rose through 0 before heel-strike: the wheel stopped and falls back."
+    BACKWARD = 2, "θ reached +α with θ̇ > 0: impact on the rear spoke (rolling backwards)."
+    MAX_STEPS = 3, "The ODE solver used up its step budget (``SolverConfig.max_steps``)."
+    TIMEOUT = 4, "No event within ``SolverConfig.t_max`` seconds of a phase."
+    NONFINITE = 5, "The state became non-finite (e.g. a controller's output blew up)."
+    ROLLBACK = 6, (
+        "The phase starts rolling back or at rest (θ̇ ≥ 0) or beyond its goal: outside the "
+        "θ-parameterised engine's domain. Use ``SolverConfig(fallback=True)`` (per-phase fallback to "
+        "the time-domain engine) or ``SolverConfig(engine=\"time\")``."
+    )
 
 
 def status_name(code: int) -> str:
@@ -41,3 +59,25 @@ def first_failure(*codes):
     for c in codes[1:]:
         out = jnp.where(out != Status.WALKING, out, jnp.asarray(c, dtype=jnp.int32))
     return out
+
+
+class LevelStatus(enum.StrEnum):
+    """Outcome of one SOS level-set program ``y²(V − ρ) + λ dV SOS`` (``analysis.level_set.roa_level``).
+
+    The value is the lower-case name (``LevelStatus.UNVERIFIED == "unverified"``); a failed
+    program is a status, never an exception, and ρ is never nan unless the data are invalid.
+    """
+
+    __new__ = _member_with_message
+    message: str
+
+    OPTIMAL = "optimal", "The SDP's ρ_SOS matches the real-root level ρ* and its F passes the a-posteriori check."
+    OPTIMAL_INACCURATE = "optimal_inaccurate", "Clarabel solved the SDP but reports the solution as inaccurate."
+    UNBOUNDED = "unbounded", "dV has no nonzero real root: every level set is certified, ρ = inf."
+    UNVERIFIED = "unverified", (
+        "The SDP overshot ρ* (ρ_SOS > ρ*(1 + 1e-6)), its F failed the a-posteriori check, or it failed "
+        "outright (solver error, infeasible or inaccurate from round-off): ρ is ρ* from the real roots "
+        "(a proof in one variable), not confirmed by the SDP."
+    )
+    UNSTABLE = "unstable", "dV''(0)/2 ≥ 0: V does not decrease near y = 0, no ρ > 0 (ρ = 0)."
+    INVALID = "invalid", "Non-finite data, p ≤ 0, or dV(0), dV'(0) ≠ 0 (not centred on the fixed point): ρ = nan."
