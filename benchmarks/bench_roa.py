@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 import rimless_jax  # noqa: E402, F401
 from rimless_jax.analysis.empirical import ClosedFormEngine, IntegratedEngine, evaluate, steps_map  # noqa: E402
-from rimless_jax.analysis.sos_roa import ct_roa  # noqa: E402
+from rimless_jax.analysis.ct_certificate import ct_roa  # noqa: E402
 from rimless_jax.control import DTTorso, design_ct, design_dt  # noqa: E402
 from rimless_jax.model import WheelParams, xi_reduced  # noqa: E402
 from rimless_jax.simulate.systems import ReducedSystem  # noqa: E402

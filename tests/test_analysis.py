@@ -21,18 +21,11 @@ from rimless_jax.analysis.empirical import (
     evaluate,
     soundness,
 )
-from rimless_jax.analysis.sos_roa import (
-    OpenLoopCT,
-    _certificate_holds,
-    ct_roa,
-    ct_tube,
-    dt_dv,
-    dt_roa,
-    exact_level,
-    recentre_map,
-    roa_level,
-    taylor_coefficients,
-)
+from rimless_jax.analysis.ct_certificate import OpenLoopCT, ct_roa
+from rimless_jax.analysis.ct_tube import ct_tube
+from rimless_jax.analysis.dt_certificate import dt_dv, dt_roa, recentre_map
+from rimless_jax.analysis.level_set import certificate_holds, exact_level, roa_level
+from rimless_jax.analysis.taylor import taylor_coefficients
 from rimless_jax.sos import Poly
 from rimless_jax.model import WheelParams
 from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map
@@ -142,7 +135,7 @@ def test_long_multiplier_bases_keep_the_level_invariants(openloop):
 
 def test_sdp_overshoot_and_failure_are_capped_by_the_roots(monkeypatch):
     """An SDP value above ρ*, or a failed SDP, still reports ρ* (injected solver results)."""
-    import rimless_jax.analysis.sos_roa as sr
+    import rimless_jax.analysis.level_set as sr
     from rimless_jax.sos.solve import SolveResult
 
     dv = npoly.polymul([0, 0, 1.0], [-1.0, 0.3, -0.2, 0.1, 0.05])  # y² q, real roots -3.82 and 1.80
@@ -165,10 +158,10 @@ def test_sdp_overshoot_and_failure_are_capped_by_the_roots(monkeypatch):
 
 def test_certificate_check_catches_odd_tails_and_dips():
     poly = lambda c: Poly(np.arange(len(c)).reshape(-1, 1), np.asarray(c, float))
-    assert _certificate_holds(poly([0, 0, 1.0, 0, 1.0]), 1.0)  # y² + y⁴ ≥ 0
-    assert not _certificate_holds(poly([0, 0, 1.0, 0, 1.0, -1e-6]), 1.0)  # odd degree: → −∞ as y → ∞
-    assert not _certificate_holds(poly([0, 0, 1.0, 0, -1.0]), 1.0)  # negative leading coefficient
-    assert not _certificate_holds(poly([1.0, 0, -2.001, 0, 1.0]), 1.0)  # (y² − 1)² − 0.001 y²: dips < 0
+    assert certificate_holds(poly([0, 0, 1.0, 0, 1.0]), 1.0)  # y² + y⁴ ≥ 0
+    assert not certificate_holds(poly([0, 0, 1.0, 0, 1.0, -1e-6]), 1.0)  # odd degree: → −∞ as y → ∞
+    assert not certificate_holds(poly([0, 0, 1.0, 0, -1.0]), 1.0)  # negative leading coefficient
+    assert not certificate_holds(poly([1.0, 0, -2.001, 0, 1.0]), 1.0)  # (y² − 1)² − 0.001 y²: dips < 0
     # odd-degree dV: the default multiplier degree keeps deg F even, and the SDP stays exact
     dv = npoly.polymul([0, 0, 1.0], [-1.0, 0.3, -0.2, 0.1, -0.05, -0.02])  # y² q, deg 7
     lv = roa_level(1.0, dv)

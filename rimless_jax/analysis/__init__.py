@@ -1,9 +1,18 @@
 """Analysis layer: regions of attraction (paper §3.4, §4.3; thesis §2.3.3, §4.2.4).
 
-Modules::
+Modules, one concept each::
 
-    batch      sharded (jax.sharding Mesh + shard_map), chunked batch evaluation
-    empirical  empirical ROA: sample grids, batched bisection of the boundary, 2-D maps
-    sos_roa    SOS ROA programs (DT and CT) and the exact univariate level-set check
-    cli        the ``roa`` subcommand
+    level_set       the largest certified level set of V = p y² on one section: one SDP, checked
+                    against the exact real roots of dV (LevelSet, roa_level, exact_level)
+    taylor          Taylor coefficients of scalar JAX functions (jet; nested-grad fallback)
+    dt_certificate  SOS ROA of the DT loop on θ = 0 (dt_roa, dt_exact_map, DTEstimate)
+    ct_certificate  SOS ROA slices of the CT loop per section (ct_roa, CTFamily, OpenLoopCT)
+    ct_tube         one level over all CT sections with the impact and clip checked (ct_tube)
+    batch           sharded (jax.sharding Mesh + shard_map), chunked batch evaluation
+    empirical       empirical ROA: sample grids, batched bisection of the boundary, 2-D maps
+    study           the ROA study behind ``rimless-jax roa`` and Fig. 4
+    cli             the ``roa`` subcommand
+
+The SOS modules import cvxpy; import them directly (nothing is imported here, so the empirical
+and batch modules load without it). Their statuses are ``simulate.status.LevelStatus``.
 """

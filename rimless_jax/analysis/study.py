@@ -14,9 +14,9 @@ Reduced-model study (φ0 = 18.26° by default, the paper's):
 * CT: ``sections`` sections in [−α, α] (θ = 0 always included); empirical from integrated runs
   (diffrax). ``sos``: per-section slice estimates — each proves only V̇ < 0 on
   |y| < √(ρ_i/p(θ_i)) for the degree-``ct_degree`` Taylor model of V̇ at that θ_i with the
-  unclipped law (no tube over θ, no impact step, nothing between sections; ``sos_roa.ct_roa``).
+  unclipped law (no tube over θ, no impact step, nothing between sections; ``ct_certificate.ct_roa``).
   ``sos_tube``: one level ρ_tube over all sections (min of the slices' ρ_i, capped by the φ clip,
-  θ̇ < 0 and a dense-grid impact check; ``sos_roa.ct_tube``), interval ±√(ρ_tube/p(θ_i)).
+  θ̇ < 0 and a dense-grid impact check; ``ct_tube.ct_tube``), interval ±√(ρ_tube/p(θ_i)).
   ``sound``/``sound_tube`` compare each against every empirical sample.
 * Open loop (φ ≡ φ0) for contrast: closed-form empirical intervals on the CT sections.
 * Full model (``full_model=True``): PFL (eq. 11) tracking each reference, θ = 0, δφ ∈ {0, 0.05}.
@@ -33,7 +33,7 @@ import numpy as np
 
 from rimless_jax.errors import RimlessError
 
-__all__ = ["PAPER_EPSILON_ROA", "clean", "public", "study"]
+__all__ = ["PAPER_EPSILON_ROA", "check_study_sizes", "clean", "public", "study"]
 
 PAPER_EPSILON_ROA = 1.038
 """ε_ROA of paper Fig. 4 / thesis Fig. 4.4 [rad/s]."""
@@ -53,7 +53,17 @@ def _y_grid(n: int, y_range: tuple[float, float]) -> np.ndarray:
     return np.linspace(y_range[0], y_range[1], n)
 
 
-def _check(n_sections: int, n_samples: int, n_steps: int) -> None:
+def check_study_sizes(n_sections: int, n_samples: int, n_steps: int) -> None:
+    """Check the sizes of a :func:`study` before any work (the ``roa`` command's flags).
+
+    Arguments:
+        n_sections: CT sections in [−α, α] (``--sections``), at least 1.
+        n_samples: grid points per section (``--samples``), at least 3.
+        n_steps: closed-loop steps per run (``--steps``), at least 2.
+
+    Raises:
+        RimlessError: naming the flag that is too small.
+    """
     if int(n_sections) < 1:
         raise RimlessError(f"--sections must be >= 1, got {n_sections}")
     if int(n_samples) < 3:
@@ -62,9 +72,14 @@ def _check(n_sections: int, n_samples: int, n_steps: int) -> None:
         raise RimlessError(f"--steps must be >= 2, got {n_steps}")
 
 
+_check = check_study_sizes  # backwards alias until analysis/cli.py imports the public name
+
+
 def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_kw):
     from rimless_jax.analysis.empirical import ClosedFormEngine, empirical_roa, soundness
-    from rimless_jax.analysis.sos_roa import OpenLoopCT, dt_exact_map, dt_roa, taylor_coefficients
+    from rimless_jax.analysis.ct_certificate import OpenLoopCT
+    from rimless_jax.analysis.dt_certificate import dt_exact_map, dt_roa
+    from rimless_jax.analysis.taylor import taylor_coefficients
     from rimless_jax.control import DTTorso, design_dt
 
     design = design_dt(params, phi0, n_check=0)
@@ -86,12 +101,12 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
         "theta": [0.0],
         "theta_dot_star": [float(design.theta_dot_star)],
         "sos": _interval_list([fit.interval]),
-        "sos_status": [fit.level.status],
+        "sos_status": [fit.level.status.value],
         "sos_in_domain": _interval_list([np.add(fit.fixed_point, fit_in.interval)]),
         "domain": _interval_list([dom]),
         "sound_in_domain": bool(s_in.sound),
         "sos_taylor": _interval_list([tay.interval]),
-        "sos_taylor_status": [tay.level.status],
+        "sos_taylor_status": [tay.level.status.value],
         "sos_exact_rho": [fit.level.exact_rho],
         "sos_rho": [fit.level.rho],
         "sos_rho_sdp": [fit.level.rho_sos],
@@ -119,7 +134,8 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
 
 def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree, batch_kw):
     from rimless_jax.analysis.empirical import IntegratedEngine, empirical_roa, soundness
-    from rimless_jax.analysis.sos_roa import ct_roa, ct_tube
+    from rimless_jax.analysis.ct_certificate import ct_roa
+    from rimless_jax.analysis.ct_tube import ct_tube
     from rimless_jax.control import CTTorso, design_ct
     from rimless_jax.simulate.systems import ReducedSystem
 
@@ -141,7 +157,7 @@ def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree,
         "theta_dot_star": emp.theta_dot_star.tolist(),
         "sos": _interval_list(fam.intervals),
         "sos_kind": "per-section slice estimates",
-        "sos_status": fam.statuses,
+        "sos_status": [st.value for st in fam.statuses],
         "sos_tube": _interval_list(tube.intervals),
         "sos_tube_rho": tube.rho,
         "sos_tube_caps": tube.caps,
@@ -203,10 +219,9 @@ def _full_part(out, y, *, n_steps, n_bisect, conv_tol, batch_kw, dphi=(0.0, 0.05
 
 def _open_loop_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, batch_kw):
     from rimless_jax.analysis.empirical import ClosedFormEngine, empirical_roa
-    from rimless_jax.analysis.sos_roa import OpenLoopCT
+    from rimless_jax.analysis.ct_certificate import OpenLoopCT
     from rimless_jax.poincare.exact import exact_limit_cycle
     from rimless_jax.simulate.policies import ConstantTorso
-
 
     phi = jnp.asarray(phi0, jnp.float64)
     ts = exact_limit_cycle(phi, params).theta_dot
@@ -241,7 +256,7 @@ def study(
     from rimless_jax.cli import PHI_PAPER_DEG
     from rimless_jax.model.params import WheelParams
 
-    _check(n_sections, n_samples, n_steps)
+    check_study_sizes(n_sections, n_samples, n_steps)
     for c in controllers:
         if c not in ("dt", "ct"):
             raise RimlessError(f"unknown controller {c!r}: use dt, ct or both")

@@ -1,0 +1,300 @@
+"""The largest certified level set of a quadratic V on one section: one SDP, checked against the roots
+(paper §3.4, eq. 12; thesis §2.3.3).
+
+Setting. One transverse coordinate y on a section, a quadratic Lyapunov function V(y) = p y²
+(p > 0 from a Riccati equation) and its decrease dV(y), a polynomial with dV(0) = dV'(0) = 0
+(the DT map's V(P_cl(y)) − V(y), ``analysis.dt_certificate``; the CT Lie derivative on one
+section, ``analysis.ct_certificate``).
+
+Why eq. 12 as printed fails. "(V − ρ) − λ dV SOS" evaluated at y = 0 equals −ρ < 0, so it
+is infeasible for every ρ > 0 (dV(0) = 0).
+
+The certificate used here (Parrilo's / Tedrake's form, with d = 1):
+
+    maximise ρ   s.t.   F(y) = y² (V(y) − ρ) + λ(y) dV(y)  is SOS,   λ free, deg λ = deg dV − 2.
+
+It is linear in (ρ, λ), so ρ is maximised in one semidefinite program (no bisection).
+Soundness: if dV(y₀) = 0 with y₀ ≠ 0 then F(y₀) = y₀² (V(y₀) − ρ) ≥ 0, so V(y₀) ≥ ρ: no
+nonzero zero of dV lies in {V < ρ}. With dV = y² q(y), q(0) < 0, and {V < ρ} the interval
+|y| < √(ρ/p), continuity gives dV < 0 on {V < ρ} − {0}.
+
+Exactness in one variable. A nonnegative univariate polynomial is SOS, and for every
+ρ < ρ* := p · min{r² : q(r) = 0, r real} the choice λ = c q (c large) makes
+F/y² = V − ρ + c q² > 0, so the SDP optimum is exactly ρ*, the largest level set computable
+directly from the real roots of dV (:func:`exact_level`, numpy). In 1-D that root computation
+is itself the proof (q has no real root in |y| < √(ρ*/p) and q(0) < 0). The interior-point
+solution is not: with a long monomial basis it can overshoot ρ* (measured 1.6 % at multiplier
+degree 10). So the reported level is ``rho = min(rho_sos, ρ*)``; ``rho_sos`` (the SDP value)
+is kept so tests can compare SOS against the roots.
+
+Statuses (never exceptions for a failed program) are the members of
+:class:`~rimless_jax.simulate.status.LevelStatus`, each with its message: ``OPTIMAL``;
+``UNBOUNDED`` (ρ = inf); ``UNVERIFIED`` (``rho`` is then min(ρ_SOS, ρ*) or ρ* alone, certified by
+the roots, never nan); ``OPTIMAL_INACCURATE``; ``UNSTABLE`` (ρ = 0); ``INVALID`` (ρ = nan).
+
+Conditioning. The program is solved in z = y/s with s = √(ρ*/p), so the certified interval is
+|z| ≤ 1 and the monomial Gram basis stays O(1) there (:func:`_solve_scaled_program`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+import numpy.polynomial.polynomial as npoly
+
+from rimless_jax.simulate.status import LevelStatus
+from rimless_jax.sos import Poly, free_poly, monomials, solve, sos_constraint
+
+__all__ = ["LevelSet", "certificate_holds", "exact_level", "roa_level", "trim_trailing"]
+
+_SETTLED = (LevelStatus.OPTIMAL, LevelStatus.UNBOUNDED, LevelStatus.UNSTABLE)
+"""Statuses whose ρ needs no caveat (``LevelSet.ok``)."""
+
+
+@dataclass(frozen=True)
+class LevelSet:
+    """Largest certified level set {p y² < ρ} on one section."""
+
+    rho: float
+    """Certified ρ = min(ρ_SOS, ρ*): ρ* alone when the SDP failed (status ``UNVERIFIED``), inf when
+    unbounded, 0 when unstable, nan only for invalid data."""
+    p: float
+    status: LevelStatus
+    exact_rho: float
+    """ρ* from the real roots of dV (:func:`exact_level`)."""
+    message: str = ""
+    seconds: float = 0.0
+    rho_sos: float = float("nan")
+    """The SDP's own optimum ρ_SOS (may exceed ρ* through solver error; nan if not solved)."""
+
+    @property
+    def half_width(self) -> float:
+        """√(ρ/p): the certified interval is |y| < half_width."""
+        if not (self.rho >= 0) or not (self.p > 0):
+            return float("nan")
+        return math.sqrt(self.rho / self.p) if math.isfinite(self.rho) else float("inf")
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        h = self.half_width
+        return (-h, h)
+
+    @property
+    def ok(self) -> bool:
+        """Is the status ``OPTIMAL``, ``UNBOUNDED`` or ``UNSTABLE`` (a level without caveat)?"""
+        return self.status in _SETTLED
+
+    def within(self, lo: float, hi: float) -> LevelSet:
+        """The largest sub-level set {p y² < ρ'} ⊂ (lo, hi), ρ' = min(ρ, p·min(lo², hi²)).
+
+        The polynomial dV is a model valid on a domain only (the section map is defined
+        where the step walks; the transverse coordinates of eq. 8 need θ̇ < 0). A sound
+        estimate must also lie inside that domain.
+        """
+        if not (self.ok or self.status == LevelStatus.UNVERIFIED):
+            return self
+        cap = self.p * min(lo * lo, hi * hi) if lo < 0 < hi else 0.0
+        if self.rho <= cap:
+            return self
+        return LevelSet(cap, self.p, self.status, self.exact_rho, "capped to the model's domain", self.seconds,
+                        self.rho_sos)
+
+
+def trim_trailing(c: np.ndarray, rel: float = 1e-13) -> np.ndarray:
+    """Drop trailing polynomial coefficients negligible against the largest (they fake huge roots).
+
+    Arguments:
+        c: ascending coefficients.
+        rel: a trailing coefficient is dropped while |c_k| ≤ rel · max |c|.
+
+    Returns:
+        The leading part c[:k] (float64, 1-D).
+    """
+    c = np.asarray(c, dtype=np.float64).reshape(-1)
+    scale = np.max(np.abs(c)) if c.size else 0.0
+    k = len(c)
+    while k > 0 and abs(c[k - 1]) <= rel * scale:
+        k -= 1
+    return c[:k]
+
+
+def _split_dv(dv: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray | None, str]:
+    """dV = y² q(y): return q (ascending) or (None, reason)."""
+    dv = np.asarray(dv, dtype=np.float64).reshape(-1)
+    if not np.all(np.isfinite(dv)):
+        return None, "invalid: dV has non-finite coefficients"
+    dv = trim_trailing(dv)
+    if len(dv) < 3:
+        return None, "invalid: dV must have degree >= 2 (dV = y^2 q(y))"
+    scale = np.max(np.abs(dv))
+    if abs(dv[0]) > tol * scale or abs(dv[1]) > tol * scale:
+        return None, f"invalid: dV(0) = {dv[0]:.3e}, dV'(0) = {dv[1]:.3e} must vanish (recentre on the fixed point)"
+    q = dv[2:]
+    if not q[0] < 0:
+        return None, f"unstable: dV''(0)/2 = {q[0]:.3e} >= 0, V does not decrease near y = 0"
+    return q, ""
+
+
+def exact_level(p: float, dv: np.ndarray) -> tuple[float, LevelStatus]:
+    """The exact largest level ρ* from the real roots of dV (numpy roots).
+
+    Arguments:
+        p: the weight of V = p y².
+        dv: ascending coefficients of dV(y) = y² q(y).
+
+    Returns:
+        (ρ*, status): ρ* = p · min r² over the real roots r of q and ``OPTIMAL``; (inf,
+        ``UNBOUNDED``) without a real root; (0, ``UNSTABLE``) if q(0) ≥ 0; (nan, ``INVALID``) for
+        bad data.
+    """
+    if not (np.isfinite(p) and p > 0):
+        return float("nan"), LevelStatus.INVALID
+    q, why = _split_dv(dv)
+    if q is None:
+        return (0.0, LevelStatus.UNSTABLE) if why.startswith("unstable") else (float("nan"), LevelStatus.INVALID)
+    r = npoly.polyroots(q) if len(q) > 1 else np.zeros(0)
+    real = r[np.abs(r.imag) <= 1e-7 * (1 + np.abs(r.real))].real
+    if real.size == 0:
+        return float("inf"), LevelStatus.UNBOUNDED
+    return float(p * np.min(real**2)), LevelStatus.OPTIMAL
+
+
+def roa_level(p: float, dv: np.ndarray, *, multiplier_degree: int | None = None) -> LevelSet:
+    """Maximise ρ with y²(V − ρ) + λ dV SOS (see the module docstring); never raises.
+
+    ``multiplier_degree`` defaults to min(deg dV − 2, 4), lowered by one if that makes deg F odd
+    (an odd-degree F tends to −∞ on one side and cannot be SOS); when that solve fails (solver
+    error, or a solution that does not pass the a-posteriori check) lower multiplier degrees are
+    tried and the first verified one is returned. The data are normalised (V/p, dV/max|dV|)
+    before the solve; ρ is reported for the original V.
+
+    Arguments:
+        p: the weight of V = p y².
+        dv: ascending coefficients of dV(y).
+        multiplier_degree: deg λ, or None for the default (with the fallback above).
+
+    Returns:
+        The :class:`LevelSet` (a failed program is a status, never an exception).
+    """
+    first = _roa_level(p, dv, multiplier_degree)
+    if first.status in _SETTLED + (LevelStatus.INVALID,) or multiplier_degree is not None:
+        return first
+    m0 = _default_multiplier_degree(len(trim_trailing(dv)) - 1)
+    for m in range(m0 - 1, -1, -1):
+        again = _roa_level(p, dv, m)
+        if again.status in (LevelStatus.OPTIMAL, LevelStatus.UNBOUNDED):
+            return LevelSet(again.rho, again.p, again.status, again.exact_rho,
+                            f"multiplier degree {m} (degree {m0}: {first.status})", again.seconds + first.seconds,
+                            again.rho_sos)
+    return first
+
+
+def _default_multiplier_degree(deg_dv: int) -> int:
+    """min(deg dV − 2, 4), made even-total: deg F = deg λ + deg dV must be even to be SOS."""
+    m = min(deg_dv - 2, 4)
+    return m - 1 if m > 0 and (m + deg_dv) % 2 else m
+
+
+def _root_scale(p: float, dv: np.ndarray, exact: float) -> float:
+    """A length s with the certified interval near |y| ≤ s, used to condition the SDP.
+
+    s = √(ρ*/p) (the smallest real root of q) when it is finite; otherwise the geometric
+    balance (|q_0| / |q_d|)^(1/d) of q's end coefficients, a standard root-size estimate.
+    """
+    if math.isfinite(exact) and exact > 0:
+        return math.sqrt(exact / p)
+    q = trim_trailing(dv)[2:]
+    if len(q) < 2 or q[-1] == 0:
+        return 1.0
+    s = (abs(q[0]) / abs(q[-1])) ** (1.0 / (len(q) - 1))
+    return s if math.isfinite(s) and s > 0 else 1.0
+
+
+def _solve_scaled_program(dv: np.ndarray, s: float, m: int):
+    """The SDP of the module docstring in the scaled variable z = y / s.
+
+    y = s z turns y²(y² − ρ_n) + λ(y) dV(y) into s⁴ [z²(z² − ρ_z) + λ̃(z) dṼ(z)] with
+    ρ_z = ρ_n / s² and dṼ(z) = dV(s z) / max|coef|: the same certificate (SOS is invariant
+    under scaling), but with the certified interval near |z| ≤ 1 the monomials 1, z, …, z^k
+    stay O(1) there and a long Gram basis is well-posed (issue 16: unscaled, deg λ = 8 made
+    Clarabel fail on some CPUs). Returns (solve result, ρ_z or nan, solved F or None).
+    """
+    dz = dv * s ** np.arange(len(dv))
+    dz = dz / np.max(np.abs(dz))
+    z = Poly.variable(0, 1)
+    rho = cp.Variable()
+    lam = free_poly(monomials(1, max(m, 0)))
+    F = (z**2) * (z**2 - rho) + lam * Poly(np.arange(len(dz)).reshape(-1, 1), dz)
+    res = solve(cp.Problem(cp.Maximize(rho), sos_constraint(F).constraints))
+    if res.status != "optimal" or rho.value is None:
+        return res, float("nan"), None
+    return res, float(rho.value), F.value()
+
+
+def _roa_level(p: float, dv: np.ndarray, multiplier_degree: int | None) -> LevelSet:
+    p = float(p)
+    exact, exact_status = exact_level(p, dv)
+    if exact_status in (LevelStatus.INVALID, LevelStatus.UNSTABLE):
+        _, why = _split_dv(dv) if np.isfinite(p) and p > 0 else (None, "invalid: p must be finite and > 0")
+        return LevelSet(0.0 if exact_status == LevelStatus.UNSTABLE else float("nan"), p, exact_status, exact, why)
+    dv = trim_trailing(dv)
+    # deg λ = deg dV − 2 is always enough in exact arithmetic, but a long basis is less well
+    # conditioned even after scaling; 4 reproduces ρ* to 1e-9.
+    m = multiplier_degree if multiplier_degree is not None else _default_multiplier_degree(len(dv) - 1)
+    s = _root_scale(p, dv, exact)
+    res, rho_z, F = _solve_scaled_program(dv, s, m)
+    if res.status == "optimal":
+        rho_sos = rho_z * s * s * p
+        status = LevelStatus.OPTIMAL if res.accurate else LevelStatus.OPTIMAL_INACCURATE
+        msg = res.message if res.accurate else "Clarabel reports the solution as inaccurate"
+        if rho_sos > exact * (1 + 1e-6):
+            status, msg = LevelStatus.UNVERIFIED, f"rho_sos = {rho_sos:.9g} > exact rho* = {exact:.9g}; reporting rho*"
+        elif not certificate_holds(F, rho_z):
+            status, msg = LevelStatus.UNVERIFIED, "the solved F fails the a-posteriori nonnegativity check"
+        return LevelSet(min(rho_sos, exact), p, status, exact, msg, res.seconds, rho_sos)
+    if res.status == "unbounded":
+        # the roots bound ρ: trust them
+        status = LevelStatus.UNBOUNDED if math.isinf(exact) else LevelStatus.UNVERIFIED
+        return LevelSet(exact, p, status, exact, res.message, res.seconds, float("inf"))
+    # The SDP failed (solver error, or infeasible/inaccurate from round-off). In one variable
+    # the real roots of q are themselves the proof (module docstring), so ρ* is still
+    # reported; the status says the SDP did not confirm it.
+    return LevelSet(exact, p, LevelStatus.UNVERIFIED, exact,
+                    f"SDP {res.status} ({res.message or res.solver_status}); rho is the exact real-root "
+                    "level rho*, a proof in one variable, not confirmed by the SDP", res.seconds)
+
+
+def certificate_holds(F: Poly, rho_n: float) -> bool:
+    """A-posteriori check that a solved F is ≥ 0 on ℝ (a diagnostic of the SDP solution).
+
+    F (as solved, untrimmed) must have even degree and a positive leading coefficient (else
+    F → −∞ on a side), then F ≥ −tol at every real critical point (the minima of an even,
+    positive-leading polynomial are among them) and at ±R beyond all of them. tol = 1e-7 × the
+    absolute-value sum of the terms at that point (round-off scale): interior-point solutions
+    meet F = ZᵀQZ only to ~1e-8 and touch 0 at the optimum. The reported ρ never rests on this
+    check alone: it is capped by ρ* from the roots (module docstring).
+
+    Arguments:
+        F: the solved univariate polynomial (numeric coefficients).
+        rho_n: the solved level in F's variable (sets the round-off scale near 0).
+
+    Returns:
+        True if F passes.
+    """
+    c = np.asarray(F.align(np.arange(F.degree + 1).reshape(-1, 1)), dtype=np.float64)
+    nz = np.flatnonzero(c != 0.0)
+    if not nz.size:
+        return True
+    c = c[: nz[-1] + 1]
+    if (len(c) - 1) % 2 or not c[-1] > 0:
+        return False
+    crit = npoly.polyroots(npoly.polyder(c)) if len(c) > 2 else np.zeros(0)
+    crit = crit[np.abs(crit.imag) <= 1e-6 * (1 + np.abs(crit))].real
+    big = 2.0 * (1.0 + (np.max(np.abs(crit)) if crit.size else 1.0))
+    pts = np.concatenate([crit, [-big, big]])
+    vals = npoly.polyval(pts, c)
+    scale = npoly.polyval(np.abs(pts), np.abs(c)) + math.sqrt(max(rho_n, 1e-12)) ** 4
+    return bool(np.all(vals >= -1e-7 * scale))
