@@ -254,7 +254,6 @@ def study(
     ``open_loop``, ``epsilon_roa``, ...). Entries starting with ``_`` hold the raw
     :class:`~rimless_jax.analysis.empirical.EmpiricalROA` objects (not JSON)."""
     from rimless_jax.cli import PHI_PAPER_DEG
-    from rimless_jax.model.params import WheelParams
 
     check_study_sizes(n_sections, n_samples, n_steps)
     for c in controllers:
