@@ -126,16 +126,32 @@ def integrate_swing(system, x0: jax.Array, ctx, to_section: bool, config: Solver
         root_finder=optx.Newton(rtol=config.event_tol, atol=config.event_tol),
         direction=tuple(directions),
     )
+    # Non-finite or absurd (|x| ≥ 1e100) starts are NONFINITE data: integrate a harmless state
+    # instead (double-where), so no NaN reaches diffrax's event root find or its linear solves,
+    # and such a member contributes an exact zero to a batch's gradient.
+    finite_in = jnp.all(jnp.isfinite(x0) & (jnp.abs(x0) < 1e100))
+    benign = jnp.zeros_like(x0).at[0].set(0.5 * alpha).at[i_dot].set(-1.0)
+    x0 = jnp.where(finite_in, x0, benign)
+    # Non-finite dynamics (a NaN gain or reference, an inf parameter) would make the step-size
+    # controller reject every step until max_steps: they are NONFINITE too.
+    finite_in = finite_in & jnp.all(jnp.isfinite(jax.lax.stop_gradient(vf(0.0, x0, (system, ctx)))))
+    term, solver = diffrax.ODETerm(vf), diffrax.Dopri8()
+    controller = diffrax.PIDController(rtol=config.rtol, atol=config.atol)
+    # diffrax's initial step heuristic, outside the differentiated path: its derivative is 0
+    # in exact arithmetic but NaN for fast starts (|θ̇0| ≳ 1e4 rad/s), which poisons a batch.
+    sg = lambda tree: jax.tree_util.tree_map(lambda a: jax.lax.stop_gradient(a) if eqx.is_array(a) else a, tree)
+    dt0, _ = controller.init(term, 0.0, config.t_max, sg(x0), None, sg((system, ctx)), solver.func,
+                             solver.error_order(term))
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(vf),
-        diffrax.Dopri8(),
+        term,
+        solver,
         t0=0.0,
         t1=config.t_max,
-        dt0=None,
+        dt0=jax.lax.stop_gradient(dt0),
         y0=x0,
         args=(system, ctx),
         event=event,
-        stepsize_controller=diffrax.PIDController(rtol=config.rtol, atol=config.atol),
+        stepsize_controller=controller,
         saveat=diffrax.SaveAt(t1=True),
         max_steps=config.max_steps,
         throw=False,
@@ -155,7 +171,9 @@ def integrate_swing(system, x0: jax.Array, ctx, to_section: bool, config: Solver
             ),
         ),
     )
-    status = jnp.where(jnp.all(jnp.isfinite(x_end)), status, Status.NONFINITE).astype(jnp.int32)
+    finite_out = jnp.all(jnp.isfinite(x_end)) & jnp.isfinite(sol.ts[-1])
+    status = jnp.where(finite_in & finite_out, status, Status.NONFINITE).astype(jnp.int32)
     # A failed solve must not hand NaN/inf to the next phase (or to a batch's gradient).
     x_end = jnp.where(jnp.isfinite(x_end), x_end, 0.0)
-    return PhaseResult(x_end=x_end, duration=sol.ts[-1], status=status, near_stall=jnp.asarray(False))
+    duration = jnp.where(jnp.isfinite(sol.ts[-1]), sol.ts[-1], 0.0)
+    return PhaseResult(x_end=x_end, duration=duration, status=status, near_stall=jnp.asarray(False))
