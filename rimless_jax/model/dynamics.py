@@ -18,16 +18,16 @@ and the torso motor acts between wheel and torso with input map B = [−1, 1]ᵀ
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import Configuration, FullState, Matrix2, Point, ReducedState, Scalar
 
 B = jnp.array([-1.0, 1.0])
 """Input map of eq. (1): the motor torque u acts on the torso and reacts on the wheel."""
 
 
-def mass_matrix(q: jax.Array, p: WheelParams) -> jax.Array:
+def mass_matrix(q: Configuration, p: WheelParams) -> Matrix2:
     """M(q) of eq. (1)."""
     th, ph = q[0], q[1]
     m12 = -p.m2 * p.l1 * p.l2 * jnp.cos(th - ph)
@@ -36,20 +36,20 @@ def mass_matrix(q: jax.Array, p: WheelParams) -> jax.Array:
     )
 
 
-def coriolis_matrix(q: jax.Array, qd: jax.Array, p: WheelParams) -> jax.Array:
+def coriolis_matrix(q: Configuration, qd: Configuration, p: WheelParams) -> Matrix2:
     """C(q, q̇) of eq. (1)."""
     s = p.m2 * p.l1 * p.l2 * jnp.sin(q[0] - q[1])
     return s * jnp.array([[0.0, -qd[1]], [qd[0], 0.0]])
 
 
-def gravity_vector(q: jax.Array, p: WheelParams) -> jax.Array:
+def gravity_vector(q: Configuration, p: WheelParams) -> Configuration:
     """G(q) of eq. (1)."""
     return p.g * jnp.array(
         [-p.m_total * p.l1 * jnp.sin(q[0] - p.slope), p.m2 * p.l2 * jnp.sin(q[1] - p.slope)]
     )
 
 
-def full_dynamics(x: jax.Array, u: jax.Array | float, p: WheelParams) -> jax.Array:
+def full_dynamics(x: FullState, u: Scalar, p: WheelParams) -> FullState:
     """ẋ = f(x, u) for x = (θ, φ, θ̇, φ̇): eq. (1) solved for q̈ = M⁻¹(Bu − Cq̇ − G)."""
     q, qd = x[:2], x[2:]
     rhs = B * u - coriolis_matrix(q, qd, p) @ qd - gravity_vector(q, p)
@@ -60,19 +60,19 @@ def full_dynamics(x: jax.Array, u: jax.Array | float, p: WheelParams) -> jax.Arr
     return jnp.concatenate([qd, qdd])
 
 
-def reduced_mass(theta, phi, p: WheelParams):
+def reduced_mass(theta: Scalar, phi: Scalar, p: WheelParams) -> Scalar:
     """m̃(q) = I1 + m_t l1² − m2 l1 l2 cos(θ−φ) of eq. (2)."""
     return p.I1 + p.m_total * p.l1**2 - p.m2 * p.l1 * p.l2 * jnp.cos(theta - phi)
 
 
-def reduced_gravity(theta, phi, p: WheelParams):
+def reduced_gravity(theta: Scalar, phi: Scalar, p: WheelParams) -> Scalar:
     """g̃(q) = −m_t g l1 sin(θ−γ) + m2 g l2 sin(φ−γ) of eq. (2)."""
     return -p.m_total * p.g * p.l1 * jnp.sin(theta - p.slope) + p.m2 * p.g * p.l2 * jnp.sin(
         phi - p.slope
     )
 
 
-def reduced_dynamics(x: jax.Array, phi, p: WheelParams) -> jax.Array:
+def reduced_dynamics(x: ReducedState, phi: Scalar, p: WheelParams) -> ReducedState:
     """ẋ for the reduced state x = (θ, θ̇) with the torso angle φ as input, eq. (2).
 
     m̃ θ̈ + c̃ θ̇ + g̃ = 0 with c̃ = m2 l1 l2 sin(θ−φ) θ̇. It is the sum of the two rows of
@@ -85,7 +85,7 @@ def reduced_dynamics(x: jax.Array, phi, p: WheelParams) -> jax.Array:
     return jnp.array([thd, thdd])
 
 
-def holding_torque(x: jax.Array, phi, p: WheelParams):
+def holding_torque(x: ReducedState, phi: Scalar, p: WheelParams) -> Scalar:
     """Motor torque u that keeps φ constant on the reduced model (second row of eq. 1).
 
     With φ̇ = φ̈ = 0: u = M21 θ̈ + C21 θ̇ + G2. The motor's mechanical power is
@@ -98,29 +98,29 @@ def holding_torque(x: jax.Array, phi, p: WheelParams):
     return m21 * thdd + c21 * thd + p.m2 * p.g * p.l2 * jnp.sin(phi - p.slope)
 
 
-def lagrangian(q: jax.Array, qd: jax.Array, p: WheelParams):
+def lagrangian(q: Configuration, qd: Configuration, p: WheelParams) -> Scalar:
     """The Lagrangian L = K − P of §2.1 (paper's closed form)."""
     return kinetic_energy(q, qd, p) - potential_energy(q, p)
 
 
-def kinetic_energy(q: jax.Array, qd: jax.Array, p: WheelParams):
+def kinetic_energy(q: Configuration, qd: Configuration, p: WheelParams) -> Scalar:
     """K = ½ q̇ᵀ M(q) q̇."""
     return 0.5 * qd @ mass_matrix(q, p) @ qd
 
 
-def potential_energy(q: jax.Array, p: WheelParams):
+def potential_energy(q: Configuration, p: WheelParams) -> Scalar:
     """P = m_t g l1 cos(θ−γ) − m2 g l2 cos(φ−γ) (hip and torso heights above the foot)."""
     return p.g * (
         p.m_total * p.l1 * jnp.cos(q[0] - p.slope) - p.m2 * p.l2 * jnp.cos(q[1] - p.slope)
     )
 
 
-def total_energy(x: jax.Array, p: WheelParams):
+def total_energy(x: FullState, p: WheelParams) -> Scalar:
     """Mechanical energy K + P of the full state x = (θ, φ, θ̇, φ̇)."""
     return kinetic_energy(x[:2], x[2:], p) + potential_energy(x[:2], p)
 
 
-def reduced_first_integral_potential(theta, phi, p: WheelParams):
+def reduced_first_integral_potential(theta: Scalar, phi: Scalar, p: WheelParams) -> Scalar:
     """W(θ) = ∫ m̃ g̃ dθ in closed form, for constant φ.
 
     With the angular momentum-like variable π = m̃ θ̇, eq. (2) reads dπ/dt = −g̃ because
@@ -147,11 +147,11 @@ def reduced_first_integral_potential(theta, phi, p: WheelParams):
     )
 
 
-def hip_position(theta, p: WheelParams) -> jax.Array:
+def hip_position(theta: Scalar, p: WheelParams) -> Point:
     """Hip position relative to the stance foot, terrain frame (x down-slope)."""
     return p.l1 * jnp.array([-jnp.sin(theta), jnp.cos(theta)])
 
 
-def torso_position(theta, phi, p: WheelParams) -> jax.Array:
+def torso_position(theta: Scalar, phi: Scalar, p: WheelParams) -> Point:
     """Torso point-mass position relative to the stance foot, terrain frame."""
     return hip_position(theta, p) + p.l2 * jnp.array([jnp.sin(phi), -jnp.cos(phi)])

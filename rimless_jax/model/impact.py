@@ -8,10 +8,10 @@ conserved through the impulsive ground reaction.
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import FullState, Matrix2, ReducedState, Scalar
 
 
 def _xi_den(phi, p: WheelParams):
@@ -25,7 +25,7 @@ def _xi_den(phi, p: WheelParams):
     )
 
 
-def xi1(phi, p: WheelParams):
+def xi1(phi: Scalar, p: WheelParams) -> Scalar:
     """ξ1(φ) of eq. (3): θ̇⁺ = ξ1 θ̇⁻ (full model)."""
     a = p.alpha
     num = (
@@ -38,7 +38,7 @@ def xi1(phi, p: WheelParams):
     return num / _xi_den(phi, p)
 
 
-def xi2(phi, p: WheelParams):
+def xi2(phi: Scalar, p: WheelParams) -> Scalar:
     """ξ2(φ) of eq. (3): φ̇⁺ = φ̇⁻ + ξ2 θ̇⁻ (full model)."""
     a = p.alpha
     num = (
@@ -53,18 +53,18 @@ def xi2(phi, p: WheelParams):
     return num / _xi_den(phi, p)
 
 
-def velocity_impact_matrix(phi, p: WheelParams) -> jax.Array:
+def velocity_impact_matrix(phi: Scalar, p: WheelParams) -> Matrix2:
     """Ξ_v(φ) = [[ξ1, 0], [ξ2, 1]] of eq. (3)."""
     return jnp.array([[xi1(phi, p), 0.0], [xi2(phi, p), 1.0]])
 
 
-def impact_map(x: jax.Array, p: WheelParams) -> jax.Array:
+def impact_map(x: FullState, p: WheelParams) -> FullState:
     """Full-model impact Δ(x) = Ξ(q) x, eq. (3), x = (θ, φ, θ̇, φ̇) with θ = −α."""
     v = velocity_impact_matrix(x[1], p) @ x[2:]
     return jnp.array([-x[0], x[1], v[0], v[1]])
 
 
-def xi_reduced(phi, p: WheelParams):
+def xi_reduced(phi: Scalar, p: WheelParams) -> Scalar:
     """ξ_r(φ) of eq. (4b): θ̇⁺ = ξ_r θ̇⁻ with the torso locked (φ̇ ≡ 0).
 
     Conservation of angular momentum about the new foot alone. Keeping φ̇ = 0 through the
@@ -77,11 +77,11 @@ def xi_reduced(phi, p: WheelParams):
     return num / den
 
 
-def reduced_impact_map(x: jax.Array, phi, p: WheelParams) -> jax.Array:
+def reduced_impact_map(x: ReducedState, phi: Scalar, p: WheelParams) -> ReducedState:
     """Reduced impact (θ, θ̇) ↦ (−θ, ξ_r(φ) θ̇), eq. (4a)."""
     return jnp.array([-x[0], xi_reduced(phi, p) * x[1]])
 
 
-def impact_objective(phi, p: WheelParams):
+def impact_objective(phi: Scalar, p: WheelParams) -> Scalar:
     """‖I − Ξ_v(φ)‖²_F = (1 − ξ1)² + ξ2², the energy-loss proxy of eq. (13)."""
     return (1.0 - xi1(phi, p)) ** 2 + xi2(phi, p) ** 2

@@ -7,13 +7,12 @@ array leaf of ``system`` (model parameters, policy parameters).
 
 from __future__ import annotations
 
-import jax
-
 from rimless_jax.simulate.rollout import StepResult, hybrid_step
 from rimless_jax.simulate.swing import SolverConfig
+from rimless_jax.model.types import SectionState
 
 
-def poincare_map(system, y: jax.Array, config: SolverConfig = SolverConfig()) -> tuple[jax.Array, StepResult]:
+def poincare_map(system, y: SectionState, config: SolverConfig = SolverConfig()) -> tuple[SectionState, StepResult]:
     """P(y): one hybrid step from the section state ``y``; returns (P(y), the step record).
 
     Check ``step.status`` (``Status.WALKING`` = 0) before trusting P(y).

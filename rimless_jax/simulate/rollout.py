@@ -18,17 +18,18 @@ import jax.numpy as jnp
 from rimless_jax.simulate.status import Status, first_failure
 from rimless_jax.simulate.swing import PhaseResult, SolverConfig, integrate_swing
 from rimless_jax.simulate.theta import integrate_swing_theta
+from rimless_jax.model.types import State, StatusCode
 
 
 class StepResult(eqx.Module):
     """One hybrid step (arrays gain a leading axis under vmap / in a rollout)."""
 
-    x_start: jax.Array
-    x_pre: jax.Array
+    x_start: State
+    x_pre: State
     """State just before impact (θ = −α)."""
-    x_post: jax.Array
+    x_post: State
     """State just after impact (θ = +α)."""
-    x_end: jax.Array
+    x_end: State
     """State at the next section crossing θ = 0."""
     t_impact: jax.Array
     """Time from the step's start to heel-strike [s]."""
@@ -36,13 +37,14 @@ class StepResult(eqx.Module):
     """Time from the step's start to the section [s] (the step period on a cycle)."""
     energy_lost: jax.Array
     """Kinetic energy lost in the impact, K(x⁻) − K(x⁺) [J]."""
-    status: jax.Array
+    status: StatusCode
+    """Int32 :class:`Status` of the step (the first failing phase's)."""
     near_stall: jax.Array
     """θ engine: a phase came close to stalling, so the times (and the full model's φ, φ̇) are
     less accurate than usual (``simulate.theta``); False for the time engine."""
 
 
-def integrate_phase(system, x0: jax.Array, ctx, to_section: bool, config: SolverConfig) -> PhaseResult:
+def integrate_phase(system, x0: State, ctx, to_section: bool, config: SolverConfig) -> PhaseResult:
     """One swing phase with the engine ``config.engine`` selects (see :class:`SolverConfig`).
 
     The θ engine (default) reports a phase outside its domain as ROLLBACK and flags a
@@ -96,7 +98,7 @@ def _theta_phases(system, x0, ctx, config):
     return a, starts[1], b
 
 
-def hybrid_step(system, x0: jax.Array, config: SolverConfig = SolverConfig()) -> StepResult:
+def hybrid_step(system, x0: State, config: SolverConfig = SolverConfig()) -> StepResult:
     """Run one hybrid step of ``system`` from ``x0`` (any state with θ in [−α, α]).
 
     Every field of the record is finite, also for a failed or non-finite start.
@@ -135,7 +137,7 @@ class Rollout(eqx.Module):
     """Number of steps completed without failure."""
 
 
-def rollout(system, x0: jax.Array, n_steps: int, config: SolverConfig = SolverConfig()) -> Rollout:
+def rollout(system, x0: State, n_steps: int, config: SolverConfig = SolverConfig()) -> Rollout:
     """Simulate ``n_steps`` hybrid steps from ``x0`` with ``lax.scan``.
 
     Compiled once per system structure and ``n_steps`` (``eqx.filter_jit``; ``n_steps`` is

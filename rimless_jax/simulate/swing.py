@@ -23,6 +23,7 @@ import optimistix as optx
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.simulate.status import Status
+from rimless_jax.model.types import State, StatusCode
 
 
 class SolverConfig(eqx.Module):
@@ -79,11 +80,13 @@ class SolverConfig(eqx.Module):
 
 
 class PhaseResult(eqx.Module):
-    x_end: jax.Array
+    """One swing phase's end: state, duration, status (either engine)."""
+
+    x_end: State
     """State at the terminating event (or at t_max / the last step on failure)."""
     duration: jax.Array
     """Time from the start of the phase to its end [s]."""
-    status: jax.Array
+    status: StatusCode
     """int32 :class:`Status`."""
     near_stall: jax.Array = False
     """θ engine: E = θ̇² fell below ``NEAR_STALL`` × its largest value in the phase, where the
@@ -95,7 +98,7 @@ def _theta(x):
     return x[0]
 
 
-def integrate_swing(system, x0: jax.Array, ctx, to_section: bool, config: SolverConfig) -> PhaseResult:
+def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConfig) -> PhaseResult:
     """Integrate one swing phase of ``system`` from ``x0`` until its first event.
 
     Args:

@@ -17,6 +17,7 @@ from rimless_jax.model.impact import impact_map, reduced_impact_map
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
 from rimless_jax.simulate.policies import ConstantTorso, TorquePolicy, TorsoAnglePolicy
+from rimless_jax.model.types import Scalar
 
 
 class ReducedSystem(eqx.Module):
@@ -92,7 +93,7 @@ class FullSystem(eqx.Module):
         return kinetic_energy(x[:2], x[2:], self.params)
 
 
-def reduced_system(phi, params: WheelParams = WheelParams()) -> ReducedSystem:
+def reduced_system(phi: Scalar, params: WheelParams = WheelParams()) -> ReducedSystem:
     """The reduced system at constant torso angle φ (Table 1 parameters by default)."""
     return ReducedSystem(params, ConstantTorso(phi))
 

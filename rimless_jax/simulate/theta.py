@@ -48,6 +48,7 @@ import numpy as np
 
 from rimless_jax.simulate.status import Status
 from rimless_jax.simulate.swing import PhaseResult
+from rimless_jax.model.types import Scalar, State
 
 _TABLEAU = diffrax.Dopri8.tableau
 _C = tuple(float(c) for c in np.asarray(_TABLEAU.c))
@@ -148,7 +149,7 @@ def _hermite_min(e0, e1, d0, d1):
     return vals[j], jnp.where(valid[j], roots[j], 0.5)
 
 
-def integrate_swing_theta(system, x0: jax.Array, ctx, goal, config) -> PhaseResult:
+def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> PhaseResult:
     """Integrate one swing phase of ``system`` from ``x0`` to the wheel angle ``goal``, in θ.
 
     Arguments:
