@@ -33,7 +33,7 @@ def dt_small(p):
     """A local fit: θ̇* ± 0.05 rad/s, φ0 ± 0.02 rad (the linear model should be the tangent)."""
     thd = float(exact_limit_cycle(PHI0, p).theta_dot)
     return design_dt(p, PHI0, theta_dot_range=(thd - 0.05, thd + 0.05), phi_range=(PHI0 - 0.02, PHI0 + 0.02),
-                     n_samples=400, n_check=0, linearisation="closed_form")
+                     n_samples=400, n_check=0)
 
 
 @pytest.fixture(scope="module")

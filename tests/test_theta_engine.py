@@ -122,7 +122,7 @@ def designs():
     p = WheelParams()
     thd = float(exact_limit_cycle(PHI0, p).theta_dot)
     dt = design_dt(p, PHI0, theta_dot_range=(thd - 0.05, thd + 0.05), phi_range=(PHI0 - 0.02, PHI0 + 0.02),
-                   n_samples=400, n_check=0, linearisation="closed_form")
+                   n_samples=400, n_check=0)
     return p, dt, design_ct(p, PHI0)
 
 

@@ -30,7 +30,6 @@ from rimless_jax.control.nominal import nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.torso_range import clip_phi
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
-from rimless_jax.poincare.exact import exact_poincare_map
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import TorsoAnglePolicy
 from rimless_jax.simulate.swing import SolverConfig
@@ -153,26 +152,18 @@ def _integrated_batch(thd, phi, params, config):
     return jax.vmap(lambda v, ph: poincare_map(reduced_system(ph, params), v, config)[0])(thd, phi)
 
 
-@eqx.filter_jit
-def _exact_map_and_grad(thd, phi, params):
-    f = lambda v, ph: exact_poincare_map(v, ph, params).theta_dot_next
-    return f(thd, phi), *jax.grad(f, argnums=(0, 1))(thd, phi), exact_poincare_map(thd, phi, params).status
+def exact_linearisation(params: WheelParams, phi0: float, theta_dot_star: float,
+                        config: SolverConfig = SolverConfig()) -> tuple[float, float, float]:
+    """(P(θ̇*), ∂P/∂θ̇, ∂P/∂φ) of the integrated section map at (θ̇*, φ0), by autodiff (eq. 7's
+    A and B of the true map, not of a fit).
 
+    The map is ``poincare_map`` under ``config`` (the θ engine by default: equal to the
+    closed-form constant-φ map to ~1e-15, and compiled in about a second).
 
-def exact_linearisation(params: WheelParams, phi0: float, theta_dot_star: float, config=SolverConfig(),
-                        method: str = "integrated"):
-    """(P(θ̇*), ∂P/∂θ̇, ∂P/∂φ) at (θ̇*, φ0) by reverse-mode autodiff.
-
-    ``method="integrated"`` differentiates the diffrax map (``poincare_map``; ~25 s to
-    compile); ``"closed_form"`` the closed-form constant-φ map (``exact_poincare_map``),
-    which is the same function up to the integrator's ~1e-10 error.
+    Raises:
+        RimlessError: the step from θ̇* does not walk.
     """
-    if method not in ("integrated", "closed_form"):
-        raise RimlessError(f"linearisation method must be 'integrated' or 'closed_form', got {method!r}")
-    fn = _map_and_grad if method == "integrated" else (lambda t, ph, pa, c: _exact_map_and_grad(t, ph, pa))
-    y1, gA, gB, status = fn(
-        jnp.asarray(theta_dot_star), jnp.asarray(phi0), params, config
-    )
+    y1, gA, gB, status = _map_and_grad(jnp.asarray(theta_dot_star), jnp.asarray(phi0), params, config)
     if int(status) != 0:
         raise RimlessError("the nominal gait's step does not walk on the integrated model")
     return float(y1), float(gA), float(gB)
@@ -189,16 +180,15 @@ def design_dt(
     n_samples: int = 4000,
     seed: int = 0,
     n_check: int = 8,
-    linearisation: str = "integrated",
     config: SolverConfig = SolverConfig(),
 ) -> DTDesign:
     """Algorithm 1, DT branch: fit eq. (6) (degrees 1 and 2), DLQR on eq. (7).
 
     ``phi_range`` defaults to the paper's (γ, π/2 + γ). Fit samples use the closed-form
     map (exact at constant φ); ``n_check`` of them are re-run on the integrated map and
-    the largest disagreement is stored in ``integrated_vs_exact``. ``linearisation``
-    picks the map that (A_true, B_true) are differentiated through (see
-    ``exact_linearisation``). RimlessError unless both the fit's closed-loop multiplier
+    the largest disagreement is stored in ``integrated_vs_exact``. (A_true, B_true) are
+    the derivatives of the integrated map under ``config`` (``exact_linearisation``).
+    RimlessError unless both the fit's closed-loop multiplier
     A + B K and the true one A_true + B_true K are < 1 in magnitude.
     """
     phi0 = resolve_phi0(params, phi0)
@@ -211,7 +201,7 @@ def design_dt(
     fit2 = fit_poincare_map(thd, phi, nxt, status, 2, thd_star, phi0)
     A, B = fit1.coefficient(1, 0), fit1.coefficient(0, 1)
     K, p = dlqr_scalar(A, B, Q, R)
-    _, A_true, B_true = exact_linearisation(params, phi0, thd_star, config, linearisation)
+    _, A_true, B_true = exact_linearisation(params, phi0, thd_star, config)
     check_true_closed_loop(A, B, A_true, B_true, K)
     err = float("nan")
     if n_check > 0:

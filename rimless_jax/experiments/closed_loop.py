@@ -42,7 +42,7 @@ def run(out_dir, quick: bool = False) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     p = WheelParams()
     phi0 = math.radians(PHI0_DEG)
-    dt = design_dt(p, phi0, n_samples=4000, n_check=0, linearisation="closed_form")
+    dt = design_dt(p, phi0, n_samples=4000, n_check=0)
     ct = design_ct(p, phi0)
     thd_star = float(dt.theta_dot_star)
     x0 = paper_initial_state(p)

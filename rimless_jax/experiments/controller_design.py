@@ -40,8 +40,7 @@ def run(out_dir, quick: bool = False) -> dict:
     p = WheelParams()
     phi0 = math.radians(PHI0_DEG)
     n = 2000 if quick else 8000
-    dt = design_dt(p, phi0, n_samples=n, n_check=0 if quick else 16,
-                   linearisation="closed_form" if quick else "integrated")
+    dt = design_dt(p, phi0, n_samples=n, n_check=0 if quick else 16)
     thd = float(dt.theta_dot_star)
     # range dependence: boxes around the fixed point, shrinking to the paper's full box
     pa = p
