@@ -1,19 +1,28 @@
 """rimless_jax: a differentiable simulator and optimiser for the torso-actuated rimless wheel.
 
 Importing the package switches JAX to float64 (``jax_enable_x64``) before any array is
-made: every number in this package is double precision.
+made: every number in this package is double precision. It does so without importing JAX
+(which would cost a second on every ``rimless-jax --help``): when JAX is not imported yet,
+``JAX_ENABLE_X64=1`` is put in the environment, which JAX reads when it is imported (child
+processes inherit it); when JAX is already imported, its config is updated directly.
 
 Layering (dependencies point down only)::
 
-    model      parameters, equations of motion (eq. 1, 2), impact maps (eq. 3, 4)
-    simulate   event-aware hybrid integration with diffrax, n-step rollouts
-    poincare   Poincaré maps (numerical and exact), limit cycles, walking boundary
-    cli        command line
+    cli          command line
+    experiments  the seeds' figures and tables (``rimless-jax reproduce``)
+    plotting     plots and animations of simulation results
+    design, analysis, control, gait, poincare, simulate
+    model        parameters, equations of motion (eq. 1, 2), impact maps (eq. 3, 4), the
+                 seeds' numbers (``model.paper``)
 """
 
-import jax
+import os
+import sys
 
-jax.config.update("jax_enable_x64", True)
+if "jax" in sys.modules:
+    sys.modules["jax"].config.update("jax_enable_x64", True)
+else:
+    os.environ["JAX_ENABLE_X64"] = "1"
 
 from rimless_jax.errors import RimlessError  # noqa: E402
 

@@ -2,8 +2,11 @@
 
 import json
 import math
+import os
 import subprocess
 import sys
+
+import pytest
 
 from rimless_jax.cli import main
 from rimless_jax.poincare import exact_limit_cycle
@@ -43,3 +46,23 @@ def test_entry_point_exits_nonzero_without_traceback():
     )
     assert r.returncode == 2
     assert "m1 must be > 0" in r.stderr and "Traceback" not in r.stderr
+
+
+def _fresh_python(code: str) -> str:
+    env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    return r.stdout.strip()
+
+
+def test_building_the_parser_does_not_import_jax():
+    # `rimless-jax --help` answers without loading the numerics (each command imports them in run)
+    code = "import sys; from rimless_jax.cli import build_parser; build_parser(); print('jax' in sys.modules)"
+    assert _fresh_python(code) == "False"
+
+
+@pytest.mark.parametrize("first", ["jax", "rimless_jax"])
+def test_float64_holds_whichever_is_imported_first(first):
+    second = "rimless_jax" if first == "jax" else "jax"
+    code = (f"import {first}; import {second}; import jax.numpy as jnp; "
+            "print(jnp.zeros(()).dtype, (jnp.ones(3) / 3).dtype)")
+    assert _fresh_python(code) == "float64 float64"

@@ -11,7 +11,7 @@ import pytest
 import rimless_jax  # noqa: F401
 from rimless_jax.design import cot_optimal_torso_angle, design_mechanism, projected_gradient_box
 from rimless_jax.design import mechanism as M
-from rimless_jax.design.gait_opt import _cot_objective, _grid, _speed, value_and_grad_at
+from rimless_jax.design.gait_opt import _cot_objective, _speed, cot_speed_grid, value_and_grad_at
 from rimless_jax.errors import RimlessError
 from rimless_jax.gait import cycle_energetics
 from rimless_jax.gait import STALL_MARGIN_RAD, impact_optimal_torso_angle
@@ -45,7 +45,7 @@ def test_cot_optimal_phi_level_ground_is_the_stall_boundary():
     assert r.active == "stall boundary" and r.projected_gradient == 0.0
     _, g = _grad_x(_cot_objective, r.phi, p)
     assert g[0] > 0  # multiplier of the active lower bound is positive
-    cot = np.asarray(_grid(jnp.linspace(r.lower, r.upper, 257), p)[0])  # the optimiser's grid shape
+    cot = np.asarray(cot_speed_grid(jnp.linspace(r.lower, r.upper, 257), p)[0])  # the optimiser's grid shape
     assert np.all(cot >= r.cost_of_transport - 1e-14) and np.all(np.diff(cot) > 0)
     assert r.cost_of_transport < r.cost_of_transport_at_phi_star  # eq. (13)'s φ* is not CoT-optimal
 

@@ -26,7 +26,7 @@ from rimless_jax.manipulator import (
     table_3_3,
     verify_certificate,
 )
-from rimless_jax.manipulator import cli
+from rimless_jax.cli import manipulator as cli
 from rimless_jax.manipulator.kinematics import manipulability_numeric
 
 

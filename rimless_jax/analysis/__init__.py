@@ -5,5 +5,4 @@ Modules::
     batch      sharded (jax.sharding Mesh + shard_map), chunked batch evaluation
     empirical  empirical ROA: sample grids, batched bisection of the boundary, 2-D maps
     sos_roa    SOS ROA programs (DT and CT) and the exact univariate level-set check
-    cli        the ``roa`` subcommand
 """

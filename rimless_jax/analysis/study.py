@@ -4,9 +4,9 @@ Result (``public(study(...))``, JSON-able): for each controller key ``dt`` and `
 ``empirical`` (one ``[lo, hi]`` interval of y = θ̇ − θ̇*(θ) per section, rad/s; ``null`` for
 an unbounded or failed end), ``sos_status``, ``conservativeness``, ``sound``, and
 diagnostics; top level ``epsilon_roa`` (CT minus DT upper SOS bound at θ = 0, rad/s; null
-unless both controllers ran) beside ``paper_epsilon_roa`` = 1.038.
+unless both controllers ran) beside ``paper_epsilon_roa`` (:data:`~rimless_jax.model.paper.EPSILON_ROA`).
 
-Reduced-model study (φ0 = 18.26° by default, the paper's):
+Reduced-model study (φ0 = the paper's :data:`~rimless_jax.model.paper.PHI0` by default):
 
 * DT: section θ = 0. SOS from the paper's degree-2 fit of the map (``sos``) and from the
   degree-``dt_degree`` Taylor expansion of the exact closed-loop map (``sos_taylor``); the
@@ -31,12 +31,18 @@ import warnings
 import jax.numpy as jnp
 import numpy as np
 
+from rimless_jax.analysis.empirical import ClosedFormEngine, IntegratedEngine, empirical_roa, soundness
+from rimless_jax.analysis.sos_roa import OpenLoopCT, ct_roa, ct_tube, dt_exact_map, dt_roa, taylor_coefficients
+from rimless_jax.control import CTTorso, DTTorso, design_ct, design_dt
+from rimless_jax.control.pfl import PFLTorque
 from rimless_jax.errors import RimlessError
+from rimless_jax.model import paper
+from rimless_jax.model.params import WheelParams
+from rimless_jax.poincare.exact import exact_limit_cycle
+from rimless_jax.simulate.policies import ConstantTorso
+from rimless_jax.simulate.systems import FullSystem, ReducedSystem
 
-__all__ = ["PAPER_EPSILON_ROA", "clean", "public", "study"]
-
-PAPER_EPSILON_ROA = 1.038
-"""ε_ROA of paper Fig. 4 / thesis Fig. 4.4 [rad/s]."""
+__all__ = ["check_study_sizes", "clean", "public", "study"]
 
 
 def _interval_list(a) -> list:
@@ -53,7 +59,17 @@ def _y_grid(n: int, y_range: tuple[float, float]) -> np.ndarray:
     return np.linspace(y_range[0], y_range[1], n)
 
 
-def _check(n_sections: int, n_samples: int, n_steps: int) -> None:
+def check_study_sizes(n_sections: int, n_samples: int, n_steps: int) -> None:
+    """Refuse grid sizes :func:`study` cannot use (named by their ``rimless-jax roa`` flags).
+
+    Arguments:
+        n_sections: CT sections in [−α, α] (≥ 1).
+        n_samples: grid points of y per section (≥ 3).
+        n_steps: steps per closed-loop run (≥ 2).
+
+    Raises:
+        RimlessError: a size below its minimum.
+    """
     if int(n_sections) < 1:
         raise RimlessError(f"--sections must be >= 1, got {n_sections}")
     if int(n_samples) < 3:
@@ -63,10 +79,6 @@ def _check(n_sections: int, n_samples: int, n_steps: int) -> None:
 
 
 def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_kw):
-    from rimless_jax.analysis.empirical import ClosedFormEngine, empirical_roa, soundness
-    from rimless_jax.analysis.sos_roa import OpenLoopCT, dt_exact_map, dt_roa, taylor_coefficients
-    from rimless_jax.control import DTTorso, design_dt
-
     design = design_dt(params, phi0, n_check=0)
     p = float(design.p)
     fit = dt_roa(p, design.closed_loop_polynomial(design.fit2), source="degree-2 fit (paper)")
@@ -118,11 +130,6 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
 
 
 def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree, batch_kw):
-    from rimless_jax.analysis.empirical import IntegratedEngine, empirical_roa, soundness
-    from rimless_jax.analysis.sos_roa import ct_roa, ct_tube
-    from rimless_jax.control import CTTorso, design_ct
-    from rimless_jax.simulate.systems import ReducedSystem
-
     design = design_ct(params, phi0)
     fam = ct_roa(design, thetas, degree=ct_degree)
     tube = ct_tube(design, fam)
@@ -179,11 +186,6 @@ def _full_part(out, y, *, n_steps, n_bisect, conv_tol, batch_kw, dphi=(0.0, 0.05
     Start: (θ, φ, θ̇, φ̇) = (0, φ0 + δφ, θ̇*(0) + y, 0); recovered = walks all steps and settles
     on its own cycle (|θ̇_N − θ̇_{N−1}| ≤ conv_tol; the full loop's cycle differs, §4.3).
     """
-    from rimless_jax.analysis.empirical import IntegratedEngine, empirical_roa
-    from rimless_jax.control import CTTorso, DTTorso
-    from rimless_jax.control.pfl import PFLTorque
-    from rimless_jax.simulate.systems import FullSystem
-
     res = {}
     for key, make in (("dt", DTTorso), ("ct", CTTorso)):
         if key not in out:
@@ -202,12 +204,6 @@ def _full_part(out, y, *, n_steps, n_bisect, conv_tol, batch_kw, dphi=(0.0, 0.05
 
 
 def _open_loop_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, batch_kw):
-    from rimless_jax.analysis.empirical import ClosedFormEngine, empirical_roa
-    from rimless_jax.analysis.sos_roa import OpenLoopCT
-    from rimless_jax.poincare.exact import exact_limit_cycle
-    from rimless_jax.simulate.policies import ConstantTorso
-
-
     phi = jnp.asarray(phi0, jnp.float64)
     ts = exact_limit_cycle(phi, params).theta_dot
     ref = OpenLoopCT(params, phi, ts)
@@ -219,7 +215,7 @@ def _open_loop_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, bat
 
 
 def study(
-    params=None,
+    params: WheelParams,
     phi0: float | None = None,
     *,
     controllers: tuple[str, ...] = ("dt", "ct"),
@@ -238,21 +234,18 @@ def study(
     """Run the SOS and empirical ROA analyses; returns a dict (keys ``dt``, ``ct``,
     ``open_loop``, ``epsilon_roa``, ...). Entries starting with ``_`` hold the raw
     :class:`~rimless_jax.analysis.empirical.EmpiricalROA` objects (not JSON)."""
-    from rimless_jax.cli import PHI_PAPER_DEG
-    from rimless_jax.model.params import WheelParams
-
-    _check(n_sections, n_samples, n_steps)
+    check_study_sizes(n_sections, n_samples, n_steps)
     for c in controllers:
         if c not in ("dt", "ct"):
             raise RimlessError(f"unknown controller {c!r}: use dt, ct or both")
-    phi0 = float(phi0) if phi0 is not None else math.radians(PHI_PAPER_DEG)
+    phi0 = float(phi0) if phi0 is not None else paper.PHI0
     thetas = _sections(int(n_sections), float(params.alpha))
     y = _y_grid(int(n_samples), y_range)
     kw = dict(n_steps=int(n_steps), n_bisect=int(n_bisect), conv_tol=conv_tol,
               batch_kw=dict(progress=progress))
     t0 = time.perf_counter()
     out: dict = {"phi0": phi0, "slope": float(params.slope), "n_steps": int(n_steps),
-                 "y_grid": [float(y[0]), float(y[-1]), len(y)], "paper_epsilon_roa": PAPER_EPSILON_ROA}
+                 "y_grid": [float(y[0]), float(y[-1]), len(y)], "paper_epsilon_roa": paper.EPSILON_ROA}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         if "dt" in controllers:

@@ -1,6 +1,7 @@
 """Control layer: the DT and CT controllers of paper §3.1–3.3 (Algorithm 1) and their
 full-model implementation by partial feedback linearisation (eq. 11)."""
 
+from rimless_jax.control._common import nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.ct import CTDesign, CTTorso, design_ct
 from rimless_jax.control.dt import DTDesign, DTTorso, design_dt, dlqr_scalar, exact_linearisation
 from rimless_jax.control.fit import PoincareFit, fit_poincare_map, monomial_exponents, sample_section
@@ -8,6 +9,6 @@ from rimless_jax.control.transverse import nominal_theta_dot, transverse_ab, tra
 
 __all__ = [
     "CTDesign", "CTTorso", "DTDesign", "DTTorso", "PoincareFit", "design_ct", "design_dt", "dlqr_scalar",
-    "exact_linearisation", "fit_poincare_map", "monomial_exponents", "nominal_theta_dot", "sample_section",
-    "transverse_ab", "transverse_field",
+    "exact_linearisation", "fit_poincare_map", "monomial_exponents", "nominal_theta_dot", "nominal_theta_dot0",
+    "resolve_phi0", "sample_section", "transverse_ab", "transverse_field",
 ]

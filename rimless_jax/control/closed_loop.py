@@ -16,7 +16,6 @@ y = (φ, θ̇, φ̇) at θ = 0, found by Newton (``poincare.find_limit_cycle``).
 
 from __future__ import annotations
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -25,6 +24,7 @@ import numpy as np
 from rimless_jax.control._common import PHI_EPS
 from rimless_jax.control.pfl import PFLTorque
 from rimless_jax.errors import RimlessError
+from rimless_jax.model import paper
 from rimless_jax.model.dynamics import total_energy
 from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle
@@ -40,10 +40,12 @@ three steps [rad, rad/s]."""
 
 
 def paper_initial_state(params: WheelParams) -> jax.Array:
-    """(θ, φ, θ̇, φ̇) = (0, π/2 + γ, 1/2, 0) of §4.1, taken literally: θ̇ = +1/2 rad/s is
-    *backwards* in our (and the paper's) convention (walking is θ̇ < 0; the paper's θ̇* < 0),
-    which matches its text "the wheel starts moving in the reverse direction"."""
-    return jnp.array([0.0, jnp.pi / 2 + float(params.slope) - PHI_EPS, 0.5, 0.0])
+    """(θ, φ, θ̇, φ̇) = (0, π/2 + γ, 1/2, 0) of §4.1 (:data:`~rimless_jax.model.paper.INITIAL_STATE`),
+    taken literally: θ̇ = +1/2 rad/s is *backwards* in our (and the paper's) convention (walking
+    is θ̇ < 0; the paper's θ̇* < 0), which matches its text "the wheel starts moving in the
+    reverse direction". φ is pulled in by ``PHI_EPS`` to lie inside the open range (γ, π/2 + γ)."""
+    theta, phi_above_slope, theta_dot, phi_dot = paper.INITIAL_STATE
+    return jnp.array([theta, phi_above_slope + float(params.slope) - PHI_EPS, theta_dot, phi_dot])
 
 
 class BlendToOptimal(TorsoAnglePolicy):
@@ -107,7 +109,18 @@ def motor_work(steps, params: WheelParams, slopes=None) -> jax.Array:
 
 
 def summarize(run: Rollout, system: FullSystem, nominal_theta_dot: float, slopes=None) -> dict:
-    """Key numbers of a full-model run (the CLI's JSON); ``slopes`` for a terrain run."""
+    """Key numbers of a full-model run, JSON-able (``rimless-jax simulate --json`` prints them).
+
+    Arguments:
+        run: the rollout of ``system``.
+        system: the closed-loop ``FullSystem``.
+        nominal_theta_dot: θ̇* [rad/s] at θ = 0 of the nominal gait (reported beside).
+        slopes: the per-step slopes of a terrain run (for the motor work), else None.
+
+    Returns:
+        dict with ``status``, ``converged``, ``final_theta_dot``, ``final_section_state``,
+        ``nominal_theta_dot``, ``steps``, ``motor_work_per_step``, ``section_theta_dot``, ``period``.
+    """
     st = run.steps
     n_ok = int(run.n_completed)
     y = np.asarray(st.x_end[:, 1:])
@@ -137,49 +150,3 @@ def _status(code) -> str:
 def actual_cycle(system: FullSystem, y_guess, *, max_iter: int = 30) -> LimitCycle:
     """The closed-loop full-model limit cycle by Newton on the 3-D section map."""
     return find_limit_cycle(system=system, y_guess=jnp.asarray(y_guess, jnp.float64), max_iter=max_iter)
-
-
-@eqx.filter_jit
-def _phase_samples(system, x0, ctx, T, n: int):
-    ts = T * jnp.linspace(0.0, 1.0, n)
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(lambda t, x, args: system.vector_field(x, ctx)), diffrax.Tsit5(),
-        t0=0.0, t1=T, dt0=None, y0=x0, saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=diffrax.PIDController(rtol=1e-9, atol=1e-9), max_steps=8192, throw=False,
-    )
-    return ts, sol.ys
-
-
-def dense_trajectory(system, run: Rollout, n_per_phase: int = 40, slopes=None):
-    """Re-integrate a rollout's completed phases on a time grid (Tsit5, 1e-9) for plots.
-
-    Returns numpy (t, x, seg): seg = 2k for the pre-impact phase of step k, 2k + 1 for its
-    post-impact phase. With ``slopes`` (a terrain run) phase 2k uses slope γ_k and 2k + 1
-    uses γ_{k+1}.
-    """
-    from rimless_jax.control.terrain import with_slope
-
-    st = run.steps
-    ts, xs, seg = [], [], []
-    t0 = 0.0
-    for k in range(int(run.n_completed)):
-        sa = system if slopes is None else with_slope(system, jnp.asarray(slopes[k], jnp.float64))
-        sb = system if slopes is None else with_slope(system, jnp.asarray(slopes[k + 1], jnp.float64))
-        ctx = sa.policy.at_section(st.x_start[k])
-        t_imp = float(st.t_impact[k]) - t0
-        t_end = float(st.t_end[k]) - t0
-        ta, xa = _phase_samples(sa, st.x_start[k], ctx, jnp.asarray(t_imp), n_per_phase)
-        tb, xb = _phase_samples(sb, st.x_post[k], ctx, jnp.asarray(t_end - t_imp), n_per_phase)
-        ts += [t0 + np.asarray(ta), t0 + t_imp + np.asarray(tb)]
-        xs += [np.asarray(xa), np.asarray(xb)]
-        seg += [np.full(n_per_phase, 2 * k), np.full(n_per_phase, 2 * k + 1)]
-        t0 = float(st.t_end[k])
-    if not ts:
-        return np.zeros(0), np.zeros((0, 4)), np.zeros(0, int)
-    return np.concatenate(ts), np.concatenate(xs), np.concatenate(seg)
-
-
-def phase_breaks(X: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    """Insert a NaN row between phases so a line plot does not draw the impact jumps."""
-    cut = np.flatnonzero(np.diff(seg)) + 1
-    return np.insert(np.asarray(X, float), cut, np.nan, axis=0)

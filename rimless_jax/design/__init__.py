@@ -4,11 +4,13 @@ from rimless_jax.design.gait_opt import (
     BoxResult,
     GaitOptimum,
     cot_optimal_torso_angle,
+    cot_speed_grid,
     projected_gradient_box,
     speed_lower_bound,
 )
 
-__all__ = ["BoxResult", "GaitOptimum", "cot_optimal_torso_angle", "projected_gradient_box", "speed_lower_bound"]
+__all__ = ["BoxResult", "GaitOptimum", "cot_optimal_torso_angle", "cot_speed_grid", "projected_gradient_box",
+           "speed_lower_bound"]
 from rimless_jax.design.mechanism import DESIGNABLE, MechanismResult, design_mechanism  # noqa: E402
 
 __all__ += ["DESIGNABLE", "MechanismResult", "design_mechanism"]

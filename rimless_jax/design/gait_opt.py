@@ -149,7 +149,17 @@ _speed = eqx.filter_jit(cycle_speed)
 
 
 @eqx.filter_jit
-def _grid(phis, p):
+def cot_speed_grid(phis, p):
+    """Cost of transport and hip speed of the constant-torso cycle at each torso angle.
+
+    Arguments:
+        phis: 1-D array of torso angles φ [rad], each with a gait on ``p``.
+        p: the wheel.
+
+    Returns:
+        (cost_of_transport, speed [m/s]), arrays shaped like ``phis``
+        (``gait.cycle_energetics`` vmapped over φ).
+    """
     e = jax.vmap(lambda ph: cycle_energetics(ph, p))(phis)
     return e.cost_of_transport, e.speed
 
@@ -163,7 +173,7 @@ def speed_lower_bound(params: WheelParams, speed: float, lo: float, hi: float, *
     p = params
     s = lambda ph: float(_speed(jnp.asarray(ph), p))
     if check:
-        sv = np.asarray(_grid(jnp.linspace(lo, hi, 257), p)[1])
+        sv = np.asarray(cot_speed_grid(jnp.linspace(lo, hi, 257), p)[1])
         if not np.all(np.diff(sv) > 0):
             raise RimlessError("cycle speed is not increasing in phi for these parameters; "
                                "the speed constraint is not an interval")
@@ -200,7 +210,7 @@ def cot_optimal_torso_angle(params: WheelParams = WheelParams(), *, speed: float
             lo, active_lo = phi_v, "speed"
     p = params
     grid = np.linspace(lo, hi, 257)
-    start = grid[int(np.argmin(np.asarray(_grid(jnp.asarray(grid), p)[0])))]
+    start = grid[int(np.argmin(np.asarray(cot_speed_grid(jnp.asarray(grid), p)[0])))]
     res = projected_gradient_box(_cot_objective, [start], [lo], [hi], p)
     phi = float(res.x[0])
     active = active_lo if phi - lo < 1e-9 else ("upper" if hi - phi < 1e-9 else "none")

@@ -26,6 +26,7 @@ from rimless_jax.model import (
     WheelParams,
     full_dynamics,
     impact_map,
+    paper,
     reduced_impact_map,
     total_energy,
     with_fields,
@@ -40,9 +41,6 @@ from rimless_jax.poincare import (
     solve_limit_cycle,
 )
 from rimless_jax.simulate import SolverConfig, ZeroTorque, full_system, integrate_swing, reduced_system
-
-PHI_PAPER = math.radians(18.26)
-
 
 @eqx.filter_jit
 def _eom_residual(x, u, p):
@@ -105,7 +103,7 @@ def _ift_gradient(p: WheelParams) -> dict:
         q = with_fields(pa, l2=l2, m2=m2)
         return solve_limit_cycle(reduced_system(phi, q), jnp.asarray(-1.07)).theta_dot
 
-    args = (jnp.asarray(PHI_PAPER), pa.l2, pa.m2)
+    args = (jnp.asarray(paper.PHI0), pa.l2, pa.m2)
     g_ift = jax.jit(jax.grad(newton, argnums=(0, 1, 2)))(*args)
 
     def closed(phi, l2, m2):

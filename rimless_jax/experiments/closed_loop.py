@@ -2,7 +2,7 @@
 varying slope, torque saturation.
 
 ``run(out_dir, quick)``: DT and CT references tracked by PFL (eq. 11) from the paper's
-initial state (0, π/2 + γ, 1/2, 0) at φ0 = 18.26° (the paper's; on level ground the eq. 13
+initial state (0, π/2 + γ, 1/2, 0) at the paper's φ0 (``model.paper.PHI0``; on level ground the eq. 13
 nominal φ0 equals φ*, which would make Remark 2 void). Full mode adds: Newton on the 3-D
 full-model section map for the actual closed-loop cycles and their Floquet multipliers,
 Remark 2 (blend φ_ref → φ* before heel-strike; motor work per step), a per-step slope
@@ -15,9 +15,34 @@ import math
 import time
 from pathlib import Path
 
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import matplotlib
 import numpy as np
 
-PHI0_DEG = 18.26
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from rimless_jax.control.closed_loop import (  # noqa: E402
+    BlendToOptimal,
+    actual_cycle,
+    full_closed_loop,
+    make_reference,
+    motor_work,
+    paper_initial_state,
+    summarize,
+)
+from rimless_jax.control.ct import design_ct  # noqa: E402
+from rimless_jax.control.dt import design_dt  # noqa: E402
+from rimless_jax.control.terrain import slope_sequence, terrain_rollout  # noqa: E402
+from rimless_jax.control.transverse import nominal_theta_dot  # noqa: E402
+from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
+from rimless_jax.gait import impact_optimal_torso_angle  # noqa: E402
+from rimless_jax.model import WheelParams, paper  # noqa: E402
+from rimless_jax.plotting import animate_walk, dense_trajectory, phase_breaks  # noqa: E402
+from rimless_jax.poincare import poincare_map  # noqa: E402
+from rimless_jax.simulate import rollout  # noqa: E402
 
 
 def _mult(cyc):
@@ -26,22 +51,11 @@ def _mult(cyc):
 
 
 def run(out_dir, quick: bool = False) -> dict:
-
-    from rimless_jax.control.closed_loop import (
-        BlendToOptimal, actual_cycle, dense_trajectory, full_closed_loop, make_reference, motor_work,
-        paper_initial_state, rollout, summarize,
-    )
-    from rimless_jax.control.ct import design_ct
-    from rimless_jax.control.dt import design_dt
-    from rimless_jax.control.transverse import nominal_theta_dot
-    from rimless_jax.experiments.io import write_json
-    from rimless_jax.model import WheelParams
-
     t0 = time.time()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     p = WheelParams()
-    phi0 = math.radians(PHI0_DEG)
+    phi0 = paper.PHI0
     dt = design_dt(p, phi0, n_samples=4000, n_check=0, linearisation="closed_form")
     ct = design_ct(p, phi0)
     thd_star = float(dt.theta_dot_star)
@@ -70,12 +84,11 @@ def run(out_dir, quick: bool = False) -> dict:
             }
     else:
         cycles = {k: r["final_theta_dot"] for k, r in res["runs"].items() if r["final_theta_dot"] is not None}
-    _fig3(out_dir / "fig3_closed_loop.png", runs, systems, cycles, thd_star, ct, p, dense_trajectory, nominal_theta_dot,
+    _fig3(out_dir / "fig3_closed_loop.png", runs, systems, cycles, thd_star, ct, p,
           portrait=not quick)  # the phase portrait re-integrates every step (compile time)
     if not quick:
-        res["remark2"] = _remark2(p, phi0, ct, x0, BlendToOptimal, full_closed_loop, make_reference, rollout,
-                                  summarize, motor_work)
-        res["terrain"] = _terrain(out_dir, p, phi0, ct, dt, x0, full_closed_loop, make_reference, dense_trajectory)
+        res["remark2"] = _remark2(p, phi0, ct, x0)
+        res["terrain"] = _terrain(out_dir, p, phi0, ct, dt, x0)
         sat = full_closed_loop(make_reference("ct", phi0, ct=ct), p, u_max=1.0)
         res["saturation"] = {"u_max": 1.0, **{k: v for k, v in summarize(rollout(sat, x0, n), sat, thd_star).items()
                                                if k in ("status", "steps", "converged")}}
@@ -85,26 +98,12 @@ def run(out_dir, quick: bool = False) -> dict:
 
 
 def _fd_multipliers(system, y, h: float = 1e-6):
-    import equinox as eqx
-    import jax.numpy as jnp
-
-    from rimless_jax.poincare import poincare_map
-
     P = eqx.filter_jit(lambda s, v: poincare_map(s, v)[0])
     cols = [(np.asarray(P(system, y + h * e)) - np.asarray(P(system, y - h * e))) / (2 * h) for e in jnp.eye(3)]
     return np.linalg.eigvals(np.stack(cols, 1))
 
 
-def _fig3(path, runs, systems, cycles, thd_star, ct, p, dense_trajectory, nominal_theta_dot, portrait=True):
-    import jax
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from rimless_jax.control.closed_loop import phase_breaks
-    from rimless_jax.experiments.io import save_figure
-
+def _fig3(path, runs, systems, cycles, thd_star, ct, p, portrait=True):
     style = {"dt": dict(color="r", ls=":", marker="D", label="DT"),
              "ct": dict(color="b", ls="-", marker="^", label="CT"),
              "none": dict(color="g", ls="--", marker="o", label=r"none ($\varphi_{ref}=\varphi_0$)")}
@@ -134,11 +133,7 @@ def _fig3(path, runs, systems, cycles, thd_star, ct, p, dense_trajectory, nomina
     save_figure(fig, path, dpi=110)
 
 
-def _remark2(p, phi0, ct, x0, BlendToOptimal, full_closed_loop, make_reference, rollout, summarize, motor_work):
-    import jax.numpy as jnp
-
-    from rimless_jax.gait import impact_optimal_torso_angle
-
+def _remark2(p, phi0, ct, x0):
     phi_star = impact_optimal_torso_angle(p)
     out = {"phi_star": phi_star, "theta_on": 0.0}
     base = make_reference("ct", phi0, ct=ct)
@@ -158,18 +153,8 @@ def _remark2(p, phi0, ct, x0, BlendToOptimal, full_closed_loop, make_reference, 
     return out
 
 
-def _terrain(out_dir, p, phi0, ct, dt, x0, full_closed_loop, make_reference, dense_trajectory):
+def _terrain(out_dir, p, phi0, ct, dt, x0):
     """Rolling terrain of growing amplitude; figure + GIF at the largest one CT walks."""
-    from rimless_jax.control.animate import animate_walk
-    from rimless_jax.control.closed_loop import summarize
-    from rimless_jax.control.terrain import slope_sequence, terrain_rollout
-    from rimless_jax.experiments.io import save_figure
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     n = 30
     systems = {name: full_closed_loop(make_reference(name, phi0, dt=dt, ct=ct), p) for name in ("ct", "dt")}
     out, runs = {"n_steps": n, "period_steps": 12.0, "noise_deg": 0.5, "amplitudes": {}}, {}

@@ -2,8 +2,8 @@
 
 ``run(out_dir, quick)`` fits eq. (6) over the paper's sampling box and smaller boxes
 (how the coefficients depend on the range), compares the fitted linear model with the
-autodiff linearisation, interprets the paper's K = −0.212 s, designs the CT transverse LQR
-and draws the Fig. 2 analogue. Designs are at the paper's φ0 = 18.26° on level ground
+autodiff linearisation, interprets the paper's K (``model.paper.DT_GAIN_K``), designs the CT
+transverse LQR and draws the Fig. 2 analogue. Designs are at the paper's φ0 on level ground
 (Table 2 and Figs. 2–3 are at that angle; the eq. 13 nominal gait is the ``gait`` stage's).
 """
 
@@ -13,11 +13,21 @@ import math
 import time
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
+import matplotlib
 import numpy as np
 
-PHI0_DEG = 18.26
-PAPER_TABLE2 = {"a_00": -0.842, "a_10": 0.498, "a_01": -1.813, "a_20": -0.0567, "a_02": 0.623, "a_11": -0.183}
-PAPER_K = -0.212
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from rimless_jax.control.ct import CTTorso, design_ct, linear_multiplier  # noqa: E402
+from rimless_jax.control.dt import design_dt, dlqr_scalar  # noqa: E402
+from rimless_jax.control.fit import fit_poincare_map, sample_section  # noqa: E402
+from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
+from rimless_jax.model import WheelParams, paper  # noqa: E402
+from rimless_jax.poincare import find_limit_cycle  # noqa: E402
+from rimless_jax.simulate import ReducedSystem  # noqa: E402
 
 
 def _fit_summary(fit):
@@ -26,19 +36,10 @@ def _fit_summary(fit):
 
 
 def run(out_dir, quick: bool = False) -> dict:
-    import jax
-    import jax.numpy as jnp
-
-    from rimless_jax.control.ct import design_ct, linear_multiplier
-    from rimless_jax.control.dt import design_dt, dlqr_scalar
-    from rimless_jax.control.fit import fit_poincare_map, sample_section
-    from rimless_jax.experiments.io import write_json
-    from rimless_jax.model import WheelParams
-
     t0 = time.time()
     out_dir = Path(out_dir)
     p = WheelParams()
-    phi0 = math.radians(PHI0_DEG)
+    phi0 = paper.PHI0
     n = 2000 if quick else 8000
     dt = design_dt(p, phi0, n_samples=n, n_check=0 if quick else 16,
                    linearisation="closed_form" if quick else "integrated")
@@ -59,23 +60,23 @@ def run(out_dir, quick: bool = False) -> dict:
                                "A_err": f1.coefficient(1, 0) - float(dt.A_true),
                                "B_err": f1.coefficient(0, 1) - float(dt.B_true)}
     # what the paper's K implies: DLQR on its own Table-2 linear part
-    Kp, Pp = dlqr_scalar(PAPER_TABLE2["a_10"], PAPER_TABLE2["a_01"], 1.0, 1.0)
-    A_, B_ = PAPER_TABLE2["a_10"], PAPER_TABLE2["a_01"]
+    A_, B_, K_ = paper.TABLE_2["a_10"], paper.TABLE_2["a_01"], paper.DT_GAIN_K
+    Kp, Pp = dlqr_scalar(A_, B_, 1.0, 1.0)
     paper_k = {
         "dlqr_on_table2_QR1_u_eq_plus_K_y": Kp,
         "matlab_convention_K": -Kp,
-        "paper_K": PAPER_K,
-        "closed_loop_table2_if_phi_ref_plus_K": A_ + B_ * PAPER_K,
-        "closed_loop_table2_if_u_minus_K": A_ - B_ * PAPER_K,
-        "closed_loop_true_if_phi_ref_plus_K": float(dt.A_true + dt.B_true * PAPER_K),
-        "closed_loop_true_if_u_minus_K": float(dt.A_true - dt.B_true * PAPER_K),
+        "paper_K": K_,
+        "closed_loop_table2_if_phi_ref_plus_K": A_ + B_ * K_,
+        "closed_loop_table2_if_u_minus_K": A_ - B_ * K_,
+        "closed_loop_true_if_phi_ref_plus_K": float(dt.A_true + dt.B_true * K_),
+        "closed_loop_true_if_u_minus_K": float(dt.A_true - dt.B_true * K_),
     }
     ct = design_ct(p, phi0)
     cl_lin = float(linear_multiplier(ct, True))
     ol_lin = float(linear_multiplier(ct, False))
     res = {
         "phi0": phi0, "theta_dot_star": thd,
-        "table2": {"fit1": _fit_summary(dt.fit1), "fit2": _fit_summary(dt.fit2), "paper": PAPER_TABLE2},
+        "table2": {"fit1": _fit_summary(dt.fit1), "fit2": _fit_summary(dt.fit2), "paper": paper.TABLE_2},
         "A_fit": float(dt.A), "B_fit": float(dt.B), "A_true": float(dt.A_true), "B_true": float(dt.B_true),
         "linearisation": "closed_form" if quick else "integrated",
         "integrated_vs_exact_map": dt.integrated_vs_exact,
@@ -89,27 +90,16 @@ def run(out_dir, quick: bool = False) -> dict:
                "linear_multiplier_open_loop": ol_lin, "linear_multiplier_closed_loop": cl_lin},
     }
     if not quick:
-        from rimless_jax.control.ct import CTTorso
-        from rimless_jax.poincare import find_limit_cycle
-        from rimless_jax.simulate import ReducedSystem
-
         cyc = find_limit_cycle(system=ReducedSystem(ct.params, CTTorso(ct)), y_guess=jnp.asarray(thd))
         res["ct"]["reduced_closed_loop_multiplier_newton"] = float(jnp.real(cyc.multipliers[0]))
         res["ct"]["reduced_closed_loop_theta_dot"] = float(cyc.theta_dot)
-    _figure(out_dir / "fig2_ct_design.png", ct, jax)
+    _figure(out_dir / "fig2_ct_design.png", ct)
     res["seconds"] = time.time() - t0
     write_json(out_dir / "controller_design.json", res)
     return res
 
 
-def _figure(path, ct, jax):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from rimless_jax.experiments.io import save_figure
-
+def _figure(path, ct):
     th = np.asarray(ct.theta)
     fig, ax = plt.subplots(2, 2, figsize=(8, 6))
     for a_, y, lab in ((ax[0, 0], ct.a, r"$a(\theta)$ [1/s]"), (ax[0, 1], ct.b, r"$b(\theta)$ [rad/s$^2$/rad]"),
@@ -119,10 +109,8 @@ def _figure(path, ct, jax):
         a_.set_ylabel(lab)
         a_.grid(alpha=0.3)
     T, V = np.meshgrid(np.linspace(th[0], th[-1], 81), np.linspace(-2.5, 0.0, 81))
-    from rimless_jax.control.ct import CTTorso
-
     pol = CTTorso(ct)  # the clipped reference the policy applies, in (γ, π/2 + γ)
-    ref = jax.jit(jax.vmap(lambda t, v: pol(jax.numpy.stack([t, v]), None)))(T.ravel(), V.ravel())
+    ref = jax.jit(jax.vmap(lambda t, v: pol(jnp.stack([t, v]), None)))(T.ravel(), V.ravel())
     cs = ax[1, 1].contourf(T, V, np.degrees(np.asarray(ref)).reshape(T.shape), levels=20, cmap="viridis")
     ax[1, 1].plot(th, np.asarray(ct.theta_dot_star), "w--", lw=1.5, label=r"nominal $\dot\theta^*(\theta)$")
     fig.colorbar(cs, ax=ax[1, 1], label=r"$\varphi_{ref}$ [deg]")

@@ -4,8 +4,8 @@ Three questions, each answered with the exact (closed-form) tools and the integr
 
 * the nominal gait of the procedure (eq. 13 minimised, lower bound raised to the walking
   boundary) on level ground, with its energetics;
-* the gait at the paper's own φ0 = 18.26° on level ground;
-* which slope, if any, reproduces the paper's pair (φ0 = 18.26°, θ̇* = −0.65 rad/s)
+* the gait at the paper's own φ0 (``model.paper.PHI0_DEG``) on level ground;
+* which slope, if any, reproduces the paper's pair (φ0, θ̇*) (``model.paper``)
   (``gait.paper_pair_analysis``), and the torso angle that minimises the *true* cost of
   transport (``design.cot_optimal_torso_angle``) beside eq. (13)'s φ*.
 """
@@ -17,32 +17,31 @@ from pathlib import Path
 
 from rimless_jax.design.gait_opt import cot_optimal_torso_angle
 from rimless_jax.experiments.io import write_json
-from rimless_jax.gait.cli import report as nominal_report
+from rimless_jax.experiments.report import seed_number
+from rimless_jax.gait.summary import nominal_gait_summary
 from rimless_jax.gait.sweep import paper_pair_analysis
-from rimless_jax.model import WheelParams
+from rimless_jax.model import WheelParams, paper
 from rimless_jax.poincare import find_limit_cycle
-
-PHI_PAPER_DEG = 18.26
-THETA_DOT_PAPER = -0.65
 
 
 def run(out_dir: str | Path, quick: bool = False) -> dict:
     p = WheelParams()
-    level = nominal_report(p)
-    cyc = find_limit_cycle(math.radians(PHI_PAPER_DEG), p)
-    pair = paper_pair_analysis(PHI_PAPER_DEG, THETA_DOT_PAPER, p)
+    level = nominal_gait_summary(p).report()
+    cyc = find_limit_cycle(paper.PHI0, p)
+    pair = paper_pair_analysis(paper.PHI0_DEG, paper.THETA_DOT_STAR, p)
     cot = cot_optimal_torso_angle(p)
+    phi_deg, thd = paper.PHI0_DEG, seed_number(paper.THETA_DOT_STAR)
     verdict = (
-        "The procedure's φ0 equals 18.26° only on the slope where φ_min = 18.26° "
+        f"The procedure's φ0 equals {phi_deg}° only on the slope where φ_min = {phi_deg}° "
         f"({math.degrees(pair['slope_boundary']):.4f}°), and there θ̇* = {pair['theta_dot_at_boundary']:.4f} rad/s, "
-        f"not −0.65; θ̇*(18.26°) = −0.65 needs slope {math.degrees(pair['slope_theta_dot']):.4f}°, where the "
+        f"not {thd}; θ̇*({phi_deg}°) = {thd} needs slope {math.degrees(pair['slope_theta_dot']):.4f}°, where the "
         f"procedure gives φ0 = {math.degrees(pair['phi0_at_slope_theta_dot']):.3f}°: "
         + ("the pair is reproduced" if pair["pair_reproducible"] else "no slope reproduces the pair under our model")
     )
     out = {
         "level": level,
         "paper_phi_level": {
-            "phi": math.radians(PHI_PAPER_DEG),
+            "phi": paper.PHI0,
             "theta_dot": float(cyc.theta_dot),
             "multiplier": complex(cyc.multipliers[0]).real,
             "period": float(cyc.period),

@@ -18,10 +18,7 @@ import numpy as np  # noqa: E402
 
 from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
 from rimless_jax.manipulator import pareto_front  # noqa: E402
-
-TABLE_3_3 = {"kinematic": {"GII": 0.5773503, "l1": 0.2236068, "l2": 0.2236068},
-             "dynamic": {"l1": 0.1, "l2": 0.3}}
-"""The thesis's Table 3.3 values that do not depend on the unstated masses."""
+from rimless_jax.model import paper  # noqa: E402
 
 
 def _draw_arm(ax, l1: float, l2: float, marker: str, title: str) -> None:
@@ -40,8 +37,8 @@ def _draw_arm(ax, l1: float, l2: float, marker: str, title: str) -> None:
 
 
 def run(out_dir: str | Path, quick: bool = False, points: int | None = None) -> dict:
-    """Solve the front (101 points; 21 with ``quick``), draw Fig. 3.2, return Table 3.3."""
-    front = pareto_front(points or (21 if quick else 101))
+    """Solve the front (``model.paper.THESIS_PARETO_POINTS``; 21 with ``quick``), draw Fig. 3.2, return Table 3.3."""
+    front = pareto_front(points or (21 if quick else paper.THESIS_PARETO_POINTS))
     pts = front.points
     k = front.tradeoff_index()
     picks = [(0, "D", "best GII"), (k, "s", "trade-off"), (len(pts) - 1, "*", "best GDI")]

@@ -18,13 +18,16 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import matplotlib
 import numpy as np
 
-from rimless_jax.design import cot_optimal_torso_angle, design_mechanism
-from rimless_jax.design import mechanism as M
-from rimless_jax.design.gait_opt import _grid
-from rimless_jax.experiments.io import save_figure, write_json
-from rimless_jax.model import WheelParams
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from rimless_jax.design import cot_optimal_torso_angle, cot_speed_grid, design_mechanism  # noqa: E402
+from rimless_jax.design import mechanism as M  # noqa: E402
+from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
+from rimless_jax.model import WheelParams  # noqa: E402
 
 BOX_A = dict(lower=(0.15, 0.01), upper=(0.40, 0.15))
 BOX_B = dict(lower=(0.20, 0.03), upper=(0.35, 0.10))
@@ -43,7 +46,7 @@ def _gait_opt() -> dict:
                     "speed_at_phi_star": r.speed_at_phi_star}
     lo, hi = out["free"]["phi"], math.pi / 2 - 1e-9
     phis = np.linspace(lo, hi, 257)
-    cot, speed = _grid(jnp.asarray(phis), p)
+    cot, speed = cot_speed_grid(jnp.asarray(phis), p)
     curve = {"phi_deg": np.degrees(phis), "cost_of_transport": np.asarray(cot), "speed": np.asarray(speed)}
     return out, curve
 
@@ -58,11 +61,6 @@ def _landscape(fun, args, box, n):
 
 
 def _figure(curve, gait, land_a, res_a, land_b, res_b):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     k = 3 if land_b is not None else 2
     fig, ax = plt.subplots(1, k, figsize=(5 * k, 4.2))
     ax[0].plot(curve["phi_deg"], curve["cost_of_transport"])

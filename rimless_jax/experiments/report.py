@@ -12,16 +12,16 @@ import math
 from pathlib import Path
 from typing import Any
 
-SEED = {
-    "phi0_deg": 18.26,                # paper §4.1
-    "theta_dot_star": -0.65,          # paper §4.1, rad/s at θ = 0
-    "table2": {"a00": -0.842, "a10": 0.498, "a01": -1.813, "a20": -0.0567, "a02": 0.623, "a11": -0.183},
-    "K": -0.212,                      # paper §4.1, s
-    "epsilon_roa": 1.038,             # paper Fig. 4, rad/s
-    "table_3_3": {"kinematic": {"GII": 0.57735, "GDI": 0.89354, "l1": 0.22361, "l2": 0.22361},
-                  "dynamic": {"GII": 0.28021, "GDI": 0.95012, "l1": 0.10000, "l2": 0.30000}},
-    "pareto_minutes": 2.0,            # thesis §3.4, 101 points
-}
+from rimless_jax.model import paper
+
+
+def seed_number(x: float) -> str:
+    """A seed's number as the seed prints it: ``repr`` digits, with a true minus sign (U+2212)."""
+    return f"{x}".replace("-", "−")
+
+
+_PHI0 = f"{paper.PHI0_DEG}°"
+_THD = seed_number(paper.THETA_DOT_STAR)
 
 
 def get(d: Any, path: str, default: Any = None) -> Any:
@@ -97,35 +97,35 @@ CAPTIONS = {
 def _comparison_table(st: dict) -> str:
     t = _Table()
     g = get(st, "gait.result", {})
-    t.add("φ0 (deg), Table 1, level ground", SEED["phi0_deg"], _deg(get(g, "level.phi0")),
+    t.add("φ0 (deg), Table 1, level ground", paper.PHI0_DEG, _deg(get(g, "level.phi0")),
           "procedure of §3.5 done exactly: φ0 = max(φ*, φ_min); on level ground φ0 = φ* (interior)")
-    t.add("θ̇* (rad/s) at that φ0, level ground", SEED["theta_dot_star"], get(g, "level.theta_dot"),
+    t.add("θ̇* (rad/s) at that φ0, level ground", paper.THETA_DOT_STAR, get(g, "level.theta_dot"),
           "same gait as the row above")
-    t.add("θ̇* (rad/s) at the paper's φ0 = 18.26°, level ground", SEED["theta_dot_star"],
+    t.add(f"θ̇* (rad/s) at the paper's φ0 = {_PHI0}, level ground", paper.THETA_DOT_STAR,
           get(g, "paper_phi_level.theta_dot"), "the paper's slope is unstated; level ground is our default")
-    t.add("slope (deg) where φ_min = 18.26°", None, _deg(get(g, "paper_pair.slope_boundary")),
-          f"the only slope where the procedure gives φ0 = 18.26°; θ̇* there = {fmt(get(g, 'paper_pair.theta_dot_at_boundary'))} rad/s")
-    t.add("slope (deg) where θ̇*(18.26°) = −0.65", None, _deg(get(g, "paper_pair.slope_theta_dot")),
+    t.add(f"slope (deg) where φ_min = {_PHI0}", None, _deg(get(g, "paper_pair.slope_boundary")),
+          f"the only slope where the procedure gives φ0 = {_PHI0}; θ̇* there = {fmt(get(g, 'paper_pair.theta_dot_at_boundary'))} rad/s")
+    t.add(f"slope (deg) where θ̇*({_PHI0}) = {_THD}", None, _deg(get(g, "paper_pair.slope_theta_dot")),
           f"there φ_min = {fmt(_deg(get(g, 'paper_pair.phi_min_at_slope_theta_dot')))}° > φ*, so the procedure "
-          f"gives φ0 = φ_min, not 18.26°: no slope reproduces the paper's pair under our model")
+          f"gives φ0 = φ_min, not {_PHI0}: no slope reproduces the paper's pair under our model")
     t.add("CoT-optimal φ (deg), level ground", None, _deg(get(g, "cot_optimal.phi")),
           f"true cost of transport {fmt(get(g, 'cot_optimal.cost_of_transport'))} vs "
           f"{fmt(get(g, 'cot_optimal.cost_of_transport_at_phi_star'))} at eq. 13's φ*; optimum at the stall boundary")
     c = get(st, "controllers.result", {})
-    fit_note = ("our fit over the paper's sampling box, at φ0 = 18.26°, level ground (θ̇* = "
+    fit_note = (f"our fit over the paper's sampling box, at φ0 = {_PHI0}, level ground (θ̇* = "
                 f"{fmt(get(c, 'theta_dot_star'))}); centred at the fixed point, so α00 is the fit's "
                 "fixed-point error; the paper's centring is not stated")
-    for k, v in SEED["table2"].items():
-        key = f"a_{k[1:]}"
-        t.add(f"Table 2 α{k[1:]}", v, get(c, f"table2.fit2.coefficients.{key}"),
-              fit_note if k == "a00" else "coefficients depend on the sampling range (see controllers/controller_design.json)")
+    for key, v in paper.TABLE_2.items():
+        ij = key[2:]
+        t.add(f"Table 2 α{ij}", v, get(c, f"table2.fit2.coefficients.{key}"),
+              fit_note if ij == "00" else "coefficients depend on the sampling range (see controllers/controller_design.json)")
     t.add("∂P/∂θ̇ at the fixed point: fit vs autodiff", get(c, "A_true"), get(c, "A_fit"),
           "'seed' column here is the exact autodiff value; the wide-box linear fit is far from it")
     t.add("∂P/∂φ at the fixed point: fit vs autodiff", get(c, "B_true"), get(c, "B_fit"), "as above")
-    t.add("DLQR on the paper's Table 2 (Q = R = 1), u = +K y", SEED["K"], get(c, "paper_K_interpretation.dlqr_on_table2_QR1_u_eq_plus_K_y"),
+    t.add("DLQR on the paper's Table 2 (Q = R = 1), u = +K y", paper.DT_GAIN_K, get(c, "paper_K_interpretation.dlqr_on_table2_QR1_u_eq_plus_K_y"),
           "the paper's |K| is reproduced; its sign is MATLAB's u = −K y. Used literally (φ_ref = φ0 + K y, "
-          f"K = −0.212) the true loop has multiplier {fmt(get(c, 'paper_K_interpretation.closed_loop_true_if_phi_ref_plus_K'))} (unstable)")
-    t.add("our DLQR gain K (s), u = φ − φ0 = K y", SEED["K"], get(c, "K"), "from our fit of the map (Q = R = 1)")
+          f"K = {seed_number(paper.DT_GAIN_K)}) the true loop has multiplier {fmt(get(c, 'paper_K_interpretation.closed_loop_true_if_phi_ref_plus_K'))} (unstable)")
+    t.add("our DLQR gain K (s), u = φ − φ0 = K y", paper.DT_GAIN_K, get(c, "K"), "from our fit of the map (Q = R = 1)")
     t.add("CT closed-loop linear multiplier (transverse LQR)", None, get(c, "ct.linear_multiplier_closed_loop"),
           f"open loop {fmt(get(c, 'ct.linear_multiplier_open_loop'))}; Riccati periodic after {fmt(get(c, 'ct.riccati_periods'))} periods")
     cl = get(st, "closed_loop.result", {})
@@ -146,10 +146,10 @@ def _comparison_table(st: dict) -> str:
               f"slopes {fmt(rec.get('slope_range_deg'))}°: CT {rec['ct']['status']} after {rec['ct']['steps']}, "
               f"DT {rec['dt']['status']} after {rec['dt']['steps']} steps")
     r = get(st, "roa.result", {})
-    t.add("ε_ROA (rad/s), SOS, CT − DT upper bound at θ = 0", SEED["epsilon_roa"], get(r, "epsilon_roa"),
-          "different nominal gait (θ̇* = −1.07 vs −0.65); the DT SOS uses the degree-2 fit, whose "
+    t.add("ε_ROA (rad/s), SOS, CT − DT upper bound at θ = 0", paper.EPSILON_ROA, get(r, "epsilon_roa"),
+          f"different nominal gait (θ̇* = −1.07 vs {_THD}); the DT SOS uses the degree-2 fit, whose "
           "level set misses the stall edge (flagged unsound)")
-    t.add("ε_ROA (rad/s), SOS capped to the model's domain", SEED["epsilon_roa"], get(r, "epsilon_roa_in_domain"), "")
+    t.add("ε_ROA (rad/s), SOS capped to the model's domain", paper.EPSILON_ROA, get(r, "epsilon_roa_in_domain"), "")
     t.add("DT SOS interval of y at θ = 0 (degree-2 fit, paper's method)", None, get(r, "dt_sos_theta0"),
           f"empirical {fmt(get(r, 'dt_empirical_theta0'))}; sound: {fmt(get(r, 'dt_sound'))}")
     t.add("CT SOS slice interval of y at θ = 0", None, get(r, "ct_sos_theta0"),
@@ -157,17 +157,17 @@ def _comparison_table(st: dict) -> str:
     t.add("CT SOS tube interval of y at θ = 0 (one level set, impact and clip checked)", None,
           get(r, "ct_sos_tube_theta0"), f"sound: {fmt(get(r, 'ct_tube_sound'))}; caps on ρ: "
           f"{fmt(get(r, 'ct_tube_caps'))}")
-    t.add("ε_ROA (rad/s), empirical", SEED["epsilon_roa"], get(r, "epsilon_roa_empirical"),
+    t.add("ε_ROA (rad/s), empirical", paper.EPSILON_ROA, get(r, "epsilon_roa_empirical"),
           "measured by simulation (batched bisection)")
     m = get(st, "manipulator.result.table_3_3", {})
     for kind in ("kinematic", "dynamic"):
         for key in ("GII", "GDI", "l1", "l2"):
             why = ("GDI depends on the unstated masses (we use m1 = 1, m2 = 2, I = 0, fitted to this table)"
                    if key == "GDI" else "")
-            t.add(f"Table 3.3 {kind} {key}", SEED["table_3_3"][kind][key], get(m, f"{kind}.{key}"), why)
+            t.add(f"Table 3.3 {kind} {key}", paper.THESIS_TABLE_3_3[kind][key], get(m, f"{kind}.{key}"), why)
     secs = get(st, "manipulator.result.seconds")
     n = len(get(st, "manipulator.result.gamma", []) or [])
-    t.add(f"Pareto front time (min), {n} points", SEED["pareto_minutes"] if n == 101 else None,
+    t.add(f"Pareto front time (min), {n} points", paper.THESIS_PARETO_MINUTES if n == paper.THESIS_PARETO_POINTS else None,
           secs / 60 if isinstance(secs, (int, float)) else None,
           "different machine; cvxpy Parameters reuse one compiled program")
     md = get(st, "mechanism.result", {})
@@ -237,7 +237,7 @@ def build_report(results: dict, out: Path) -> str:
         "IDETC 2019) and the thesis (ch. 3–4); ours are computed, never tuned to match.\n\n"
         "**Set-up.** Table 1 parameters, level ground (the paper does not state its slope). The gait "
         "stage applies the paper's §3.5 procedure exactly; the controller, closed-loop and ROA stages use "
-        "the paper's own φ0 = 18.26° so that Table 2, K and Figs. 2–4 are at the paper's torso angle "
+        f"the paper's own φ0 = {_PHI0} so that Table 2, K and Figs. 2–4 are at the paper's torso angle "
         "(and Remark 2's blend to φ* ≠ φ0 is not empty).\n\n"
         "## Stages\n\n" + _status(st) +
         "\n## Ours beside the seeds\n\n" + _comparison_table(st) +

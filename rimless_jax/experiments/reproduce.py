@@ -12,50 +12,21 @@ stage in progress and a rerun reuses every finished stage (same ``quick`` settin
 
 from __future__ import annotations
 
-import importlib
+import json
 import platform
 import sys
 import time
 import traceback
-from dataclasses import dataclass
 from pathlib import Path
 
 from rimless_jax.compilation_cache import enable_compilation_cache
+from rimless_jax.errors import RimlessError
 from rimless_jax.experiments.io import atomic_write_bytes, write_json
+from rimless_jax.experiments.report import build_report
+from rimless_jax.experiments.stages import STAGES, Stage
 
 FORMAT = 1
 """Version of the stage.json layout; a change invalidates cached stages."""
-
-
-@dataclass(frozen=True)
-class Stage:
-    name: str
-    title: str
-    module: str
-    """An importable module with ``run(out_dir, quick) -> dict``."""
-
-    def run(self, out_dir: Path, quick: bool) -> dict:
-        return importlib.import_module(self.module).run(out_dir, quick)
-
-
-STAGES: tuple[Stage, ...] = (
-    Stage("gait", "nominal gait, eq. 13 optimum and the paper's (phi0, theta_dot*) pair",
-          "rimless_jax.experiments.gait"),
-    Stage("slope_sweep", "slope sweep: phi*, phi_min, phi0, gait, cost of transport",
-          "rimless_jax.experiments.slope_sweep"),
-    Stage("controllers", "DT fit (Table 2), DLQR gain K, CT transverse LQR (Fig. 2)",
-          "rimless_jax.experiments.controller_design"),
-    Stage("closed_loop", "full-model closed loop with PFL (Fig. 3), Remark 2, varying slope",
-          "rimless_jax.experiments.closed_loop"),
-    Stage("roa", "regions of attraction: SOS and empirical (Fig. 4, epsilon_ROA)",
-          "rimless_jax.experiments.roa"),
-    Stage("manipulator", "thesis ch. 3: Table 3.3 and the Pareto front (Fig. 3.2)",
-          "rimless_jax.experiments.manipulator"),
-    Stage("mechanism", "mechanism design (Remark 1): impact proxy and cost of transport",
-          "rimless_jax.experiments.mechanism_design"),
-    Stage("checks", "independent checks and their residuals",
-          "rimless_jax.experiments.checks"),
-)
 
 
 def _bar(done: int, total: int, width: int = 24) -> str:
@@ -72,8 +43,6 @@ def run_stage(stage: Stage, out: Path, quick: bool, force: bool) -> dict:
     stage_dir = out / stage.name
     record_path = stage_dir / "stage.json"
     if record_path.exists() and not force:
-        import json
-
         try:
             rec = json.loads(record_path.read_text())
         except ValueError:
@@ -101,9 +70,6 @@ def run_stage(stage: Stage, out: Path, quick: bool, force: bool) -> dict:
 def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool = False,
               only: list[str] | None = None) -> dict:
     """Run the stages (all, or those named in ``only``); write results.json and report.md."""
-    from rimless_jax.errors import RimlessError
-    from rimless_jax.experiments.report import build_report
-
     names = [s.name for s in STAGES]
     for n in only or []:
         if n not in names:
@@ -122,8 +88,6 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
         _log(f"    {stage.name}: {'FAILED: ' + rec['error'] if 'error' in rec else 'done'} ({how})")
     _log(f"{_bar(len(stages), len(stages))}  total {time.perf_counter() - t_start:.1f} s")
     # Stages not run this time but finished earlier still belong in the report.
-    import json
-
     for s in STAGES:
         p = out / s.name / "stage.json"
         if s.name not in records and p.exists():

@@ -7,12 +7,11 @@ the DT loop over (θ, θ̇)) and ``roa.json``, both atomically (tmp + ``os.repla
 
 ε_ROA is CT minus DT of the upper SOS bound at θ = 0 (the direction the paper discusses:
 starting with too large a wheel velocity against the walking direction); the paper reports
-1.038 rad/s. See the JSON's ``notes`` for why our numbers differ.
+``model.paper.EPSILON_ROA``. See the JSON's ``notes`` for why our numbers differ.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
@@ -20,13 +19,18 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from rimless_jax.analysis.study import PAPER_EPSILON_ROA, clean, public, study  # noqa: E402
+from rimless_jax.analysis.empirical import ClosedFormEngine, steps_map  # noqa: E402
+from rimless_jax.analysis.study import clean, public, study  # noqa: E402
+from rimless_jax.control import DTTorso  # noqa: E402
 from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
+from rimless_jax.model import WheelParams, paper  # noqa: E402
 
 NOTES = [
-    "Our nominal gait at phi0 = 18.26 deg on level ground has theta_dot* = -1.074 rad/s (paper: -0.65; "
+    f"Our nominal gait at phi0 = {paper.PHI0_DEG} deg on level ground has theta_dot* = -1.074 rad/s "
+    f"(paper: {paper.THETA_DOT_STAR}; "
     "the paper's value needs slope ~ -0.416 deg in this model), so all intervals are in a different place.",
     "The paper's DT SOS uses its degree-2 least-squares fit of the map over a wide sample range; that "
     "fit misses the stall/backward-roll failure (a non-polynomial edge of the map's domain), so its "
@@ -84,7 +88,7 @@ def _figure(res: dict, dmap: dict, path: Path) -> None:
     ax.axhline(0, color="grey", lw=0.5)
     eps = res.get("epsilon_roa")
     ax.set_title(r"ROA vs section; $\varepsilon_{ROA}$ = " + (f"{eps:.3f}" if eps is not None else "n/a")
-                 + f" rad/s (paper {PAPER_EPSILON_ROA})", fontsize=10)
+                 + f" rad/s (paper {paper.EPSILON_ROA})", fontsize=10)
     ax.set_xlabel(r"$\theta$ [rad]")
     ax.set_ylabel(r"$\dot\theta$ [rad/s]")
     lo = min(np.nanmin(np.asarray(res[k]["theta_dot_star"])) for k in ("dt", "ct") if k in res) - 3.5
@@ -102,11 +106,6 @@ def _figure(res: dict, dmap: dict, path: Path) -> None:
 
 def _dt_map(design, quick: bool, n_steps: int) -> dict:
     """Steps to failure of the DT loop on a (θ, θ̇) grid (closed-form engine: exact, cheap)."""
-    import jax.numpy as jnp
-
-    from rimless_jax.analysis.empirical import ClosedFormEngine, steps_map
-    from rimless_jax.control import DTTorso
-
     eng = ClosedFormEngine(design.params, DTTorso(design), design.theta_dot_star, jnp.asarray(0.05), n_steps)
     a = float(design.params.alpha)
     th = np.linspace(-a, a, 41 if quick else 161)
@@ -122,7 +121,7 @@ def run(out_dir, quick: bool = False) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     kw = dict(n_sections=5, n_samples=21, n_steps=15, n_bisect=8) if quick else \
         dict(n_sections=15, n_samples=61, n_steps=25, n_bisect=12)
-    raw = study(None, math.radians(18.26), progress=False, full_model=not quick, **kw)
+    raw = study(WheelParams(), paper.PHI0, progress=False, full_model=not quick, **kw)
     res = public(raw)
     dmap = _dt_map(raw["dt"]["_design"], quick, kw["n_steps"])
     _figure(res, dmap, out / "roa.png")
@@ -142,7 +141,7 @@ def run(out_dir, quick: bool = False) -> dict:
         "epsilon_roa": res["epsilon_roa"],
         "epsilon_roa_in_domain": res["epsilon_roa_in_domain"],
         "epsilon_roa_empirical": res["epsilon_roa_empirical"],
-        "paper_epsilon_roa": PAPER_EPSILON_ROA,
+        "paper_epsilon_roa": paper.EPSILON_ROA,
         "dt_sos_theta0": res["dt"]["sos"][0],
         "dt_sos_taylor_theta0": res["dt"]["sos_taylor"][0],
         "dt_empirical_theta0": res["dt"]["empirical"][0],

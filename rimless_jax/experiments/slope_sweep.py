@@ -14,11 +14,16 @@ import math
 import time
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 
-from rimless_jax.experiments.io import atomic_write_bytes, save_figure, write_json
-from rimless_jax.gait import paper_pair_analysis, slope_sweep
-from rimless_jax.model import WheelParams, with_fields
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from rimless_jax.experiments.io import atomic_write_bytes, save_figure, write_json  # noqa: E402
+from rimless_jax.gait import nominal_gait, paper_pair_analysis, slope_sweep  # noqa: E402
+from rimless_jax.model import WheelParams, paper, with_fields  # noqa: E402
+from rimless_jax.poincare import find_limit_cycle  # noqa: E402
 
 COLUMNS = ("slope_deg", "phi_star_deg", "phi_min_deg", "phi0_deg", "on_boundary", "theta_dot", "period",
            "speed", "energy_lost", "motor_positive_work", "cost_of_transport")
@@ -43,18 +48,13 @@ def _csv(t: dict) -> bytes:
 
 
 def _figure(t: dict, pair: dict):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     g = t["slope_deg"]
     fig, ax = plt.subplots(1, 3, figsize=(14, 4.2))
     ax[0].plot(g, t["phi_star_deg"], "--", label=r"$\varphi^*$ (eq. 13)")
     ax[0].plot(g, t["phi_min_deg"], ":", label=r"$\varphi_{min}$ (walking boundary)")
     ax[0].plot(g, t["phi0_deg"], "-", lw=2, label=r"$\varphi_0$ (constrained optimum)")
     ax[0].plot(math.degrees(pair["slope_boundary"]), math.degrees(pair["phi_paper"]), "ko", ms=4,
-               label=r"$\varphi_{min}=18.26°$")
+               label=r"$\varphi_{min}=%s°$" % paper.PHI0_DEG)
     ax[0].set(xlabel="slope γ [deg]", ylabel="torso angle [deg]", title="nominal torso angle")
     ax[0].legend(fontsize=8)
     ax[1].plot(g, -t["theta_dot"], label=r"$-\dot\theta^*$ [rad/s]")
@@ -72,8 +72,6 @@ def _figure(t: dict, pair: dict):
 
 def _cross_check(slopes_rad, phi0, theta_dot) -> float:
     """max |θ̇*(closed form) − θ̇*(Newton on the integrated map)| over the given sweep points."""
-    from rimless_jax.poincare import find_limit_cycle
-
     err = 0.0
     for g, ph, th in zip(slopes_rad, phi0, theta_dot):
         c = find_limit_cycle(float(ph), with_fields(WheelParams(), slope=float(g)))
@@ -100,8 +98,6 @@ def run(out_dir, quick: bool = False) -> dict:
         "phi_star_deg": float(t["phi_star_deg"][0]),
     }
     if not quick:
-        from rimless_jax.gait import nominal_gait
-
         ng = nominal_gait(WheelParams())
         res["level_ground_integrated"] = {"phi0": ng.phi0, "theta_dot": float(ng.cycle.theta_dot),
                                           "period": float(ng.cycle.period), "speed": float(ng.cycle.speed)}

@@ -10,6 +10,7 @@ from rimless_jax.gait.energetics import (
     exact_cycle_ift,
     step_energetics,
 )
+from rimless_jax.gait.summary import NominalGaitSummary, nominal_gait_summary
 from rimless_jax.gait.sweep import paper_pair_analysis, slope_for_boundary, slope_for_theta_dot, slope_sweep
 from rimless_jax.gait.torso import (
     OPEN_EDGE_RAD,
@@ -30,5 +31,5 @@ __all__ = [
     "cycle_quantities", "cycle_speed", "exact_cycle_ift", "impact_optimal_torso_angle", "nominal_gait",
     "paper_pair_analysis", "slope_for_boundary", "slope_for_theta_dot", "slope_sweep",
     "step_energetics", "walking_boundary_traced", "walking_lower_bound",
-    "nominal_torso_angle",
+    "nominal_torso_angle", "NominalGaitSummary", "nominal_gait_summary",
 ]

@@ -29,6 +29,7 @@ from rimless_jax.gait.torso import (
     nominal_torso_angle,
     walking_lower_bound,
 )
+from rimless_jax.model import paper
 from rimless_jax.model.params import WheelParams, with_fields
 from rimless_jax.poincare.cycles import walking_boundary
 from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
@@ -116,7 +117,7 @@ def slope_for_theta_dot(phi, theta_dot, params: WheelParams = WheelParams()) -> 
     return float(sol.value)
 
 
-def paper_pair_analysis(phi_deg: float = 18.26, theta_dot: float = -0.65,
+def paper_pair_analysis(phi_deg: float = paper.PHI0_DEG, theta_dot: float = paper.THETA_DOT_STAR,
                         params: WheelParams = WheelParams()) -> dict:
     """Can any slope reproduce the paper's pair (φ0 = 18.26°, θ̇* = −0.65 rad/s) under §3.5?
 

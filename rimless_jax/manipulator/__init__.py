@@ -9,7 +9,6 @@ Layering (dependencies point down only)::
     design      DesignBounds (Table 3.2)
     workspace   Workspace: circle constraints and G (3.5)
     kinematics  polynomial J (3.1), M (3.2), H (3.4); Masses
-    cli         `manipulator` subcommand (register / run)
 """
 
 from rimless_jax.manipulator.api import (

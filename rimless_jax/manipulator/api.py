@@ -20,6 +20,7 @@ from rimless_jax.manipulator.kinematics import Masses
 from rimless_jax.manipulator.program import DesignCertifier, DesignProgram
 from rimless_jax.manipulator.verify import verify_certificate
 from rimless_jax.manipulator.workspace import Workspace
+from rimless_jax.model.paper import THESIS_PARETO_POINTS
 
 __all__ = [
     "DesignResult",
@@ -158,7 +159,7 @@ class Designer:
             ver.loose, float(cert.residual), time.perf_counter() - t0,
         )
 
-    def pareto(self, n: int = 101) -> ParetoFront:
+    def pareto(self, n: int = THESIS_PARETO_POINTS) -> ParetoFront:
         """The front of (3.9) over :func:`gamma_schedule` (``n`` points)."""
         gammas = gamma_schedule(n)
         t0 = time.perf_counter()
@@ -178,7 +179,7 @@ def optimal_design(
 
 
 def pareto_front(
-    n: int = 101,
+    n: int = THESIS_PARETO_POINTS,
     bounds: DesignBounds = DesignBounds(),
     masses: Masses = Masses(),
     workspace: Workspace = Workspace(),

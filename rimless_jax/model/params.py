@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rimless_jax.errors import RimlessError
+from rimless_jax.model import paper
 
 Scalar = jax.Array | float
 
@@ -69,7 +70,8 @@ def _param(name: str, default: float):
 
 
 class WheelParams(eqx.Module):
-    """Physical parameters; defaults are Table 1 of the paper, level ground.
+    """Physical parameters; defaults are Table 1 of the paper (:data:`~rimless_jax.model.paper.TABLE_1`,
+    ``n_spokes`` :data:`~rimless_jax.model.paper.N_SPOKES`), g = 9.81 m/s², level ground.
 
     Every continuous field is converted to a float64 array at construction (numpy for
     concrete values, JAX for JAX arrays and tracers), so a ``WheelParams`` is ready for
@@ -93,15 +95,15 @@ class WheelParams(eqx.Module):
         EquinoxRuntimeError: at run time, a traced field outside its range.
     """
 
-    l1: Scalar = _param("l1", 0.26)
-    l2: Scalar = _param("l2", 0.05)
-    m1: Scalar = _param("m1", 2.32)
-    m2: Scalar = _param("m2", 4.194)
-    I1: Scalar = _param("I1", 0.0784160)
-    I2: Scalar = _param("I2", 0.0380256)
+    l1: Scalar = _param("l1", paper.TABLE_1["l1"])
+    l2: Scalar = _param("l2", paper.TABLE_1["l2"])
+    m1: Scalar = _param("m1", paper.TABLE_1["m1"])
+    m2: Scalar = _param("m2", paper.TABLE_1["m2"])
+    I1: Scalar = _param("I1", paper.TABLE_1["I1"])
+    I2: Scalar = _param("I2", paper.TABLE_1["I2"])
     g: Scalar = _param("g", 9.81)
     slope: Scalar = _param("slope", 0.0)
-    n_spokes: int = eqx.field(static=True, default=10)
+    n_spokes: int = eqx.field(static=True, default=paper.N_SPOKES)
 
     def __check_init__(self):
         validate(self)

@@ -1,16 +1,18 @@
-"""``reproduce`` subcommand: every figure and table of the seeds (see ``reproduce.py``)."""
+"""``reproduce`` subcommand: every figure and table of the seeds
+(:func:`rimless_jax.experiments.reproduce.reproduce`)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
+from rimless_jax.experiments.stages import STAGES
+
 __all__ = ["register", "run"]
 
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    from rimless_jax.experiments.reproduce import STAGES
-
+    """Add the ``reproduce`` subcommand."""
     p = subparsers.add_parser(
         "reproduce",
         help="regenerate every figure and table of the seeds: DIR/report.md, results.json, PNGs",
@@ -27,6 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the stages; report failed ones on stderr; return 1 if any failed, else 0."""
     from rimless_jax.experiments.reproduce import reproduce
 
     only = [s.strip() for s in args.only.split(",") if s.strip()] if args.only else None

@@ -2,14 +2,23 @@
 
 JSON keys: ``phi_star``, ``phi_min``, ``phi0`` [rad], ``on_boundary``, ``theta_dot`` [rad/s at
 θ = 0 on the nominal cycle], ``period`` [s], ``speed`` [m/s], ``energy_lost_per_impact`` [J],
-``motor_positive_work`` [J/step], ``cost_of_transport``, ``multiplier``, ``slope`` [rad].
+``motor_positive_work`` [J/step], ``cost_of_transport``, ``multiplier``, ``slope`` [rad]
+(:class:`~rimless_jax.gait.summary.NominalGaitSummary`).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
+
+from rimless_jax.cli.common import (
+    add_json_argument,
+    add_set_argument,
+    add_slope_argument,
+    print_json,
+    print_rows,
+    wheel_params,
+)
 
 __all__ = ["register", "run"]
 
@@ -22,44 +31,20 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Minimise ||I - Xi_2(phi)||_F^2 (eq. 13), raise the lower bound to the walking "
         "boundary phi_min, and report the nominal gait at phi0 with its energetics.",
     )
-    p.add_argument("--slope-deg", type=float, default=None, help="ground slope [deg], > 0 downhill (default 0)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="override a parameter (l1, l2, m1, m2, I1, I2, g, slope [rad], n_spokes)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_slope_argument(p)
+    add_set_argument(p)
+    add_json_argument(p)
     p.set_defaults(func=run)
     return p
 
 
-def report(params) -> dict:
-    """The numbers the subcommand prints (also used by experiments)."""
-    from rimless_jax.gait.energetics import step_energetics
-    from rimless_jax.gait.torso import nominal_gait
-
-    ng = nominal_gait(params)
-    e = step_energetics(ng.cycle.theta_dot, ng.phi0, params)
-    mult = complex(ng.cycle.multipliers[0])
-    return {
-        "phi_star": ng.phi_star,
-        "phi_min": ng.phi_min,
-        "phi0": ng.phi0,
-        "on_boundary": bool(ng.on_boundary),
-        "theta_dot": float(ng.cycle.theta_dot),
-        "period": float(ng.cycle.period),
-        "speed": float(ng.cycle.speed),
-        "energy_lost_per_impact": float(ng.cycle.energy_lost),
-        "motor_positive_work": float(e.motor_positive_work),
-        "cost_of_transport": float(e.cost_of_transport),
-        "multiplier": mult.real,
-        "slope": float(params.slope),
-    }
-
-
 def run(args: argparse.Namespace) -> int:
-    from rimless_jax.cli import _params, print_rows
+    """Compute the nominal gait; print a table or JSON; return the exit status."""
+    from rimless_jax.gait.summary import nominal_gait_summary
 
-    out = report(_params(args))
+    out = nominal_gait_summary(wheel_params(args)).report()
     if args.json:
-        print(json.dumps(out))
+        print_json(out)
         return 0
     deg = lambda r: f"{r:.8f} rad ({math.degrees(r):.5f} deg)"
     rows = [

@@ -9,12 +9,21 @@ JSON keys: ``objective``, ``names``, ``optimum`` {name: value}, ``start``, ``val
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
+from rimless_jax.cli.common import (
+    add_json_argument,
+    add_set_argument,
+    add_slope_argument,
+    print_json,
+    wheel_params,
+)
 from rimless_jax.errors import RimlessError
 
 __all__ = ["register", "run"]
+
+DEFAULT_BOX = {"l1": (0.15, 0.40), "l2": (0.01, 0.15)}
+"""Default (lower, upper) bounds [m] of the design variables that have one."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -32,14 +41,11 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=0.3, help="required hip speed [m/s] for --objective cot")
     p.add_argument("--phi-range-deg", default=None, help="a,b torso-angle range [deg] for --objective impact")
     p.add_argument("--max-iter", type=int, default=500)
-    p.add_argument("--slope-deg", type=float, default=None, help="ground slope [deg], > 0 downhill (default 0)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a base parameter")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_slope_argument(p)
+    add_set_argument(p, "override a base parameter")
+    add_json_argument(p)
     p.set_defaults(func=run)
     return p
-
-
-_DEFAULT_BOX = {"l1": (0.15, 0.40), "l2": (0.01, 0.15)}
 
 
 def _floats(text: str, what: str) -> list[float]:
@@ -50,17 +56,17 @@ def _floats(text: str, what: str) -> list[float]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rimless_jax.cli import _params
+    """Optimise the mechanism; print a summary or JSON; return the exit status."""
     from rimless_jax.design.mechanism import design_mechanism
 
-    params = _params(args)
+    params = wheel_params(args)
     names = tuple(n.strip() for n in args.names.split(",") if n.strip())
     if args.lower is None or args.upper is None:
-        missing = [n for n in names if n not in _DEFAULT_BOX]
+        missing = [n for n in names if n not in DEFAULT_BOX]
         if missing:
             raise RimlessError(f"give --lower and --upper: no default bounds for {', '.join(missing)}")
-    lower = _floats(args.lower, "lower") if args.lower else [_DEFAULT_BOX[n][0] for n in names]
-    upper = _floats(args.upper, "upper") if args.upper else [_DEFAULT_BOX[n][1] for n in names]
+    lower = _floats(args.lower, "lower") if args.lower else [DEFAULT_BOX[n][0] for n in names]
+    upper = _floats(args.upper, "upper") if args.upper else [DEFAULT_BOX[n][1] for n in names]
     phi_range = None
     if args.phi_range_deg:
         r = _floats(args.phi_range_deg, "phi-range-deg")
@@ -73,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
                            phi_range=phi_range, speed=args.speed, max_iter=args.max_iter)
     out = res.report()
     if args.json:
-        print(json.dumps(out))
+        print_json(out)
         return 0
     print(f"Mechanism design, objective '{out['objective']}'")
     for n in names:

@@ -6,11 +6,17 @@ A thin caller of :func:`rimless_jax.analysis.study.study` (see there for the JSO
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 
-from rimless_jax.analysis.study import PAPER_EPSILON_ROA, _check, clean, public, study
+from rimless_jax.cli.common import (
+    add_json_argument,
+    add_set_argument,
+    add_slope_argument,
+    print_json,
+    wheel_params,
+)
+from rimless_jax.model import paper
 
 __all__ = ["register", "run"]
 
@@ -26,25 +32,27 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--sections", type=int, default=9, metavar="N", help="CT sections in [-alpha, alpha] (default 9)")
     p.add_argument("--samples", type=int, default=41, metavar="N", help="grid points of y per section (default 41)")
     p.add_argument("--steps", type=int, default=25, metavar="N", help="steps per run (default 25)")
-    p.add_argument("--phi-deg", type=float, default=None, help="nominal torso angle phi0 [deg] (default 18.26)")
-    p.add_argument("--slope-deg", type=float, default=None, help="ground slope [deg], > 0 downhill (default 0)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter (see `cycle`)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--phi-deg", type=float, default=None,
+                   help=f"nominal torso angle phi0 [deg] (default {paper.PHI0_DEG})")
+    add_slope_argument(p)
+    add_set_argument(p, "override a parameter (see `cycle`)")
+    add_json_argument(p)
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    from rimless_jax.cli import _params
+    """Run the ROA study; print a table or JSON; return the exit status."""
+    from rimless_jax.analysis.study import check_study_sizes, clean, public, study
 
-    _check(args.sections, args.samples, args.steps)
-    params = _params(args)
+    check_study_sizes(args.sections, args.samples, args.steps)
+    params = wheel_params(args)
     ctrl = ("dt", "ct") if args.controller == "both" else (args.controller,)
     phi0 = math.radians(args.phi_deg) if args.phi_deg is not None else None
     out = public(study(params, phi0, controllers=ctrl, n_sections=args.sections, n_samples=args.samples,
                        n_steps=args.steps, progress=False if args.json else None))
     if args.json:
-        print(json.dumps(clean(out), allow_nan=False))
+        print_json(clean(out), allow_nan=False)
         return 0
     print(f"Regions of attraction (phi0 = {math.degrees(out['phi0']):.3f} deg, slope {out['slope']:.4f} rad), "
           f"intervals of y = theta_dot - theta_dot*(theta) [rad/s]")
@@ -60,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {th:+8.4f}  {fmt(r['sos'][i]):>20s}  {fmt(r['empirical'][i]):>20s}  "
                   f"{(c if c is not None else float('nan')):7.3f}  {r['sos_status'][i]}")
     if out["epsilon_roa"] is not None:
-        print(f"epsilon_ROA (CT - DT, SOS, theta = 0) = {out['epsilon_roa']:.4f} rad/s   (paper: {PAPER_EPSILON_ROA})")
+        print(f"epsilon_ROA (CT - DT, SOS, theta = 0) = {out['epsilon_roa']:.4f} rad/s   "
+              f"(paper: {paper.EPSILON_ROA})")
     for w in out["warnings"]:
         print(f"WARNING: {w}", file=sys.stderr)
     print(f"total {out['seconds']:.1f} s")

@@ -5,16 +5,25 @@ JSON keys: ``status`` (``walking`` or the failure name), ``converged`` (the sect
 (φ, θ̇, φ̇) changed by < 1e-6 over the last three steps), ``final_theta_dot`` (θ̇ at θ = 0
 after the last step, rad/s), ``nominal_theta_dot`` (θ̇* of the reduced nominal gait),
 ``steps`` (completed), ``motor_work_per_step`` (net, last step, J), ``phi0``,
-``controller``, ``gain`` (K [s] for dt, k(0) [s] for ct), ``section_theta_dot``.
+``controller``, ``gain`` (K [s] for dt, k(0) [s] for ct), ``section_theta_dot``
+(the rest of :func:`~rimless_jax.control.closed_loop.summarize`).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
+from rimless_jax.cli.common import (
+    add_json_argument,
+    add_set_argument,
+    add_slope_argument,
+    print_json,
+    print_rows,
+    wheel_params,
+)
 from rimless_jax.errors import RimlessError
+from rimless_jax.model import paper
 
 __all__ = ["register", "run"]
 
@@ -30,20 +39,22 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=20, help="number of steps (default 20)")
     p.add_argument("--x0", type=str, default=None, metavar="TH,PHI,THD,PHID",
                    help="initial state (rad, rad/s); default the paper's (0, pi/2+slope, 1/2, 0)")
-    p.add_argument("--slope-deg", type=float, default=None, help="ground slope [deg], > 0 downhill")
+    add_slope_argument(p, "ground slope [deg], > 0 downhill")
     p.add_argument("--phi-deg", type=float, default=None,
-                   help="nominal torso angle phi0 [deg] (default: the eq. 13 nominal gait; the paper's is 18.26)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
+                   help="nominal torso angle phi0 [deg] (default: the eq. 13 nominal gait; "
+                   f"the paper's is {paper.PHI0_DEG})")
+    add_set_argument(p, "override a parameter")
     p.add_argument("--kp", type=float, default=100.0, help="PFL gain k_p [1/s^2] (default 100)")
     p.add_argument("--kd", type=float, default=20.0, help="PFL gain k_d [1/s] (default 20)")
     p.add_argument("--u-max", type=float, default=None, help="torque saturation [N m] (default none)")
     p.add_argument("--plot", type=str, default=None, metavar="FILE", help="save a phase portrait PNG")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json_argument(p)
     p.set_defaults(func=run)
     return p
 
 
 def _x0(text, params):
+    """``--x0 TH,PHI,THD,PHID``, or the paper's initial state when not given."""
     import jax.numpy as jnp
 
     from rimless_jax.control.closed_loop import paper_initial_state
@@ -62,39 +73,39 @@ def _x0(text, params):
 
 
 def run(args: argparse.Namespace) -> int:
-    from rimless_jax.cli import _params, print_rows
-    from rimless_jax.control._common import nominal_theta_dot0, resolve_phi0
-    from rimless_jax.control.closed_loop import full_closed_loop, make_reference, rollout, summarize
+    """Design the controller, run the closed loop; print a table or JSON; return the exit status."""
+    from rimless_jax.control import design_ct, design_dt, nominal_theta_dot0, resolve_phi0
+    from rimless_jax.control.closed_loop import full_closed_loop, make_reference, summarize
+    from rimless_jax.simulate import rollout
 
     if args.steps < 1 or args.steps > 1000:
         raise RimlessError(f"--steps must be in 1..1000, got {args.steps}")
     if args.u_max is not None and not args.u_max > 0:
         raise RimlessError(f"--u-max must be > 0, got {args.u_max}")
-    params = _params(args)
+    params = wheel_params(args)
     x0 = _x0(args.x0, params)
     phi0 = resolve_phi0(params, None if args.phi_deg is None else math.radians(args.phi_deg))
     thd_star = nominal_theta_dot0(params, phi0)
     dt = ct = None
     if args.controller == "dt":
-        from rimless_jax.control.dt import design_dt
-
         dt = design_dt(params, phi0, n_check=0)
         gain = float(dt.K)
     elif args.controller == "ct":
-        from rimless_jax.control.ct import design_ct
-
         ct = design_ct(params, phi0)
         gain = float(ct.k_at(0.0))
     else:
         gain = 0.0
     system = full_closed_loop(make_reference(args.controller, phi0, dt=dt, ct=ct), params, kp=args.kp,
                               kd=args.kd, u_max=float("inf") if args.u_max is None else args.u_max)
-    out = summarize(rollout(system, x0, args.steps), system, thd_star)
+    result = rollout(system, x0, args.steps)
+    out = summarize(result, system, thd_star)
     out.update(controller=args.controller, phi0=phi0, slope=float(params.slope), gain=gain)
     if args.plot:
-        _plot(args.plot, system, x0, args.steps, phi0, params, thd_star)
+        from rimless_jax.plotting import save_phase_portrait
+
+        save_phase_portrait(args.plot, system, result, phi0, thd_star)
     if args.json:
-        print(json.dumps(out))
+        print_json(out)
         return 0
     rows = [
         ("controller", args.controller), ("status", out["status"]), ("converged", str(out["converged"])),
@@ -106,31 +117,3 @@ def run(args: argparse.Namespace) -> int:
     ]
     print_rows("Closed-loop full model (PFL torso tracking)", rows)
     return 0
-
-
-def _plot(path, system, x0, n_steps, phi0, params, thd_star):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from rimless_jax.control.closed_loop import dense_trajectory, phase_breaks, rollout
-    from rimless_jax.control.transverse import nominal_theta_dot
-
-    run = rollout(system, x0, n_steps)
-    _, X, seg = dense_trajectory(system, run, 30)
-    X = phase_breaks(X, seg)
-    th = np.linspace(-params.alpha, params.alpha, 200)
-    import jax
-
-    nom = np.asarray(jax.vmap(lambda t: nominal_theta_dot(t, phi0, thd_star, system.params))(th))
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    ax.plot(X[:, 0], X[:, 2], lw=0.8, label="closed loop")
-    ax.plot(th, nom, "k--", lw=1.2, label="nominal cycle")
-    ax.set_xlabel(r"$\theta$ [rad]")
-    ax.set_ylabel(r"$\dot\theta$ [rad/s]")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

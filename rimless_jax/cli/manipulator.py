@@ -1,21 +1,16 @@
-"""``manipulator`` subcommand: Table 3.3 and the Pareto front of Fig. 3.2.
+"""``manipulator`` subcommand: Table 3.3 and the Pareto front of thesis Fig. 3.2.
 
-Wiring (done by the main CLI)::
-
-    sub = parser.add_subparsers(dest="command")
-    rimless_jax.manipulator.cli.register(sub)   # sets func=run on the subparser
-    args = parser.parse_args(); sys.exit(args.func(args))
-
-JSON keys: ``kinematic`` and ``dynamic`` (each ``l1, l2, GII, GDI``), ``pareto`` (N points
-``[GII, GDI]``), ``seconds``.  Errors are raised as RimlessError for the main CLI to print.
+JSON keys: ``kinematic`` and ``dynamic`` (each ``l1, l2, GII, GDI``, ...), ``loose_or_invalid``
+(indices of designs not tight or not valid), ``pareto`` (N points ``[GII, GDI]``), ``seconds``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import time
+
+from rimless_jax.cli.common import add_json_argument, print_json
+from rimless_jax.model import paper
 
 __all__ = ["register", "run"]
 
@@ -27,15 +22,16 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="SOS design of a two-link manipulator (thesis ch. 3): Table 3.3 and Pareto front",
         description="Certified GII/GDI designs of a planar two-link arm by sum-of-squares (cvxpy + Clarabel).",
     )
-    p.add_argument("--pareto", type=int, default=101, metavar="N", help="Pareto points (>= 2, default 101)")
-    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    n = paper.THESIS_PARETO_POINTS
+    p.add_argument("--pareto", type=int, default=n, metavar="N", help=f"Pareto points (>= 2, default {n})")
+    add_json_argument(p, "print JSON instead of a table")
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     """Compute Table 3.3 and the front; print a table or JSON; return the exit status."""
-    from rimless_jax.manipulator.api import Designer, gamma_schedule  # heavy imports on demand
+    from rimless_jax.manipulator.api import Designer, gamma_schedule
 
     n = args.pareto
     gamma_schedule(n)  # raises RimlessError for bad N before any work
@@ -45,15 +41,13 @@ def run(args: argparse.Namespace) -> int:
     kin, dyn = front.designs[0], front.designs[-1]  # γ = 0 and γ = 1
     seconds = time.perf_counter() - t0
     if args.json:
-        out = {
+        print_json({
             "kinematic": kin.report(),
             "dynamic": dyn.report(),
             "loose_or_invalid": [i for i, d in enumerate(front.designs) if not (d.tight and d.valid)],
             "pareto": front.points.tolist(),
             "seconds": seconds,
-        }
-        json.dump(out, sys.stdout)
-        sys.stdout.write("\n")
+        })
         return 0
     print("Table 3.3 (SOS, certified and verified by sampling)")
     print(f"{'':6s} {'kinematic':>12s} {'dynamic':>12s}")

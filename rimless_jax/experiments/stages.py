@@ -1,0 +1,45 @@
+"""The stages of ``rimless-jax reproduce``: name, title and the experiment module that runs each.
+
+Only names here (no numerics imported), so the command line can list the stages in its
+``--help`` without loading JAX; :mod:`rimless_jax.experiments.reproduce` runs them.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    title: str
+    module: str
+    """An importable module with ``run(out_dir, quick) -> dict``."""
+
+    def run(self, out_dir: Path, quick: bool) -> dict:
+        return importlib.import_module(self.module).run(out_dir, quick)
+
+
+STAGES: tuple[Stage, ...] = (
+    Stage("gait", "nominal gait, eq. 13 optimum and the paper's (phi0, theta_dot*) pair",
+          "rimless_jax.experiments.gait"),
+    Stage("slope_sweep", "slope sweep: phi*, phi_min, phi0, gait, cost of transport",
+          "rimless_jax.experiments.slope_sweep"),
+    Stage("controllers", "DT fit (Table 2), DLQR gain K, CT transverse LQR (Fig. 2)",
+          "rimless_jax.experiments.controller_design"),
+    Stage("closed_loop", "full-model closed loop with PFL (Fig. 3), Remark 2, varying slope",
+          "rimless_jax.experiments.closed_loop"),
+    Stage("roa", "regions of attraction: SOS and empirical (Fig. 4, epsilon_ROA)",
+          "rimless_jax.experiments.roa"),
+    Stage("manipulator", "thesis ch. 3: Table 3.3 and the Pareto front (Fig. 3.2)",
+          "rimless_jax.experiments.manipulator"),
+    Stage("mechanism", "mechanism design (Remark 1): impact proxy and cost of transport",
+          "rimless_jax.experiments.mechanism_design"),
+    Stage("checks", "independent checks and their residuals",
+          "rimless_jax.experiments.checks"),
+)
+"""Every stage, in the order ``reproduce`` runs them."""
+
+__all__ = ["STAGES", "Stage"]

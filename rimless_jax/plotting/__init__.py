@@ -1,0 +1,15 @@
+"""Plotting layer: pictures of simulation results, between the experiments (and the CLI)
+above and control/simulate/model below; nothing in the library imports it.
+
+Modules::
+
+    trajectory  dense re-integration of a rollout for plots, NaN breaks at impacts
+    portrait    phase portrait of a closed-loop run against the nominal cycle
+    animate     GIF of the walking wheel (also over per-step terrain)
+"""
+
+from rimless_jax.plotting.animate import animate_walk, world_frames
+from rimless_jax.plotting.portrait import save_phase_portrait
+from rimless_jax.plotting.trajectory import dense_trajectory, phase_breaks
+
+__all__ = ["animate_walk", "dense_trajectory", "phase_breaks", "save_phase_portrait", "world_frames"]
