@@ -11,7 +11,6 @@ Modules, one concept each::
     batch           sharded (jax.sharding Mesh + shard_map), chunked batch evaluation
     empirical       empirical ROA: sample grids, batched bisection of the boundary, 2-D maps
     study           the ROA study behind ``rimless-jax roa`` and Fig. 4
-    cli             the ``roa`` subcommand
 
 The SOS modules import cvxpy; import them directly (nothing is imported here, so the empirical
 and batch modules load without it). Their statuses are ``simulate.status.LevelStatus``.
