@@ -66,3 +66,27 @@ def test_float64_holds_whichever_is_imported_first(first):
     code = (f"import {first}; import {second}; import jax.numpy as jnp; "
             "print(jnp.zeros(()).dtype, (jnp.ones(3) / 3).dtype)")
     assert _fresh_python(code) == "float64 float64"
+
+
+def test_one_json_encoder_strict_and_typed():
+    """rimless_jax.results: statuses by name/value, NaN/inf → null, complex → [re, im],
+    Modules → objects, ``_`` keys dropped; the output is strict JSON."""
+    import json
+
+    import equinox as eqx
+    import jax.numpy as jnp
+    import numpy as np
+
+    from rimless_jax.results import dumps, to_jsonable
+    from rimless_jax.simulate.status import LevelStatus, Status
+
+    class Rec(eqx.Module):
+        y: jnp.ndarray
+        status: int
+
+    obj = {"a": float("nan"), "b": np.array([1.0, np.inf]), "c": Status.STALL, "d": LevelStatus.UNVERIFIED,
+           "e": np.array([1 + 2j]), "_raw": object(), "f": Rec(jnp.arange(2.0), 3), "g": np.float32(0.5)}
+    out = to_jsonable(obj)
+    assert out == {"a": None, "b": [1.0, None], "c": "stall", "d": "unverified", "e": [[1.0, 2.0]],
+                   "f": {"y": [0.0, 1.0], "status": 3}, "g": 0.5}
+    assert json.loads(dumps(obj)) == out

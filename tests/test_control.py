@@ -11,7 +11,7 @@ import pytest
 
 from rimless_jax.control import CTTorso, DTTorso, design_ct, design_dt, nominal_theta_dot, transverse_ab
 from rimless_jax.control.closed_loop import (
-    full_closed_loop, make_reference, paper_initial_state, rollout, summarize,
+    full_closed_loop, make_reference, paper_initial_state, summarize,
 )
 from rimless_jax.control.pfl import PFLTorque
 from rimless_jax.control.ct import linear_multiplier

@@ -24,7 +24,6 @@ Reduced-model study (φ0 = the paper's :data:`~rimless_jax.model.paper.PHI0` by 
 
 from __future__ import annotations
 
-import math
 import time
 import warnings
 
@@ -45,7 +44,7 @@ from rimless_jax.poincare.exact import exact_limit_cycle
 from rimless_jax.simulate.policies import ConstantTorso
 from rimless_jax.simulate.systems import FullSystem, ReducedSystem
 
-__all__ = ["check_study_sizes", "clean", "public", "study"]
+__all__ = ["check_study_sizes", "public", "study"]
 
 
 def _interval_list(a) -> list:
@@ -276,21 +275,6 @@ def study(
         out["epsilon_roa_empirical"] = (e_ct - e_dt) if (e_ct is not None and e_dt is not None) else None
     out["seconds"] = time.perf_counter() - t0
     return out
-
-
-def clean(x):
-    """numpy → Python; NaN/inf → None (strict JSON)."""
-    if isinstance(x, dict):
-        return {str(k): clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return clean(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(float(x)) else None
-    if isinstance(x, (np.integer, np.bool_)):
-        return x.item()
-    return x
 
 
 def public(out: dict) -> dict:

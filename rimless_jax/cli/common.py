@@ -4,7 +4,6 @@ and the two output forms (aligned rows, one JSON object)."""
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
 from rimless_jax.errors import RimlessError
@@ -71,9 +70,12 @@ def print_rows(title: str, rows: list[tuple[str, str]]) -> None:
         print(f"  {k:<{w}}  {v}")
 
 
-def print_json(obj, *, allow_nan: bool = True) -> None:
-    """The ``--json`` output of a command: ``obj`` as one line of JSON."""
-    print(json.dumps(obj, allow_nan=allow_nan))
+def print_json(obj) -> None:
+    """The ``--json`` output of a command: ``obj`` as one line of strict JSON (NaN/inf → null;
+    one encoder for every command: :func:`rimless_jax.results.dumps`)."""
+    from rimless_jax.results import dumps
+
+    print(dumps(obj))
 
 
 __all__ = ["add_json_argument", "add_set_argument", "add_slope_argument", "parse_sets", "print_json", "print_rows", "wheel_params"]

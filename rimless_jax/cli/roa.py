@@ -43,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run the ROA study; print a table or JSON; return the exit status."""
-    from rimless_jax.analysis.study import check_study_sizes, clean, public, study
+    from rimless_jax.analysis.study import check_study_sizes, public, study
 
     check_study_sizes(args.sections, args.samples, args.steps)
     params = wheel_params(args)
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     out = public(study(params, phi0, controllers=ctrl, n_sections=args.sections, n_samples=args.samples,
                        n_steps=args.steps, progress=False if args.json else None))
     if args.json:
-        print_json(clean(out), allow_nan=False)
+        print_json(out)
         return 0
     print(f"Regions of attraction (phi0 = {math.degrees(out['phi0']):.3f} deg, slope {out['slope']:.4f} rad), "
           f"intervals of y = theta_dot - theta_dot*(theta) [rad/s]")

@@ -29,9 +29,8 @@ from rimless_jax.model.dynamics import total_energy
 from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle
 from rimless_jax.simulate.policies import ConstantTorso, TorsoAnglePolicy
-from rimless_jax.simulate.rollout import Rollout, rollout
+from rimless_jax.simulate.rollout import Rollout
 from rimless_jax.simulate.status import Status
-from rimless_jax.simulate.swing import SolverConfig
 from rimless_jax.simulate.systems import FullSystem
 
 CONVERGED_TOL = 1e-6

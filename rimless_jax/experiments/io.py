@@ -7,28 +7,12 @@ the old file or the new one.
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-
-def _jsonable(x: Any) -> Any:
-    """numpy/JAX scalars and arrays → Python lists/floats; NaN/inf → None (strict JSON)."""
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if hasattr(x, "__array__") and not isinstance(x, (str, bytes)):
-        a = np.asarray(x)
-        return _jsonable(a.tolist()) if a.ndim else _jsonable(a.item())
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
+from rimless_jax.results import dumps
 
 
 def _umask() -> int:
@@ -55,7 +39,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 
 def write_json(path: str | os.PathLike, obj: Any) -> Path:
     """Write ``obj`` as strict JSON (NaN → null), atomically."""
-    text = json.dumps(_jsonable(obj), indent=1, allow_nan=False)
+    text = dumps(obj, indent=1)
     return atomic_write_bytes(path, text.encode())
 
 

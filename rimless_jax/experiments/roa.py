@@ -23,7 +23,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rimless_jax.analysis.empirical import ClosedFormEngine, steps_map  # noqa: E402
-from rimless_jax.analysis.study import clean, public, study  # noqa: E402
+from rimless_jax.analysis.study import public, study  # noqa: E402
+from rimless_jax.results import to_jsonable  # noqa: E402
 from rimless_jax.control import DTTorso  # noqa: E402
 from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
 from rimless_jax.model import WheelParams, paper  # noqa: E402
@@ -129,12 +130,12 @@ def run(out_dir, quick: bool = False) -> dict:
     res["notes"] = NOTES
     res["quick"] = bool(quick)
     res["seconds"] = time.perf_counter() - t0
-    write_json(out / "roa.json", clean(res))
+    write_json(out / "roa.json", res)
     i0 = res["ct"]["theta"].index(0.0)
     rho = [(a, b) for k in ("dt", "ct")
            for a, b in zip(np.atleast_1d(res[k]["sos_rho_sdp"]), np.atleast_1d(res[k]["sos_exact_rho"]))
            if a is not None and b is not None]
-    return clean({
+    return to_jsonable({
         "sos_exactness_max_abs": max((abs(a - b) for a, b in rho), default=None),
         "soundness_violations": {k: len(res[k]["violations"]) for k in ("dt", "ct")},
         "soundness_violations_ct_tube": res["ct"]["n_violations_tube"],
