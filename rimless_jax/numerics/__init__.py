@@ -1,0 +1,26 @@
+"""Numerics shared by every layer: bisection and roots with implicit derivatives, fixed points
+with implicit-function-theorem VJPs, safe square roots, Gauss–Legendre quadrature, and
+projected gradient descent on a box.
+
+Built on optimistix (implicit derivatives), lineax (their linear solves) and optax (steps and
+box projections). Imports nothing of rimless_jax but ``errors``, so any layer may use it.
+
+Modules::
+
+    roots               bisect, bisection_root (IFT derivative)
+    fixed_points        FixedPoint, fixed_point (IFT custom VJP, records included)
+    safe                safe_sqrt
+    quadrature          gauss_legendre_rule, gauss_legendre
+    projected_gradient  BoxResult, projected_gradient_box, value_and_grad_at
+"""
+
+from rimless_jax.numerics.fixed_points import FixedPoint, fixed_point
+from rimless_jax.numerics.projected_gradient import BoxResult, projected_gradient_box, value_and_grad_at
+from rimless_jax.numerics.quadrature import gauss_legendre, gauss_legendre_rule
+from rimless_jax.numerics.roots import bisect, bisection_root
+from rimless_jax.numerics.safe import safe_sqrt
+
+__all__ = [
+    "BoxResult", "FixedPoint", "bisect", "bisection_root", "fixed_point", "gauss_legendre",
+    "gauss_legendre_rule", "projected_gradient_box", "safe_sqrt", "value_and_grad_at",
+]

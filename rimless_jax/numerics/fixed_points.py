@@ -1,0 +1,94 @@
+"""Implicit-function-theorem derivatives of a fixed point x* = P(x*, θ) and of a record beside it.
+
+A solver (Newton on an integrated Poincaré map, a closed form, ...) returns x* with
+P(x*, θ) = x*. Differentiating that identity,
+
+    dx*/dθ = (I − ∂P/∂x)⁻¹ ∂P/∂θ    at x*,
+
+so reverse mode needs one transposed linear solve at x* (lineax, LU) and never the solver's
+iterations. The map may return a record S(x, θ) beside P — a step's period or energy loss —
+and the record at the fixed point is differentiated through x* as well:
+
+    w = (I − ∂P/∂x)⁻ᵀ (x̄ + ∂S/∂xᵀ S̄),      θ̄ = ∂P/∂θᵀ w + ∂S/∂θᵀ S̄.
+
+A custom VJP, not a JVP, because a map integrated by the time-domain event engine (diffrax,
+checkpointed adjoint) is reverse-mode only. ∂P/∂x comes from the solver (Newton has it at its
+last iterate; a closed form computes it), so the backward pass costs one VJP of the map.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import lineax as lx
+
+
+class FixedPoint(eqx.Module):
+    """What a fixed-point solver hands to :func:`fixed_point`."""
+
+    value: jax.Array
+    """x*, with P(x*, θ) = x*."""
+    record: Any
+    """S(x*, θ): the record the map returns at x* (a pytree, or None)."""
+    jacobian: jax.Array
+    """∂P/∂x at x*, as an (n, n) matrix over the flattened x (no derivative flows through it)."""
+    stats: Any = None
+    """Anything else the solver reports (iterations, ...); no derivative flows through it."""
+
+
+def fixed_point(fn: Callable, solve: Callable, theta, guess) -> FixedPoint:
+    """The solver's fixed point of ``fn``, differentiable in ``theta`` by the implicit function theorem.
+
+    Arguments:
+        fn: (theta, x) ↦ (P(x, θ), S(x, θ)), the map and a record beside it (None for none).
+        solve: (theta, guess) ↦ :class:`FixedPoint` of ``fn(theta, ·)``: its ``record`` must be
+            ``fn(theta, value)[1]`` and its ``jacobian`` ∂P/∂x at ``value``. Called once; never
+            differentiated.
+        theta: the differentiated inputs (a pytree: its inexact-array leaves get cotangents).
+        guess: the solver's other inputs (initial guess, tolerances; a pytree, not differentiated).
+            ``fn`` and ``solve`` must close over no traced arrays: pass those in ``theta`` or
+            ``guess``.
+
+    Returns:
+        ``solve(theta, guess)``, whose ``value`` and ``record`` carry the reverse-mode
+        derivatives of the module docstring (``jacobian`` and ``stats`` carry none).
+    """
+    # jnp.asarray: under an eager jax.grad a raw Python-float input reaches filter_custom_vjp as a
+    # tracer around a Python float, whose cotangent equinox 0.13.8 then drops (gradient 0)
+    theta = jax.tree_util.tree_map(lambda v: jnp.asarray(v) if eqx.is_array(v) else v, theta)
+    return _fixed_point(theta, fn, solve, guess)
+
+
+@eqx.filter_custom_vjp
+def _fixed_point(theta, fn, solve, guess):
+    return solve(theta, guess)
+
+
+@_fixed_point.def_fwd
+def _fixed_point_fwd(perturbed, theta, fn, solve, guess):
+    out = solve(theta, guess)
+    return out, (out.value, out.jacobian)
+
+
+def _zeros_for_none(cotangent, primal):
+    """Symbolic-zero (None) cotangents of inexact leaves as zeros; None for the other leaves."""
+    return jax.tree_util.tree_map(
+        lambda c, o: (jnp.zeros_like(o) if c is None else c) if eqx.is_inexact_array(o) else None,
+        cotangent, primal, is_leaf=lambda x: x is None)
+
+
+@_fixed_point.def_bwd
+def _fixed_point_bwd(residuals, g, perturbed, theta, fn, solve, guess):
+    x, J = residuals
+    (x1, record), vjp = eqx.filter_vjp(fn, theta, x)
+    g_record = _zeros_for_none(g.record, record)
+    g_x = jnp.zeros_like(x1) if g.value is None else jnp.reshape(g.value, jnp.shape(x1))
+    _, x_extra = vjp((jnp.zeros_like(x1), g_record))  # (∂S/∂x)ᵀ S̄
+    n = jnp.size(x1)
+    op = lx.MatrixLinearOperator((jnp.eye(n, dtype=J.dtype) - jnp.reshape(J, (n, n))).T)
+    w = lx.linear_solve(op, jnp.ravel(g_x + x_extra), lx.LU()).value
+    return vjp((jnp.reshape(w, jnp.shape(x1)), g_record))[0]

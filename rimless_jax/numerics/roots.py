@@ -1,0 +1,98 @@
+"""Bisection on a bracketed sign change, and the root it finds with implicit derivatives.
+
+``bisect`` halves a bracket [a, b] a fixed number of times, keeping as b the end where a
+predicate holds (the predicate must be false at a and true at b, switching once):
+
+    m = (a + b)/2;    b ← m if pred(m) else a ← m.
+
+A fixed count, not a tolerance: the loop is a ``lax.fori_loop`` of known length, which jit,
+vmap and grad handle cheaply, and every lane of a vmap does the same work. 60 halvings shrink
+an interval of length π/2 to 1.4e-18, below the spacing of doubles near 0.1 (1.4e-17), so
+the two ends are then neighbouring doubles: the root to round-off.
+
+``bisection_root`` returns the root x*(θ) of an increasing fn(x, θ) (fn(lower) ≤ 0 < fn(upper))
+as the final upper end — so fn(x*, θ) > 0 holds exactly — with the derivative from the
+implicit function theorem applied to fn(x*(θ), θ) = 0,
+
+    dx*/dθ = −(∂fn/∂x)⁻¹ ∂fn/∂θ    at x*,
+
+never through the iterations. The derivative comes from optimistix's ``implicit_jvp`` (the
+machinery behind ``optx.ImplicitAdjoint``; forward mode, and reverse mode by transposition),
+its 1×1 linear solve by ``lineax.Diagonal``, which returns a zero derivative where ∂fn/∂x = 0
+instead of dividing by it.
+
+Why not ``optx.root_find(fn, optx.Bisection(...), adjoint=optx.ImplicitAdjoint())``: optimistix
+iterates in a ``while_loop`` whose per-step termination test is batched under vmap. Measured on
+the walking boundary (60 halvings of the closed-form stall margin; 2-core CPU, loaded; ranges
+over repeated runs): compile 0.75–1.1 s vs 0.5–0.9 s here; vmapped over 64 slopes, compile
+1.0–1.4 s vs 0.5–0.8 s and run 2.3–3.2 ms vs 1.3–1.4 ms; the gradient compiles in 2.6–3.5 s vs
+1.8–1.9 s. This fixed-length loop is the package's one hand-written bisection.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import lineax as lx
+import optimistix as optx
+
+
+def bisect(pred: Callable, lower, upper, *, steps: int):
+    """``steps`` halvings of [lower, upper] towards the switch of ``pred`` (see module docstring).
+
+    Arguments:
+        pred: x ↦ bool array; false at ``lower``, true at ``upper``, switching once in between.
+        lower, upper: the bracket's ends (scalars or arrays of one shape; traced values allowed).
+        steps: number of halvings (static).
+
+    Returns:
+        (a, b): the final bracket, pred(a) false and pred(b) true wherever that held at the
+        start; b − a = (upper − lower)/2^steps down to round-off. Where ``pred`` holds at no
+        midpoint, b stays ``upper``; where at every one, a stays ``lower``.
+    """
+
+    def halve(_, ab):
+        a, b = ab
+        m = 0.5 * (a + b)
+        up = pred(m)
+        return jnp.where(up, a, m), jnp.where(up, m, b)
+
+    return jax.lax.fori_loop(0, steps, halve, (lower, upper))
+
+
+def bisection_root(fn: Callable, lower, upper, args=None, *, steps: int):
+    """The root of an increasing fn(·, args) in [lower, upper], with implicit derivatives in ``args``.
+
+    Arguments:
+        fn: (x, args) ↦ scalar, increasing in x with fn(lower) ≤ 0 < fn(upper). It may close
+            over arrays; derivatives flow through those as through ``args``.
+        lower, upper: the bracket (scalars). They carry no derivative: the root does not depend
+            on where the search started.
+        args: a pytree passed to ``fn``.
+        steps: number of halvings (static), see :func:`bisect`.
+
+    Returns:
+        x*: the upper end of the final bracket (fn(x*) > 0), with derivative
+        −(∂fn/∂x)⁻¹ ∂fn/∂args at x* in forward and reverse mode (0 where ∂fn/∂x = 0).
+    """
+    lower, upper = jnp.asarray(lower, float), jnp.asarray(upper, float)
+    # closure conversion turns ``args`` and any closed-over arrays into inputs of a pytree
+    # function, whose derivatives implicit_jvp then sees
+    f = eqx.filter_closure_convert(lambda x: fn(x, args), lower)
+    root, _ = optx.internal.implicit_jvp(
+        _bracket_upper_end, _residual, (f, lower, upper, steps), frozenset({lx.diagonal_tag}), lx.Diagonal()
+    )
+    return root
+
+
+def _bracket_upper_end(inputs):
+    f, lower, upper, steps = inputs
+    _, b = bisect(lambda x: f(x) > 0, lower, upper, steps=steps)
+    return b, None
+
+
+def _residual(root, _, inputs):
+    return inputs[0](root)
