@@ -9,29 +9,17 @@ import numpy as np
 import pytest
 
 import rimless_jax  # noqa: F401
-from rimless_jax.design import cot_optimal_torso_angle, design_mechanism, projected_gradient_box
+from rimless_jax.design import cot_optimal_torso_angle, design_mechanism
 from rimless_jax.design import mechanism as M
-from rimless_jax.design.gait_opt import _cot_objective, _grid, _speed, value_and_grad_at
+from rimless_jax.design.gait_opt import _cot_objective, _grid, _speed
 from rimless_jax.errors import RimlessError
 from rimless_jax.gait import cycle_energetics
 from rimless_jax.gait import STALL_MARGIN_RAD, impact_optimal_torso_angle
 from rimless_jax.model import WheelParams
+from rimless_jax.numerics import value_and_grad_at
 from rimless_jax.poincare import walking_boundary
 
 BOX = dict(lower=(0.22, 0.04), upper=(0.30, 0.07))  # small box: cheap grid, l1 & l2 both free
-
-
-def _quadratic(x, c):
-    return jnp.sum((x - c) ** 2 * jnp.array([1.0, 10.0]))
-
-
-def test_projected_gradient_box_on_a_known_problem():
-    # minimiser of the unconstrained problem (0.5, 2) with the box [0,1]x[0,1]: (0.5, 1)
-    r = projected_gradient_box(_quadratic, [0.9, 0.1], [0.0, 0.0], [1.0, 1.0], jnp.array([0.5, 2.0]))
-    np.testing.assert_allclose(r.x, [0.5, 1.0], atol=1e-9)
-    assert r.converged and r.projected_gradient <= 1e-10
-    with pytest.raises(RimlessError, match="lower < upper"):
-        projected_gradient_box(_quadratic, [0.5], [1.0], [0.0], jnp.array([0.0]))
 
 
 _grad_x = value_and_grad_at  # the optimiser's own compiled value-and-gradient

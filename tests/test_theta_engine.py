@@ -19,7 +19,7 @@ from rimless_jax.model.dynamics import reduced_first_integral_potential as W
 from rimless_jax.model.dynamics import reduced_mass
 from rimless_jax.model.impact import xi_reduced
 from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_limit_cycle, poincare_map
-from rimless_jax.poincare.exact import _max_W
+from rimless_jax.poincare.exact import max_potential
 from rimless_jax.simulate import (
     PDTorsoHold, ReducedSystem, SolverConfig, Status, ZeroTorque, full_system, hybrid_step, reduced_system, rollout,
 )
@@ -46,8 +46,8 @@ def closed_form_boundary(phi, p):
     a = p.alpha
     m0, mm, mp = (reduced_mass(t, phi, p) for t in (0.0, -a, a))
     w0 = W(0.0, phi, p)
-    pre = 2 * (_max_W(-a, 0.0, phi, p) - w0)
-    post = 2 * (W(-a, phi, p) - w0) + mm**2 * 2 * (_max_W(0.0, a, phi, p) - W(a, phi, p)) / (mp * xi_reduced(phi, p)) ** 2
+    pre = 2 * (max_potential(-a, 0.0, phi, p) - w0)
+    post = 2 * (W(-a, phi, p) - w0) + mm**2 * 2 * (max_potential(0.0, a, phi, p) - W(a, phi, p)) / (mp * xi_reduced(phi, p)) ** 2
     return -math.sqrt(max(float(pre), float(post), 0.0)) / float(m0)
 
 

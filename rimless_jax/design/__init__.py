@@ -1,14 +1,8 @@
 """Design layer: the CoT-optimal gait and gradient-based mechanism design (paper Remark 1)."""
 
-from rimless_jax.design.gait_opt import (
-    BoxResult,
-    GaitOptimum,
-    cot_optimal_torso_angle,
-    projected_gradient_box,
-    speed_lower_bound,
-)
+from rimless_jax.design.gait_opt import GaitOptimum, cot_optimal_torso_angle, speed_lower_bound, speed_root
 
-__all__ = ["BoxResult", "GaitOptimum", "cot_optimal_torso_angle", "projected_gradient_box", "speed_lower_bound"]
+__all__ = ["GaitOptimum", "cot_optimal_torso_angle", "speed_lower_bound", "speed_root"]
 from rimless_jax.design.mechanism import DESIGNABLE, MechanismResult, design_mechanism  # noqa: E402
 
 __all__ += ["DESIGNABLE", "MechanismResult", "design_mechanism"]

@@ -11,8 +11,9 @@ Problem solved here (1-D, over the torso angle at fixed slope and design):
 
 δ = ``STALL_MARGIN_RAD``. The speed requirement is a constraint, not a penalty: the cycle
 speed is increasing in φ (Proposition 1; checked on a grid here), so {speed ≥ v_req} is the
-interval [φ_v, π/2 + γ] with speed(φ_v) = v_req (bisection on the closed form), and the
-whole feasible set is a box — projected gradient handles it exactly, with a KKT certificate
+interval [φ_v, π/2 + γ] with speed(φ_v) = v_req (``speed_root``: bisection on the closed
+form), and the whole feasible set is a box — projected gradient
+(``numerics.projected_gradient_box``) handles it exactly, with a KKT certificate
 (projected-gradient norm), where a penalty would only approximate the speed.
 
 Finding (Table 1; checked on φ grids at several slopes in −2°…8°): CoT is increasing in φ on
@@ -30,95 +31,20 @@ impact matrix is from the identity; it is interior and ignores the holding work.
 
 from __future__ import annotations
 
-import functools
 import math
-from collections.abc import Callable
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.gait.energetics import cycle_energetics, cycle_speed
 from rimless_jax.gait.torso import OPEN_EDGE_RAD, impact_optimal_torso_angle, walking_lower_bound
 from rimless_jax.model.params import WheelParams
+from rimless_jax.numerics import bisection_root, projected_gradient_box
 from rimless_jax.poincare.cycles import walking_boundary
-
-
-class BoxResult(eqx.Module):
-    x: np.ndarray
-    value: float
-    value_start: float
-    iterations: int
-    projected_gradient: float
-    """‖x − Π(x − ∇f(x))‖∞ in the unit-box coordinates (0 at a KKT point)."""
-    converged: bool
-
-
-@functools.lru_cache(maxsize=None)
-def _compiled(fun: Callable):
-    """Jitted value-and-gradient of ``fun`` in unit-box coordinates, and the projected trial
-    step (cached per fun). The line search and grids reuse the value-and-gradient: one
-    compile per objective (compile time dominates on small machines; the gradient is cheap)."""
-
-    def f(z, lo, span, args):
-        return fun(lo + span * z, args)
-
-    @eqx.filter_jit
-    def trial(z, g, lr):
-        opt = optax.sgd(lr)
-        u, _ = opt.update(g, opt.init(z), z)
-        return optax.projections.projection_box(optax.apply_updates(z, u), 0.0, 1.0)
-
-    return eqx.filter_jit(jax.value_and_grad(f)), trial
-
-
-def value_and_grad_at(fun: Callable, x, args):
-    """(fun(x, args), ∇fun) through the optimiser's compiled function (no new compile)."""
-    x = jnp.atleast_1d(jnp.asarray(x, jnp.float64))
-    v, g = _compiled(fun)[0](x, jnp.zeros_like(x), jnp.ones_like(x), args)
-    return float(v), np.asarray(g)
-
-
-def projected_gradient_box(
-    fun: Callable, x0, lower, upper, args=None, *, tol: float = 1e-10, max_iter: int = 2000, lr0: float = 1.0
-) -> BoxResult:
-    """Minimise a smooth ``fun(x, args)`` over the box [lower, upper] by projected gradient (optax).
-
-    Works in unit-box coordinates z = (x − lower)/(upper − lower) so that all variables have
-    the same scale. Each step is an optax.sgd update followed by
-    ``optax.projections.projection_box`` onto [0, 1]ⁿ; the step size is found by Armijo
-    backtracking along the projection arc (f(z⁺) ≤ f(z) + 1e-4 ∇f·(z⁺ − z)) and doubled
-    after a success. Stops when the projected-gradient norm ‖z − Π(z − ∇f)‖∞ ≤ tol — the
-    first-order (KKT) condition on a box — or after ``max_iter`` steps. ``fun`` should be a
-    module-level function (its compiled form is cached) and ``args`` a pytree of arrays.
-    """
-    lo, hi = np.asarray(lower, float), np.asarray(upper, float)
-    if lo.shape != hi.shape or not np.all(np.isfinite(lo) & np.isfinite(hi) & (hi > lo)):
-        raise RimlessError(f"box bounds must be finite with lower < upper elementwise, got {lo.tolist()} and {hi.tolist()}")
-    vg, trial = _compiled(fun)
-    jlo, span = jnp.asarray(lo), jnp.asarray(hi - lo)
-    z = jnp.clip(jnp.asarray((np.asarray(x0, float) - lo) / (hi - lo)), 0.0, 1.0)
-    v, g = vg(z, jlo, span, args)
-    v_start, lr, k = float(v), lr0, 0
-    pgn = lambda z, g: float(jnp.max(jnp.abs(z - jnp.clip(z - g, 0.0, 1.0))))
-    for k in range(max_iter):
-        if pgn(z, g) <= tol:
-            break
-        while True:
-            zn = trial(z, g, jnp.asarray(lr))
-            vn, gn = vg(zn, jlo, span, args)
-            if float(vn) <= float(v) + 1e-4 * float(g @ (zn - z)) or lr < 1e-14:
-                break
-            lr *= 0.5
-        if lr < 1e-14:
-            break
-        z, v, g, lr = zn, vn, gn, lr * 2.0
-    pg = pgn(z, g)
-    return BoxResult(x=np.asarray(lo + (hi - lo) * np.asarray(z)), value=float(v), value_start=v_start,
-                     iterations=k, projected_gradient=pg, converged=pg <= max(tol, 1e-8))
+from rimless_jax.poincare.exact import BOUNDARY_HALVINGS
 
 
 class GaitOptimum(eqx.Module):
@@ -148,6 +74,20 @@ def _cot_objective(x, p):
 _speed = eqx.filter_jit(cycle_speed)
 
 
+def speed_root(params: WheelParams, speed, lo, hi):
+    """φ in [lo, hi] with cycle speed(φ) = ``speed``, for speed(lo) < speed ≤ speed(hi); traced.
+
+    Bisection to round-off on the closed-form speed, which is increasing in φ (Proposition 1)
+    (``numerics.bisection_root``, ``BOUNDARY_HALVINGS`` halvings): the fast end of the final
+    bracket, speed(φ) > ``speed``, with the implicit-function derivative
+    dφ/dz = −(∂s/∂z)/(∂s/∂φ) in z = (params, speed).
+    """
+    return bisection_root(lambda ph, a: cycle_speed(ph, a[0]) - a[1], lo, hi, (params, speed), steps=BOUNDARY_HALVINGS)
+
+
+_speed_root = eqx.filter_jit(speed_root)
+
+
 @eqx.filter_jit
 def _grid(phis, p):
     e = jax.vmap(lambda ph: cycle_energetics(ph, p))(phis)
@@ -155,10 +95,11 @@ def _grid(phis, p):
 
 
 def speed_lower_bound(params: WheelParams, speed: float, lo: float, hi: float, *, check: bool = True) -> float:
-    """φ_v on [lo, hi] with cycle speed(φ_v) = ``speed`` (bisection; speed increasing in φ).
+    """φ_v on [lo, hi] with cycle speed(φ_v) = ``speed`` (``speed_root``; speed increasing in φ).
 
     ``check``: first verify on a 257-point grid that the speed is increasing (so that
     {speed ≥ v} is the interval [φ_v, hi]); otherwise only the end points are evaluated.
+    Returns ``lo`` where the slowest gait is fast enough.
     """
     p = params
     s = lambda ph: float(_speed(jnp.asarray(ph), p))
@@ -176,13 +117,7 @@ def speed_lower_bound(params: WheelParams, speed: float, lo: float, hi: float, *
             f"required speed {speed} m/s is not reachable: the fastest constant-torso gait on this slope walks at "
             f"{sv[-1]:.4f} m/s (phi = pi/2 + slope); ask for less, or a downhill slope"
         )
-    a, b = lo, hi
-    for _ in range(200):
-        m = 0.5 * (a + b)
-        a, b = (m, b) if s(m) < speed else (a, m)
-        if b - a < 1e-15:
-            break
-    return b
+    return float(_speed_root(p, jnp.asarray(speed, jnp.float64), jnp.asarray(lo, jnp.float64), jnp.asarray(hi, jnp.float64)))
 
 
 def cot_optimal_torso_angle(params: WheelParams = WheelParams(), *, speed: float | None = None) -> GaitOptimum:

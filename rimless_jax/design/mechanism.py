@@ -3,7 +3,7 @@
 Design variables: any subset of the continuous ``WheelParams`` fields (default l1, l2; m2,
 I2, ... allowed) inside a user box [lower, upper]. Two objectives, both differentiated
 exactly with ``jax.grad`` and minimised by projected gradient with optax
-(``design.gait_opt.projected_gradient_box``):
+(``numerics.projected_gradient_box``):
 
 (a) ``impact`` — Remark 1: make ‖I − Ξ₂(φ)‖²_F (eq. 13) uniformly small over a range of torso
     angles [φ_a, φ_b]. "Uniformly" is taken in the mean-square sense,
@@ -14,12 +14,11 @@ exactly with ``jax.grad`` and minimised by projected gradient with optax
 (b) ``cot`` — the cost of transport of the constant-torso gait at a required speed v:
     J_b = CoT(φ_v(p), p) with speed(φ_v, p) = v on the closed-form limit cycle. Because the
     cycle speed is increasing in φ and CoT is too on the slopes checked (``gait_opt``), this is the CoT-optimal
-    gait of design p at speed ≥ v. φ_v is located by bisection and then differentiated by the
-    implicit function theorem, dφ_v/dp = −(∂s/∂p)/(∂s/∂φ): one Newton correction
-    φ_v = φ̂ − (s(φ̂, p) − v)/∂s/∂φ with φ̂ and ∂s/∂φ held fixed has the exact value and the
-    exact first derivative (gradients through the limit cycle, never through iterations).
-    When even the slowest gait is fast enough, φ_v = φ_min(p) + δ and dφ_min/dp comes from
-    the IFT on the stall margin, margin(φ_min, p) = 0.
+    gait of design p at speed ≥ v. φ_v is located by bisection and differentiated by the
+    implicit function theorem, dφ_v/dp = −(∂s/∂p)/(∂s/∂φ) (``gait_opt.speed_root``; gradients
+    through the limit cycle, never through iterations). When even the slowest gait is fast
+    enough, φ_v = φ_min(p) + δ and dφ_min/dp comes from the IFT on the stall margin,
+    margin(φ_min, p) = 0 (``poincare.walking_boundary_traced``).
     Designs with no gait at speed v get J = +inf, which the line search rejects.
 
 Each optimum is verified: projected-gradient norm ≈ 0 (KKT on the box) and no ±δ
@@ -35,17 +34,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rimless_jax.design.gait_opt import projected_gradient_box, speed_lower_bound, value_and_grad_at
+from rimless_jax.design.gait_opt import speed_lower_bound, speed_root
 from rimless_jax.errors import RimlessError
 from rimless_jax.gait.energetics import cycle_energetics, cycle_speed
 from rimless_jax.gait.torso import OPEN_EDGE_RAD, impact_optimal_torso_angle, walking_lower_bound
 from rimless_jax.model.impact import impact_objective
 from rimless_jax.model.params import WheelParams, with_fields
+from rimless_jax.numerics import gauss_legendre, projected_gradient_box, value_and_grad_at
 from rimless_jax.poincare.cycles import walking_boundary
-from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
+from rimless_jax.poincare.exact import walking_boundary_traced
 
 DESIGNABLE = ("l1", "l2", "m1", "m2", "I1", "I2")
-_GLX, _GLW = np.polynomial.legendre.leggauss(32)
+_IMPACT_NODES = 32
 
 
 class MechanismResult(eqx.Module):
@@ -96,64 +96,31 @@ def _set(p: WheelParams, names, x) -> WheelParams:
 def _impact_mean(x, args):
     p, names, lo, hi = args
     q = _set(p, names, x)
-    ph = 0.5 * (hi - lo) * jnp.asarray(_GLX) + 0.5 * (hi + lo)
-    return 0.5 * jnp.sum(jnp.asarray(_GLW) * jax.vmap(lambda f: impact_objective(f, q))(ph))
+    return gauss_legendre(lambda f: impact_objective(f, q), lo, hi, _IMPACT_NODES) / (hi - lo)
 
 
 # --- (b) cost of transport at a required speed -------------------------------------------------
-
-
-def _margin(phi, p):
-    return exact_limit_cycle(phi, p).margin
 
 
 def _phi_at_speed(p: WheelParams, v):
     """φ_v = max(φ_lb, φ with speed(φ) = v) on [φ_lb, π/2 + γ]; (φ_v, feasible). IFT-differentiable.
 
     φ_lb = ``walking_lower_bound``(φ_min, γ). Both branches carry the implicit-function
-    derivative of the equation that pins them (values are computed on stop-gradient copies):
+    derivative of the equation that pins them:
 
-    * speed active: speed(φ_v, p) = v  ⇒  dφ_v/dp = −s_p/s_φ;
+    * speed active: speed(φ_v, p) = v  ⇒  dφ_v/dp = −s_p/s_φ (``speed_root``);
     * slowest gait already fast enough: φ_v = φ_min(p) + δ with margin(φ_min, p) = 0
-      ⇒  dφ_v/dp = −m_p/m_φ at φ_min (zero where φ_min = γ: φ_lb then depends on γ only).
-
-    Each is one Newton correction φ̂ − (g(φ̂, p) − sg(g(φ̂, p)))/sg(∂g/∂φ): value unchanged,
-    exact first derivative.
+      ⇒  dφ_v/dp = −m_p/m_φ at φ_min (``walking_boundary_traced``; dγ where φ_min = γ:
+      φ_lb then depends on γ only).
     """
-    sg = jax.lax.stop_gradient
-    ps = jax.tree_util.tree_map(sg, p)
-    speed = cycle_speed
-    phi_min, never = walking_boundary_traced(ps)
-    active_stall = phi_min > ps.slope
-    lo = walking_lower_bound(phi_min, ps.slope)
-    hi = ps.slope + 0.5 * jnp.pi - OPEN_EDGE_RAD
-    s_lo, s_hi = speed(lo, ps), speed(hi, ps)
-    feasible = ~never & (s_hi >= v)
-
-    def body(_, ab):
-        a, b = ab
-        m = 0.5 * (a + b)
-        fast = speed(m, ps) >= v
-        return jnp.where(fast, a, m), jnp.where(fast, m, b)
-
-    _, b = jax.lax.fori_loop(0, 60, body, (lo, hi))
-    at_lo = s_lo >= v  # the slowest gait is already fast enough: φ = lower bound
-    b = jnp.where(at_lo, lo, b)
-
-    def newton_tangent(g, x):
-        """−(g(x, p) − sg(g(x, p)))/sg(∂g/∂φ(x)): value 0, derivative −g_p/g_φ (guarded)."""
-        gx = g(x, p)
-        d = sg(jax.grad(g)(x, ps))
-        ok = feasible & jnp.isfinite(d) & (d != 0)
-        return jnp.where(ok, -(gx - sg(gx)) / jnp.where(ok, d, 1.0), 0.0)
-
-    t_speed = newton_tangent(lambda ph, q: speed(ph, q) - v, b)
-    t_stall = newton_tangent(_margin, phi_min)
-    edge = (p.slope - ps.slope)  # φ_lb = γ + 1e-9: value 0, derivative dγ
-    t_lo = jnp.where(active_stall, t_stall, edge)
-    phi = jnp.where(at_lo, lo + t_lo, b + t_speed)
+    phi_min, never = walking_boundary_traced(p)
+    lo = walking_lower_bound(phi_min, p.slope)
+    hi = p.slope + 0.5 * jnp.pi - OPEN_EDGE_RAD
+    feasible = ~never & (cycle_speed(hi, p) >= v)
+    at_lo = cycle_speed(lo, p) >= v  # the slowest gait is already fast enough: φ = lower bound
+    phi = jnp.where(at_lo, lo, speed_root(p, v, lo, hi))
     # infeasible designs: a fixed, harmless φ (the objective is +inf there; no NaN cotangents)
-    return jnp.where(feasible, phi, sg(hi)), feasible
+    return jnp.where(feasible, phi, jax.lax.stop_gradient(hi)), feasible
 
 
 def _cot_at_speed(x, args):

@@ -12,8 +12,8 @@ dt = dθ/θ̇ turns time integrals into θ-integrals along the first integral
 Both are Gauss–Legendre quadratures in θ of smooth functions — exact to round-off and
 differentiable — except for the kink of max(·, 0). For W_sw⁺ each half-step is cut into
 ``_PANELS`` panels; in a panel whose end values of u differ in sign the zero is found by
-bisection and only the part with u > 0 is integrated, so every quadrature sees a smooth
-integrand. The zero is held fixed under differentiation (``stop_gradient``): by Leibniz'
+bisection (``numerics.bisect``) and only the part with u > 0 is integrated, so every
+quadrature sees a smooth integrand. The zero is held fixed under differentiation (``stop_gradient``): by Leibniz'
 rule its derivative multiplies max(u, 0) = 0 there, so the gradient is exact. (Assumes at
 most one sign change of u per panel of width α/``_PANELS``; u is slowly varying.)
 
@@ -52,15 +52,14 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from rimless_jax.model.dynamics import holding_torque, reduced_mass
 from rimless_jax.model.dynamics import reduced_first_integral_potential as W
-from rimless_jax.model.impact import xi_reduced
 from rimless_jax.model.params import WheelParams
-from rimless_jax.poincare.exact import GL_NODES, GL_WEIGHTS, safe_sqrt, exact_limit_cycle, exact_poincare_map, swing_time
+from rimless_jax.numerics import FixedPoint, bisect, fixed_point, gauss_legendre, safe_sqrt
+from rimless_jax.poincare.exact import HALF_STEP_NODES, exact_limit_cycle, exact_poincare_map
 
-_PX, _PW = np.polynomial.legendre.leggauss(24)
+_PANEL_NODES = 24
 _PANELS = 8
 _BISECT = 54
 
@@ -114,11 +113,6 @@ def _torque(th, pi2_0, th0, phi, p):
     return holding_torque(x, phi, p)
 
 
-def _gl(f, lo, hi, x=GL_NODES, w=GL_WEIGHTS):
-    th = 0.5 * (hi - lo) * jnp.asarray(x) + 0.5 * (hi + lo)
-    return 0.5 * (hi - lo) * jnp.sum(jnp.asarray(w) * jax.vmap(f)(th))
-
-
 def _positive_part_integral(f, f_nograd, lo, hi):
     """∫_lo^hi max(f, 0) dθ, splitting panels at the sign change of f (see module doc).
 
@@ -131,20 +125,13 @@ def _positive_part_integral(f, f_nograd, lo, hi):
     def panel(a, b):
         a, b = jax.lax.stop_gradient(a), jax.lax.stop_gradient(b)
         fa, fb = f_nograd(a), f_nograd(b)
-
-        def bis(_, ab):
-            l, r = ab
-            m = 0.5 * (l + r)
-            same = jnp.sign(f_nograd(m)) == jnp.sign(fa)
-            return jnp.where(same, m, l), jnp.where(same, r, m)
-
-        l, r = jax.lax.fori_loop(0, _BISECT, bis, (a, b))
+        l, r = bisect(lambda t: jnp.sign(f_nograd(t)) != jnp.sign(fa), a, b, steps=_BISECT)
         root = 0.5 * (l + r)
         change = fa * fb < 0
         # integrate over the sub-interval where f > 0 (whole panel if no sign change)
         lo_ = jnp.where(change & (fa < 0), root, a)
         hi_ = jnp.where(change & (fa > 0), root, b)
-        val = _gl(lambda t: jnp.maximum(f(t), 0.0), lo_, hi_, _PX, _PW)
+        val = gauss_legendre(lambda t: jnp.maximum(f(t), 0.0), lo_, hi_, _PANEL_NODES)
         return jnp.where(change | ((fa > 0) | (fb > 0)), val, 0.0)
 
     return jnp.sum(jax.vmap(panel)(a_s, b_s))
@@ -161,15 +148,13 @@ def step_energetics(theta_dot, phi, params: WheelParams) -> StepEnergetics:
     p = params
     a = p.alpha
     step = exact_poincare_map(theta_dot, phi, p)
-    m0, mp = reduced_mass(0.0, phi, p), reduced_mass(a, phi, p)
-    pi2_0 = (m0 * theta_dot) ** 2
-    thm = step.theta_dot_pre
-    thp = xi_reduced(phi, p) * thm
-    pi2_p = (mp * thp) ** 2
+    pi2_0 = (reduced_mass(0.0, phi, p) * theta_dot) ** 2
+    thm, thp = step.theta_dot_pre, step.theta_dot_post
+    pi2_p = (reduced_mass(a, phi, p) * thp) ** 2
     u_pre = lambda th: _torque(th, pi2_0, 0.0, phi, p)
     u_post = lambda th: _torque(th, pi2_p, a, phi, p)
-    w_sw = _gl(u_pre, -a, 0.0) + _gl(u_post, 0.0, a)
-    period = swing_time(pi2_0, 0.0, -a, 0.0, phi, p) + swing_time(pi2_p, a, 0.0, a, phi, p)
+    w_sw = gauss_legendre(u_pre, -a, 0.0, HALF_STEP_NODES) + gauss_legendre(u_post, 0.0, a, HALF_STEP_NODES)
+    period = step.period
     sg = jax.lax.stop_gradient
     u_pre_ng = lambda th: _torque(th, sg(pi2_0), 0.0, sg(phi), jax.tree_util.tree_map(sg, p))
     u_post_ng = lambda th: _torque(th, sg(pi2_p), a, sg(phi), jax.tree_util.tree_map(sg, p))
@@ -218,45 +203,28 @@ def cycle_energetics(phi, params: WheelParams) -> StepEnergetics:
 
 def cycle_speed(phi, params: WheelParams):
     """Average hip speed d/T of the constant-φ cycle (closed form; lean: no energetics)."""
-    p, a = params, params.alpha
-    thd = exact_limit_cycle(phi, p).theta_dot
-    pi2_0 = (reduced_mass(0.0, phi, p) * thd) ** 2
-    pi2_m = pi2_0 - 2 * (W(-a, phi, p) - W(0.0, phi, p))
-    thp = xi_reduced(phi, p) * (-safe_sqrt(pi2_m) / reduced_mass(-a, phi, p))
-    pi2_p = (reduced_mass(a, phi, p) * thp) ** 2
-    T = swing_time(pi2_0, 0.0, -a, 0.0, phi, p) + swing_time(pi2_p, a, 0.0, a, phi, p)
-    return 2 * p.l1 * jnp.sin(a) / T
+    p = params
+    T = exact_poincare_map(exact_limit_cycle(phi, p).theta_dot, phi, p).period
+    return 2 * p.l1 * jnp.sin(p.alpha) / T
 
 
 def exact_cycle_ift(phi, params: WheelParams):
     """θ̇* by the implicit function theorem on the closed-form map (for cross-checks).
 
-    Returns θ̇* with a custom derivative dθ̇*/dz = ∂P/∂z / (1 − ∂P/∂θ̇) at the fixed point,
-    z = (φ, params): the IFT applied to the exact Poincaré map instead of the integrated one.
+    Returns θ̇* with the derivative dθ̇*/dz = ∂P/∂z / (1 − ∂P/∂θ̇) at the fixed point,
+    z = (φ, params) (``numerics.fixed_point``): the IFT applied to the exact Poincaré map
+    instead of the integrated one.
     """
-    return _ift_theta_dot(phi, params)
+    return fixed_point(_exact_map, _exact_fixed_point, (phi, params), None).value
 
 
-@jax.custom_vjp
-def _ift_theta_dot(phi, params):
-    return jax.lax.stop_gradient(exact_limit_cycle(phi, params).theta_dot)
+def _exact_map(z, theta_dot):
+    return exact_poincare_map(theta_dot, z[0], z[1]).theta_dot_next, None
 
 
-def _ift_fwd(phi, params):
-    y = _ift_theta_dot(phi, params)
-    return y, (y, phi, params)
-
-
-def _ift_bwd(res, g):
-    y, phi, params = res
-    P = lambda yy, ph, pp: exact_poincare_map(yy, ph, pp).theta_dot_next
-    dPdy = jax.grad(P, argnums=0)(y, phi, params)
-    w = g / (1.0 - dPdy)
-    _, vjp = jax.vjp(lambda ph, pp: P(y, ph, pp), phi, params)
-    return vjp(w)
-
-
-_ift_theta_dot.defvjp(_ift_fwd, _ift_bwd)
+def _exact_fixed_point(z, _):
+    y = exact_limit_cycle(z[0], z[1]).theta_dot
+    return FixedPoint(value=y, record=None, jacobian=jax.jacfwd(lambda v: _exact_map(z, v)[0])(y))
 
 
 QUANTITIES = ("theta_dot", "period", "speed", "cost_of_transport")

@@ -19,7 +19,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.gait.energetics import cycle_energetics
@@ -30,8 +29,9 @@ from rimless_jax.gait.torso import (
     walking_lower_bound,
 )
 from rimless_jax.model.params import WheelParams, with_fields
+from rimless_jax.numerics import bisect
 from rimless_jax.poincare.cycles import walking_boundary
-from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
+from rimless_jax.poincare.exact import BOUNDARY_HALVINGS, exact_limit_cycle, walking_boundary_traced
 
 
 @eqx.filter_jit
@@ -90,30 +90,33 @@ def slope_for_boundary(phi, params: WheelParams = WheelParams()) -> float:
     """The slope γ at which the walking boundary is φ_min(γ) = ``phi`` (bisection in γ).
 
     The stall margin at fixed φ increases with γ (downhill feeds energy in), so
-    φ_min(γ) = φ ⇔ margin(φ; γ) = 0 has one root in γ.
+    φ_min(γ) = φ ⇔ margin(φ; γ) = 0 has one root in γ; ``BOUNDARY_HALVINGS`` halvings
+    (``numerics.bisect``) give it to round-off, on the walking side (margin > 0).
     """
     p = params
     a = params.alpha
-    margin = lambda g, _: exact_limit_cycle(phi, eqx.tree_at(lambda t: t.slope, p, g)).margin
+    margin = lambda g: exact_limit_cycle(phi, eqx.tree_at(lambda t: t.slope, p, g)).margin
     lo, hi = max(-a + 1e-9, phi - math.pi / 2 + 1e-9), min(a - 1e-9, phi - 1e-9)
-    if not (float(margin(lo, None)) < 0 < float(margin(hi, None))):
+    if not (float(margin(lo)) < 0 < float(margin(hi))):
         raise RimlessError(f"phi = {phi:.6f} rad is the walking boundary of no slope in ({lo:.4f}, {hi:.4f}) rad")
-    sol = optx.root_find(margin, optx.Bisection(rtol=1e-14, atol=1e-14), jnp.asarray(0.5 * (lo + hi)),
-                         options=dict(lower=lo, upper=hi), max_steps=300, throw=False)
-    return float(sol.value)
+    _, g = bisect(lambda g: margin(g) > 0, jnp.asarray(lo), jnp.asarray(hi), steps=BOUNDARY_HALVINGS)
+    return float(g)
 
 
 def slope_for_theta_dot(phi, theta_dot, params: WheelParams = WheelParams()) -> float:
-    """The slope γ at which the constant-φ cycle has θ̇*(φ; γ) = ``theta_dot`` (bisection)."""
+    """The slope γ at which the constant-φ cycle has θ̇*(φ; γ) = ``theta_dot`` (bisection).
+
+    θ̇* < 0 decreases with γ (downhill walks faster); the root is bracketed between the
+    boundary slope (``slope_for_boundary``) and α, and found to round-off.
+    """
     p = params
     gb = slope_for_boundary(phi, params)  # below it no gait at φ
-    f = lambda g, _: exact_limit_cycle(phi, eqx.tree_at(lambda t: t.slope, p, g)).theta_dot - theta_dot
+    f = lambda g: exact_limit_cycle(phi, eqx.tree_at(lambda t: t.slope, p, g)).theta_dot - theta_dot
     lo, hi = gb + 1e-10, params.alpha - 1e-9
-    if not (float(f(lo, None)) > 0 > float(f(hi, None))):
+    if not (float(f(lo)) > 0 > float(f(hi))):
         raise RimlessError(f"theta_dot = {theta_dot} rad/s is not reached at phi = {phi:.6f} rad on any slope")
-    sol = optx.root_find(f, optx.Bisection(rtol=1e-14, atol=1e-14), jnp.asarray(0.5 * (lo + hi)),
-                         options=dict(lower=lo, upper=hi), max_steps=300, throw=False)
-    return float(sol.value)
+    _, g = bisect(lambda g: f(g) < 0, jnp.asarray(lo), jnp.asarray(hi), steps=BOUNDARY_HALVINGS)
+    return float(g)
 
 
 def paper_pair_analysis(phi_deg: float = 18.26, theta_dot: float = -0.65,

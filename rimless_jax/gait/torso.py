@@ -23,8 +23,9 @@ Numerics (both with optax):
   the unconstrained z: smooth, superlinear, and no iterate can leave the interval.
 * φ0 — the feasible set is closed and the optimum may sit *on* its lower bound (it does
   whenever φ* < φ_min), which no sigmoid reparameterisation reaches; projected gradient
-  descent (optax.sgd step, then ``optax.projections.projection_box``) handles an active
-  bound exactly (KKT: f'(φ0) ≥ 0 at φ0 = lower bound).
+  descent (``numerics.projected_gradient_box``: optax.sgd steps, then
+  ``optax.projections.projection_box``) handles an active bound exactly (KKT: f'(φ0) ≥ 0 at
+  φ0 = lower bound).
 
 f is unimodal on (γ, π/2 + γ) for Table 1 (one local minimum on a 2·10⁵-point grid; see
 ``count_local_minima`` and the tests), so both problems have one solution; both optimisers
@@ -48,6 +49,7 @@ import optax
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import impact_objective
 from rimless_jax.model.params import WheelParams, check_torso_angle
+from rimless_jax.numerics import projected_gradient_box
 from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle, walking_boundary
 from rimless_jax.poincare.exact import walking_boundary_traced  # noqa: F401  (re-exported by gait)
 
@@ -62,6 +64,7 @@ to which φ* itself is verified. (The gait there is fragile by construction: it 
 paper's procedure pushed to its limit.)"""
 
 _GRID = 200_001
+_PG_STEPS = 200  # fixed projected-gradient steps of ``constrained_impact_optimum``
 
 
 class NominalGait(eqx.Module):
@@ -118,19 +121,9 @@ def _lbfgs_sigmoid(z0, gam, p, n_iter: int = 60):
     return gam + 0.5 * jnp.pi * jax.nn.sigmoid(z)
 
 
-@eqx.filter_jit
-def _projected_gradient(x0, lo, hi, p, lr, n_iter: int = 200):
-    """Projected gradient descent: optax.sgd step, then projection onto [lo, hi]."""
-    f = lambda ph: impact_objective(ph, p)
-    opt = optax.sgd(lr)
-
-    def body(c, _):
-        x, s = c
-        u, s = opt.update(jax.grad(f)(x), s, x)
-        return (optax.projections.projection_box(optax.apply_updates(x, u), lo, hi), s), None
-
-    (x, _), _ = jax.lax.scan(body, (x0, opt.init(x0)), None, length=n_iter)
-    return x
+def _impact_objective_box(x, p):
+    """Eq. (13) as a function of a 1-vector, the form ``projected_gradient_box`` takes."""
+    return impact_objective(x[0], p)
 
 
 OPEN_EDGE_RAD = 1e-9
@@ -180,17 +173,23 @@ def impact_optimal_torso_angle(params: WheelParams = WheelParams()) -> float:
 
 
 def constrained_impact_optimum(params: WheelParams, lo: float, hi: float) -> float:
-    """argmin of eq. (13) over the closed interval [lo, hi] (projected gradient, optax)."""
+    """argmin of eq. (13) over the closed interval [lo, hi] (``numerics.projected_gradient_box``).
+
+    From the best point of a dense grid, ``_PG_STEPS`` fixed steps 1/L, L a bound on |f''| from
+    the grid's second differences: with no line search the iterate converges to round-off in
+    f', also at an interior optimum.
+    """
     if not lo < hi:
         raise RimlessError(f"empty torso-angle interval [{lo:.6f}, {hi:.6f}] rad")
     p = params
     x0 = _grid_argmin(lo, hi, p)
-    # step 1/L with L a bound on |f''| over the interval, from the grid's second differences
     phis, f = _objective_grid(jnp.asarray(lo), jnp.asarray(hi), p)
     h = float(phis[1] - phis[0])
     curv = float(jnp.max(jnp.abs(jnp.diff(f, 2)))) / h**2
-    lr = 1.0 / max(curv, 1e-12)
-    return float(_projected_gradient(jnp.asarray(x0), lo, hi, p, lr))
+    # unit-box coordinates z = (φ − lo)/(hi − lo): f_zz = (hi − lo)² f_φφ
+    lr = 1.0 / (max(curv, 1e-12) * (hi - lo) ** 2)
+    res = projected_gradient_box(_impact_objective_box, [x0], [lo], [hi], p, tol=0.0, max_iter=_PG_STEPS, fixed_lr=lr)
+    return float(res.x[0])
 
 
 def nominal_gait(params: WheelParams = WheelParams(), *, phi: float | None = None) -> NominalGait:

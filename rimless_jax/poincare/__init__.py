@@ -7,12 +7,14 @@ from rimless_jax.poincare.exact import (
     apex_angle,
     exact_limit_cycle,
     exact_poincare_map,
+    exact_step_from_state,
+    max_potential,
     walking_boundary_traced,
 )
 from rimless_jax.poincare.maps import poincare_map
 
 __all__ = [
     "ExactCycle", "ExactStep", "LimitCycle", "apex_angle", "exact_limit_cycle",
-    "exact_poincare_map", "find_limit_cycle", "poincare_map", "solve_limit_cycle",
+    "exact_poincare_map", "exact_step_from_state", "find_limit_cycle", "max_potential", "poincare_map", "solve_limit_cycle",
     "walking_boundary", "walking_boundary_traced",
 ]

@@ -7,8 +7,10 @@ A period-one gait is a fixed point y* = P(y*) of the Poincaré map. Newton itera
 
 inside ``lax.while_loop`` with a bounded iteration count. Its derivative with respect to
 the system (parameters, torso angle, policy) is given by the implicit function theorem at
-the fixed point, dy*/dθ = (I − DP)⁻¹ ∂P/∂θ, through a custom VJP — we never differentiate
-the Newton iterations themselves. The Floquet multipliers are the eigenvalues of DP(y*).
+the fixed point, dy*/dθ = (I − DP)⁻¹ ∂P/∂θ, through a custom VJP (``numerics.fixed_point``,
+which also differentiates the step record at y*: period, speed, energy loss) — we never
+differentiate the Newton iterations themselves. The Floquet multipliers are the eigenvalues
+of DP(y*).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import jax.numpy as jnp
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle
+from rimless_jax.numerics import FixedPoint, fixed_point
 from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import ConstantTorso
@@ -58,14 +61,8 @@ def _map_residual_jacobian(system, y, config):
     return fy - jnp.atleast_1d(y), J, step
 
 
-def _residual_and_jacobian(system, y, config):
-    """F(y) = P(y) − y and DP(y) (see :func:`_map_residual_jacobian`)."""
-    F, J, _ = _map_residual_jacobian(system, y, config)
-    return F, J
-
-
-def _newton(system, y0, config, xtol, max_iter):
-    """Newton on F(y) = P(y) − y. Returns (y, DP(y), iterations, the step record from y).
+def _newton(system, y0, config, xtol, max_iter) -> FixedPoint:
+    """Newton on F(y) = P(y) − y: the last iterate y with DP(y), the step record from y, iterations.
 
     The returned y is the last point at which P and DP were evaluated, so DP and the step
     record belong to it exactly (no extra map evaluation after the loop: less to compile).
@@ -94,41 +91,7 @@ def _newton(system, y0, config, xtol, max_iter):
     init = {"y_next": y0, "y": y0, "J": jnp.zeros((n, n)), "step": step0, "k": jnp.zeros((), jnp.int32),
             "done": jnp.asarray(False), "f": jnp.asarray(jnp.inf)}
     c = jax.lax.while_loop(cond, body, init)
-    return c["y"], c["J"], c["k"], c["step"]
-
-
-@eqx.filter_custom_vjp
-def _fixed_point(system, y0, config, xtol, max_iter):
-    return _newton(system, y0, config, xtol, max_iter)
-
-
-@_fixed_point.def_fwd
-def _fixed_point_fwd(perturbed, system, y0, config, xtol, max_iter):
-    out = _newton(system, y0, config, xtol, max_iter)
-    return out, out[0]
-
-
-def _zeros_for_none(cotangent, primal):
-    return jax.tree_util.tree_map(
-        lambda c, o: (jnp.zeros_like(o) if c is None else c) if eqx.is_inexact_array(o) else None,
-        cotangent, primal, is_leaf=lambda x: x is None)
-
-
-@_fixed_point.def_bwd
-def _fixed_point_bwd(y_star, g, perturbed, system, y0, config, xtol, max_iter):
-    """Implicit function theorem for y* and for the step record S(system, y*) beside it:
-
-    w = (I − DPᵀ)⁻¹ (ȳ + (∂S/∂y)ᵀ S̄),   system̄ = (∂P/∂system)ᵀ w + (∂S/∂system)ᵀ S̄.
-    """
-    g_y, _, _, g_step = g
-    out, vjp = eqx.filter_vjp(lambda s, y: poincare_map(s, y, config), system, y_star)
-    g_step = _zeros_for_none(g_step, out[1])
-    g_y = jnp.zeros_like(out[0]) if g_y is None else jnp.reshape(g_y, jnp.shape(out[0]))
-    _, y_extra = vjp((jnp.zeros_like(out[0]), g_step))
-    _, J = _residual_and_jacobian(system, y_star, config)
-    rhs = jnp.atleast_1d(g_y) + jnp.atleast_1d(y_extra)
-    w = jnp.linalg.solve((jnp.eye(J.shape[0]) - J).T, rhs).reshape(jnp.shape(out[0]))
-    return vjp((w, g_step))[0]
+    return FixedPoint(value=c["y"], record=c["step"], jacobian=c["J"], stats=c["k"])
 
 
 class LimitCycle(eqx.Module):
@@ -175,7 +138,9 @@ def solve_limit_cycle(
     and no exceptions: inspect ``residual`` and ``status`` (``find_limit_cycle`` does).
     """
     y_guess = jnp.asarray(y_guess, jnp.float64)
-    y_star, J, iters, step = _fixed_point(system, y_guess, config, xtol, max_iter)
+    fp = fixed_point(lambda s, y: poincare_map(s, y, config),
+                     lambda s, guess: _newton(s, guess[0], config, guess[1], max_iter), system, (y_guess, xtol))
+    y_star, J, iters, step = fp.value, fp.jacobian, fp.stats, fp.record
     y_next = system.to_section(step.x_end)
     mult = jnp.linalg.eigvals(jax.lax.stop_gradient(J))
     p = system.params

@@ -19,8 +19,8 @@ boundary, where the integrand is nearly singular. The walking boundary φ_min (s
 with a gait) is a bisection on the stall margin (``walking_boundary_traced``). This module is
 the reference that the numerical integrator is tested against.
 
-Square roots of π² use a double-``where`` (``safe_sqrt``): where there is no gait (π² ≤ 0)
-values are 0 and gradients are 0, never NaN.
+Square roots of π² are ``numerics.safe_sqrt``: where there is no gait (π² ≤ 0) values are 0
+and gradients are 0, never NaN.
 """
 
 from __future__ import annotations
@@ -28,24 +28,19 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from rimless_jax.model.dynamics import reduced_first_integral_potential as W
 from rimless_jax.model.dynamics import reduced_mass
 from rimless_jax.model.impact import xi_reduced
 from rimless_jax.model.params import WheelParams
+from rimless_jax.numerics import bisection_root, gauss_legendre, safe_sqrt
 from rimless_jax.simulate.status import Status
 
-GL_NODES, GL_WEIGHTS = np.polynomial.legendre.leggauss(96)
-"""96-point Gauss–Legendre rule on [−1, 1] (shared with ``gait.energetics``)."""
+HALF_STEP_NODES = 96
+"""Gauss–Legendre nodes per half-step of the closed-form quadratures: the step time here
+(``swing_time``), the motor work in ``gait.energetics``."""
 
 _DELTA_FLOOR = 1e-30  # π²(θ_c) floor in the sinh scale δ: keeps δ, 1/δ and their gradients finite
-
-
-def safe_sqrt(x):
-    """√x for x > 0, else 0 — with a zero (not NaN) gradient where x ≤ 0."""
-    pos = x > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1.0)), 0.0)
 
 
 def apex_angle(phi, p: WheelParams):
@@ -54,7 +49,11 @@ def apex_angle(phi, p: WheelParams):
     return p.slope + jnp.arcsin(jnp.clip(s, -1.0, 1.0))
 
 
-def _max_W(lo, hi, phi, p):
+def max_potential(lo, hi, phi, p: WheelParams):
+    """max of W(θ) over θ ∈ [lo, hi]: W is unimodal with its peak at the apex ``apex_angle``.
+
+    A half-swing from θ0 with π0² completes iff π0² − 2 (max W − W(θ0)) > 0 on its interval.
+    """
     th = jnp.clip(apex_angle(phi, p), lo, hi)
     return jnp.maximum(jnp.maximum(W(lo, phi, p), W(hi, phi, p)), W(th, phi, p))
 
@@ -77,13 +76,14 @@ def swing_time(pi2_0, th0, lo, hi, phi, p: WheelParams):
     kappa = jnp.maximum(-jax.grad(jax.grad(lambda t: W(t, phi, p)))(th_c), 1e-12 * (1 + jnp.abs(pi2_c)))
     delta = jnp.sqrt(jnp.where(pi2_c > _DELTA_FLOOR, pi2_c, _DELTA_FLOOR) / kappa)
     ta, tb = jnp.arcsinh((lo - th_c) / delta), jnp.arcsinh((hi - th_c) / delta)
-    t = 0.5 * (tb - ta) * jnp.asarray(GL_NODES) + 0.5 * (tb + ta)
-    th = th_c + delta * jnp.sinh(t)
-    q = pi2(th)
-    pos = q > 0
-    dth_dt = delta * jnp.cosh(t)
-    integrand = jnp.where(pos, reduced_mass(th, phi, p) * dth_dt / jnp.sqrt(jnp.where(pos, q, 1.0)), 0.0)
-    return 0.5 * (tb - ta) * jnp.sum(jnp.asarray(GL_WEIGHTS) * integrand)
+
+    def integrand(t):  # m̃/|π| dθ/dt
+        th = th_c + delta * jnp.sinh(t)
+        q = pi2(th)
+        pos = q > 0
+        return jnp.where(pos, reduced_mass(th, phi, p) * delta * jnp.cosh(t) / jnp.sqrt(jnp.where(pos, q, 1.0)), 0.0)
+
+    return gauss_legendre(integrand, ta, tb, HALF_STEP_NODES)
 
 
 class ExactStep(eqx.Module):
@@ -94,26 +94,51 @@ class ExactStep(eqx.Module):
     status: jax.Array
 
 
+def _to_next_section(pi0_2, w0, theta0, phi, p: WheelParams):
+    """Forward from θ0 (π0², W(θ0) = w0) to heel-strike at −α, impact (eq. 4), on to θ = 0.
+
+    Returns (θ̇⁻, θ̇⁺, π⁺², θ̇1, reaches −α, post-impact half completes): each half completes iff
+    π² stays > 0 on it; the velocities are those of the first integral with π² clipped at 0
+    (``safe_sqrt``) where a half stalls.
+    """
+    a = p.alpha
+    reaches = pi0_2 - 2 * (max_potential(-a, theta0, phi, p) - w0) > 0
+    pim_2 = pi0_2 - 2 * (W(-a, phi, p) - w0)
+    thd_pre = -safe_sqrt(pim_2) / reduced_mass(-a, phi, p)
+    thd_post = xi_reduced(phi, p) * thd_pre
+    pip_2 = (reduced_mass(a, phi, p) * thd_post) ** 2
+    Wa = W(a, phi, p)
+    completes = pip_2 - 2 * (max_potential(0.0, a, phi, p) - Wa) > 0
+    pi1_2 = pip_2 - 2 * (W(0.0, phi, p) - Wa)
+    thd1 = -safe_sqrt(pi1_2) / reduced_mass(0.0, phi, p)
+    return thd_pre, thd_post, pip_2, thd1, reaches, completes
+
+
 def exact_poincare_map(theta_dot, phi, p: WheelParams) -> ExactStep:
     """The reduced Poincaré map θ̇0 ↦ θ̇1 at θ = 0 for constant φ, in closed form."""
     a = p.alpha
-    m0, mm, mp = reduced_mass(0.0, phi, p), reduced_mass(-a, phi, p), reduced_mass(a, phi, p)
-    W0 = W(0.0, phi, p)
-    pi0_2 = (m0 * theta_dot) ** 2
-    # pre-impact half: π² = π0² − 2 (W(θ) − W0) must stay > 0 on [−α, 0]
-    ok_pre = (theta_dot < 0) & (pi0_2 - 2 * (_max_W(-a, 0.0, phi, p) - W0) > 0)
-    pim_2 = pi0_2 - 2 * (W(-a, phi, p) - W0)
-    thd_pre = -safe_sqrt(pim_2) / mm
-    thd_post = xi_reduced(phi, p) * thd_pre
-    pip_2 = (mp * thd_post) ** 2
-    Wa = W(a, phi, p)
-    ok_post = pip_2 - 2 * (_max_W(0.0, a, phi, p) - Wa) > 0
-    pi1_2 = pip_2 - 2 * (W0 - Wa)
-    thd1 = -safe_sqrt(pi1_2) / m0
+    pi0_2 = (reduced_mass(0.0, phi, p) * theta_dot) ** 2
+    thd_pre, thd_post, pip_2, thd1, reaches, completes = _to_next_section(pi0_2, W(0.0, phi, p), 0.0, phi, p)
     t_pre = swing_time(pi0_2, 0.0, -a, 0.0, phi, p)
     t_post = swing_time(pip_2, a, 0.0, a, phi, p)
-    status = jnp.where(ok_pre & ok_post, Status.WALKING, Status.STALL).astype(jnp.int32)
+    status = jnp.where((theta_dot < 0) & reaches & completes, Status.WALKING, Status.STALL).astype(jnp.int32)
     return ExactStep(thd1, thd_pre, thd_post, t_pre + t_post, status)
+
+
+def exact_step_from_state(theta, theta_dot, phi, p: WheelParams):
+    """Closed-form step from any (θ0, θ̇0), θ0 ∈ [−α, α], at constant φ: (θ̇ at the next θ = 0, status).
+
+    θ̇0 > 0: the wheel rolls back; with E = ½π0² + W(θ0) it reaches +α (BACKWARD) iff
+    max W on [θ0, α] < E, otherwise it turns and comes forward through θ0 with π = −|π0|.
+    Forward it must clear max W on [−α, θ0] (else STALL), then impact (eq. 4) and the
+    post-impact half exactly as in ``exact_poincare_map``.
+    """
+    pi0_2 = (reduced_mass(theta, phi, p) * theta_dot) ** 2
+    w0 = W(theta, phi, p)
+    back = (theta_dot > 0) & (pi0_2 - 2 * (max_potential(theta, p.alpha, phi, p) - w0) > 0)
+    _, _, _, thd1, reaches, completes = _to_next_section(pi0_2, w0, theta, phi, p)
+    status = jnp.where(back, Status.BACKWARD, jnp.where(reaches & completes, Status.WALKING, Status.STALL))
+    return thd1, status.astype(jnp.int32)
 
 
 class ExactCycle(eqx.Module):
@@ -137,7 +162,7 @@ def exact_limit_cycle(phi, p: WheelParams) -> ExactCycle:
     dW_pre = 2 * (W0 - W(-a, phi, p))
     dW_post = 2 * (W0 - W(a, phi, p))
     pi2 = (r**2 * dW_pre - dW_post) / (1 - r**2)
-    margin = jnp.where(pi2 > 0, pi2 - 2 * (_max_W(-a, a, phi, p) - W0), pi2)
+    margin = jnp.where(pi2 > 0, pi2 - 2 * (max_potential(-a, a, phi, p) - W0), pi2)
     thd = -safe_sqrt(pi2) / m0
     return ExactCycle(theta_dot=thd, multiplier=r**2, margin=margin)
 
@@ -147,24 +172,18 @@ BOUNDARY_HALVINGS = 60
 
 
 def walking_boundary_traced(p: WheelParams):
-    """(φ_min, no_gait) on traced parameters: jit/vmap-able (``poincare.walking_boundary`` checks it).
+    """(φ_min, no_gait) on traced parameters: jit/vmap/grad-able (``poincare.walking_boundary`` checks it).
 
     φ_min(γ) is the smallest φ in (γ, π/2 + γ) with a gait, by ``BOUNDARY_HALVINGS``
     halvings of the open interval (ends moved in by 1e-9) on the closed-form stall margin
     ``exact_limit_cycle(φ).margin``, which is increasing in φ (raising the torso forward
-    feeds energy in). The returned φ_min is the walking end of the final bracket
-    (margin > 0). Where the wheel walks at every φ (steep downhill) φ_min = γ; where it walks
-    at none, ``no_gait`` is True and φ_min is meaningless.
+    feeds energy in) (``numerics.bisection_root``). The returned φ_min is the walking end of
+    the final bracket (margin > 0), and its derivative is the implicit function theorem's on
+    margin(φ_min, p) = 0, dφ_min/dp = −m_p/m_φ. Where the wheel walks at every φ (steep
+    downhill) φ_min = γ (derivative dγ); where it walks at none, ``no_gait`` is True and φ_min
+    is meaningless.
     """
     lo0, hi0 = p.slope + 1e-9, p.slope + 0.5 * jnp.pi - 1e-9
-    margin = lambda ph: exact_limit_cycle(ph, p).margin
-
-    def body(_, ab):
-        lo, hi = ab
-        m = 0.5 * (lo + hi)
-        up = margin(m) > 0
-        return jnp.where(up, lo, m), jnp.where(up, m, hi)
-
-    _, hi = jax.lax.fori_loop(0, BOUNDARY_HALVINGS, body, (lo0, hi0))
-    phi_min = jnp.where(margin(lo0) > 0, p.slope, hi)
-    return phi_min, ~(margin(hi0) > 0)
+    margin = lambda ph, q: exact_limit_cycle(ph, q).margin
+    phi_min = bisection_root(margin, lo0, hi0, p, steps=BOUNDARY_HALVINGS)
+    return jnp.where(margin(lo0, p) > 0, p.slope, phi_min), ~(margin(hi0, p) > 0)
