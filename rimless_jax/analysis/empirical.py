@@ -13,7 +13,8 @@ Two engines give the same classification (tested against each other):
 
 * :class:`ClosedFormEngine`: for torso policies that hold φ constant over a step (open loop
   ``ConstantTorso``, the DT controller) every step is a constant-φ step, whose map is the
-  closed form of ``poincare.exact`` (first integral ½(m̃θ̇)² + W): exact and ~1000× cheaper;
+  closed form of ``poincare.exact`` (first integral ½(m̃θ̇)² + W; the first step from an
+  off-section start is ``exact_step_from_state``): exact and ~1000× cheaper;
 * :class:`IntegratedEngine`: ``simulate.rollout`` (diffrax, events) for any system/policy
   (CT controller, full model with PFL).
 
@@ -34,11 +35,8 @@ import numpy as np
 
 from rimless_jax.analysis.batch import as_rows, batch_apply
 from rimless_jax.errors import RimlessError
-from rimless_jax.model.dynamics import reduced_first_integral_potential as W
-from rimless_jax.model.dynamics import reduced_mass
-from rimless_jax.model.impact import xi_reduced
 from rimless_jax.model.params import WheelParams
-from rimless_jax.poincare.exact import apex_angle, exact_poincare_map
+from rimless_jax.poincare.exact import exact_poincare_map, exact_step_from_state
 from rimless_jax.simulate.rollout import rollout
 from rimless_jax.simulate.status import Status
 from rimless_jax.simulate.swing import SolverConfig
@@ -67,34 +65,6 @@ class Outcome(eqx.Module):
     recovered: jax.Array
 
 
-def _max_W(lo, hi, phi, p):
-    th = jnp.clip(apex_angle(phi, p), lo, hi)
-    return jnp.maximum(jnp.maximum(W(lo, phi, p), W(hi, phi, p)), W(th, phi, p))
-
-
-def _first_step(theta, thd, phi, p: WheelParams):
-    """Closed-form step from any (θ0, θ̇0), θ0 ∈ [−α, α], at constant φ → (θ̇ at θ = 0, status).
-
-    θ̇0 > 0: the wheel rolls back; with E = ½π0² + W(θ0) it reaches +α (BACKWARD) iff
-    max W on [θ0, α] < E, otherwise it turns and comes forward through θ0 with π = −|π0|.
-    Forward it must clear max W on [−α, θ0] (else STALL), then impact (eq. 4) and the
-    post-impact half exactly as in ``exact_poincare_map``.
-    """
-    a = p.alpha
-    pi0_2 = (reduced_mass(theta, phi, p) * thd) ** 2
-    w0 = W(theta, phi, p)
-    back = (thd > 0) & (pi0_2 - 2 * (_max_W(theta, a, phi, p) - w0) > 0)
-    fwd_ok = pi0_2 - 2 * (_max_W(-a, theta, phi, p) - w0) > 0
-    pim_2 = pi0_2 - 2 * (W(-a, phi, p) - w0)
-    thd_post = xi_reduced(phi, p) * (-jnp.sqrt(jnp.maximum(pim_2, 0.0)) / reduced_mass(-a, phi, p))
-    pip_2 = (reduced_mass(a, phi, p) * thd_post) ** 2
-    wa = W(a, phi, p)
-    post_ok = pip_2 - 2 * (_max_W(0.0, a, phi, p) - wa) > 0
-    thd1 = -jnp.sqrt(jnp.maximum(pip_2 - 2 * (W(0.0, phi, p) - wa), 0.0)) / reduced_mass(0.0, phi, p)
-    status = jnp.where(back, Status.BACKWARD, jnp.where(fwd_ok & post_ok, Status.WALKING, Status.STALL))
-    return thd1, status.astype(jnp.int32)
-
-
 def _phi_of(policy, x):
     return policy(x, policy.at_section(x))
 
@@ -118,7 +88,7 @@ class ClosedFormEngine(eqx.Module):
         p = self.params
         theta, thd = row[0], row[1]
         x0 = jnp.stack([theta, thd])
-        thd1, st1 = _first_step(theta, thd, _phi_of(self.policy, x0), p)
+        thd1, st1 = exact_step_from_state(theta, thd, _phi_of(self.policy, x0), p)
 
         def body(c, _):
             v, status, n = c
