@@ -209,7 +209,8 @@ def test_closed_loop_stability_checks(ct, dt_small, monkeypatch):
 
 
 def test_terrain_slope_reaches_pfl_and_frame_rotation(ct, p):
-    from rimless_jax.control.terrain import rotate_frame, with_slope
+    from rimless_jax.control.terrain import with_slope
+    from rimless_jax.simulate import rotate_frame
     from rimless_jax.errors import RimlessError
 
     sysf = full_closed_loop(make_reference("ct", PHI0, ct=ct), p)

@@ -18,6 +18,7 @@ from rimless_jax.simulate import (
     hybrid_step,
     reduced_system,
     rollout,
+    segment_rollout,
 )
 
 PHI = math.radians(18.26)
@@ -136,3 +137,24 @@ def test_systems_can_be_built_inside_jit():
     """Constructing a system under jit (e.g. from traced parameters) does not branch on tracers."""
     f = jax.jit(lambda y, ref: poincare_map(full_system(PDTorsoHold(phi_ref=ref), WheelParams()), y)[1].status)
     assert int(f(jnp.array([0.6, -1.5, 0.0]), jnp.asarray(0.6))) == Status.WALKING
+
+
+def test_segment_rollout_over_equal_segments_is_rollout_and_rotates_at_a_slope_change():
+    """Identical segments: the plain rollout, to round-off. A slope change Δγ at heel-strike:
+    the post-impact phase runs on the new slope from θ⁺ = α + Δγ (world angle continuous),
+    and the step equals hybrid_step with next_system."""
+    p = WheelParams()
+    sys = reduced_system(jnp.asarray(PHI), p)
+    x0 = jnp.array([0.0, -1.07])
+    segments = lambda slopes: eqx.filter_vmap(lambda g: eqx.tree_at(lambda s: s.params.slope, sys, g))(slopes)
+    plain = rollout(sys, x0, 3)
+    seg = segment_rollout(segments(jnp.zeros(4)), x0)
+    np.testing.assert_allclose(np.asarray(seg.steps.x_end), np.asarray(plain.steps.x_end), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(np.asarray(seg.steps.t_end), np.asarray(plain.steps.t_end), rtol=1e-13)
+    d = 0.02
+    r = segment_rollout(segments(jnp.array([0.0, d])), x0)
+    assert int(r.status) == Status.WALKING
+    assert float(r.steps.x_post[0, 0]) == pytest.approx(p.alpha + d, abs=1e-15)
+    one = hybrid_step(sys, x0, next_system=eqx.tree_at(lambda s: s.params.slope, sys, jnp.asarray(d)))
+    np.testing.assert_allclose(np.asarray(r.steps.x_end[0]), np.asarray(one.x_end), atol=1e-15)
+    assert float(r.steps.x_end[0, 1]) != pytest.approx(float(plain.steps.x_end[0, 1]), abs=1e-6)  # the slope matters

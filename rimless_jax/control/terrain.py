@@ -11,7 +11,9 @@ the new frame keeping the world angles θ − γ, φ − γ continuous:
 
 A "step" here runs from the section θ = 0 on segment k, through heel-strike, to the section
 on segment k+1. For the reduced model (x = (θ, θ̇), φ set by the policy relative to the
-current terrain normal) only θ is rotated.
+current terrain normal) only θ is rotated. The stepping itself is the simulator's
+(``simulate.segment_rollout`` over the per-segment systems ``with_slope`` makes, i.e.
+``simulate.hybrid_step`` with a ``next_system``; ``simulate.rotate_frame``).
 
 What changes with the slope: the plant's parameters (``system.params``) and, for the full
 model under ``PFLTorque``, the PFL's plant model (``policy.params``; eq. 11 cancels the
@@ -29,10 +31,8 @@ import numpy as np
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
-from rimless_jax.simulate.rollout import Rollout, StepResult, integrate_phase
-from rimless_jax.simulate.status import Status, first_failure
+from rimless_jax.simulate.rollout import Rollout, segment_rollout
 from rimless_jax.simulate.swing import SolverConfig
-from rimless_jax.simulate.systems import FullSystem, ReducedSystem
 
 
 def slope_sequence(n_steps: int, *, amplitude_deg: float = 3.0, period_steps: float = 12.0, seed: int = 0,
@@ -57,52 +57,14 @@ def with_slope(system, slope):
     return system
 
 
-def rotate_frame(system, x, d):
-    """Rotate the post-impact state into the next segment's frame: θ += d (and φ += d for
-    the full model); velocities unchanged. RimlessError for other systems."""
-    if isinstance(system, FullSystem):
-        return x.at[0].add(d).at[1].add(d)
-    if isinstance(system, ReducedSystem):
-        return x.at[0].add(d)
-    raise RimlessError(
-        f"terrain walking supports ReducedSystem and FullSystem, got {type(system).__name__}"
-    )
-
-
-def terrain_step(system, x0, slope, slope_next, config: SolverConfig = SolverConfig()) -> StepResult:
-    """One step: section on slope γ_k → heel-strike → section on slope γ_{k+1}."""
-    sa = with_slope(system, slope)
-    sb = with_slope(system, slope_next)
-    ctx = sa.policy.at_section(x0)
-    a = integrate_phase(sa, x0, ctx, False, config)
-    ok_a = a.status == Status.WALKING
-    x_post = sa.impact(a.x_end, ctx)
-    d = slope_next - slope
-    x_post = rotate_frame(sa, x_post, d)
-    x_post = jnp.where(ok_a, x_post, sa.benign_post_impact(x0))
-    b = integrate_phase(sb, x_post, ctx, True, config)
-    # energy lost at impact (same frame): K(x⁻) − K(x⁺)
-    lost = sa.kinetic_energy(a.x_end, ctx) - sa.kinetic_energy(x_post, ctx)
-    return StepResult(x0, a.x_end, x_post, b.x_end, a.duration, a.duration + b.duration, lost,
-                      first_failure(a.status, b.status), jnp.asarray(a.near_stall | b.near_stall))
-
-
 @eqx.filter_jit
 def terrain_rollout(system, x0, slopes: jax.Array, config: SolverConfig = SolverConfig()) -> Rollout:
-    """Walk len(slopes) − 1 steps over the slope sequence (lax.scan; failures freeze)."""
+    """Walk len(slopes) − 1 steps over the slope sequence (``simulate.segment_rollout``; failures freeze).
+
+    Step k runs on slope γ_k until heel-strike and on γ_{k+1} after it (module docstring).
+    """
     slopes = jnp.asarray(slopes, jnp.float64)
-
-    def body(carry, gs):
-        x, t, status = carry
-        s = terrain_step(system, x, gs[0], gs[1], config)
-        new_status = jnp.where(status == Status.WALKING, s.status, status)
-        ok = new_status == Status.WALKING
-        rec = eqx.tree_at(lambda r: (r.t_impact, r.t_end, r.status), s, (t + s.t_impact, t + s.t_end, new_status))
-        return (jnp.where(ok, s.x_end, x), jnp.where(ok, t + s.t_end, t), new_status), rec
-
-    init = (x0, jnp.zeros(()), jnp.asarray(Status.WALKING, jnp.int32))
-    (_, _, status), steps = jax.lax.scan(body, init, jnp.stack([slopes[:-1], slopes[1:]], axis=1))
-    return Rollout(steps=steps, status=status, n_completed=jnp.sum(steps.status == Status.WALKING).astype(jnp.int32))
+    return segment_rollout(eqx.filter_vmap(lambda g: with_slope(system, g))(slopes), x0, config)
 
 
 def check_slopes(slopes, alpha: float) -> None:

@@ -7,13 +7,14 @@ from rimless_jax.simulate.policies import (
     TorsoAnglePolicy,
     ZeroTorque,
 )
-from rimless_jax.simulate.rollout import Rollout, StepResult, hybrid_step, rollout
+from rimless_jax.simulate.rollout import Rollout, StepResult, hybrid_step, rollout, segment_rollout
 from rimless_jax.simulate.status import Status, status_name
 from rimless_jax.simulate.swing import PhaseResult, SolverConfig, integrate_swing
-from rimless_jax.simulate.systems import FullSystem, ReducedSystem, full_system, reduced_system
+from rimless_jax.simulate.systems import FullSystem, ReducedSystem, full_system, reduced_system, rotate_frame
 
 __all__ = [
     "ConstantTorso", "FullSystem", "PDTorsoHold", "PhaseResult", "ReducedSystem", "Rollout",
     "SolverConfig", "Status", "StepResult", "TorquePolicy", "TorsoAnglePolicy", "ZeroTorque",
-    "full_system", "hybrid_step", "integrate_swing", "reduced_system", "rollout", "status_name",
+    "full_system", "hybrid_step", "integrate_swing", "reduced_system", "rollout", "rotate_frame",
+    "segment_rollout", "status_name",
 ]

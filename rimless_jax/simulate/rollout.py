@@ -7,6 +7,11 @@ and the impact map to the next crossing of the section:
 
 The policy context is taken once at x_k (``policy.at_section``) and held for the step.
 After a failure the trajectory is frozen: later steps report the same status and state.
+
+Piecewise-planar terrain (``segment_rollout``): step k flows on segment k's system until
+heel-strike and on segment k+1's after it. The swing foot lands at the kink, on the old
+plane, so the impact map is segment k's; the post-impact state is then rotated into segment
+k+1's frame (``systems.rotate_frame``), keeping the world angles continuous.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import jax.numpy as jnp
 
 from rimless_jax.simulate.status import Status, first_failure
 from rimless_jax.simulate.swing import PhaseResult, SolverConfig, integrate_swing
+from rimless_jax.simulate.systems import rotate_frame
 from rimless_jax.simulate.theta import integrate_swing_theta
 
 
@@ -42,20 +48,6 @@ class StepResult(eqx.Module):
     less accurate than usual (``simulate.theta``); False for the time engine."""
 
 
-def integrate_phase(system, x0: jax.Array, ctx, to_section: bool, config: SolverConfig) -> PhaseResult:
-    """One swing phase with the engine ``config.engine`` selects (see :class:`SolverConfig`).
-
-    The θ engine (default) reports a phase outside its domain as ROLLBACK and flags a
-    near-stall phase; with ``config.fallback`` such a phase is integrated by the time-domain
-    event engine instead (``lax.cond``: a real branch unbatched, both engines under ``vmap``).
-    """
-    if config.engine_for(system) == "time":
-        return integrate_swing(system, x0, ctx, to_section, config)
-    goal = 0.0 if to_section else -system.params.alpha
-    return _with_fallback(integrate_swing_theta(system, x0, ctx, goal, config),
-                          lambda: integrate_swing(system, x0, ctx, to_section, config), config)
-
-
 def _with_fallback(res: PhaseResult, time_phase, config: SolverConfig) -> PhaseResult:
     if not config.fallback:
         return res
@@ -68,23 +60,31 @@ def _finite(v):
     return jnp.where(jnp.isfinite(v), v, jnp.zeros_like(v))
 
 
-def _theta_phases(system, x0, ctx, config):
+def _select(first, system, next_system):
+    """``system`` where ``first`` else ``next_system`` (same structure; array leaves selected)."""
+    a, static = eqx.partition(system, eqx.is_array)
+    b, _ = eqx.partition(next_system, eqx.is_array)
+    return eqx.combine(jax.tree_util.tree_map(lambda u, v: jnp.where(first, u, v), a, b), static)
+
+
+def _theta_phases(system, next_system, x0, ctx, post_impact, config):
     """Both swing phases of a step with the θ engine, as a ``lax.scan`` over the two phases.
 
-    One phase body in the graph instead of two halves compile time; phase 1 starts from the
-    impact of phase 0's end (or a benign state if phase 0 failed).
+    One phase body in the graph instead of two halves compile time; phase 1 starts from
+    ``post_impact`` of phase 0's end (or a benign state if phase 0 failed) and runs on
+    ``next_system`` when one is given.
     """
     alpha = system.params.alpha
 
     def body(x_prev, p):
         first = p == 0
-        x_post = jnp.where(x_prev[1] == Status.WALKING, system.impact(x_prev[0], ctx),
-                           system.benign_post_impact(x0))
+        x_post = jnp.where(x_prev[1] == Status.WALKING, post_impact(x_prev[0]), system.benign_post_impact(x0))
         start = jnp.where(first, x0, x_post)
-        res = integrate_swing_theta(system, start, ctx, jnp.where(first, -alpha, 0.0), config)
+        s = system if next_system is None else _select(first, system, next_system)
+        res = integrate_swing_theta(s, start, ctx, jnp.where(first, -alpha, 0.0), config)
         if config.fallback:
-            res = jax.lax.cond(first, lambda: _with_fallback(res, lambda: integrate_swing(system, start, ctx, False, config), config),
-                               lambda: _with_fallback(res, lambda: integrate_swing(system, start, ctx, True, config), config))
+            res = jax.lax.cond(first, lambda: _with_fallback(res, lambda: integrate_swing(s, start, ctx, False, config), config),
+                               lambda: _with_fallback(res, lambda: integrate_swing(s, start, ctx, True, config), config))
         return (res.x_end, res.status), (res, start)
 
     # the carry's first state feeds only the (discarded) impact of phase 0: keep it finite, so a
@@ -96,18 +96,35 @@ def _theta_phases(system, x0, ctx, config):
     return a, starts[1], b
 
 
-def hybrid_step(system, x0: jax.Array, config: SolverConfig = SolverConfig()) -> StepResult:
+def hybrid_step(system, x0: jax.Array, config: SolverConfig = SolverConfig(), next_system=None) -> StepResult:
     """Run one hybrid step of ``system`` from ``x0`` (any state with θ in [−α, α]).
 
-    Every field of the record is finite, also for a failed or non-finite start.
+    Arguments:
+        system: a ``ReducedSystem`` or ``FullSystem``.
+        x0: the start state.
+        config: solver settings.
+        next_system: the system after heel-strike (default ``system``): stepping onto the next
+            terrain segment, the same model and policy with other array leaves (its slope).
+            The post-impact phase runs on it, from the post-impact state rotated into its frame
+            by the change of slope (``rotate_frame``; see module docstring).
+
+    Returns:
+        The step record; every field is finite, also for a failed or non-finite start.
     """
     ctx = system.policy.at_section(x0)
+
+    def post_impact(x_pre):
+        x = system.impact(x_pre, ctx)
+        if next_system is None:
+            return x
+        return rotate_frame(system, x, next_system.params.slope - system.params.slope)
+
     if config.engine_for(system) == "theta":
-        a, x_post, b = _theta_phases(system, x0, ctx, config)
+        a, x_post, b = _theta_phases(system, next_system, x0, ctx, post_impact, config)
     else:
         a = integrate_swing(system, x0, ctx, False, config)
-        x_post = jnp.where(a.status == Status.WALKING, system.impact(a.x_end, ctx), system.benign_post_impact(x0))
-        b = integrate_swing(system, x_post, ctx, True, config)
+        x_post = jnp.where(a.status == Status.WALKING, post_impact(a.x_end), system.benign_post_impact(x0))
+        b = integrate_swing(system if next_system is None else next_system, x_post, ctx, True, config)
     lost = system.kinetic_energy(a.x_end, ctx) - system.kinetic_energy(x_post, ctx)
     return StepResult(
         x_start=_finite(x0),
@@ -155,10 +172,49 @@ def rollout(system, x0: jax.Array, n_steps: int, config: SolverConfig = SolverCo
 
 @eqx.filter_jit
 def _rollout(system, x0: jax.Array, n_steps: int, config: SolverConfig) -> Rollout:
+    return _walk(lambda x, _: hybrid_step(system, x, config), x0, None, n_steps)
 
-    def body(carry, _):
+
+def segment_rollout(systems, x0: jax.Array, config: SolverConfig = SolverConfig()) -> Rollout:
+    """Walk over a sequence of terrain segments: step k on ``systems[k]``, then ``systems[k + 1]``.
+
+    Step k flows on segment k's system until heel-strike and on segment k+1's after it (see
+    module docstring), so n + 1 segments give n steps (``lax.scan``; failures freeze).
+    Compiled once per system structure and number of segments.
+
+    Arguments:
+        systems: a batched system: one ``ReducedSystem`` or ``FullSystem`` whose array leaves
+            all have a leading axis of length n + 1, one entry per segment (e.g.
+            ``eqx.filter_vmap`` over the slopes of a function that sets a system's slope).
+        x0: the initial state, in segment 0's frame.
+        config: solver settings.
+
+    Returns:
+        A :class:`Rollout` of n steps; step k's ``x_start``/``x_pre`` are in segment k's frame,
+        its ``x_post``/``x_end`` in segment k+1's.
+    """
+    return _segment_rollout(systems, jnp.asarray(x0, jnp.float64), config)
+
+
+@eqx.filter_jit
+def _segment_rollout(systems, x0: jax.Array, config: SolverConfig) -> Rollout:
+    arrays, static = eqx.partition(systems, eqx.is_array)
+    pre = jax.tree_util.tree_map(lambda v: v[:-1], arrays)
+    post = jax.tree_util.tree_map(lambda v: v[1:], arrays)
+
+    def step(x, segments):
+        a, b = segments
+        return hybrid_step(eqx.combine(a, static), x, config, eqx.combine(b, static))
+
+    return _walk(step, x0, (pre, post), None)
+
+
+def _walk(step, x0, xs, n_steps) -> Rollout:
+    """``lax.scan`` of step(x, xs_k) over the steps, freezing state and time at the first failure."""
+
+    def body(carry, xs_k):
         x, t, status = carry
-        s = hybrid_step(system, x, config)
+        s = step(x, xs_k)
         alive = status == Status.WALKING
         new_status = jnp.where(alive, s.status, status)
         ok = new_status == Status.WALKING
@@ -168,6 +224,6 @@ def _rollout(system, x0: jax.Array, n_steps: int, config: SolverConfig) -> Rollo
         return (x_next, jnp.where(ok, t + s.t_end, t), new_status), rec
 
     init = (x0, jnp.zeros((), x0.dtype), jnp.asarray(Status.WALKING, jnp.int32))
-    (_, _, status), steps = jax.lax.scan(body, init, None, length=n_steps)
+    (_, _, status), steps = jax.lax.scan(body, init, xs, length=n_steps)
     n_ok = jnp.sum(steps.status == Status.WALKING).astype(jnp.int32)
     return Rollout(steps=steps, status=status, n_completed=n_ok)

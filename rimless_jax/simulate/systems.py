@@ -92,6 +92,24 @@ class FullSystem(eqx.Module):
         return kinetic_energy(x[:2], x[2:], self.params)
 
 
+def rotate_frame(system, x, d):
+    """The state x in a terrain frame rotated by d (the next segment's slope minus this one's).
+
+    Angles are measured from the terrain normal, so keeping the world angles θ − γ (and φ − γ)
+    continuous adds d to θ (and to φ for the full model); velocities are unchanged.
+
+    Raises:
+        RimlessError: ``system`` is neither a ``ReducedSystem`` nor a ``FullSystem``.
+    """
+    if isinstance(system, FullSystem):
+        return x.at[0].add(d).at[1].add(d)
+    if isinstance(system, ReducedSystem):
+        return x.at[0].add(d)
+    raise RimlessError(
+        f"terrain walking supports ReducedSystem and FullSystem, got {type(system).__name__}"
+    )
+
+
 def reduced_system(phi, params: WheelParams = WheelParams()) -> ReducedSystem:
     """The reduced system at constant torso angle φ (Table 1 parameters by default)."""
     return ReducedSystem(params, ConstantTorso(phi))
@@ -102,4 +120,4 @@ def full_system(policy: TorquePolicy, params: WheelParams = WheelParams()) -> Fu
     return FullSystem(params, policy)
 
 
-__all__ = ["FullSystem", "ReducedSystem", "full_system", "reduced_system"]
+__all__ = ["FullSystem", "ReducedSystem", "full_system", "reduced_system", "rotate_frame"]
