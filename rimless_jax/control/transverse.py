@@ -26,6 +26,7 @@ import jax.numpy as jnp
 
 from rimless_jax.model.dynamics import reduced_dynamics, reduced_first_integral_potential, reduced_mass
 from rimless_jax.model.params import WheelParams
+from rimless_jax.numerics import safe_sqrt
 
 
 def nominal_theta_dot(theta, phi0, theta_dot0, p: WheelParams):
@@ -35,10 +36,8 @@ def nominal_theta_dot(theta, phi0, theta_dot0, p: WheelParams):
     """
     pi0_2 = (reduced_mass(0.0, phi0, p) * theta_dot0) ** 2
     dW = reduced_first_integral_potential(theta, phi0, p) - reduced_first_integral_potential(0.0, phi0, p)
-    z = pi0_2 - 2 * dW
-    # double where: sqrt's derivative at 0 is inf, and 0·inf = NaN through a plain maximum
-    root = jnp.where(z > 0, jnp.sqrt(jnp.where(z > 0, z, 1.0)), 0.0)
-    return -root / reduced_mass(theta, phi0, p)
+    # safe_sqrt: sqrt's derivative at 0 is inf, and 0·inf = NaN through a plain maximum
+    return -safe_sqrt(pi0_2 - 2 * dW) / reduced_mass(theta, phi0, p)
 
 
 def _f2(theta, theta_dot, phi, p):

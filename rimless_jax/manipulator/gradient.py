@@ -24,6 +24,7 @@ from rimless_jax.errors import RimlessError
 from rimless_jax.manipulator.design import DesignBounds
 from rimless_jax.manipulator.kinematics import Masses, manipulability_numeric
 from rimless_jax.manipulator.workspace import Workspace
+from rimless_jax.numerics import bisect
 
 __all__ = ["GradientResult", "gradient_design", "sampled_objective", "project_design"]
 
@@ -51,14 +52,8 @@ def project_design(v: jnp.ndarray, bounds: DesignBounds, iters: int = 80) -> jnp
     s0 = clipped_sum(0.0)
     target = jnp.clip(s0, bounds.sum_sq_min, bounds.sum_sq_max)
     span = jnp.max(jnp.abs(v)) + hi + 1.0
-
-    def body(_: int, bracket: tuple[jnp.ndarray, jnp.ndarray]) -> tuple[jnp.ndarray, jnp.ndarray]:
-        a, b = bracket  # clipped_sum is nonincreasing in μ
-        mid = 0.5 * (a + b)
-        above = clipped_sum(mid) > target
-        return jnp.where(above, mid, a), jnp.where(above, b, mid)
-
-    a, b = jax.lax.fori_loop(0, iters, body, (-span, span))
+    # clipped_sum is nonincreasing in μ: the bracket's upper end keeps clipped_sum ≤ target
+    a, b = bisect(lambda mu: clipped_sum(mu) <= target, -span, span, steps=iters)
     mu = jnp.where(s0 == target, 0.0, 0.5 * (a + b))
     return jnp.clip(v - mu, lo, hi)
 

@@ -45,6 +45,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rimless_jax.numerics import safe_sqrt
 from rimless_jax.simulate.status import Status
 from rimless_jax.simulate.swing import PhaseResult
 
@@ -104,8 +105,7 @@ def _hermite_min(e0, e1, d0, d1):
     b = -6 * e0 - 4 * d0 + 6 * e1 - 2 * d1
     c = d0
     disc = b * b - 4 * a * c
-    pos = disc > 0
-    sq = jnp.where(pos, jnp.sqrt(jnp.where(pos, disc, 1.0)), 0.0)  # double-where: no NaN gradient at 0
+    sq = safe_sqrt(disc)  # no NaN gradient at 0
     small_a = jnp.abs(a) <= 1e-12 * (jnp.abs(b) + jnp.abs(c) + 1e-300)
     a_safe = jnp.where(small_a, 1.0, a)
     b_safe = jnp.where(jnp.abs(b) > 0, b, 1.0)
