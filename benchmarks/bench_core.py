@@ -62,11 +62,11 @@ SIZES = {
     "default": dict(n_reduced=100_000, n_scipy=1000, n_scipy_tight=300, n_latency=3000,
                     n_full=20_000, n_full_scipy=200, n_full_scipy_tight=50, repeats=3,
                     cold=("reduced poincare_map (jax.jit)", "full poincare_map PDTorsoHold (jax.jit)",
-                          "Newton: eqx.filter_jit(solve_limit_cycle)", "Newton: find_limit_cycle(phi)")),
+                          "Newton: eqx.filter_jit(solve_limit_cycle)", "Newton: find_gait(phi)")),
     "quick": dict(n_reduced=10_000, n_scipy=40, n_scipy_tight=0, n_latency=500,
                   n_full=2_000, n_full_scipy=30, n_full_scipy_tight=0, repeats=2,
                   cold=("reduced poincare_map (jax.jit)", "Newton: eqx.filter_jit(solve_limit_cycle)",
-                        "Newton: find_limit_cycle(phi)")),
+                        "Newton: find_gait(phi)")),
 }
 
 
@@ -283,7 +283,7 @@ import time, math
 t_start = time.perf_counter()
 import rimless_jax, jax, jax.numpy as jnp, equinox as eqx
 from rimless_jax.simulate import reduced_system, full_system, PDTorsoHold, SolverConfig
-from rimless_jax.poincare import poincare_map, solve_limit_cycle, find_limit_cycle
+from rimless_jax.poincare import find_gait, poincare_map, solve_limit_cycle
 from rimless_jax.model import WheelParams
 phi = math.radians(18.26)
 t_import = time.perf_counter() - t_start
@@ -311,9 +311,9 @@ t0 = time.perf_counter(); c = jax.block_until_ready(f(sys_, y, SolverConfig(engi
 t0 = time.perf_counter(); jax.block_until_ready(f(sys_, y, SolverConfig(engine="theta"))); second = time.perf_counter() - t0
 assert abs(float(c.theta_dot) + 1.0737) < 1e-3, float(c.theta_dot)
 """,
-    "Newton: find_limit_cycle(phi)": """
-t0 = time.perf_counter(); c = find_limit_cycle(phi, config=SolverConfig(engine="theta")); jax.block_until_ready(c.theta_dot); first = time.perf_counter() - t0
-t0 = time.perf_counter(); c = find_limit_cycle(phi, config=SolverConfig(engine="theta")); jax.block_until_ready(c.theta_dot); second = time.perf_counter() - t0
+    "Newton: find_gait(phi)": """
+t0 = time.perf_counter(); c = find_gait(phi, config=SolverConfig(engine="theta")); jax.block_until_ready(c.theta_dot); first = time.perf_counter() - t0
+t0 = time.perf_counter(); c = find_gait(phi, config=SolverConfig(engine="theta")); jax.block_until_ready(c.theta_dot); second = time.perf_counter() - t0
 assert abs(float(c.theta_dot) + 1.0737) < 1e-3, float(c.theta_dot)
 """,
 }

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import rimless_jax  # noqa: F401
-from rimless_jax.design import cot_optimal_torso_angle, design_mechanism
+from rimless_jax.design import cot_optimal_torso_angle, design_for_cot, design_for_impact
 from rimless_jax.design import mechanism as M
 from rimless_jax.design.gait_opt import _cot_objective, _speed, cot_speed_grid
 from rimless_jax.errors import RimlessError
@@ -17,7 +17,7 @@ from rimless_jax.gait import cycle_energetics
 from rimless_jax.gait import STALL_MARGIN_RAD, impact_optimal_torso_angle
 from rimless_jax.model import WheelParams
 from rimless_jax.numerics import value_and_grad_at
-from rimless_jax.poincare import walking_boundary
+from rimless_jax.poincare import find_walking_boundary
 
 BOX = dict(lower=(0.22, 0.04), upper=(0.30, 0.07))  # small box: cheap grid, l1 & l2 both free
 
@@ -29,7 +29,7 @@ def test_cot_optimal_phi_level_ground_is_the_stall_boundary():
     """CoT is increasing in φ: the optimum is the slowest gait, KKT at the active bound."""
     p = WheelParams()
     r = cot_optimal_torso_angle(p)
-    assert r.phi == pytest.approx(walking_boundary(p) + STALL_MARGIN_RAD, abs=1e-9)
+    assert r.phi == pytest.approx(find_walking_boundary(p) + STALL_MARGIN_RAD, abs=1e-9)
     assert r.active == "stall boundary" and r.projected_gradient == 0.0
     _, g = _grad_x(_cot_objective, r.phi, p)
     assert g[0] > 0  # multiplier of the active lower bound is positive
@@ -52,7 +52,7 @@ def test_cot_optimal_phi_at_required_speed():
 
 
 def test_impact_design_optimum_verified_against_grid():
-    r = design_mechanism("impact")
+    r = design_for_impact()
     assert r.verified and r.projected_gradient <= 1e-6
     assert r.value < r.value_start
     a, b = r.extra["phi_range"]
@@ -60,7 +60,7 @@ def test_impact_design_optimum_verified_against_grid():
     assert (a, b) == pytest.approx((ps - math.radians(5), ps + math.radians(5)), abs=1e-12)
     args = (WheelParams(), ("l1", "l2"), jnp.asarray(a), jnp.asarray(b))
     g1, g2 = np.meshgrid(np.linspace(0.15, 0.40, 41), np.linspace(0.01, 0.15, 41))
-    vals = jax.jit(jax.vmap(lambda x: M._impact_mean(x, args)))(jnp.asarray(np.stack([g1.ravel(), g2.ravel()], 1)))
+    vals = jax.jit(jax.vmap(lambda x: M.mean_impact_objective(x, args)))(jnp.asarray(np.stack([g1.ravel(), g2.ravel()], 1)))
     assert r.value <= float(jnp.min(vals)) + 1e-14
     assert r.extra["phi_min"] < b  # the design walks in the range
 
@@ -68,13 +68,13 @@ def test_impact_design_optimum_verified_against_grid():
 def test_cot_design_gradient_and_optimum():
     p = WheelParams()
     args = (p, ("l1", "l2"), jnp.asarray(0.3))
-    r = design_mechanism("cot", speed=0.3, **BOX)
+    r = design_for_cot(speed=0.3, **BOX)
     x = jnp.array([0.26, 0.05])
-    _, g = _grad_x(M._cot_at_speed, x, args)  # IFT through the speed-pinned torso angle
+    _, g = _grad_x(M.cot_at_speed, x, args)  # IFT through the speed-pinned torso angle
     for i in range(2):
         h = 1e-6
         e = jnp.zeros(2).at[i].set(h)
-        fd = (float(M._cot_at_speed_jit(x + e, args)) - float(M._cot_at_speed_jit(x - e, args))) / (2 * h)
+        fd = (float(M.compiled_value(M.cot_at_speed)(x + e, args)) - float(M.compiled_value(M.cot_at_speed)(x - e, args))) / (2 * h)
         assert float(g[i]) == pytest.approx(fd, rel=1e-5)
     assert r.verified and r.value < r.value_start
     assert r.extra["speed"] == pytest.approx(0.3, abs=1e-9)
@@ -85,28 +85,28 @@ def test_cot_design_gradient_with_inactive_speed_constraint():
     dφ_min/dp (IFT on the stall margin), checked against central differences."""
     args = (WheelParams(), ("l1", "l2"), jnp.asarray(0.01))
     x = jnp.array([0.26, 0.05])
-    val, g = _grad_x(M._cot_at_speed, x, args)
-    slowest = cycle_energetics(walking_boundary(WheelParams()) + STALL_MARGIN_RAD, WheelParams())
+    val, g = _grad_x(M.cot_at_speed, x, args)
+    slowest = cycle_energetics(find_walking_boundary(WheelParams()) + STALL_MARGIN_RAD, WheelParams())
     assert val == pytest.approx(float(slowest.cost_of_transport), rel=1e-12)  # φ = φ_min + δ
     for i in range(2):
         h = 1e-6
         e = jnp.zeros(2).at[i].set(h)
-        fd = (_grad_x(M._cot_at_speed, x + e, args)[0] - _grad_x(M._cot_at_speed, x - e, args)[0]) / (2 * h)
+        fd = (_grad_x(M.cot_at_speed, x + e, args)[0] - _grad_x(M.cot_at_speed, x - e, args)[0]) / (2 * h)
         assert float(g[i]) == pytest.approx(fd, rel=1e-5)
     # an infeasible design: +inf with a finite (zero) gradient, no NaN
-    v, g_bad = _grad_x(M._cot_at_speed, jnp.array([0.26, 0.05]), (args[0], args[1], jnp.asarray(5.0)))
+    v, g_bad = _grad_x(M.cot_at_speed, jnp.array([0.26, 0.05]), (args[0], args[1], jnp.asarray(5.0)))
     assert v == float("inf") and np.all(np.isfinite(g_bad))
 
 
 def test_design_errors():
     with pytest.raises(RimlessError, match="lower < upper"):
-        design_mechanism("impact", lower=(0.3, 0.05), upper=(0.2, 0.1))
+        design_for_impact(lower=(0.3, 0.05), upper=(0.2, 0.1))
     with pytest.raises(RimlessError, match="not one of"):
-        design_mechanism("impact", names=("slope",), lower=(0.0,), upper=(0.1,))
+        design_for_impact(names=("slope",), lower=(0.0,), upper=(0.1,))
     with pytest.raises(RimlessError, match="no walking gait"):  # tiny torso: the wheel cannot walk on level ground
-        design_mechanism("impact", lower=(0.3, 0.0005), upper=(0.4, 0.001))
+        design_for_impact(lower=(0.3, 0.0005), upper=(0.4, 0.001))
     with pytest.raises(RimlessError, match="required speed"):
-        design_mechanism("cot", speed=5.0, **BOX)
+        design_for_cot(speed=5.0, **BOX)
 
 
 def test_cli_design_json_and_bad_input(capsys):

@@ -19,7 +19,7 @@ from rimless_jax.gait import (
     walking_lower_bound,
 )
 from rimless_jax.model import WheelParams, impact_objective, with_fields
-from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, walking_boundary
+from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_walking_boundary
 
 UPHILL = math.radians(-0.41585)  # the slope where θ̇*(18.26°) = −0.65 (paper's number)
 
@@ -113,7 +113,7 @@ from rimless_jax.gait import (  # noqa: E402
     step_energetics,
 )
 from rimless_jax.model import holding_torque, mass_matrix  # noqa: E402
-from rimless_jax.poincare import find_limit_cycle  # noqa: E402
+from rimless_jax.poincare import find_gait  # noqa: E402
 
 PHI = math.radians(18.26)
 
@@ -198,7 +198,7 @@ def test_ift_gradients_against_finite_differences_of_converged_cycles(level):
     base = WheelParams()
 
     def q_of(phi, p):
-        c = find_limit_cycle(phi, p)
+        c = find_gait(phi, p)
         cot = step_energetics(c.theta_dot, phi, p).cost_of_transport
         return np.array([float(c.theta_dot), float(c.period), float(c.speed), float(cot)])
 
@@ -230,7 +230,7 @@ def test_slope_sweep_consistent_with_nominal_gait(level, uphill):
     assert s["phi0"][1] == pytest.approx(level.phi0, abs=1e-9)
     assert s["phi0"][0] == pytest.approx(uphill.phi0, abs=1e-9)
     assert s["theta_dot"][1] == pytest.approx(float(level.cycle.theta_dot), abs=1e-9)
-    assert s["phi_min"][2] == pytest.approx(walking_boundary(with_fields(WheelParams(), slope=slopes[2])), abs=1e-10)
+    assert s["phi_min"][2] == pytest.approx(find_walking_boundary(with_fields(WheelParams(), slope=slopes[2])), abs=1e-10)
     assert s["phi_min"][3] == slopes[3]  # steep downhill: the wheel walks at every φ
     assert np.all(s["phi0"] >= s["phi_min"]) and np.all(s["status"] == 0)
     assert np.max(np.abs(s["balance_residual"])) < 1e-12
@@ -239,7 +239,7 @@ def test_slope_sweep_consistent_with_nominal_gait(level, uphill):
 def test_paper_pair_is_not_reproduced_by_any_slope():
     r = paper_pair_analysis()
     q = with_fields(WheelParams(), slope=r["slope_boundary"])
-    assert walking_boundary(q) == pytest.approx(PHI, abs=1e-9)
+    assert find_walking_boundary(q) == pytest.approx(PHI, abs=1e-9)
     assert math.degrees(r["slope_theta_dot"]) == pytest.approx(-0.41585, abs=1e-4)
     assert float(exact_limit_cycle(PHI, with_fields(WheelParams(), slope=r["slope_theta_dot"])).theta_dot) == pytest.approx(-0.65, abs=1e-9)
     assert r["theta_dot_at_boundary"] > -0.3  # at the stall boundary the wheel is far slower than −0.65

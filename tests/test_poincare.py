@@ -14,10 +14,10 @@ from rimless_jax.model import WheelParams, xi_reduced
 from rimless_jax.poincare import (
     exact_limit_cycle,
     exact_poincare_map,
-    find_limit_cycle,
+    find_gait,
     poincare_map,
     solve_limit_cycle,
-    walking_boundary,
+    find_walking_boundary,
 )
 from rimless_jax.simulate import PDTorsoHold, SolverConfig, Status, full_system, reduced_system
 
@@ -48,7 +48,7 @@ def test_exact_period_near_stall_boundary_matches_integrated_map():
     quadrature of ``exact.swing_time`` still gives the integrator's period to 1e-6 relative
     (plain Gauss–Legendre was 6 % off at φ_min + 1e-6)."""
     p = WheelParams()
-    pm = walking_boundary(WheelParams())
+    pm = find_walking_boundary(WheelParams())
     for d in (1e-4, 1e-6):
         phi = pm + d
         thd = exact_limit_cycle(phi, p).theta_dot
@@ -82,7 +82,7 @@ def test_passive_wheel_on_a_slope_matches_its_closed_form():
     assert abs(float(xi_reduced(0.3, p)) - xi) < 1e-15
     w_minus2 = 4 * m * g * l * math.sin(a) * math.sin(gam) / J / (1 - xi**2)
     w0 = -math.sqrt(w_minus2 - 2 * m * g * l * (math.cos(gam) - math.cos(a + gam)) / J)
-    cyc = find_limit_cycle(0.3, p)  # φ is irrelevant without a torso mass
+    cyc = find_gait(0.3, p)  # φ is irrelevant without a torso mass
     assert abs(float(cyc.theta_dot) - w0) < 1e-9
     assert abs(complex(cyc.multipliers[0]).real - xi**2) < 1e-7
 
@@ -168,7 +168,7 @@ def test_newton_converges_quadratically():
 
 def test_cycle_quantities_and_multiplier_against_closed_form():
     p = WheelParams()
-    cyc = find_limit_cycle(PHI, p)
+    cyc = find_gait(PHI, p)
     ex = exact_limit_cycle(PHI, p)
     assert abs(float(cyc.theta_dot - ex.theta_dot)) < 1e-9
     assert abs(complex(cyc.multipliers[0]).real - float(ex.multiplier)) < 1e-7
@@ -208,19 +208,19 @@ def test_cycle_gradients_by_implicit_function_theorem():
 
 def test_walking_boundary_and_no_gait_error():
     p = WheelParams()
-    pm = walking_boundary(p)
+    pm = find_walking_boundary(p)
     m = lambda phi: float(exact_limit_cycle(phi, p).margin)
     assert m(pm - 1e-7) < 0 < m(pm + 1e-7)
     grid = np.linspace(1e-4, math.pi / 2 - 1e-4, 400)
     assert np.all(np.diff([m(x) > 0 for x in grid]) >= 0)  # one crossing: existence is monotone
-    cyc = find_limit_cycle(pm + 0.01, p)  # just above the boundary the integrator walks
+    cyc = find_gait(pm + 0.01, p)  # just above the boundary the integrator walks
     assert int(cyc.status) == Status.WALKING
     with pytest.raises(RimlessError, match="no walking gait.*phi_min = 0.2412"):
-        find_limit_cycle(pm - 0.01, p)
+        find_gait(pm - 0.01, p)
     # on a steep enough downhill slope the passive-like wheel walks at every torso angle
-    assert walking_boundary(WheelParams(slope=0.2)) == pytest.approx(0.2)
+    assert find_walking_boundary(WheelParams(slope=0.2)) == pytest.approx(0.2)
     with pytest.raises(RimlessError, match="no torso angle"):
-        walking_boundary(WheelParams(slope=-0.2))
+        find_walking_boundary(WheelParams(slope=-0.2))
 
 
 def test_full_model_limit_cycle_by_newton():

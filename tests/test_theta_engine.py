@@ -18,7 +18,7 @@ from rimless_jax.model import WheelParams
 from rimless_jax.model.dynamics import reduced_first_integral_potential as W
 from rimless_jax.model.dynamics import reduced_mass
 from rimless_jax.model.impact import xi_reduced
-from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_limit_cycle, poincare_map
+from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_gait, poincare_map
 from rimless_jax.poincare.exact import max_potential
 from rimless_jax.simulate import (
     PDTorsoHold, ReducedSystem, SolverConfig, Status, ZeroTorque, full_system, hybrid_step, reduced_system, rollout,
@@ -224,7 +224,7 @@ def test_near_stall_cycle_period_is_polished_by_the_time_engine():
     p = WheelParams()
     for phi_deg in (13.84, 18.26):
         phi = math.radians(phi_deg)
-        cyc = find_limit_cycle(phi, p, config=THETA)
+        cyc = find_gait(phi, p, config=THETA)
         ex = exact_limit_cycle(phi, p)
         assert float(cyc.theta_dot) == pytest.approx(float(ex.theta_dot), abs=1e-9)
         period = float(exact_poincare_map(ex.theta_dot, phi, p).period)

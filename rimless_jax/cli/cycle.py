@@ -38,11 +38,11 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Find the limit cycle; print a table or JSON; return the exit status."""
-    from rimless_jax.poincare import find_limit_cycle, walking_boundary
+    from rimless_jax.poincare import find_gait, find_walking_boundary
 
     params = wheel_params(args)
     phi = math.radians(args.phi_deg)
-    cyc = find_limit_cycle(phi, params, allow_outside=args.allow_outside)
+    cyc = find_gait(phi, params, allow_outside=args.allow_outside)
     mult = complex(cyc.multipliers[0])
     out = {
         "theta_dot": float(cyc.theta_dot),
@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         "slope": float(params.slope),
         "step_length": float(cyc.step_length),
         "energy_lost_per_impact": float(cyc.energy_lost),
-        "phi_min": walking_boundary(params),
+        "phi_min": find_walking_boundary(params),
         "newton_iterations": int(cyc.iterations),
         "residual": float(cyc.residual),
     }

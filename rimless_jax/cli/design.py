@@ -57,7 +57,7 @@ def _floats(text: str, what: str) -> list[float]:
 
 def run(args: argparse.Namespace) -> int:
     """Optimise the mechanism; print a summary or JSON; return the exit status."""
-    from rimless_jax.design.mechanism import design_mechanism
+    from rimless_jax.design.mechanism import design_for_cot, design_for_impact
 
     params = wheel_params(args)
     names = tuple(n.strip() for n in args.names.split(",") if n.strip())
@@ -75,8 +75,11 @@ def run(args: argparse.Namespace) -> int:
         phi_range = (math.radians(r[0]), math.radians(r[1]))
     if args.max_iter < 1:
         raise RimlessError(f"--max-iter must be >= 1, got {args.max_iter}")
-    res = design_mechanism(args.objective, names=names, lower=lower, upper=upper, params=params,
-                           phi_range=phi_range, speed=args.speed, max_iter=args.max_iter)
+    box = dict(names=names, lower=lower, upper=upper, params=params, max_iter=args.max_iter)
+    if args.objective == "impact":
+        res = design_for_impact(phi_range=phi_range, **box)
+    else:
+        res = design_for_cot(args.speed, **box)
     out = res.report()
     if args.json:
         print_json(out)

@@ -148,4 +148,4 @@ def _status(code) -> str:
 
 def actual_cycle(system: FullSystem, y_guess, *, max_iter: int = 30) -> LimitCycle:
     """The closed-loop full-model limit cycle by Newton on the 3-D section map."""
-    return find_limit_cycle(system=system, y_guess=jnp.asarray(y_guess, jnp.float64), max_iter=max_iter)
+    return find_limit_cycle(system, y_guess=jnp.asarray(y_guess, jnp.float64), max_iter=max_iter)

@@ -43,7 +43,7 @@ from rimless_jax.gait.energetics import cycle_energetics, cycle_speed
 from rimless_jax.gait.torso import OPEN_EDGE_RAD, impact_optimal_torso_angle, walking_lower_bound
 from rimless_jax.model.params import WheelParams
 from rimless_jax.numerics import bisection_root, projected_gradient_box
-from rimless_jax.poincare.cycles import walking_boundary
+from rimless_jax.poincare.cycles import find_walking_boundary
 from rimless_jax.poincare.exact import BOUNDARY_HALVINGS
 
 
@@ -135,7 +135,7 @@ def cot_optimal_torso_angle(params: WheelParams = WheelParams(), *, speed: float
     if speed is not None and not (math.isfinite(speed) and speed > 0):
         raise RimlessError(f"required speed must be a positive number of m/s, got {speed!r}")
     gam = float(params.slope)
-    phi_min = walking_boundary(params)
+    phi_min = find_walking_boundary(params)
     lo = float(walking_lower_bound(phi_min, gam))
     hi = gam + math.pi / 2 - OPEN_EDGE_RAD
     active_lo = "stall boundary" if phi_min > gam else "slope (torso hanging down)"

@@ -18,7 +18,7 @@ exactly with ``jax.grad`` and minimised by projected gradient with optax
     implicit function theorem, dφ_v/dp = −(∂s/∂p)/(∂s/∂φ) (``gait_opt.speed_root``; gradients
     through the limit cycle, never through iterations). When even the slowest gait is fast
     enough, φ_v = φ_min(p) + δ and dφ_min/dp comes from the IFT on the stall margin,
-    margin(φ_min, p) = 0 (``poincare.walking_boundary_traced``).
+    margin(φ_min, p) = 0 (``poincare.walking_boundary``).
     Designs with no gait at speed v get J = +inf, which the line search rejects.
 
 Each optimum is verified: projected-gradient norm ≈ 0 (KKT on the box) and no ±δ
@@ -41,8 +41,8 @@ from rimless_jax.gait.torso import OPEN_EDGE_RAD, impact_optimal_torso_angle, wa
 from rimless_jax.model.impact import impact_objective
 from rimless_jax.model.params import WheelParams, with_fields
 from rimless_jax.numerics import gauss_legendre, projected_gradient_box, value_and_grad_at
-from rimless_jax.poincare.cycles import walking_boundary
-from rimless_jax.poincare.exact import walking_boundary_traced
+from rimless_jax.poincare.cycles import find_walking_boundary
+from rimless_jax.poincare.exact import walking_boundary
 
 DESIGNABLE = ("l1", "l2", "m1", "m2", "I1", "I2")
 _IMPACT_NODES = 32
@@ -93,7 +93,13 @@ def _set(p: WheelParams, names, x) -> WheelParams:
 # --- (a) impact objective, mean over a torso-angle range -------------------------------------
 
 
-def _impact_mean(x, args):
+def mean_impact_objective(x, args):
+    """Mean of eq. (13) over the torso-angle range [lo, hi] for the design x of ``names``.
+
+    Arguments:
+        x: values of the design variables ``names`` (1-D array).
+        args: (params, names, lo, hi): the base design, the variable names, the φ range [rad].
+    """
     p, names, lo, hi = args
     q = _set(p, names, x)
     return gauss_legendre(lambda f: impact_objective(f, q), lo, hi, _IMPACT_NODES) / (hi - lo)
@@ -110,10 +116,10 @@ def _phi_at_speed(p: WheelParams, v):
 
     * speed active: speed(φ_v, p) = v  ⇒  dφ_v/dp = −s_p/s_φ (``speed_root``);
     * slowest gait already fast enough: φ_v = φ_min(p) + δ with margin(φ_min, p) = 0
-      ⇒  dφ_v/dp = −m_p/m_φ at φ_min (``walking_boundary_traced``; dγ where φ_min = γ:
+      ⇒  dφ_v/dp = −m_p/m_φ at φ_min (``walking_boundary``; dγ where φ_min = γ:
       φ_lb then depends on γ only).
     """
-    phi_min, never = walking_boundary_traced(p)
+    phi_min, never = walking_boundary(p)
     lo = walking_lower_bound(phi_min, p.slope)
     hi = p.slope + 0.5 * jnp.pi - OPEN_EDGE_RAD
     feasible = ~never & (cycle_speed(hi, p) >= v)
@@ -123,7 +129,13 @@ def _phi_at_speed(p: WheelParams, v):
     return jnp.where(feasible, phi, jax.lax.stop_gradient(hi)), feasible
 
 
-def _cot_at_speed(x, args):
+def cot_at_speed(x, args):
+    """Cost of transport of the design x's gait at the speed v (+inf where no gait reaches v).
+
+    Arguments:
+        x: values of the design variables ``names`` (1-D array).
+        args: (params, names, v): the base design, the variable names, the required speed [m/s].
+    """
     p, names, v = args
     q = _set(p, names, x)
     phi, ok = _phi_at_speed(q, v)
@@ -131,13 +143,9 @@ def _cot_at_speed(x, args):
     return jnp.where(ok, cot, jnp.inf)  # φ is a safe point where not ok: no NaN cotangent
 
 
-def _value(fun):
-    """x, args ↦ fun(x, args) through the optimiser's compiled value-and-gradient."""
+def compiled_value(fun):
+    """x, args ↦ fun(x, args) through the optimiser's compiled value-and-gradient (no new compile)."""
     return lambda x, args: value_and_grad_at(fun, x, args)[0]
-
-
-_impact_mean_jit = _value(_impact_mean)
-_cot_at_speed_jit = _value(_cot_at_speed)
 
 
 # --- driver ------------------------------------------------------------------------------------
@@ -178,49 +186,63 @@ def _verify(fun, args, x, lo, hi, value, rel_delta):
     return bool(best <= tol), float(best)
 
 
-def design_mechanism(
-    objective: str = "impact",
+def design_for_impact(
     *,
     names=("l1", "l2"),
     lower=(0.15, 0.01),
     upper=(0.40, 0.15),
     params: WheelParams = WheelParams(),
     phi_range: tuple[float, float] | None = None,
-    speed: float = 0.3,
     max_iter: int = 500,
     rel_delta: float = 1e-3,
 ) -> MechanismResult:
-    """Optimise the design variables ``names`` in the box [lower, upper] (see module doc).
+    """Optimise ``names`` in the box [lower, upper] for the mean of eq. (13) over ``phi_range``.
 
-    ``objective='impact'``: mean of eq. (13) over ``phi_range`` (rad; default φ* ± 5° with φ*
-    the base design's eq. (13) minimiser, ``impact_optimal_torso_angle``; Table 1:
-    [11.476°, 21.476°]). ``objective='cot'``: CoT of the gait at ``speed`` m/s.
-    Start: ``params`` (default Table 1) clipped into the box (``value_before`` is the
-    objective there); the best point of a 5ⁿ grid over the box is the global check — if the
-    local optimum is worse, the descent is restarted from that grid point. Raises :class:`RimlessError`
-    for bad bounds, an unreachable speed, or an optimum with no walking gait.
+    ``phi_range`` [rad] defaults to φ* ± 5° with φ* the base design's eq. (13) minimiser
+    (``impact_optimal_torso_angle``; Table 1: [11.476°, 21.476°]). Start, global grid check and
+    verification as in the module docstring.
+
+    Raises:
+        RimlessError: bad bounds or range, or an optimum with no walking gait in ``phi_range``.
     """
-    base = params
-    names, lo, hi = _check_box(names, lower, upper, base)
-    p = base
+    names, lo, hi = _check_box(names, lower, upper, params)
+    gam = float(params.slope)
+    if phi_range is None:
+        ps = impact_optimal_torso_angle(params)
+        phi_range = (ps - math.radians(5.0), ps + math.radians(5.0))
+    a, b = phi_range
+    if not (gam <= a < b <= gam + math.pi / 2):
+        raise RimlessError(f"phi_range must satisfy slope <= a < b <= pi/2 + slope, got ({a}, {b})")
+    args = (params, names, jnp.asarray(a), jnp.asarray(b))
+    return _design("impact", mean_impact_objective, args, params, names, lo, hi, max_iter, rel_delta, None)
+
+
+def design_for_cot(
+    speed: float = 0.3,
+    *,
+    names=("l1", "l2"),
+    lower=(0.15, 0.01),
+    upper=(0.40, 0.15),
+    params: WheelParams = WheelParams(),
+    max_iter: int = 500,
+    rel_delta: float = 1e-3,
+) -> MechanismResult:
+    """Optimise ``names`` in the box [lower, upper] for the cost of transport at ``speed`` [m/s].
+
+    Raises:
+        RimlessError: bad bounds, a speed no design in the box reaches, or an optimum with no gait.
+    """
+    names, lo, hi = _check_box(names, lower, upper, params)
+    if not (math.isfinite(speed) and speed > 0):
+        raise RimlessError(f"required speed must be a positive number of m/s, got {speed!r}")
+    args = (params, names, jnp.asarray(speed))
+    return _design("cot", cot_at_speed, args, params, names, lo, hi, max_iter, rel_delta, speed)
+
+
+def _design(objective, fun, args, base, names, lo, hi, max_iter, rel_delta, speed) -> MechanismResult:
+    """The shared driver: grid start, projected gradient (restarted from the grid's best), checks."""
+    jfun = compiled_value(fun)
     x0 = np.clip(np.array([float(getattr(base, n)) for n in names]), lo, hi)
-    gam = float(base.slope)
-    if objective == "impact":
-        if phi_range is None:
-            ps = impact_optimal_torso_angle(base)
-            phi_range = (ps - math.radians(5.0), ps + math.radians(5.0))
-        a, b = phi_range
-        if not (gam <= a < b <= gam + math.pi / 2):
-            raise RimlessError(f"phi_range must satisfy slope <= a < b <= pi/2 + slope, got ({a}, {b})")
-        args = (p, names, jnp.asarray(a), jnp.asarray(b))
-        fun, jfun = _impact_mean, _impact_mean_jit
-    elif objective == "cot":
-        if not (math.isfinite(speed) and speed > 0):
-            raise RimlessError(f"required speed must be a positive number of m/s, got {speed!r}")
-        args = (p, names, jnp.asarray(speed))
-        fun, jfun = _cot_at_speed, _cot_at_speed_jit
-    else:
-        raise RimlessError(f"objective must be 'impact' or 'cot', got {objective!r}")
     grid_pt, grid_best = _grid_start(jfun, args, lo, hi, x0, objective, speed)
     # descend from the user's design (if it walks at the speed); the grid is the global check
     start = x0 if math.isfinite(float(jfun(jnp.asarray(x0), args))) else grid_pt
@@ -260,7 +282,7 @@ def _grid_start(jfun, args, lo, hi, x0, objective, speed):
 
 def _extra(objective, q: WheelParams, args, x) -> dict:
     try:
-        phi_min = walking_boundary(q)
+        phi_min = find_walking_boundary(q)
     except RimlessError as e:
         raise RimlessError(f"the optimal design {dict(zip(args[1], map(float, x)))} has no walking gait: {e}") from None
     out = {"phi_min": phi_min}

@@ -36,7 +36,7 @@ from rimless_jax.model.reference import angular_momenta, euler_lagrange_accelera
 from rimless_jax.poincare import (
     exact_limit_cycle,
     exact_poincare_map,
-    find_limit_cycle,
+    find_gait,
     poincare_map,
     solve_limit_cycle,
 )
@@ -84,7 +84,7 @@ def _passive_wheel(gamma: float = 0.08) -> dict:
     xi = (I + m * l**2 * math.cos(2 * a)) / J  # angular momentum about the new foot
     w_minus2 = 4 * m * g * l * math.sin(a) * math.sin(gamma) / J / (1 - xi**2)
     w0 = -math.sqrt(w_minus2 - 2 * m * g * l * (math.cos(gamma) - math.cos(a + gamma)) / J)
-    cyc = find_limit_cycle(0.3, p)  # φ is irrelevant without a torso mass
+    cyc = find_gait(0.3, p)  # φ is irrelevant without a torso mass
     return {
         "slope": gamma,
         "theta_dot_closed_form": w0,

@@ -89,7 +89,7 @@ def run(out_dir, quick: bool = False) -> dict:
                "linear_multiplier_open_loop": ol_lin, "linear_multiplier_closed_loop": cl_lin},
     }
     if not quick:
-        cyc = find_limit_cycle(system=ReducedSystem(ct.params, CTTorso(ct)), y_guess=jnp.asarray(thd))
+        cyc = find_limit_cycle(ReducedSystem(ct.params, CTTorso(ct)), y_guess=jnp.asarray(thd))
         res["ct"]["reduced_closed_loop_multiplier_newton"] = float(jnp.real(cyc.multipliers[0]))
         res["ct"]["reduced_closed_loop_theta_dot"] = float(cyc.theta_dot)
     _figure(out_dir / "fig2_ct_design.png", ct)

@@ -21,13 +21,13 @@ from rimless_jax.experiments.report import seed_number
 from rimless_jax.gait.summary import nominal_gait_summary
 from rimless_jax.gait.sweep import paper_pair_analysis
 from rimless_jax.model import WheelParams, paper
-from rimless_jax.poincare import find_limit_cycle
+from rimless_jax.poincare import find_gait
 
 
 def run(out_dir: str | Path, quick: bool = False) -> dict:
     p = WheelParams()
     level = nominal_gait_summary(p).report()
-    cyc = find_limit_cycle(paper.PHI0, p)
+    cyc = find_gait(paper.PHI0, p)
     pair = paper_pair_analysis(paper.PHI0_DEG, paper.THETA_DOT_STAR, p)
     cot = cot_optimal_torso_angle(p)
     phi_deg, thd = paper.PHI0_DEG, seed_number(paper.THETA_DOT_STAR)

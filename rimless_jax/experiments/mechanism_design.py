@@ -24,8 +24,10 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from rimless_jax.design import cot_optimal_torso_angle, cot_speed_grid, design_mechanism  # noqa: E402
-from rimless_jax.design import mechanism as M  # noqa: E402
+from rimless_jax.design import (  # noqa: E402
+    cot_at_speed, cot_optimal_torso_angle, cot_speed_grid, design_for_cot, design_for_impact, mean_impact_objective,
+)
+from rimless_jax.design.mechanism import compiled_value  # noqa: E402
 from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
 from rimless_jax.model import WheelParams  # noqa: E402
 
@@ -55,8 +57,8 @@ def _landscape(fun, args, box, n):
     g1 = np.linspace(box["lower"][0], box["upper"][0], n)
     g2 = np.linspace(box["lower"][1], box["upper"][1], n)
     X = np.stack(np.meshgrid(g1, g2, indexing="xy"), -1).reshape(-1, 2)
-    f = jax.jit(jax.vmap(lambda x: fun(x, args))) if fun is M._impact_mean else None
-    vals = np.asarray(f(jnp.asarray(X))) if f else np.array([float(M._cot_at_speed_jit(jnp.asarray(x), args)) for x in X])
+    f = jax.jit(jax.vmap(lambda x: fun(x, args))) if fun is mean_impact_objective else None
+    vals = np.asarray(f(jnp.asarray(X))) if f else np.array([float(compiled_value(cot_at_speed)(jnp.asarray(x), args)) for x in X])
     return g1, g2, vals.reshape(n, n)
 
 
@@ -88,19 +90,19 @@ def run(out_dir, quick: bool = False) -> dict:
     t0 = time.perf_counter()
     out = Path(out_dir)
     gait, curve = _gait_opt()
-    ra = design_mechanism("impact", **BOX_A)
+    ra = design_for_impact(**BOX_A)
     res_a = ra.report()
     args_a = (WheelParams(), ("l1", "l2"), jnp.asarray(res_a["phi_range"][0]),
               jnp.asarray(res_a["phi_range"][1]))
-    land_a = _landscape(M._impact_mean, args_a, BOX_A, 61)
+    land_a = _landscape(mean_impact_objective, args_a, BOX_A, 61)
     res_a["landscape_min"] = float(np.min(land_a[2]))
     res = {"gait": gait, "impact_design": res_a}
     land_b = None
     res_b = None
     if not quick:
-        rb = design_mechanism("cot", speed=SPEED_B, **BOX_B)
+        rb = design_for_cot(speed=SPEED_B, **BOX_B)
         res_b = rb.report()
-        land_b = _landscape(M._cot_at_speed, (WheelParams(), ("l1", "l2"), jnp.asarray(SPEED_B)),
+        land_b = _landscape(cot_at_speed, (WheelParams(), ("l1", "l2"), jnp.asarray(SPEED_B)),
                             BOX_B, 21)
         res_b["landscape_min"] = float(np.nanmin(np.where(np.isfinite(land_b[2]), land_b[2], np.nan)))
         res["cot_design"] = res_b

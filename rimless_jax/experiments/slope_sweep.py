@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from rimless_jax.experiments.io import atomic_write_bytes, save_figure, write_json  # noqa: E402
 from rimless_jax.gait import nominal_gait, paper_pair_analysis, slope_sweep  # noqa: E402
 from rimless_jax.model import WheelParams, paper, with_fields  # noqa: E402
-from rimless_jax.poincare import find_limit_cycle  # noqa: E402
+from rimless_jax.poincare import find_gait  # noqa: E402
 
 COLUMNS = ("slope_deg", "phi_star_deg", "phi_min_deg", "phi0_deg", "on_boundary", "theta_dot", "period",
            "speed", "energy_lost", "motor_positive_work", "cost_of_transport")
@@ -74,7 +74,7 @@ def _cross_check(slopes_rad, phi0, theta_dot) -> float:
     """max |θ̇*(closed form) − θ̇*(Newton on the integrated map)| over the given sweep points."""
     err = 0.0
     for g, ph, th in zip(slopes_rad, phi0, theta_dot):
-        c = find_limit_cycle(float(ph), with_fields(WheelParams(), slope=float(g)))
+        c = find_gait(float(ph), with_fields(WheelParams(), slope=float(g)))
         err = max(err, abs(float(c.theta_dot) - float(th)))
     return err
 

@@ -6,6 +6,7 @@ from rimless_jax.gait.energetics import (
     cycle_energetics,
     cycle_gradient,
     cycle_quantities,
+    integrated_cycle_quantities,
     cycle_speed,
     exact_cycle_ift,
     step_energetics,
@@ -21,15 +22,14 @@ from rimless_jax.gait.torso import (
     impact_optimal_torso_angle,
     nominal_gait,
     nominal_torso_angle,
-    walking_boundary_traced,
     walking_lower_bound,
 )
 
 __all__ = [
     "OPEN_EDGE_RAD", "QUANTITIES", "STALL_MARGIN_RAD", "NominalGait", "StepEnergetics",
     "constrained_impact_optimum", "count_local_minima", "cycle_energetics", "cycle_gradient",
-    "cycle_quantities", "cycle_speed", "exact_cycle_ift", "impact_optimal_torso_angle", "nominal_gait",
+    "cycle_quantities", "integrated_cycle_quantities", "cycle_speed", "exact_cycle_ift", "impact_optimal_torso_angle", "nominal_gait",
     "paper_pair_analysis", "slope_for_boundary", "slope_for_theta_dot", "slope_sweep",
-    "step_energetics", "walking_boundary_traced", "walking_lower_bound",
+    "step_energetics", "walking_lower_bound",
     "nominal_torso_angle", "NominalGaitSummary", "nominal_gait_summary",
 ]

@@ -231,17 +231,21 @@ QUANTITIES = ("theta_dot", "period", "speed", "cost_of_transport")
 """Limit-cycle quantities that ``cycle_quantities`` returns, in order."""
 
 
-def cycle_quantities(phi, params: WheelParams, *, integrated: bool = False) -> jax.Array:
-    """[θ̇*, period, speed, cost of transport] of the constant-φ cycle, differentiable.
+def cycle_quantities(phi, params: WheelParams) -> jax.Array:
+    """[θ̇*, period, speed, cost of transport] of the constant-φ cycle, in closed form.
 
-    ``integrated=False``: closed-form cycle (exact fixed point; gradients are exact).
-    ``integrated=True``: Newton on the integrated Poincaré map (``solve_limit_cycle``, guess
-    from the closed form); reverse-mode gradients by its implicit-function-theorem VJP at the
-    fixed point, never through the Newton iterations. Both paths agree to ~1e-8 (tests).
+    The exact fixed point (``exact_limit_cycle``), so gradients are exact; see
+    :func:`integrated_cycle_quantities` for the same numbers on the integrated map.
     """
-    if not integrated:
-        e = cycle_energetics(phi, params)
-        return jnp.stack([e.theta_dot, e.period, e.speed, e.cost_of_transport])
+    e = cycle_energetics(phi, params)
+    return jnp.stack([e.theta_dot, e.period, e.speed, e.cost_of_transport])
+
+
+def integrated_cycle_quantities(phi, params: WheelParams) -> jax.Array:
+    """:func:`cycle_quantities` from Newton on the integrated Poincaré map (``solve_limit_cycle``,
+    guess from the closed form): reverse-mode gradients by its implicit-function-theorem VJP at
+    the fixed point, never through the Newton iterations. Agrees with the closed form to ~1e-8.
+    """
     from rimless_jax.poincare.cycles import solve_limit_cycle
     from rimless_jax.simulate.systems import reduced_system
 
@@ -251,18 +255,23 @@ def cycle_quantities(phi, params: WheelParams, *, integrated: bool = False) -> j
     return jnp.stack([cyc.theta_dot, cyc.period, cyc.speed, e.cost_of_transport])
 
 
-def _weighted(phi, params, w, integrated):
-    return w @ cycle_quantities(phi, params, integrated=integrated)
+@eqx.filter_jit
+def _grad_weighted(phi, params, w, quantities):
+    return jax.grad(lambda ph, pa: w @ quantities(ph, pa), argnums=(0, 1))(phi, params)
 
 
-_grad_weighted = eqx.filter_jit(jax.grad(_weighted, argnums=(0, 1)))
-
-
-def cycle_gradient(phi, params: WheelParams, quantity: str, *, integrated: bool = False):
+def cycle_gradient(phi, params: WheelParams, quantity: str, quantities=cycle_quantities):
     """d(quantity)/dφ and d(quantity)/d(params) (a WheelParams of partials) on the cycle.
 
-    ``quantity`` is one of ``QUANTITIES``. One jit serves all quantities and parameter
-    values (the quantity is picked by a weight vector; pass array parameters).
+    Arguments:
+        phi: torso angle [rad].
+        params: the wheel.
+        quantity: one of ``QUANTITIES``.
+        quantities: the function giving them, :func:`cycle_quantities` (closed form, default) or
+            :func:`integrated_cycle_quantities`.
+
+    One jit per ``quantities`` serves every quantity and parameter value (the quantity is
+    picked by a weight vector).
     """
     if quantity not in QUANTITIES:
         from rimless_jax.errors import RimlessError
@@ -270,4 +279,4 @@ def cycle_gradient(phi, params: WheelParams, quantity: str, *, integrated: bool 
         raise RimlessError(f"quantity must be one of {', '.join(QUANTITIES)}, got {quantity!r}")
 
     w = jnp.zeros(len(QUANTITIES)).at[QUANTITIES.index(quantity)].set(1.0)
-    return _grad_weighted(jnp.asarray(phi, jnp.float64), params, w, integrated)
+    return _grad_weighted(jnp.asarray(phi, jnp.float64), params, w, quantities)

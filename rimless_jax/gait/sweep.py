@@ -31,15 +31,15 @@ from rimless_jax.gait.torso import (
 from rimless_jax.model import paper
 from rimless_jax.model.params import WheelParams, with_fields
 from rimless_jax.numerics import bisect
-from rimless_jax.poincare.cycles import walking_boundary
-from rimless_jax.poincare.exact import BOUNDARY_HALVINGS, exact_limit_cycle, walking_boundary_traced
+from rimless_jax.poincare.cycles import find_walking_boundary
+from rimless_jax.poincare.exact import BOUNDARY_HALVINGS, exact_limit_cycle, walking_boundary
 
 
 @eqx.filter_jit
 def _sweep_core(slopes, phi_star, p: WheelParams):
     def one(gam):
         q = eqx.tree_at(lambda t: t.slope, p, gam)
-        phi_min, never = walking_boundary_traced(q)
+        phi_min, never = walking_boundary(q)
         phi0 = nominal_torso_angle(phi_star, phi_min, gam)
         bound = (phi_min > gam) & (phi0 <= walking_lower_bound(phi_min, gam))
         e = cycle_energetics(phi0, q)
@@ -136,7 +136,7 @@ def paper_pair_analysis(phi_deg: float = paper.PHI0_DEG, theta_dot: float = pape
     g_t = slope_for_theta_dot(phi, theta_dot, params)
     q_t = with_fields(params, slope=g_t)
     phi_star = impact_optimal_torso_angle(q_t)
-    phi_min_t = walking_boundary(q_t)
+    phi_min_t = find_walking_boundary(q_t)
     return {
         "phi_paper": phi,
         "theta_dot_paper": theta_dot,

@@ -8,7 +8,7 @@ Step (1b) of the paper minimises the impact-loss proxy of eq. (13),
 rocks back), and the paper then "repeats the optimisation with an increased lower bound
 for φ until a nominal limit cycle is found" (Propositions 1–2: raising φ feeds energy in).
 We do that step exactly: the smallest φ with a gait is the walking boundary φ_min(γ)
-(``poincare.walking_boundary``, closed form), so the nominal angle is the constrained optimum
+(``poincare.find_walking_boundary``, closed form), so the nominal angle is the constrained optimum
 
     φ0 = argmin f(φ)   over   [φ_lb, π/2 + γ],   φ_lb = ``walking_lower_bound``(φ_min, γ),
 
@@ -50,8 +50,7 @@ from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import impact_objective
 from rimless_jax.model.params import WheelParams, check_torso_angle
 from rimless_jax.numerics import projected_gradient_box
-from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle, walking_boundary
-from rimless_jax.poincare.exact import walking_boundary_traced  # noqa: F401  (re-exported by gait)
+from rimless_jax.poincare.cycles import LimitCycle, find_gait, find_walking_boundary
 
 STALL_MARGIN_RAD = 1e-6
 """Nudge above φ_min when the constrained optimum sits on the stall boundary [rad].
@@ -201,7 +200,7 @@ def nominal_gait(params: WheelParams = WheelParams(), *, phi: float | None = Non
     """
     gam = float(params.slope)
     phi_star = impact_optimal_torso_angle(params)
-    phi_min = walking_boundary(params)  # raises RimlessError when no φ walks
+    phi_min = find_walking_boundary(params)  # raises RimlessError when no φ walks
     on_boundary = False
     if phi is not None:
         check_torso_angle(phi, params)
@@ -211,5 +210,5 @@ def nominal_gait(params: WheelParams = WheelParams(), *, phi: float | None = Non
         hi = gam + math.pi / 2 - OPEN_EDGE_RAD
         phi0 = phi_star if phi_star >= lo else constrained_impact_optimum(params, lo, hi)
         on_boundary = phi_min > gam and phi0 <= lo
-    cycle = find_limit_cycle(phi0, params)
+    cycle = find_gait(phi0, params)
     return NominalGait(phi_star=phi_star, phi_min=phi_min, phi0=phi0, cycle=cycle, on_boundary=on_boundary)

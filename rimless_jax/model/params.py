@@ -65,6 +65,17 @@ def _to_array(name: str):
     return convert
 
 
+def float_array(v):
+    """Converter for float fields of Modules (policies, designs): float64 arrays from the start.
+
+    numpy for concrete values (no JAX device work at construction), JAX arrays and tracers
+    unchanged but float64, so ``eqx.filter_jit`` traces the field instead of recompiling per value.
+    """
+    if isinstance(v, jax.Array):
+        return jnp.asarray(v, jnp.float64)
+    return np.asarray(v, np.float64)
+
+
 def _param(name: str, default: float):
     return eqx.field(default=default, converter=_to_array(name))
 

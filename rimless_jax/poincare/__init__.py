@@ -1,6 +1,13 @@
-"""Poincaré maps (integrated and closed-form), limit cycles, walking boundary."""
+"""Poincaré maps (integrated and closed-form), limit cycles, walking boundary.
 
-from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle, solve_limit_cycle, walking_boundary
+Naming rule: a pure, traceable function is named for what it computes (``poincare_map``,
+``solve_limit_cycle``, ``exact_limit_cycle``, ``walking_boundary``: statuses, never
+exceptions); its checked front door, which validates the request, raises
+:class:`~rimless_jax.errors.RimlessError` and returns Python numbers where it can, is named
+``find_*`` (``find_limit_cycle``, ``find_gait``, ``find_walking_boundary``).
+"""
+
+from rimless_jax.poincare.cycles import LimitCycle, find_gait, find_limit_cycle, find_walking_boundary, solve_limit_cycle
 from rimless_jax.poincare.exact import (
     ExactCycle,
     ExactStep,
@@ -9,12 +16,12 @@ from rimless_jax.poincare.exact import (
     exact_poincare_map,
     exact_step_from_state,
     max_potential,
-    walking_boundary_traced,
+    walking_boundary,
 )
 from rimless_jax.poincare.maps import poincare_map
 
 __all__ = [
     "ExactCycle", "ExactStep", "LimitCycle", "apex_angle", "exact_limit_cycle",
-    "exact_poincare_map", "exact_step_from_state", "find_limit_cycle", "max_potential", "poincare_map", "solve_limit_cycle",
-    "walking_boundary", "walking_boundary_traced",
+    "exact_poincare_map", "exact_step_from_state", "find_gait", "find_limit_cycle", "max_potential", "poincare_map", "solve_limit_cycle",
+    "find_walking_boundary", "walking_boundary",
 ]

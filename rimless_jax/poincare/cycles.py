@@ -25,12 +25,15 @@ import jax.numpy as jnp
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle
 from rimless_jax.numerics import FixedPoint, fixed_point
-from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary_traced
+from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import ConstantTorso
 from rimless_jax.simulate.rollout import StepResult
 from rimless_jax.simulate.status import Status, status_name
 from rimless_jax.simulate.swing import SolverConfig
+
+RESIDUAL_TOL = 1e-9
+"""Largest max |P(y) − y| [rad/s, rad] of a point called a limit cycle (``solve_limit_cycle``)."""
 from rimless_jax.simulate.systems import ReducedSystem, reduced_system
 
 
@@ -116,13 +119,15 @@ class LimitCycle(eqx.Module):
     iterations: jax.Array
     """Newton iterations used: evaluations of P and DP (the returned point is the last one)."""
     status: jax.Array
-    """Status of the step from y* (WALKING unless the cycle is not a gait)."""
+    """WALKING for a converged gait; the step's failure status, or NOT_CONVERGED when Newton's
+    last point walks but is not a fixed point (``residual`` above ``residual_tol``)."""
     step: StepResult
     """The full record of one step on the cycle."""
 
     @property
     def converged(self):
-        return (self.status == Status.WALKING) & jnp.isfinite(self.residual)
+        """A walking fixed point (``status == WALKING``)."""
+        return self.status == Status.WALKING
 
 
 def solve_limit_cycle(
@@ -131,11 +136,24 @@ def solve_limit_cycle(
     config: SolverConfig = SolverConfig(),
     xtol: float = 1e-12,
     max_iter: int = 20,
+    residual_tol: float = RESIDUAL_TOL,
 ) -> LimitCycle:
     """Newton's method for the fixed point of P from ``y_guess``: pure, jit/vmap/grad-able.
 
     Reverse-mode derivatives of the result use the implicit function theorem. No checks
-    and no exceptions: inspect ``residual`` and ``status`` (``find_limit_cycle`` does).
+    and no exceptions: inspect ``status`` (``find_limit_cycle`` does).
+
+    Arguments:
+        system: a ``ReducedSystem`` or ``FullSystem``.
+        y_guess: a section state near the cycle (θ̇ for the reduced model, (φ, θ̇, φ̇) for the full).
+        config: solver settings of the map.
+        xtol: Newton stops when its step is below this.
+        max_iter: most Newton iterations.
+        residual_tol: a point with max |P(y) − y| above this is not a cycle.
+
+    Returns:
+        A :class:`LimitCycle`; ``status`` is the step's status, or NOT_CONVERGED for a walking
+        point that is not a fixed point (no gait near the guess, or too few iterations).
     """
     y_guess = jnp.asarray(y_guess, jnp.float64)
     fp = fixed_point(lambda s, y: poincare_map(s, y, config),
@@ -145,6 +163,7 @@ def solve_limit_cycle(
     mult = jnp.linalg.eigvals(jax.lax.stop_gradient(J))
     p = system.params
     length = 2 * p.l1 * jnp.sin(p.alpha)
+    residual = jax.lax.stop_gradient(jnp.max(jnp.abs(jnp.atleast_1d(y_next - y_star))))
     return LimitCycle(
         section_state=y_star,
         theta_dot=system.from_section(y_star)[system.theta_dot_index],
@@ -153,9 +172,10 @@ def solve_limit_cycle(
         step_length=length,
         speed=length / step.t_end,
         energy_lost=step.energy_lost,
-        residual=jnp.max(jnp.abs(jnp.atleast_1d(y_next - y_star))),
+        residual=residual,
         iterations=iters,
-        status=step.status,
+        status=jnp.where((step.status == Status.WALKING) & ~(residual <= residual_tol),
+                         Status.NOT_CONVERGED, step.status).astype(jnp.int32),
         step=step,
     )
 
@@ -166,28 +186,33 @@ _exact_limit_cycle_jit = eqx.filter_jit(exact_limit_cycle)
 
 
 def find_limit_cycle(
-    phi=None,
-    params: WheelParams = WheelParams(),
-    *,
-    system=None,
+    system,
     y_guess=None,
+    *,
     config: SolverConfig = SolverConfig(),
     xtol: float = 1e-12,
     max_iter: int = 20,
-    allow_outside: bool = False,
 ) -> LimitCycle:
-    """Find a gait, checking the request and raising :class:`RimlessError` when there is none.
+    """Find a limit cycle of ``system`` near ``y_guess``, raising when there is none (checked).
 
-    Either give ``phi`` (and optionally ``params``) for the reduced model at constant torso
-    angle, or a ready ``system`` (reduced or full, any policy) with ``y_guess``. For the
-    constant-φ reduced model the closed-form map tells whether a gait exists and supplies
-    the initial guess; Newton then converges on the integrated map.
+    For the reduced model at constant φ the closed-form map first tells whether a gait exists
+    and supplies the guess (``y_guess`` may be None); Newton then converges on the integrated
+    map. Near stall the θ engine's step time is less accurate, so such a cycle is polished with
+    the time-domain engine.
+
+    Arguments:
+        system: a ``ReducedSystem`` or ``FullSystem`` (any policy).
+        y_guess: a section state near the cycle; required unless the system is reduced at
+            constant φ.
+        config, xtol, max_iter: as for :func:`solve_limit_cycle`.
+
+    Returns:
+        The converged :class:`LimitCycle` (``status`` WALKING).
+
+    Raises:
+        RimlessError: no gait at this constant φ (with the walking boundary in the message), no
+            guess, or Newton did not converge to a walking fixed point.
     """
-    if system is None:
-        if phi is None:
-            raise RimlessError("give either phi (torso angle, rad) or system=")
-        check_torso_angle(phi, params, allow_outside=allow_outside)
-        system = reduced_system(jnp.asarray(phi, jnp.float64), params)
     if isinstance(system, ReducedSystem) and isinstance(system.policy, ConstantTorso):
         exact = _exact_limit_cycle_jit(jnp.asarray(system.policy.phi, jnp.float64), system.params)
         if not float(exact.margin) > 0:
@@ -196,21 +221,41 @@ def find_limit_cycle(
             y_guess = exact.theta_dot
     if y_guess is None:
         raise RimlessError("y_guess (a section state near the gait) is required for this system")
-    # Python floats would be static under filter_jit (a recompile per value): make them arrays.
-    system = eqx.tree_at(lambda s: s.params, system, system.params)
     cyc = _solve_limit_cycle_jit(system, jnp.asarray(y_guess, jnp.float64), config, xtol, max_iter)
     if config.engine_for(system) == "theta" and bool(cyc.step.near_stall) and int(cyc.status) == Status.WALKING:
         # Close to stalling the θ engine's step time is less accurate (simulate.theta): polish
         # the cycle with the time-domain event engine (compiled only when this happens).
         time_config = dataclasses.replace(config, engine="time")
         cyc = _solve_limit_cycle_jit(system, cyc.section_state, time_config, xtol, max_iter)
-    if int(cyc.status) != Status.WALKING or not float(cyc.residual) <= 1e-9:
+    if int(cyc.status) != Status.WALKING:
         raise RimlessError(
             f"Newton did not find a gait: residual {float(cyc.residual):.3e} after "
-            f"{int(cyc.iterations)} iterations, step status '{status_name(cyc.status)}'; "
+            f"{int(cyc.iterations)} iterations, status '{status_name(cyc.status)}'; "
             "try another initial guess (y_guess) or a larger max_iter"
         )
     return cyc
+
+
+def find_gait(
+    phi: float,
+    params: WheelParams = WheelParams(),
+    *,
+    allow_outside: bool = False,
+    config: SolverConfig = SolverConfig(),
+    xtol: float = 1e-12,
+    max_iter: int = 20,
+) -> LimitCycle:
+    """The reduced-model gait at constant torso angle ``phi`` [rad] (checked).
+
+    ``find_limit_cycle(reduced_system(phi, params))`` after checking that φ lies in the papers'
+    range γ < φ < π/2 + γ (``allow_outside=True`` skips that check).
+
+    Raises:
+        RimlessError: φ outside the range, no gait at φ, or Newton did not converge.
+    """
+    check_torso_angle(phi, params, allow_outside=allow_outside)
+    return find_limit_cycle(reduced_system(jnp.asarray(phi, jnp.float64), params), config=config, xtol=xtol,
+                            max_iter=max_iter)
 
 
 def _no_gait_message(phi: float, params: WheelParams) -> str:
@@ -219,24 +264,26 @@ def _no_gait_message(phi: float, params: WheelParams) -> str:
         f"{float(params.slope):.6f} rad: the wheel stalls before it passes over the stance foot"
     )
     try:
-        pm = walking_boundary(params)
+        pm = find_walking_boundary(params)
         msg += f"; gaits exist for phi >= phi_min = {pm:.6f} rad ({math.degrees(pm):.3f} deg)"
     except RimlessError as e:
         msg += f"; {e}"
     return msg
 
 
-_walking_boundary_jit = eqx.filter_jit(walking_boundary_traced)
+_walking_boundary_jit = eqx.filter_jit(walking_boundary)
 
 
-def walking_boundary(params: WheelParams = WheelParams(), *, tol: float = 1e-13) -> float:
-    """φ_min(γ): the smallest torso angle in (γ, π/2 + γ) at which a reduced gait exists.
+def find_walking_boundary(params: WheelParams = WheelParams()) -> float:
+    """φ_min(γ) [rad]: the smallest torso angle in (γ, π/2 + γ) at which a reduced gait exists (checked).
 
-    The checked, jitted-once wrapper of ``poincare.exact.walking_boundary_traced`` (bisection
-    on the closed-form stall margin, to round-off; ``tol`` is accepted for compatibility and
-    is always met). If a gait exists at every φ in the range (steep downhill slopes, where
-    the passive wheel walks), the lower end γ is returned; if at none, raises
-    :class:`RimlessError`.
+    The jitted-once, checked front of :func:`rimless_jax.poincare.exact.walking_boundary`
+    (bisection on the closed-form stall margin, to round-off). If a gait exists at every φ in
+    the range (steep downhill slopes, where the passive wheel walks), the lower end γ is
+    returned.
+
+    Raises:
+        RimlessError: no torso angle in the range gives a gait.
     """
     phi_min, no_gait = _walking_boundary_jit(params)
     if bool(no_gait):

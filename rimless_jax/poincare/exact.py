@@ -16,7 +16,7 @@ centre of mass is above the foot: sin(θ_a − γ) = m2 l2 sin(φ − γ)/(m_t l
 The step period needs ∫ m̃/|π| dθ per half-step (``swing_time``): Gauss–Legendre after the
 substitution θ = θ_c + δ sinh t around the apex θ_c, which keeps it accurate at the stall
 boundary, where the integrand is nearly singular. The walking boundary φ_min (smallest φ
-with a gait) is a bisection on the stall margin (``walking_boundary_traced``). This module is
+with a gait) is a bisection on the stall margin (``walking_boundary``). This module is
 the reference that the numerical integrator is tested against.
 
 Square roots of π² are ``numerics.safe_sqrt``: where there is no gait (π² ≤ 0) values are 0
@@ -171,8 +171,8 @@ BOUNDARY_HALVINGS = 60
 """Bisection steps for φ_min: (π/2)/2⁶⁰ ≈ 1.4e-18 rad, below double round-off at φ ~ 0.2."""
 
 
-def walking_boundary_traced(p: WheelParams):
-    """(φ_min, no_gait) on traced parameters: jit/vmap/grad-able (``poincare.walking_boundary`` checks it).
+def walking_boundary(p: WheelParams):
+    """(φ_min, no_gait) on traced parameters: jit/vmap/grad-able (``poincare.find_walking_boundary`` checks it).
 
     φ_min(γ) is the smallest φ in (γ, π/2 + γ) with a gait, by ``BOUNDARY_HALVINGS``
     halvings of the open interval (ends moved in by 1e-9) on the closed-form stall margin

@@ -17,6 +17,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from rimless_jax.model.params import float_array
+
 
 class TorsoAnglePolicy(eqx.Module):
     """Base class: torso angle φ(x, ctx) for the reduced model x = (θ, θ̇)."""
@@ -31,7 +33,7 @@ class TorsoAnglePolicy(eqx.Module):
 class ConstantTorso(TorsoAnglePolicy):
     """φ ≡ phi: the open-loop reduced model of eq. (2) with constant torso angle."""
 
-    phi: jax.Array | float
+    phi: jax.Array = eqx.field(converter=float_array)
 
     def __call__(self, x, ctx):
         return jnp.asarray(self.phi, dtype=jnp.float64)
@@ -61,9 +63,9 @@ class PDTorsoHold(TorquePolicy):
     linearisation (eq. 11) belongs to the control layer.
     """
 
-    phi_ref: jax.Array | float
-    kp: jax.Array | float = 200.0
-    kd: jax.Array | float = 20.0
+    phi_ref: jax.Array = eqx.field(converter=float_array)
+    kp: jax.Array = eqx.field(default=200.0, converter=float_array)
+    kd: jax.Array = eqx.field(default=20.0, converter=float_array)
 
     def __call__(self, x, ctx):
         return -self.kp * (x[1] - self.phi_ref) - self.kd * x[3]

@@ -46,6 +46,10 @@ class Status(enum.IntEnum):
         "θ-parameterised engine's domain. Use ``SolverConfig(fallback=True)`` (per-phase fallback to "
         "the time-domain engine) or ``SolverConfig(engine=\"time\")``."
     )
+    NOT_CONVERGED = 7, (
+        "Newton's last point walks but is not a fixed point (residual above ``residual_tol``): no "
+        "limit cycle near the guess, or too few iterations (``solve_limit_cycle``)."
+    )
 
 
 def status_name(code: int) -> str:
