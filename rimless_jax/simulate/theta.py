@@ -16,12 +16,11 @@ E is regular where θ̇ → 0: for the reduced model at constant φ, dE/dθ = a(
 linear in E, so the map and the stall boundary are as accurate near stall as anywhere.
 
 Stall. The phase stalls (the wheel stops and falls back) iff E reaches 0 before the goal. E is
-known at the nodes θ_k together with dE/dθ; inside a step its minimum is first located on the
-cubic Hermite interpolant, then polished by two Newton steps on the step's own dense output
-(diffrax's Dopri8 interpolant of Bogacki & Shampine, built from the 14 stages the step already
-computed: no extra evaluation of the field); the status is STALL iff that minimum (or any node
-value) is ≤ 0. The walking boundary of the reduced map then agrees with the closed form
-(``poincare.exact``) to ~1e-12 rad/s.
+known at the nodes θ_k together with dE/dθ; its minimum inside a step is located on the cubic
+Hermite interpolant, the state there is recomputed by one Runge–Kutta step from the node, and
+one Newton step on dE/dθ = 0 (with d²E/dθ² from a JVP of the θ-field) gives the minimum to
+O(h⁶); the status is STALL iff that minimum (or any node value) is ≤ 0. The walking boundary of
+the reduced map then agrees with the closed form (``poincare.exact``) to ~1e-12 rad/s.
 
 Integration. A fixed number of steps of an explicit Runge–Kutta tableau (diffrax's Dopri8,
 order 8, reused from ``diffrax.Dopri8.tableau``) in ``lax.scan``, so ``jit``, ``vmap``,
@@ -46,18 +45,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rimless_jax.model.types import Scalar, State
 from rimless_jax.numerics import safe_sqrt
 from rimless_jax.simulate.status import Status
 from rimless_jax.simulate.swing import PhaseResult
-from rimless_jax.model.types import Scalar, State
 
 _TABLEAU = diffrax.Dopri8.tableau
 _C = tuple(float(c) for c in np.asarray(_TABLEAU.c))
 _A = tuple(tuple(float(a) for a in np.asarray(row)) for row in _TABLEAU.a_lower)
-# Dopri8 is FSAL: its last stage is evaluated at (θ + h, z₁), so it is dz/dθ at the next node.
-assert _C[-1] == 1.0 and np.array_equal(np.asarray(_TABLEAU.b_sol)[:-1], np.asarray(_TABLEAU.a_lower[-1]))
-_DENSE = np.asarray(diffrax._solver.dopri8._Dopri8Interpolation.eval_coeffs)
-"""(14, 6): z(θ₀ + s h) = z₀ + h s Σ_j polyval(_DENSE[j], s) k_j (diffrax's Dopri8 dense output)."""
+_B = tuple(float(b) for b in np.asarray(_TABLEAU.b_sol))
 
 NEAR_STALL = 0.15
 """A phase with min E < NEAR_STALL · max E is flagged ``near_stall`` (its time is less accurate:
@@ -93,31 +89,12 @@ def theta_field(system, theta, z: jax.Array, ctx) -> jax.Array:
 
 
 def _rk_step(system, theta, z, k1, h, ctx):
-    """One Dopri8 step from (θ, z) with dz/dθ = k1 there: (z₁, the 14 stage derivatives).
-
-    The last stage is dz/dθ at (θ + h, z₁) (FSAL), the next step's ``k1``.
-    """
+    """One explicit RK step of the tableau from (θ, z) with dz/dθ = k1 there."""
     ks = [k1]
     for c, row in zip(_C, _A):
         zi = z + h * sum(a * k for a, k in zip(row, ks) if a != 0.0)
         ks.append(theta_field(system, theta + c * h, zi, ctx))
-    return zi, ks
-
-
-def _dense_min(e0, ke, h, s0):
-    """Polish a minimum of E on one step: two Newton steps on the dense output from s0 ∈ (0, 1).
-
-    ``ke`` are the 14 stage values of dE/dθ; E(s) = E₀ + h s q(s) with q = Σ_j ke_j _DENSE[j].
-    Returns E at the polished point (kept in [0, 1]).
-    """
-    q = jnp.asarray(_DENSE.T, ke.dtype) @ ke  # coefficients of q, highest power first
-    poly = jnp.concatenate([h * q, jnp.reshape(e0, (1,))])
-    d1, d2 = jnp.polyder(poly), jnp.polyder(poly, 2)
-    s = s0
-    for _ in range(2):
-        curv = jnp.polyval(d2, s)
-        s = jnp.clip(s - jnp.where(curv > 0, jnp.polyval(d1, s) / jnp.where(curv > 0, curv, 1.0), 0.0), 0.0, 1.0)
-    return jnp.polyval(poly, s)
+    return z + h * sum(b * k for b, k in zip(_B, ks) if b != 0.0)
 
 
 def _hermite_min(e0, e1, d0, d1):
@@ -182,28 +159,48 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
     field = lambda th, z: theta_field(system, th, z, ctx)
     z0 = to_theta_state(system, x_start)
     k0 = field(th0, z0)
+    inf = jnp.asarray(jnp.inf, x0.dtype)
 
+    # Iterations 0..n-1 are the grid steps; iteration n is one more step, from the node before
+    # the smallest interior minimum of E's Hermite interpolant to that minimum θ_m (one RK step
+    # body in the graph, not two: compile time).
     def body(c, k):
-        z1, ks = _rk_step(system, th0 + k * h, c["z"], c["dz"], h, ctx)
-        dz1 = ks[-1]
+        grid = k < n
+        th_in = jnp.where(grid, th0 + k * h, c["best_th"])
+        z_in = jnp.where(grid, c["z"], c["best_z"])
+        dz_in = jnp.where(grid, c["dz"], c["best_dz"])
+        h_in = jnp.where(grid, h, c["best_s"] * h)
+        z1 = _rk_step(system, th_in, z_in, dz_in, h_in, ctx)
+        dz1 = field(th_in + h_in, z1)
         # Everything below only decides the status: no tangents (a much smaller reverse pass).
         sg = jax.lax.stop_gradient
-        e0, e1 = sg(c["z"][i]), sg(z1[i])
-        e_h, s_h = _hermite_min(e0, e1, sg(h * c["dz"][i]), sg(h * dz1[i]))
-        e_d = _dense_min(e0, sg(jnp.stack([kk[i] for kk in ks])), sg(h), s_h)
-        # fmin/fmax skip NaN: a phase that blows up (1/θ̇ at a stall) keeps its finite history
-        e_step = jnp.where(jnp.isfinite(e_h), jnp.where(jnp.isnan(e_d), 0.0, e_d), jnp.inf)
+        e_h, s_h = _hermite_min(*(sg(v) for v in (z_in[i], z1[i], h * dz_in[i], h * dz1[i])))
+        better = grid & (e_h < c["best_e"])
+        pick = lambda new, old: jnp.where(better, sg(new), old)
         return {
-            "z": z1, "dz": dz1,
-            "e_lo": jnp.fmin(c["e_lo"], jnp.fmin(e1, e_step)),
-            "e_hi": jnp.fmax(c["e_hi"], e1),
+            "z": jnp.where(grid, z1, c["z"]), "dz": jnp.where(grid, dz1, c["dz"]),
+            "best_e": pick(e_h, c["best_e"]), "best_th": pick(th_in, c["best_th"]), "best_s": pick(s_h, c["best_s"]),
+            "best_z": pick(z_in, c["best_z"]), "best_dz": pick(dz_in, c["best_dz"]),
+            "z_m": sg(z1), "dz_m": sg(dz1), "th_m": sg(th_in + h_in),
+            # fmin/fmax skip NaN: a phase that blows up (1/θ̇ at a stall) keeps its finite history
+            "e_lo": jnp.where(grid, jnp.fmin(c["e_lo"], sg(z1[i])), c["e_lo"]),
+            "e_hi": jnp.where(grid, jnp.fmax(c["e_hi"], sg(z1[i])), c["e_hi"]),
         }, None
 
     sg = jax.lax.stop_gradient
-    init = {"z": z0, "dz": k0, "e_lo": sg(z0[i]), "e_hi": sg(z0[i])}
-    c, _ = jax.lax.scan(body, init, jnp.arange(n))
+    init = {"z": z0, "dz": k0, "best_e": inf, "best_th": sg(th0), "best_s": jnp.asarray(0.5, x0.dtype),
+            "best_z": sg(z0), "best_dz": sg(k0), "z_m": sg(z0), "dz_m": sg(k0), "th_m": sg(th0),
+            "e_lo": sg(z0[i]), "e_hi": sg(z0[i])}
+    c, _ = jax.lax.scan(body, init, jnp.arange(n + 1))
     z_end = c["z"]
-    e_min = c["e_lo"]
+    # One Newton step on dE/dθ = 0 at θ_m: E_min ≈ E(θ_m) − E'²/(2E''), E'' by a JVP along the flow.
+    _, ddz_m = jax.jvp(field, (c["th_m"], c["z_m"]), (jnp.ones_like(th0), c["dz_m"]))
+    e1, e2 = c["dz_m"][i], ddz_m[i]
+    newton = jnp.where(e2 > 0, e1 * e1 / (2 * jnp.where(e2 > 0, e2, 1.0)), 0.0)
+    e_refined = jnp.where(jnp.isfinite(c["best_e"]), c["z_m"][i] - newton, inf)
+    # A refinement that blew up (full model: 1/θ̇ right at a stall) counts as reaching E = 0.
+    e_refined = jnp.where(jnp.isnan(e_refined), 0.0, e_refined)
+    e_min = jnp.fmin(c["e_lo"], e_refined)
     x_end = from_theta_state(system, goal, z_end)
     duration = z_end[0]
     finite_out = jnp.all(jnp.isfinite(z_end))
