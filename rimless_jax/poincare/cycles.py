@@ -157,7 +157,8 @@ def solve_limit_cycle(
     """
     y_guess = jnp.asarray(y_guess, jnp.float64)
     fp = fixed_point(lambda s, y: poincare_map(s, y, config),
-                     lambda s, guess: _newton(s, guess[0], config, guess[1], max_iter), system, (y_guess, xtol))
+                     lambda s, guess: _newton(s, guess[0], config, guess[1], max_iter), system, (y_guess, xtol),
+                     forward=config.engine_for(system) == "theta" and not config.fallback)
     y_star, J, iters, step = fp.value, fp.jacobian, fp.stats, fp.record
     y_next = system.to_section(step.x_end)
     mult = jnp.linalg.eigvals(jax.lax.stop_gradient(J))
