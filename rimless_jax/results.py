@@ -5,7 +5,7 @@ through :func:`to_jsonable`, by one rule:
 
 * an ``eqx.Module`` or dataclass → an object of its fields (a ``report()`` method, where a result
   defines one, gives the curated view instead);
-* a :class:`~rimless_jax.simulate.status.LevelStatus`-like string enumeration → its value, an
+* a :class:`~rimless_jax.status.LevelStatus`-like string enumeration → its value, an
   integer enumeration (``Status``) → its lower-case name;
 * numpy/JAX arrays and scalars → lists and numbers; NaN and ±inf → ``null`` (strict JSON);
 * dict keys that start with ``_`` hold in-memory objects (designs, raw samples) and are left out.

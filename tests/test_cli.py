@@ -78,7 +78,7 @@ def test_one_json_encoder_strict_and_typed():
     import numpy as np
 
     from rimless_jax.results import dumps, to_jsonable
-    from rimless_jax.simulate.status import LevelStatus, Status
+    from rimless_jax.status import LevelStatus, Status
 
     class Rec(eqx.Module):
         y: jnp.ndarray

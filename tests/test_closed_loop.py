@@ -23,7 +23,7 @@ from rimless_jax.control.dt import DTTorso
 from rimless_jax.model import WheelParams
 from rimless_jax.poincare import exact_limit_cycle, poincare_map, solve_limit_cycle
 from rimless_jax.simulate import SolverConfig, reduced_system, rollout
-from rimless_jax.simulate.status import Status
+from rimless_jax.status import Status
 
 PHI0 = math.radians(18.26)
 

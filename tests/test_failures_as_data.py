@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from rimless_jax.model import WheelParams
 from rimless_jax.poincare import poincare_map
 from rimless_jax.simulate import PDTorsoHold, SolverConfig, full_system, reduced_system
-from rimless_jax.simulate.status import Status
+from rimless_jax.status import Status
 
 PHI = math.radians(18.26)
 N = 16

@@ -13,5 +13,5 @@ Modules, one concept each::
     study           the ROA study behind ``rimless-jax roa`` and Fig. 4
 
 The SOS modules import cvxpy; import them directly (nothing is imported here, so the empirical
-and batch modules load without it). Their statuses are ``simulate.status.LevelStatus``.
+and batch modules load without it). Their statuses are ``rimless_jax.status.LevelStatus``.
 """

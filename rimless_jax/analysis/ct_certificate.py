@@ -34,7 +34,7 @@ from rimless_jax.analysis.taylor import taylor_jet
 from rimless_jax.control.transverse import AbstractTransverseLaw
 from rimless_jax.model.dynamics import reduced_dynamics
 from rimless_jax.model.params import WheelParams
-from rimless_jax.simulate.status import LevelStatus
+from rimless_jax.status import LevelStatus
 
 __all__ = ["CTFamily", "OpenLoopCT", "ct_lie_derivative", "ct_roa"]
 

@@ -38,7 +38,7 @@ from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.exact import exact_poincare_map, exact_step_from_state
 from rimless_jax.simulate.rollout import rollout
-from rimless_jax.simulate.status import Status
+from rimless_jax.status import Status
 from rimless_jax.simulate.swing import SolverConfig
 
 __all__ = [

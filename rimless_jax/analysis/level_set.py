@@ -28,7 +28,7 @@ degree 10). So the reported level is ``rho = min(rho_sos, ρ*)``; ``rho_sos`` (t
 is kept so tests can compare SOS against the roots.
 
 Statuses (never exceptions for a failed program) are the members of
-:class:`~rimless_jax.simulate.status.LevelStatus`, each with its message: ``OPTIMAL``;
+:class:`~rimless_jax.status.LevelStatus`, each with its message: ``OPTIMAL``;
 ``UNBOUNDED`` (ρ = inf); ``UNVERIFIED`` (``rho`` is then min(ρ_SOS, ρ*) or ρ* alone, certified by
 the roots, never nan); ``OPTIMAL_INACCURATE``; ``UNSTABLE`` (ρ = 0); ``INVALID`` (ρ = nan).
 
@@ -45,7 +45,7 @@ import cvxpy as cp
 import numpy as np
 import numpy.polynomial.polynomial as npoly
 
-from rimless_jax.simulate.status import LevelStatus
+from rimless_jax.status import LevelStatus
 from rimless_jax.sos import Poly, free_poly, monomials, solve, sos_constraint
 
 __all__ = ["LevelSet", "certificate_holds", "exact_level", "roa_level", "trim_trailing"]

@@ -30,7 +30,7 @@ from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle
 from rimless_jax.simulate.policies import ConstantTorso, TorsoAnglePolicy
 from rimless_jax.simulate.rollout import Rollout
-from rimless_jax.simulate.status import Status
+from rimless_jax.status import Status
 from rimless_jax.simulate.systems import FullSystem
 
 CONVERGED_TOL = 1e-6
@@ -141,7 +141,7 @@ def summarize(run: Rollout, system: FullSystem, nominal_theta_dot: float, slopes
 
 
 def _status(code) -> str:
-    from rimless_jax.simulate.status import status_name
+    from rimless_jax.status import status_name
 
     return status_name(int(code))
 

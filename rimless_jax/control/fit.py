@@ -21,7 +21,7 @@ import numpy as np
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.exact import exact_poincare_map
-from rimless_jax.simulate.status import Status
+from rimless_jax.status import Status
 
 
 def monomial_exponents(degree: int) -> np.ndarray:

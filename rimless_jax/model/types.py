@@ -33,7 +33,7 @@ Point = Float[Array, "2"]
 Scalar = Float[ArrayLike, ""]
 """A real scalar: a Python float or a 0-d float64 array (traced or not)."""
 StatusCode = Int[Array, ""]
-"""An int32 :class:`rimless_jax.simulate.status.Status` code."""
+"""An int32 :class:`rimless_jax.status.Status` code."""
 
 __all__ = [
     "Configuration", "FullSection", "FullState", "Matrix2", "Point", "ReducedSection", "ReducedState", "Scalar",

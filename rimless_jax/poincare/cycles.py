@@ -29,7 +29,7 @@ from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import ConstantTorso
 from rimless_jax.simulate.rollout import StepResult
-from rimless_jax.simulate.status import Status, status_name
+from rimless_jax.status import Status, status_name
 from rimless_jax.simulate.swing import SolverConfig
 
 RESIDUAL_TOL = 1e-9

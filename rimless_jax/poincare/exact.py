@@ -34,7 +34,7 @@ from rimless_jax.model.dynamics import reduced_mass
 from rimless_jax.model.impact import xi_reduced
 from rimless_jax.model.params import WheelParams
 from rimless_jax.numerics import bisection_root, gauss_legendre, safe_sqrt
-from rimless_jax.simulate.status import Status
+from rimless_jax.status import Status
 
 HALF_STEP_NODES = 96
 """Gauss–Legendre nodes per half-step of the closed-form quadratures: the step time here

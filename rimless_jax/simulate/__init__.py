@@ -8,7 +8,7 @@ from rimless_jax.simulate.policies import (
     ZeroTorque,
 )
 from rimless_jax.simulate.rollout import Rollout, StepResult, hybrid_step, rollout, segment_rollout
-from rimless_jax.simulate.status import Status, status_name
+from rimless_jax.status import Status, status_name
 from rimless_jax.simulate.swing import PhaseResult, SolverConfig, integrate_swing
 from rimless_jax.simulate.systems import FullSystem, ReducedSystem, full_system, reduced_system, rotate_frame
 

@@ -20,7 +20,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from rimless_jax.simulate.status import Status, first_failure
+from rimless_jax.status import Status, first_failure
 from rimless_jax.simulate.swing import PhaseResult, SolverConfig, integrate_swing
 from rimless_jax.simulate.systems import rotate_frame
 from rimless_jax.simulate.theta import integrate_swing_theta

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import optimistix as optx
 
 from rimless_jax.errors import RimlessError
-from rimless_jax.simulate.status import Status
+from rimless_jax.status import Status
 from rimless_jax.model.types import State, StatusCode
 
 

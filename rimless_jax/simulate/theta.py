@@ -47,7 +47,7 @@ import numpy as np
 
 from rimless_jax.model.types import Scalar, State
 from rimless_jax.numerics import safe_sqrt
-from rimless_jax.simulate.status import Status
+from rimless_jax.status import Status
 from rimless_jax.simulate.swing import PhaseResult
 
 _TABLEAU = diffrax.Dopri8.tableau

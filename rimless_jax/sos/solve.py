@@ -1,7 +1,8 @@
 """Solve a cvxpy problem with Clarabel and report a status instead of raising.
 
-Statuses: ``optimal``, ``infeasible``, ``unbounded`` (cvxpy's ``*_inaccurate`` variants map to
-the same word with ``accurate=False``) and ``solver_error`` (the solver failed or raised).
+Statuses: :class:`rimless_jax.status.SolveStatus` — ``optimal``, ``infeasible``, ``unbounded``
+(cvxpy's ``*_inaccurate`` variants map to the same word with ``accurate=False``: the flag, not
+the word, says the solve was inaccurate) and ``solver_error`` (the solver failed or raised).
 """
 
 from __future__ import annotations
@@ -12,15 +13,17 @@ from dataclasses import dataclass
 
 import cvxpy as cp
 
+from rimless_jax.status import SolveStatus
+
 __all__ = ["SolveResult", "solve"]
 
 _STATUS = {
-    cp.OPTIMAL: ("optimal", True),
-    cp.OPTIMAL_INACCURATE: ("optimal", False),
-    cp.INFEASIBLE: ("infeasible", True),
-    cp.INFEASIBLE_INACCURATE: ("infeasible", False),
-    cp.UNBOUNDED: ("unbounded", True),
-    cp.UNBOUNDED_INACCURATE: ("unbounded", False),
+    cp.OPTIMAL: (SolveStatus.OPTIMAL, True),
+    cp.OPTIMAL_INACCURATE: (SolveStatus.OPTIMAL, False),
+    cp.INFEASIBLE: (SolveStatus.INFEASIBLE, True),
+    cp.INFEASIBLE_INACCURATE: (SolveStatus.INFEASIBLE, False),
+    cp.UNBOUNDED: (SolveStatus.UNBOUNDED, True),
+    cp.UNBOUNDED_INACCURATE: (SolveStatus.UNBOUNDED, False),
 }
 
 
@@ -28,7 +31,7 @@ _STATUS = {
 class SolveResult:
     """Outcome of one solve; ``value`` is the objective (None unless optimal)."""
 
-    status: str
+    status: SolveStatus
     value: float | None
     accurate: bool
     solver_status: str
@@ -37,7 +40,7 @@ class SolveResult:
 
     @property
     def ok(self) -> bool:
-        return self.status == "optimal"
+        return self.status == SolveStatus.OPTIMAL
 
 
 def solve(problem: cp.Problem, **solver_options: object) -> SolveResult:
@@ -52,10 +55,10 @@ def solve(problem: cp.Problem, **solver_options: object) -> SolveResult:
             warnings.simplefilter("ignore", UserWarning)
             problem.solve(solver=cp.CLARABEL, **solver_options)
     except cp.error.SolverError as err:
-        return SolveResult("solver_error", None, False, "error", time.perf_counter() - t0, str(err))
+        return SolveResult(SolveStatus.SOLVER_ERROR, None, False, "error", time.perf_counter() - t0, str(err))
     seconds = time.perf_counter() - t0
     raw = str(problem.status)
-    status, accurate = _STATUS.get(raw, ("solver_error", False))
-    value = float(problem.value) if status == "optimal" else None
-    msg = "" if status == "optimal" else f"solver status {raw}"
+    status, accurate = _STATUS.get(raw, (SolveStatus.SOLVER_ERROR, False))
+    value = float(problem.value) if status == SolveStatus.OPTIMAL else None
+    msg = "" if status == SolveStatus.OPTIMAL else f"solver status {raw}"
     return SolveResult(status, value, accurate, raw, seconds, msg)

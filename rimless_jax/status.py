@@ -8,6 +8,11 @@ carries its message (``member.message``, as diffrax's ``RESULTS`` do):
   vmapped batch neither raises nor poisons the others.
 * :class:`LevelStatus` — one SOS / region-of-attraction level set (``analysis.level_set``),
   a string member (``LevelStatus.OPTIMAL == "optimal"``), so JSON output holds the plain word.
+* :class:`SolveStatus` — one convex program solved by Clarabel (``sos.solve``), string members
+  too; an inaccurate solve keeps its word and says so in ``SolveResult.accurate``.
+
+Simulation codes are integers because they travel in JAX arrays; the others are strings so that
+JSON and comparisons with the plain words keep working. (One enumeration cannot be both.)
 """
 
 from __future__ import annotations
@@ -85,3 +90,15 @@ class LevelStatus(enum.StrEnum):
     )
     UNSTABLE = "unstable", "dV''(0)/2 ≥ 0: V does not decrease near y = 0, no ρ > 0 (ρ = 0)."
     INVALID = "invalid", "Non-finite data, p ≤ 0, or dV(0), dV'(0) ≠ 0 (not centred on the fixed point): ρ = nan."
+
+
+class SolveStatus(enum.StrEnum):
+    """Outcome of one convex program (``sos.solve.solve``): a status, never an exception."""
+
+    __new__ = _member_with_message
+    message: str
+
+    OPTIMAL = "optimal", "Clarabel found an optimal point (see ``accurate`` for its precision)."
+    INFEASIBLE = "infeasible", "The program has no feasible point (a certificate of infeasibility)."
+    UNBOUNDED = "unbounded", "The objective is unbounded on the feasible set."
+    SOLVER_ERROR = "solver_error", "Clarabel failed or raised; the message says why."
