@@ -22,11 +22,10 @@ its 1×1 linear solve by ``lineax.Diagonal``, which returns a zero derivative wh
 instead of dividing by it.
 
 Why not ``optx.root_find(fn, optx.Bisection(...), adjoint=optx.ImplicitAdjoint())``: optimistix
-iterates in a ``while_loop`` whose per-step termination test is batched under vmap. Measured on
-the walking boundary (60 halvings of the closed-form stall margin; 2-core CPU, loaded; ranges
-over repeated runs): compile 0.75–1.1 s vs 0.5–0.9 s here; vmapped over 64 slopes, compile
-1.0–1.4 s vs 0.5–0.8 s and run 2.3–3.2 ms vs 1.3–1.4 ms; the gradient compiles in 2.6–3.5 s vs
-1.8–1.9 s. This fixed-length loop is the package's one hand-written bisection.
+iterates in a ``while_loop`` whose per-step termination test is batched under vmap; on the
+walking boundary it compiles and runs measurably slower than this fixed-length loop (the
+measurement is in benchmarks/README.md, "Where the time goes"). This loop is the package's one
+hand-written bisection.
 """
 
 from __future__ import annotations
