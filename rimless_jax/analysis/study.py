@@ -1,6 +1,6 @@
 """The ROA study behind ``rimless-jax roa`` and Fig. 4: SOS and empirical ROA of the DT and CT loops.
 
-Result (``public(study(...))``, JSON-able): for each controller key ``dt`` and ``ct``: ``theta`` (sections, rad), ``sos`` and
+Result (``study(...).summary``, JSON-able via :mod:`rimless_jax.results`): for each controller key ``dt`` and ``ct``: ``theta`` (sections, rad), ``sos`` and
 ``empirical`` (one ``[lo, hi]`` interval of y = θ̇ − θ̇*(θ) per section, rad/s; ``null`` for
 an unbounded or failed end), ``sos_status``, ``conservativeness``, ``sound``, and
 diagnostics; top level ``epsilon_roa`` (CT minus DT upper SOS bound at θ = 0, rad/s; null
@@ -27,6 +27,7 @@ from __future__ import annotations
 import time
 import warnings
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -44,7 +45,25 @@ from rimless_jax.poincare.exact import exact_limit_cycle
 from rimless_jax.simulate.policies import ConstantTorso
 from rimless_jax.simulate.systems import FullSystem, ReducedSystem
 
-__all__ = ["check_study_sizes", "public", "study"]
+__all__ = ["ROAStudy", "check_study_sizes", "study"]
+
+
+class ROAStudy(eqx.Module):
+    """The result of :func:`study`: the numbers and the objects behind them.
+
+    ``summary`` is what ``rimless-jax roa --json`` prints (``report()``; the keys are in the
+    module docstring; numpy numbers and NaN until encoded by :mod:`rimless_jax.results`).
+    """
+
+    summary: dict
+    """Intervals, statuses, soundness and ε_ROA (see the module docstring)."""
+    designs: dict
+    """The controller designs that ran: ``"dt"`` (DTDesign), ``"ct"`` (CTDesign)."""
+    empirical: dict
+    """The raw :class:`~rimless_jax.analysis.empirical.EmpiricalROA` per ``"dt"``, ``"ct"``, ``"open_loop"``."""
+
+    def report(self) -> dict:
+        return self.summary
 
 
 def _interval_list(a) -> list:
@@ -127,9 +146,7 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
         "closed_loop_multiplier_autodiff_integrated": float(design.closed_loop_multiplier_true),
         "closed_loop_multiplier_fit": float(design.closed_loop_multiplier_fit),
         "n_samples": emp.n_samples,
-        "_emp": emp,
-        "_design": design,
-    }
+    }, design, emp
 
 
 def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree, batch_kw):
@@ -178,12 +195,10 @@ def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree,
         "n_violations": len(snd.violations),
         "n_samples": emp.n_samples,
         "sos_seconds": fam.seconds,
-        "_emp": emp,
-        "_design": design,
-    }
+    }, design, emp
 
 
-def _full_part(out, y, *, n_steps, n_bisect, conv_tol, batch_kw, dphi=(0.0, 0.05)):
+def _full_part(designs, y, *, n_steps, n_bisect, conv_tol, batch_kw, dphi=(0.0, 0.05)):
     """Full model with the PFL torso law (eq. 11) tracking the DT / CT reference, θ = 0 only.
 
     Start: (θ, φ, θ̇, φ̇) = (0, φ0 + δφ, θ̇*(0) + y, 0); recovered = walks all steps and settles
@@ -191,9 +206,9 @@ def _full_part(out, y, *, n_steps, n_bisect, conv_tol, batch_kw, dphi=(0.0, 0.05
     """
     res = {}
     for key, make in (("dt", DTTorso), ("ct", CTTorso)):
-        if key not in out:
+        if key not in designs:
             continue
-        d = out[key]["_design"]
+        d = designs[key]
         sysm = FullSystem(d.params, PFLTorque(make(d), d.params))
         star0 = d.theta_dot_star if key == "dt" else d.theta_dot0
         eng = IntegratedEngine(sysm, jnp.asarray(np.nan), jnp.asarray(conv_tol), d.phi0, n_steps)
@@ -213,8 +228,7 @@ def _open_loop_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, bat
     eng = ClosedFormEngine(params, ConstantTorso(phi), ts, jnp.asarray(conv_tol), n_steps)
     emp = empirical_roa(eng, thetas, ref.nominal_theta_dot, y, n_bisect=n_bisect, **batch_kw)
     return {"theta": thetas.tolist(), "theta_dot_star": emp.theta_dot_star.tolist(),
-            "empirical": _interval_list(emp.interval), "empirical_open_ends": emp.open_ends.tolist(),
-            "_emp": emp}
+            "empirical": _interval_list(emp.interval), "empirical_open_ends": emp.open_ends.tolist()}, emp
 
 
 def study(
@@ -233,10 +247,16 @@ def study(
     open_loop: bool = True,
     full_model: bool = False,
     progress: bool | None = None,
-) -> dict:
-    """Run the SOS and empirical ROA analyses; returns a dict (keys ``dt``, ``ct``,
-    ``open_loop``, ``epsilon_roa``, ...). Entries starting with ``_`` hold the raw
-    :class:`~rimless_jax.analysis.empirical.EmpiricalROA` objects (not JSON)."""
+) -> ROAStudy:
+    """Run the SOS and empirical ROA analyses (see the module docstring).
+
+    Returns:
+        An :class:`ROAStudy`: ``summary`` (keys ``dt``, ``ct``, ``open_loop``, ``epsilon_roa``,
+        ...), the designs and the raw empirical results.
+
+    Raises:
+        RimlessError: a grid size below its minimum, or an unknown controller.
+    """
     check_study_sizes(n_sections, n_samples, n_steps)
     for c in controllers:
         if c not in ("dt", "ct"):
@@ -249,16 +269,17 @@ def study(
     t0 = time.perf_counter()
     out: dict = {"phi0": phi0, "slope": float(params.slope), "n_steps": int(n_steps),
                  "y_grid": [float(y[0]), float(y[-1]), len(y)], "paper_epsilon_roa": paper.EPSILON_ROA}
+    designs, empirical = {}, {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         if "dt" in controllers:
-            out["dt"] = _dt_part(params, phi0, y, dt_degree=dt_degree, **kw)
+            out["dt"], designs["dt"], empirical["dt"] = _dt_part(params, phi0, y, dt_degree=dt_degree, **kw)
         if "ct" in controllers:
-            out["ct"] = _ct_part(params, phi0, thetas, y, ct_degree=ct_degree, **kw)
+            out["ct"], designs["ct"], empirical["ct"] = _ct_part(params, phi0, thetas, y, ct_degree=ct_degree, **kw)
         if open_loop:
-            out["open_loop"] = _open_loop_part(params, phi0, thetas, y, **kw)
+            out["open_loop"], empirical["open_loop"] = _open_loop_part(params, phi0, thetas, y, **kw)
         if full_model:
-            out["full_model"] = _full_part(out, y, **kw)
+            out["full_model"] = _full_part(designs, y, **kw)
     out["warnings"] = [str(w.message) for w in caught if "UNSOUND" in str(w.message)]
     for msg in out["warnings"]:  # re-raise loudly outside the recorder
         warnings.warn(msg, RuntimeWarning, stacklevel=2)
@@ -274,11 +295,4 @@ def study(
         e_ct, e_dt = out["ct"]["empirical"][i0][1], out["dt"]["empirical"][0][1]
         out["epsilon_roa_empirical"] = (e_ct - e_dt) if (e_ct is not None and e_dt is not None) else None
     out["seconds"] = time.perf_counter() - t0
-    return out
-
-
-def public(out: dict) -> dict:
-    """The JSON-able part of a :func:`study` result (drops ``_``-prefixed objects)."""
-    if isinstance(out, dict):
-        return {k: public(v) for k, v in out.items() if not str(k).startswith("_")}
-    return out
+    return ROAStudy(summary=out, designs=designs, empirical=empirical)

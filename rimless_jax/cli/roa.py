@@ -43,14 +43,14 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run the ROA study; print a table or JSON; return the exit status."""
-    from rimless_jax.analysis.study import check_study_sizes, public, study
+    from rimless_jax.analysis.study import check_study_sizes, study
 
     check_study_sizes(args.sections, args.samples, args.steps)
     params = wheel_params(args)
     ctrl = ("dt", "ct") if args.controller == "both" else (args.controller,)
     phi0 = math.radians(args.phi_deg) if args.phi_deg is not None else None
-    out = public(study(params, phi0, controllers=ctrl, n_sections=args.sections, n_samples=args.samples,
-                       n_steps=args.steps, progress=False if args.json else None))
+    out = study(params, phi0, controllers=ctrl, n_sections=args.sections, n_samples=args.samples,
+                n_steps=args.steps, progress=False if args.json else None).summary
     if args.json:
         print_json(out)
         return 0

@@ -23,7 +23,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rimless_jax.analysis.empirical import ClosedFormEngine, steps_map  # noqa: E402
-from rimless_jax.analysis.study import public, study  # noqa: E402
+from rimless_jax.analysis.study import study  # noqa: E402
 from rimless_jax.results import to_jsonable  # noqa: E402
 from rimless_jax.control import DTTorso  # noqa: E402
 from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
@@ -123,8 +123,8 @@ def run(out_dir, quick: bool = False) -> dict:
     kw = dict(n_sections=5, n_samples=21, n_steps=15, n_bisect=8) if quick else \
         dict(n_sections=15, n_samples=61, n_steps=25, n_bisect=12)
     raw = study(WheelParams(), paper.PHI0, progress=False, full_model=not quick, **kw)
-    res = public(raw)
-    dmap = _dt_map(raw["dt"]["_design"], quick, kw["n_steps"])
+    res = dict(raw.summary)
+    dmap = _dt_map(raw.designs["dt"], quick, kw["n_steps"])
     _figure(res, dmap, out / "roa.png")
     res["dt_map"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in dmap.items()}
     res["notes"] = NOTES
