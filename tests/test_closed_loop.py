@@ -5,7 +5,8 @@ Independent truths: the per-step contraction of a simulated closed-loop run must
 dominant Floquet multiplier of the closed-loop fixed point that Newton finds on the 3-D section
 map; a saturated PFL torque never exceeds ``u_max`` (recomputed from the dense trajectory); a
 phase longer than ``t_max`` is TIMEOUT in both engines; and a failed member of a vmapped IFT
-gradient contributes an exact zero while the others equal their unbatched gradients.
+gradient contributes an exact zero while the others equal their unbatched gradients (which
+``test_poincare`` checks against finite differences).
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ def test_saturated_pfl_torque_respects_u_max(dt_loop):
     u_max = 0.3
     system = full_closed_loop(DTTorso(design), p, u_max=u_max)
     x0 = jnp.array([0.0, PHI0 + 0.1, float(design.theta_dot_star), 0.0])
-    run = rollout(system, x0, 4)
+    run = rollout(system, x0, 16)  # the same n_steps as above: one compiled rollout
     assert int(run.n_completed) >= 1
     xs = np.asarray(run.steps.x_start[: int(run.n_completed)])
     ctx = jax.vmap(system.policy.at_section)(jnp.asarray(xs))
@@ -101,9 +102,6 @@ def test_batched_ift_gradient_with_a_failed_member():
     grads, status = np.asarray(grads), np.asarray(status)
     assert status[-1] != Status.WALKING and np.all(status[:-1] == Status.WALKING)
     assert np.all(np.isfinite(grads)) and grads[-1] == 0.0
-    one = jax.jit(jax.grad(lambda ph: speed(ph)[0]))
+    one = jax.jit(jax.grad(lambda ph: speed(ph)[0]))  # (IFT vs finite differences: test_poincare)
     for k in range(3):
         assert grads[k] == pytest.approx(float(one(phis[k])), rel=1e-10)
-        h = 1e-6  # and the IFT gradient is the derivative of the cycle speed
-        fd = (float(speed(phis[k] + h)[0]) - float(speed(phis[k] - h)[0])) / (2 * h)
-        assert grads[k] == pytest.approx(fd, rel=1e-5)

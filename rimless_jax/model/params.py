@@ -58,7 +58,7 @@ def _to_array(name: str):
         if isinstance(v, (bool, np.bool_, str, bytes)) or (dtype is not None and not np.issubdtype(dtype, np.number)):
             raise RimlessError(f"{name} must be a real number [{unit}], got {v!r}")
         try:
-            return jnp.asarray(v, jnp.float64) if isinstance(v, jax.Array) else np.asarray(v, np.float64)
+            return float_array(v)
         except (TypeError, ValueError):
             raise RimlessError(f"{name} must be a real number [{unit}], got {v!r}") from None
 
