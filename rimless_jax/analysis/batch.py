@@ -1,30 +1,13 @@
 """Sharded, chunked evaluation of a per-sample function over a large batch.
 
 ``batch_apply(fn, xs, args=...)`` computes ``fn(x, *args)`` for every row ``x`` of ``xs``:
+vmapped over the rows of fixed-size chunks (device memory bounded by one chunk, one compile),
+each chunk sharded over a 1-D device mesh ``("batch",)``, ``args`` replicated, results copied
+to host numpy chunk by chunk. The compiled function is cached per ``(fn, mesh)``: pass
+module-level functions and put everything that varies into ``args`` as arrays. The same calls
+run on several hosts after ``jax.distributed.initialize()``.
 
-* **vmap** over the rows of one chunk;
-* **sharding**: a 1-D device mesh ``Mesh(devices, ("batch",))``; each chunk is laid out with
-  ``NamedSharding(mesh, P("batch"))``, the outputs are constrained to the same sharding and
-  XLA's SPMD partitioner splits the vmapped computation over the devices;
-* **chunking**: rows go through in fixed-size chunks (the last one padded by repeating its
-  final row), so device memory is bounded by one chunk whatever the batch size, and one
-  compilation serves every chunk; results are copied to host numpy chunk by chunk;
-* a plain stderr progress bar on long runs.
-
-``args`` (e.g. the engine/system pytree) are replicated on every device. The compiled function
-is cached per ``(fn, mesh, chunk)``: pass module-level functions and put everything that varies
-into ``args`` as arrays (Python floats are static under ``filter_jit`` and would recompile).
-
-Multi-host (``jax.distributed``)
---------------------------------
-The same code runs on several hosts. Call ``jax.distributed.initialize()`` on every process
-first, then call ``batch_apply`` with the *same* ``xs`` on every process. ``jax.devices()``
-then lists the devices of all hosts and the mesh spans them; each process hands only its own
-contiguous slice of every chunk to ``jax.make_array_from_process_local_data`` (the global array
-is assembled without any host holding it on device), and the per-chunk outputs are gathered to
-every host with ``jax.experimental.multihost_utils.process_allgather``. On one host (what the
-tests exercise, with ``XLA_FLAGS=--xla_force_host_platform_device_count=2`` for two CPU
-devices) the same calls reduce to a local ``device_put``.
+Derivation: docs/derivations.md#batch-evaluation
 """
 
 from __future__ import annotations

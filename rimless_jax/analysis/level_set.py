@@ -1,39 +1,17 @@
 """The largest certified level set of a quadratic V on one section: one SDP, checked against the roots
 (paper §3.4, eq. 12; thesis §2.3.3).
 
-Setting. One transverse coordinate y on a section, a quadratic Lyapunov function V(y) = p y²
-(p > 0 from a Riccati equation) and its decrease dV(y), a polynomial with dV(0) = dV'(0) = 0
-(the DT map's V(P_cl(y)) − V(y), ``analysis.dt_certificate``; the CT Lie derivative on one
-section, ``analysis.ct_certificate``).
+For V(y) = p y² and a polynomial decrease dV(y) = y² q(y) (DT map or CT Lie derivative) the
+certificate is
 
-Why eq. 12 as printed fails. "(V − ρ) − λ dV SOS" evaluated at y = 0 equals −ρ < 0, so it
-is infeasible for every ρ > 0 (dV(0) = 0).
+    maximise ρ   s.t.   F(y) = y² (V(y) − ρ) + λ(y) dV(y)  is SOS,   λ free,
 
-The certificate used here (Parrilo's / Tedrake's form, with d = 1):
+one SDP (eq. 12 as printed is infeasible at y = 0). In one variable its optimum is exactly
+ρ* = p · min{r² : q(r) = 0, r real} (:func:`exact_level`), so the reported level is
+min(ρ_SOS, ρ*). Failed programs are :class:`~rimless_jax.status.LevelStatus` members, never
+exceptions.
 
-    maximise ρ   s.t.   F(y) = y² (V(y) − ρ) + λ(y) dV(y)  is SOS,   λ free, deg λ = deg dV − 2.
-
-It is linear in (ρ, λ), so ρ is maximised in one semidefinite program (no bisection).
-Soundness: if dV(y₀) = 0 with y₀ ≠ 0 then F(y₀) = y₀² (V(y₀) − ρ) ≥ 0, so V(y₀) ≥ ρ: no
-nonzero zero of dV lies in {V < ρ}. With dV = y² q(y), q(0) < 0, and {V < ρ} the interval
-|y| < √(ρ/p), continuity gives dV < 0 on {V < ρ} − {0}.
-
-Exactness in one variable. A nonnegative univariate polynomial is SOS, and for every
-ρ < ρ* := p · min{r² : q(r) = 0, r real} the choice λ = c q (c large) makes
-F/y² = V − ρ + c q² > 0, so the SDP optimum is exactly ρ*, the largest level set computable
-directly from the real roots of dV (:func:`exact_level`, numpy). In 1-D that root computation
-is itself the proof (q has no real root in |y| < √(ρ*/p) and q(0) < 0). The interior-point
-solution is not: with a long monomial basis it can overshoot ρ* (measured 1.6 % at multiplier
-degree 10). So the reported level is ``rho = min(rho_sos, ρ*)``; ``rho_sos`` (the SDP value)
-is kept so tests can compare SOS against the roots.
-
-Statuses (never exceptions for a failed program) are the members of
-:class:`~rimless_jax.status.LevelStatus`, each with its message: ``OPTIMAL``;
-``UNBOUNDED`` (ρ = inf); ``UNVERIFIED`` (``rho`` is then min(ρ_SOS, ρ*) or ρ* alone, certified by
-the roots, never nan); ``OPTIMAL_INACCURATE``; ``UNSTABLE`` (ρ = 0); ``INVALID`` (ρ = nan).
-
-Conditioning. The program is solved in z = y/s with s = √(ρ*/p), so the certified interval is
-|z| ≤ 1 and the monomial Gram basis stays O(1) there (:func:`_solve_scaled_program`).
+Derivation: docs/derivations.md#level-set-certificate
 """
 
 from __future__ import annotations
@@ -260,7 +238,7 @@ def _roa_level(p: float, dv: np.ndarray, multiplier_degree: int | None) -> Level
         status = LevelStatus.UNBOUNDED if math.isinf(exact) else LevelStatus.UNVERIFIED
         return LevelSet(exact, p, status, exact, res.message, res.seconds, float("inf"))
     # The SDP failed (solver error, or infeasible/inaccurate from round-off). In one variable
-    # the real roots of q are themselves the proof (module docstring), so ρ* is still
+    # the real roots of q are themselves the proof (docs/derivations.md#level-set-certificate), so ρ* is still
     # reported; the status says the SDP did not confirm it.
     return LevelSet(exact, p, LevelStatus.UNVERIFIED, exact,
                     f"SDP {res.status} ({res.message or res.solver_status}); rho is the exact real-root "

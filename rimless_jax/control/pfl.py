@@ -1,31 +1,15 @@
 """Partial feedback linearisation of the torso, paper §3.3, eq. (11).
 
-Eliminating θ̈ from eq. (1) (first row solved for θ̈, put into the second) gives
-
-    Δ22 φ̈ + h(q, q̇) = b u,      Δ22 = m22 − m12²/m11,   b = 1 + m12/m11,
-    h = (C q̇)₂ + g₂ − (m12/m11) ((C q̇)₁ + g₁),
-
-(with the input map B = [−1, 1]ᵀ: the torque reacts on the wheel, hence the "1 +").
-Since m11 + m12 ≥ I1 + m_t l1² − m2 l1 l2 > 0 for the parameters we accept, b > 0
-everywhere and
+Eliminating θ̈ from eq. (1) gives Δ22 φ̈ + h(q, q̇) = b u with b = 1 + m12/m11 > 0, so
 
     u = (h + Δ22 v) / b,      v = −k_p (φ − φ_ref) − k_d (φ̇ − φ̇_ref),
 
-makes φ̈ = v exactly (eq. 11). φ_ref comes from a reduced-model reference (a
-``TorsoAnglePolicy`` of the reduced state (θ, θ̇): DT, CT, constant). Its rate φ̇_ref =
-∂φ_ref/∂θ θ̇ + ∂φ_ref/∂θ̇ θ̈ uses θ̈ at φ̈ = 0 (a one-pass estimate; the exact θ̈ depends on
-u, an algebraic loop we do not close). The DT reference is constant within a step, so its
-φ̇_ref = 0. There is no φ̈_ref feed-forward in v either, so the tracking error
-e = φ − φ_ref obeys ë + k_d ė + k_p e = −φ̈_ref + k_d (φ̇_ref − dφ_ref/dt) — a PD-like
-filter driven by the reference's motion, not exactly the error dynamics eq. (11) designs
-(e → 0 only up to a lag of order φ̈_ref/k_p). This is deliberate and kept: the closed-loop
-results (actual cycles, motor work) are computed with exactly this law.
-An optional saturation |u| ≤ u_max clips the torque; when that makes the task
-infeasible the simulation's status reports the failure (stall, ...).
+makes φ̈ = v exactly (eq. 11). φ_ref is a reduced-model reference (DT, CT, constant torso
+policy); φ̇_ref uses θ̈ at φ̈ = 0 and there is no φ̈_ref feed-forward (a deliberate, kept
+approximation). ``params`` is the PFL's model of the plant and must equal the simulated
+system's, slope included (``control.terrain.with_slope`` updates both).
 
-``params`` is the PFL's model of the *plant* (eq. 11 cancels its gravity and Coriolis
-terms): it must equal the simulated system's parameters, slope included
-(``control.terrain.with_slope`` updates both).
+Derivation: docs/derivations.md#partial-feedback-linearisation
 """
 
 from __future__ import annotations

@@ -1,28 +1,15 @@
 """Periodic Riccati equation of the hybrid scalar LTV transverse system (paper §3.2).
 
-On the nominal cycle, parameterised by θ (time runs as θ decreases from +α to −α,
-dt = dθ/θ̇*(θ)), the transverse system is
+The transverse system of eq. (9) flows with d x⊥/dt = a(θ) x⊥ + b(θ) δu over one stance and
+jumps x⊥⁺ = F x⊥⁻ at the impact, F = ξ_r(φ0) (eq. 4; the impact treated as uncontrolled). For
+the cost ∫ (Q x⊥² + R δu²) dt the cost-to-go s x⊥² obeys, in θ,
 
-    d x⊥/dt = a(θ) x⊥ + b(θ) δu            (flow, eq. 9),
-    x⊥⁺ = F x⊥⁻  at θ = −α ↦ +α             (impact),
+    ds/dθ = −(2 a s + Q − b² s²/R) / θ̇*(θ),      s(−α⁻) = F² s(+α⁺),
 
-with F = ξ_r(φ0): since θ̇*(α) = ξ_r θ̇*(−α) on the cycle and the impact surface θ = −α is
-itself the transversal section S(−α), the linearised jump is x⊥⁺ = ξ_r x⊥⁻ (with the
-torso at φ0 through the impact). The Riccati thus treats the impact as uncontrolled: under
-feedback the torso at impact is φ0 + k(−α) x⊥⁻ and the true closed-loop jump is
-F_cl = ξ_r + ξ_r'(φ0) θ̇*(−α) k(−α) (≈ 0.69 vs ξ_r ≈ 0.84 for the default design); the true
-closed-loop monodromy is ``CTDesign.linear_multiplier(closed_loop=True)``, which
-``design_ct`` requires to be < 1 in magnitude. For the cost ∫ (Q x⊥² + R δu²) dt the cost-to-go s x⊥² (s, not p: p is WheelParams everywhere)
-obeys, backward in time,
+and the periodic solution is the fixed point of the one-period map, iterated from s = 0. Gain:
+δu = k x⊥ with k(θ) = −b(θ) s(θ) / R.
 
-    −ds/dt = 2 a s + Q − b² s² / R,    i.e.   ds/dθ = −(2 a s + Q − b² s²/R) / θ̇*(θ),
-
-integrated in *increasing* θ from −α (just before an impact) to +α (just after the
-previous one), and the jump condition s(−α⁻) = F² s(+α⁺) (cost-to-go is continuous through
-the impact: s⁻ x⁻² = s⁺ x⁺²). The periodic solution is the fixed point of the one-period
-map s(−α) ↦ F² s(+α); we iterate it from s = 0 (a contraction when the periodic system
-is stabilisable) and raise RimlessError if it does not settle. Gain: δu = k x⊥ with
-k(θ) = −b(θ) s(θ) / R.
+Derivation: docs/derivations.md#periodic-riccati-equation
 """
 
 from __future__ import annotations

@@ -1,27 +1,19 @@
 """Transverse linearisation of the reduced model along its nominal cycle, eqs. (8)–(10).
 
-The cycle at constant φ0 is parameterised by the wheel angle θ ∈ [−α, α] (monotone in
-time, θ̇ < 0). With z = [−1, 0]ᵀ and Π = [0, 1] the transverse coordinate is
+The constant-φ0 cycle is parameterised by θ ∈ [−α, α]; the transverse coordinate is
+x⊥ = θ̇ − θ̇*(θ) [rad/s] with the closed-form orbit
 
-    x⊥ = θ̇ − θ̇*(θ)   [rad/s],
+    θ̇*(θ) = −√(π0² − 2 (W(θ) − W(0))) / m̃(θ),     π0 = m̃(0) θ̇*(0),
 
-the distance along the section S(θ) = {θ = const} from the orbit. Along one stance
-(θ from +α down to −α, no impact inside) φ is constant, so ½(m̃ θ̇)² + W(θ) is conserved
-(``model.reduced_first_integral_potential``) and the orbit is, in closed form,
-
-    θ̇*(θ) = −√(π0² − 2 (W(θ) − W(0))) / m̃(θ),     π0 = m̃(0) θ̇*(0).
-
-Substituting τ̇ = θ̇/θ̇*(θ) and Π f(x*) = θ̈* = θ̇*' θ̇* into eq. (8a) gives
-ẋ⊥ = f₂(θ, θ̇*(θ) + x⊥, φ) − θ̇*'(θ) θ̇, whose linearisation (eq. 10) is
+and the linearisation of eq. (10) is
 
     a(θ) = ∂f₂/∂θ̇ (θ, θ̇*(θ), φ0) − dθ̇*/dθ,      b(θ) = ∂f₂/∂φ (θ, θ̇*(θ), φ0),
 
-with f₂ = θ̈ of eq. (2). All derivatives are autodiff (``jax.grad``), none by differences.
+f₂ = θ̈ of eq. (2), every derivative by autodiff. :class:`AbstractTransverseLaw` is the
+interface of a torso law φ_ref = φ0 + k(θ) x⊥ with a Lyapunov weight p(θ) (the CT design and
+the open loop).
 
-:class:`AbstractTransverseLaw` is the interface of a torso law written in these coordinates,
-φ_ref = φ0 + k(θ) x⊥ with a Lyapunov weight p(θ): the CT design (``control.ct.CTDesign``) and
-the open loop (``analysis.ct_certificate.OpenLoopCT``, k ≡ 0) are the two, and the CT region-of-
-attraction code is written once against it.
+Derivation: docs/derivations.md#transverse-linearisation
 """
 
 from __future__ import annotations

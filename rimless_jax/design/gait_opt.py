@@ -1,32 +1,16 @@
 """The torso angle that minimises the true cost of transport, and a box-constrained optimiser.
 
-Eq. (13) minimises a *proxy*, ‖I − Ξ₂(φ)‖², of the impact loss. The true cost of the gait
-is the motor's positive work per distance (``gait.energetics``):
+Eq. (13) minimises a proxy of the impact loss; here the true cost of the constant-φ cycle,
 
-    CoT(φ) = W⁺(φ) / (m_t g d)       on the constant-φ limit cycle (closed form, exact).
+    minimise CoT(φ) = W⁺(φ) / (m_t g d)   s.t.   φ_min(γ) + δ ≤ φ ≤ π/2 + γ,   speed(φ) ≥ v_req,
 
-Problem solved here (1-D, over the torso angle at fixed slope and design):
+is minimised (closed form, exact). The cycle speed is increasing in φ, so the speed
+requirement is the interval [φ_v, π/2 + γ] (``speed_root``) and the feasible set is a box
+(projected gradient, ``numerics.projected_gradient_box``). On the slopes checked CoT increases
+with φ and the optimum is the lowest admissible angle; ``cot_optimal_torso_angle`` does not
+assume it.
 
-    minimise CoT(φ)   s.t.   φ_min(γ) + δ ≤ φ ≤ π/2 + γ,   speed(φ) ≥ v_req  (optional),
-
-δ = ``STALL_MARGIN_RAD``. The speed requirement is a constraint, not a penalty: the cycle
-speed is increasing in φ (Proposition 1; checked on a grid here), so {speed ≥ v_req} is the
-interval [φ_v, π/2 + γ] with speed(φ_v) = v_req (``speed_root``: bisection on the closed
-form), and the whole feasible set is a box — projected gradient
-(``numerics.projected_gradient_box``) handles it exactly, with a KKT certificate
-(projected-gradient norm), where a penalty would only approximate the speed.
-
-Finding (Table 1; checked on φ grids at several slopes in −2°…8°): CoT is increasing in φ on
-the walking range — the holding torque ≈ m2 g l2 sin(φ − γ) grows with φ and with it the
-work, and a faster gait also loses more at impact — so the CoT-optimal φ is then the *lowest
-admissible* one: the stall boundary φ_min (no speed requirement; the slowest gait) or φ_v
-(speed required). This is a grid observation (257-point φ grids at γ = −2°, 0°, 5°, 8°), not a
-theorem: it fails near φ ≈ π/2 + γ for steeper slopes γ ≳ 10°, where CoT decreases again
-(from φ ≈ 99.65° at γ = 10°, ≈ 101.1° at γ = 15°), so ``cot_optimal_torso_angle`` always
-runs the grid start plus projected gradient over the whole admissible interval rather than
-assuming the lower bound.
-Eq. (13)'s φ* ≈ 16.476° instead minimises a speed- and gravity-free measure of how far the
-impact matrix is from the identity; it is interior and ignores the holding work.
+Derivation: docs/derivations.md#cot-optimal-torso-angle
 """
 
 from __future__ import annotations

@@ -1,28 +1,17 @@
 """Gradient-based mechanism design of the wheel (paper Remark 1, and beyond).
 
-Design variables: any subset of the continuous ``WheelParams`` fields (default l1, l2; m2,
-I2, ... allowed) inside a user box [lower, upper]. Two objectives, both differentiated
-exactly with ``jax.grad`` and minimised by projected gradient with optax
+Design variables: any subset of the continuous ``WheelParams`` fields (``DESIGNABLE``) in a
+box. Two objectives, differentiated with ``jax.grad`` and minimised by projected gradient
 (``numerics.projected_gradient_box``):
 
-(a) ``impact`` — Remark 1: make ‖I − Ξ₂(φ)‖²_F (eq. 13) uniformly small over a range of torso
-    angles [φ_a, φ_b]. "Uniformly" is taken in the mean-square sense,
-    J_a = (1/(φ_b − φ_a)) ∫ ‖I − Ξ₂(φ)‖² dφ (Gauss–Legendre, 32 nodes, exact for this
-    smooth integrand to round-off); the worst case over the range is reported too. The
-    gradient goes through the impact map (3) only.
+* ``impact`` (Remark 1): the mean of eq. (13), (1/(φ_b − φ_a)) ∫ ‖I − Ξ₂(φ)‖² dφ over a torso
+  range (through the impact map, eq. 3);
+* ``cot``: the cost of transport at a required speed v, CoT(φ_v(p), p) with speed(φ_v, p) = v,
+  φ_v differentiated by the implicit function theorem (+inf where no gait reaches v).
 
-(b) ``cot`` — the cost of transport of the constant-torso gait at a required speed v:
-    J_b = CoT(φ_v(p), p) with speed(φ_v, p) = v on the closed-form limit cycle. Because the
-    cycle speed is increasing in φ and CoT is too on the slopes checked (``gait_opt``), this is the CoT-optimal
-    gait of design p at speed ≥ v. φ_v is located by bisection and differentiated by the
-    implicit function theorem, dφ_v/dp = −(∂s/∂p)/(∂s/∂φ) (``gait_opt.speed_root``; gradients
-    through the limit cycle, never through iterations). When even the slowest gait is fast
-    enough, φ_v = φ_min(p) + δ and dφ_min/dp comes from the IFT on the stall margin,
-    margin(φ_min, p) = 0 (``poincare.walking_boundary``).
-    Designs with no gait at speed v get J = +inf, which the line search rejects.
+Each optimum is verified (projected-gradient norm, ±δ perturbations, a 5ⁿ start grid).
 
-Each optimum is verified: projected-gradient norm ≈ 0 (KKT on the box) and no ±δ
-perturbation of any variable (inside the box) is better.
+Derivation: docs/derivations.md#mechanism-design
 """
 
 from __future__ import annotations

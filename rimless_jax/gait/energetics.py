@@ -1,50 +1,14 @@
 """True per-step energetics of a constant-torso-angle gait (reduced model, eq. 2 and 4).
 
-With the torso held at φ (φ̇ = φ̈ = 0) the motor torque is the holding torque
-u(θ, θ̇) of eq. (1)'s second row (``model.holding_torque``) and its mechanical power is
-q̇ᵀBu = u (φ̇ − θ̇) = −u θ̇. Walking left to right θ̇ < 0 on the whole step, so
-dt = dθ/θ̇ turns time integrals into θ-integrals along the first integral
-π² = (m̃θ̇)² = π0² − 2 (W(θ) − W(θ0)) (``reduced_first_integral_potential``):
+Holding φ takes the holding torque u of eq. (1)'s second row, of power −u θ̇. Along the first
+integral π² = (m̃θ̇)² = π0² − 2 (W(θ) − W(θ0)) the swing work W_sw = ∫ u dθ and its positive
+part W_sw⁺ are Gauss–Legendre quadratures in θ (panels split at the sign changes of u). The
+impact (eq. 4) takes the impulsive torque U = −m2 l1 l2 (cos(α − φ) θ̇⁺ − cos(α + φ) θ̇⁻), whose
+work by Kelvin's midpoint rule is W_imp = −U (θ̇⁻ + θ̇⁺)/2 (a convention). The cost of
+transport is (W_sw⁺ + max(W_imp, 0)) / (m_t g d), d = 2 l1 sin α; the energy balance
+W_sw + W_grav = ΔK over a cycle is tested.
 
-    swing motor work      W_sw  = ∫_{−α}^{0} u_pre dθ + ∫_{0}^{α} u_post dθ,
-    positive swing work   W_sw⁺ = same with max(u, 0)      (power u|θ̇| > 0 ⇔ u > 0).
-
-Both are Gauss–Legendre quadratures in θ of smooth functions — exact to round-off and
-differentiable — except for the kink of max(·, 0). For W_sw⁺ each half-step is cut into
-``_PANELS`` panels; in a panel whose end values of u differ in sign the zero is found by
-bisection (``numerics.bisect``) and only the part with u > 0 is integrated, so every
-quadrature sees a smooth integrand. The zero is held fixed under differentiation (``stop_gradient``): by Leibniz'
-rule its derivative multiplies max(u, 0) = 0 there, so the gradient is exact. (Assumes at
-most one sign change of u per panel of width α/``_PANELS``; u is slowly varying.)
-
-Impact (eq. 4). The reduced map keeps φ̇ = 0 through heel-strike, which takes an impulsive
-motor torque U. The torso's angular momentum about the hip, p_φ = ∂L/∂φ̇ =
-−m2 l1 l2 cos(θ − φ) θ̇ + (I2 + m2 l2²) φ̇, changes only through U (the ground impulse acts
-on the wheel and the hip reaction has no moment about the hip), so
-
-    U = p_φ⁺ − p_φ⁻ = −m2 l1 l2 (cos(α − φ) θ̇⁺ − cos(α + φ) θ̇⁻).
-
-Its work depends on how the impulses unfold inside the impact; we take the rigid-impact
-convention that all impulses grow in proportion (velocities change linearly with the
-accumulated impulse), which gives Kelvin's midpoint rule for the motor's relative speed
-ω = φ̇ − θ̇:  W_imp = U (ω⁻ + ω⁺)/2 = −U (θ̇⁻ + θ̇⁺)/2. The kinetic energy lost at impact,
-ΔK = K⁻ − K⁺, is then split as ΔK = D_ground − W_imp (D_ground ≥ 0: plastic foot contact).
-
-Energy balance over one cycle (K returns to itself): W_sw + W_grav = ΔK, with gravity work
-W_grav = m_t g d sin γ per step (the robot descends d sin γ, d = 2 l1 sin α); equivalently
-W_sw + W_imp + W_grav = D_ground. Tested.
-
-Step period: ∫ m̃/|π| dθ per half-step, ``poincare.exact.swing_time`` (Gauss–Legendre after
-the substitution θ = θ_apex + δ sinh t that removes the near-singularity at the apex close to
-the stall boundary; the same function gives ``exact_poincare_map``'s period).
-
-Cost of transport (dimensionless): the motor's positive work per step,
-W⁺ = W_sw⁺ + max(W_imp, 0), over m_t g d (the motor cannot recover energy: negative work is
-not credited). Two caveats: (i) W_imp rests on the Kelvin-midpoint split of the impulsive
-motor work, a *convention* (the proportional-impulse assumption above), not a consequence of
-the rigid-impact model, which fixes only U and ΔK; (ii) max(W_imp, 0) makes CoT(φ) kinked
-where W_imp changes sign — on level ground (Table 1) at φ ≈ 15.15°, 1.3° above
-φ_min = 13.82° — so derivatives there are one-sided.
+Derivation: docs/derivations.md#energetics
 """
 
 from __future__ import annotations
@@ -114,7 +78,7 @@ def _torque(th, pi2_0, th0, phi, p):
 
 
 def _positive_part_integral(f, f_nograd, lo, hi):
-    """∫_lo^hi max(f, 0) dθ, splitting panels at the sign change of f (see module doc).
+    """∫_lo^hi max(f, 0) dθ, splitting panels at the sign change of f (docs/derivations.md#energetics).
 
     ``f_nograd`` is f with its closed-over parameters behind ``stop_gradient``: the zero is
     located on it, so no tangent ever enters the bisection loop (cheap to compile).

@@ -1,39 +1,16 @@
 """The energy-optimal nominal torso angle of paper §3.5 (eq. 13), done exactly.
 
-Step (1b) of the paper minimises the impact-loss proxy of eq. (13),
+The eq. (13) objective f(φ) = ‖I − Ξ₂(φ)‖²_F = (1 − ξ1(φ))² + ξ2(φ)² is minimised over
+γ < φ < π/2 + γ (φ*: L-BFGS on a sigmoid reparameterisation). When φ* admits no gait the
+nominal angle is the constrained optimum over the walking angles,
 
-    f(φ) = ‖I − Ξ₂(φ)‖²_F = (1 − ξ1(φ))² + ξ2(φ)²,     γ < φ < π/2 + γ,
+    φ0 = argmin f(φ)   over   [φ_lb, π/2 + γ],   φ_lb = walking_lower_bound(φ_min, γ),
 
-(``model.impact_objective``). Its minimiser φ* may admit no gait (the wheel stalls and
-rocks back), and the paper then "repeats the optimisation with an increased lower bound
-for φ until a nominal limit cycle is found" (Propositions 1–2: raising φ feeds energy in).
-We do that step exactly: the smallest φ with a gait is the walking boundary φ_min(γ)
-(``poincare.find_walking_boundary``, closed form), so the nominal angle is the constrained optimum
+i.e. φ0 = max(φ*, φ_lb) for unimodal f (projected gradient on the box), with φ_min(γ) the
+walking boundary and φ_lb = φ_min + ``STALL_MARGIN_RAD`` when the stall bound is active. This
+is the single φ0 rule of ``nominal_gait``, ``gait.sweep`` and ``design``.
 
-    φ0 = argmin f(φ)   over   [φ_lb, π/2 + γ],   φ_lb = ``walking_lower_bound``(φ_min, γ),
-
-i.e. φ0 = max(φ*, φ_lb) (``nominal_torso_angle``) since f is unimodal; φ_lb = φ_min + δ when
-the stall boundary is active (see below), else the open interval's edge γ + 1e-9. This is
-the single φ0 rule used by ``nominal_gait``, ``gait.sweep`` and ``design``.
-
-Numerics (both with optax):
-
-* φ* — the constraint is an *open* interval and the minimiser is interior, so we
-  reparameterise φ = γ + (π/2)·sigmoid(z) (a bijection R → (γ, π/2 + γ)) and run L-BFGS on
-  the unconstrained z: smooth, superlinear, and no iterate can leave the interval.
-* φ0 — the feasible set is closed and the optimum may sit *on* its lower bound (it does
-  whenever φ* < φ_min), which no sigmoid reparameterisation reaches; projected gradient
-  descent (``numerics.projected_gradient_box``: optax.sgd steps, then
-  ``optax.projections.projection_box``) handles an active bound exactly (KKT: f'(φ0) ≥ 0 at
-  φ0 = lower bound).
-
-f is unimodal on (γ, π/2 + γ) for Table 1 (one local minimum on a 2·10⁵-point grid; see
-``count_local_minima`` and the tests), so both problems have one solution; both optimisers
-start from the best point of a dense grid, which also guards a non-unimodal design.
-
-At the stall boundary itself (φ0 = φ_min exactly) the stall margin min π² is zero and the
-wheel comes to rest at the apex: no cycle exists. The lower bound is therefore φ_min + δ,
-δ = ``STALL_MARGIN_RAD``.
+Derivation: docs/derivations.md#nominal-torso-angle
 """
 
 from __future__ import annotations

@@ -1,31 +1,14 @@
 """Bisection on a bracketed sign change, and the root it finds with implicit derivatives.
 
-``bisect`` halves a bracket [a, b] a fixed number of times, keeping as b the end where a
-predicate holds (the predicate must be false at a and true at b, switching once):
-
-    m = (a + b)/2;    b ← m if pred(m) else a ← m.
-
-A fixed count, not a tolerance: the loop is a ``lax.fori_loop`` of known length, which jit,
-vmap and grad handle cheaply, and every lane of a vmap does the same work. 60 halvings shrink
-an interval of length π/2 to 1.4e-18, below the spacing of doubles near 0.1 (1.4e-17), so
-the two ends are then neighbouring doubles: the root to round-off.
-
-``bisection_root`` returns the root x*(θ) of an increasing fn(x, θ) (fn(lower) ≤ 0 < fn(upper))
-as the final upper end — so fn(x*, θ) > 0 holds exactly — with the derivative from the
-implicit function theorem applied to fn(x*(θ), θ) = 0,
+``bisect`` halves a bracket a fixed number of times (a ``lax.fori_loop``: jit, vmap and grad
+cheap, the same work in every lane). ``bisection_root`` returns the root x*(θ) of an increasing
+fn(x, θ) as the final upper end of the bracket, with the implicit-function derivative
 
     dx*/dθ = −(∂fn/∂x)⁻¹ ∂fn/∂θ    at x*,
 
-never through the iterations. The derivative comes from optimistix's ``implicit_jvp`` (the
-machinery behind ``optx.ImplicitAdjoint``; forward mode, and reverse mode by transposition),
-its 1×1 linear solve by ``lineax.Diagonal``, which returns a zero derivative where ∂fn/∂x = 0
-instead of dividing by it.
+(optimistix's ``implicit_jvp``, a ``lineax.Diagonal`` solve), never through the iterations.
 
-Why not ``optx.root_find(fn, optx.Bisection(...), adjoint=optx.ImplicitAdjoint())``: optimistix
-iterates in a ``while_loop`` whose per-step termination test is batched under vmap; on the
-walking boundary it compiles and runs measurably slower than this fixed-length loop (the
-measurement is in benchmarks/README.md, "Where the time goes"). This loop is the package's one
-hand-written bisection.
+Derivation: docs/derivations.md#bisection-roots
 """
 
 from __future__ import annotations

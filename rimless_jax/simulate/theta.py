@@ -1,41 +1,18 @@
 """One swing phase integrated in the wheel angle θ (Hénon's trick): no event location at all.
 
-While the wheel rolls forward (θ̇ < 0) θ is strictly monotone, so it can replace time as the
-independent variable (M. Hénon, "On the numerical computation of Poincaré maps", Physica D 5,
-1982). A phase runs between *fixed* end points — the start θ₀ (the section θ = 0, the
-post-impact θ = +α, or any initial θ₀ ∈ [−α, α]) and its goal (heel-strike θ = −α or the
-section θ = 0) — so heel-strike and the section need no root finding.
+While the wheel rolls forward (θ̇ < 0) θ is monotone and replaces time as the independent
+variable of the flow of eq. (1) or (2), a swing phase of the hybrid system (5). The state is
+z = (t, x without θ, with θ̇ replaced by E = θ̇²), with
 
-State and equations. With x = (θ, θ̇) (reduced, eq. 2) or (θ, φ, θ̇, φ̇) (full, eq. 1) and
-ẋ = f(x) the time-domain flow, the θ-domain state is z = (t, x without θ, with θ̇ replaced by
-the kinetic variable E = θ̇²), and
+    dt/dθ = 1/θ̇,   dxⱼ/dθ = fⱼ(x)/θ̇ (j ≠ θ, θ̇),   dE/dθ = 2 θ̈,   θ̇ = −√E,
 
-    dt/dθ = 1/θ̇,   dxⱼ/dθ = fⱼ(x)/θ̇ (j ≠ θ, θ̇),   dE/dθ = 2 θ̈,   θ̇ = −√E.
+integrated between fixed end points by a fixed number of Dopri8 steps in ``lax.scan`` (jit,
+vmap, forward and reverse mode). A stall is decided on the minimum of E (Hermite location plus
+one Newton step). A phase that starts rolling back gets status ROLLBACK and one that passes
+close to stall is flagged ``near_stall`` (``SolverConfig(fallback=True)`` hands both to the time
+engine).
 
-E is regular where θ̇ → 0: for the reduced model at constant φ, dE/dθ = a(θ) E + b(θ) is even
-linear in E, so the map and the stall boundary are as accurate near stall as anywhere.
-
-Stall. The phase stalls (the wheel stops and falls back) iff E reaches 0 before the goal. E is
-known at the nodes θ_k together with dE/dθ; its minimum inside a step is located on the cubic
-Hermite interpolant, the state there is recomputed by one Runge–Kutta step from the node, and
-one Newton step on dE/dθ = 0 (with d²E/dθ² from a JVP of the θ-field) gives the minimum to
-O(h⁶); the status is STALL iff that minimum (or any node value) is ≤ 0. The walking boundary of
-the reduced map then agrees with the closed form (``poincare.exact``) to ~1e-12 rad/s.
-
-Integration. A fixed number of steps of an explicit Runge–Kutta tableau (diffrax's Dopri8,
-order 8, reused from ``diffrax.Dopri8.tableau``) in ``lax.scan``, so ``jit``, ``vmap``,
-``grad`` and forward mode (``jax.jvp``/``jax.jacfwd``) all go through, and every member of a
-batch costs the same (a NaN member does not make the batch slower).
-
-Domain rule. The θ-domain needs θ̇ < 0 from the start of the phase, and θ₀ on the near side of
-the goal. A phase that starts rolling back or at rest (θ̇₀ ≥ 0, possible only for an initial
-state: after an impact θ̇⁺ = ξ θ̇⁻ < 0) or beyond its goal gets status ROLLBACK here; with
-``SolverConfig(fallback=True)`` :func:`rimless_jax.simulate.rollout.hybrid_step` integrates such
-a phase with the time-domain event engine instead. Near stall nothing falls back: the status
-and the reduced map are exact there, only the step *time* (∫ dθ/√E, peaked where E is small)
-and the full model's φ, φ̇ (dφ/dθ = φ̇/θ̇) lose accuracy. Such a phase is flagged
-``near_stall`` (min E < ``NEAR_STALL`` · max E); with ``fallback=True`` it is integrated by the
-time engine, and ``find_limit_cycle`` re-solves a near-stall cycle with the time engine.
+Derivation: docs/derivations.md#theta-engine
 """
 
 from __future__ import annotations
@@ -138,7 +115,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
 
     Returns:
         ``PhaseResult`` with the state at the goal, the phase's duration, a status (WALKING,
-        STALL, TIMEOUT, NONFINITE or ROLLBACK: outside the θ-domain, see the module docstring)
+        STALL, TIMEOUT, NONFINITE or ROLLBACK: outside the θ-domain: docs/derivations.md#theta-engine)
         and the ``near_stall`` flag. Every field is finite whatever the input; a failed phase
         reports the state it was integrated from (its start, or a benign substitute when the
         start is outside the domain) and duration 0 — with ``fallback=True`` the time engine
