@@ -34,16 +34,33 @@ from rimless_jax.control.transverse import AbstractTransverseLaw, nominal_theta_
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import xi_reduced
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import Gain, ReducedState, Scalar, SeriesCoefficients
 from rimless_jax.simulate.policies import TorsoAnglePolicy
 
 
 def chebyshev_nodes(n: int, half_width: float) -> np.ndarray:
-    """Chebyshev–Lobatto nodes on [−w, w], ascending (both ends included)."""
+    """Chebyshev–Lobatto nodes on [−w, w], ascending (both ends included).
+
+    Arguments:
+        n: number of nodes (≥ 2).
+        half_width: w, e.g. α [rad].
+
+    Returns:
+        (n,) numpy array −w cos(π k/(n − 1)), k = 0, …, n − 1.
+    """
     return -half_width * np.cos(np.pi * np.arange(n) / (n - 1))
 
 
-def clenshaw(c: jax.Array, x):
-    """Σ c_k T_k(x) by Clenshaw's recurrence (differentiable, x in [−1, 1])."""
+def clenshaw(c: SeriesCoefficients, x: Scalar) -> Scalar:
+    """Σ c_k T_k(x) by Clenshaw's recurrence (differentiable, x in [−1, 1]).
+
+    Arguments:
+        c: Chebyshev coefficients c_0, …, c_n.
+        x: the point(s) in [−1, 1] (an array is evaluated elementwise).
+
+    Returns:
+        Σ c_k T_k(x), shaped like ``x``.
+    """
     b1 = jnp.zeros_like(x)
     b2 = jnp.zeros_like(x)
     for ck in c[:0:-1]:
@@ -51,12 +68,19 @@ def clenshaw(c: jax.Array, x):
     return x * b1 - b2 + c[0]
 
 
-def chebyshev_linear_ext(c: jax.Array, x):
+def chebyshev_linear_ext(c: SeriesCoefficients, x: Scalar) -> Scalar:
     """Σ c_k T_k(x) on [−1, 1], extended linearly beyond ±1 with the end-point slope.
 
     Uses T_k(±1) = (±1)^k and T_k'(±1) = (±1)^(k+1) k². Inside (|x| ≤ 1, ends included) the
     value and derivative are the polynomial's; the non-selected polynomial branch is
     evaluated at x = 0 so that it stays finite (no 0·inf in reverse mode).
+
+    Arguments:
+        c: Chebyshev coefficients c_0, …, c_n.
+        x: the point(s), any real (an array is evaluated elementwise).
+
+    Returns:
+        The series inside [−1, 1], c(±1) + c'(±1)(x ∓ 1) outside; shaped like ``x``.
     """
     c = jnp.asarray(c)
     x = jnp.asarray(x)
@@ -104,32 +128,59 @@ class CTDesign(AbstractTransverseLaw):
     """Riccati periods iterated until periodic."""
 
     @property
-    def alpha(self):
+    def alpha(self) -> float:
+        """Half the inter-spoke angle α [rad] (the grid is [−α, α])."""
         return self.params.alpha
 
     def _s(self, theta):
         # No clip (see the module docstring): beyond ±1 the interpolants extend linearly.
         return jnp.asarray(theta) / self.alpha
 
-    def k_at(self, theta):
-        """k(θ) [s]: Chebyshev interpolant on [−α, α], linear extension outside."""
+    def k_at(self, theta: Scalar) -> Gain:
+        """The CT gain: Chebyshev interpolant on [−α, α], linear extension outside.
+
+        Arguments:
+            theta: the wheel angle θ [rad].
+
+        Returns:
+            k(θ) = −b(θ) p(θ)/R [s].
+        """
         return chebyshev_linear_ext(self.k_cheb, self._s(theta))
 
-    def p_at(self, theta):
-        """p(θ): Chebyshev interpolant on [−α, α], linear extension outside."""
+    def p_at(self, theta: Scalar) -> Scalar:
+        """The periodic Riccati solution: Chebyshev interpolant on [−α, α], linear extension outside.
+
+        Arguments:
+            theta: the wheel angle θ [rad].
+
+        Returns:
+            p(θ), the weight of V = p(θ) x⊥².
+        """
         return chebyshev_linear_ext(self.p_cheb, self._s(theta))
 
     def riccati_field(self) -> RiccatiField:
-        """The Riccati right-hand side dp/dθ this design solved."""
+        """The Riccati right-hand side dp/dθ this design solved (§3.2).
+
+        Returns:
+            A :class:`~rimless_jax.control.riccati.RiccatiField` with this design's φ0, θ̇*(0),
+            parameters and weights.
+        """
         f = lambda v: jnp.asarray(v, jnp.float64)
         return RiccatiField(self.phi0, self.theta_dot0, self.params, f(self.Q), f(self.R))
 
-    def linear_multiplier(self, closed_loop: bool = True, n_quad: int = 64):
-        """Monodromy of the linear transverse system over one period (flow then jump).
+    def linear_multiplier(self, closed_loop: bool = True, n_quad: int = 64) -> Scalar:
+        """Monodromy of the linear transverse system (eq. 9) over one period (flow then jump).
 
         exp(∫ (a + b k) dt) over the stance times the jump; with feedback the jump includes
-        the torso offset at impact, F_cl = ξ_r + ξ_r'(φ0) θ̇*(−α) k(−α). Open loop it equals
-        the Floquet multiplier of the constant-φ0 reduced map.
+        the torso offset at impact, F_cl = ξ_r + ξ_r'(φ0) θ̇*(−α) k(−α) (ξ_r of eq. 4). Open
+        loop it equals the Floquet multiplier of the constant-φ0 reduced map.
+
+        Arguments:
+            closed_loop: with the gain k (True) or k ≡ 0 (False).
+            n_quad: Gauss–Legendre nodes of the stance integral (dt = dθ/θ̇*).
+
+        Returns:
+            The multiplier λ (dimensionless; |λ| < 1: locally stable).
         """
         x, w = np.polynomial.legendre.leggauss(n_quad)
         th = jnp.asarray(x) * self.alpha
@@ -145,8 +196,16 @@ class CTDesign(AbstractTransverseLaw):
 
 
 @eqx.filter_jit
-def linear_multiplier(design: CTDesign, closed_loop: bool = True):
-    """Jitted ``CTDesign.linear_multiplier``."""
+def linear_multiplier(design: CTDesign, closed_loop: bool = True) -> Scalar:
+    """Jitted ``CTDesign.linear_multiplier`` (64 quadrature nodes).
+
+    Arguments:
+        design: the CT design.
+        closed_loop: with the gain k (True) or open loop (False).
+
+    Returns:
+        The transverse monodromy λ of eq. (9) over one period.
+    """
     return design.linear_multiplier(closed_loop)
 
 
@@ -166,13 +225,28 @@ def design_ct(
     tol: float = 1e-12,
     max_periods: int = 200,
 ) -> CTDesign:
-    """Algorithm 1, CT branch: transverse linearisation + periodic hybrid Riccati (LQR).
+    """Algorithm 1, CT branch (lines 7–14): transverse linearisation (eq. 8–10) + periodic hybrid
+    Riccati (LQR on eq. 9).
 
     The Riccati jump is F = ξ_r(φ0) (impact treated as uncontrolled, see ``riccati``); the
     design is accepted only if the true closed-loop monodromy (jump F_cl with the torso
     offset at impact, ``linear_multiplier(closed_loop=True)``) has |λ| < 1.
-    Raises RimlessError when there is no nominal gait, the Riccati iteration fails or the
-    closed loop is not stable.
+
+    Arguments:
+        params: the wheel.
+        phi0: the nominal torso angle φ0 [rad]; None: the nominal gait's (eq. 13 optimum).
+        Q: state weight of the cost ∫ (Q x⊥² + R δu²) dt.
+        R: input weight.
+        n_grid: Chebyshev–Lobatto nodes on [−α, α] (the interpolants have degree n_grid − 1).
+        tol: relative tolerance of the periodic Riccati iteration.
+        max_periods: most Riccati periods iterated.
+
+    Returns:
+        The :class:`CTDesign` (a(θ), b(θ), k(θ) [s], p(θ) on the grid and their interpolants).
+
+    Raises:
+        RimlessError: φ0 outside the torso range, no nominal gait at φ0, the Riccati iteration
+            fails, or the closed loop is not stable.
     """
     phi0 = resolve_phi0(params, phi0)
     thd0 = nominal_theta_dot0(params, phi0)
@@ -197,7 +271,17 @@ def design_ct(
 
 def check_closed_loop(design: CTDesign) -> float:
     """The true closed-loop transverse monodromy λ (``linear_multiplier(closed_loop=True)``,
-    impact jump F_cl included); RimlessError unless |λ| < 1."""
+    impact jump F_cl included).
+
+    Arguments:
+        design: the CT design.
+
+    Returns:
+        λ as a Python float.
+
+    Raises:
+        RimlessError: |λ| ≥ 1 (the design does not stabilise the gait).
+    """
     lam = float(linear_multiplier(design, True))
     if not abs(lam) < 1:
         raise RimlessError(
@@ -214,5 +298,14 @@ class CTTorso(TorsoAnglePolicy):
 
     design: CTDesign
 
-    def __call__(self, x, ctx):
+    def __call__(self, x: ReducedState, ctx) -> Scalar:
+        """The torso angle at the reduced state (applied as a function of the phase θ).
+
+        Arguments:
+            x: the reduced state (θ, θ̇) [rad, rad/s].
+            ctx: unused (the CT law needs no per-step context).
+
+        Returns:
+            φ = clip(φ0 + k(θ)(θ̇ − θ̇*(θ))) [rad], into (γ, π/2 + γ).
+        """
         return clip_phi(self.design.phi_ref(x), self.design.params)

@@ -30,6 +30,7 @@ from rimless_jax.control.nominal import nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.torso_range import clip_phi
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import PolyCoefficients, ReducedState, Scalar
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import TorsoAnglePolicy
 from rimless_jax.simulate.swing import SolverConfig
@@ -62,19 +63,26 @@ class DTDesign(eqx.Module):
     """max |integrated − closed-form map| over the check samples [rad/s]."""
 
     @property
-    def closed_loop_multiplier_fit(self):
-        """A + B K (the design model's closed-loop multiplier)."""
+    def closed_loop_multiplier_fit(self) -> Scalar:
+        """A + B K (the design model's closed-loop multiplier, eq. 7)."""
         return self.A + self.B * self.K
 
     @property
-    def closed_loop_multiplier_true(self):
+    def closed_loop_multiplier_true(self) -> Scalar:
         """A_true + B_true K (the true local closed-loop multiplier with the fitted K)."""
         return self.A_true + self.B_true * self.K
 
-    def closed_loop_polynomial(self, fit: PoincareFit) -> np.ndarray:
-        """Ascending coefficients c of y_next(y) = P_fit(θ̇*+y, φ0+K y) − θ̇* = Σ c_i y^i.
+    def closed_loop_polynomial(self, fit: PoincareFit) -> PolyCoefficients:
+        """The closed-loop section map of a fit (eq. 6) under this design's gain, as a polynomial.
 
         The fit is re-centred if its centre differs from this design's (θ̇*, φ0).
+
+        Arguments:
+            fit: a polynomial Poincaré map (eq. 6), e.g. ``fit2``.
+
+        Returns:
+            Ascending coefficients c of y_next(y) = P_fit(θ̇*+y, φ0+K y) − θ̇* = Σ c_i yⁱ,
+            y = θ̇ − θ̇* [rad/s] (length ``fit.degree + 1``).
         """
         K = float(self.K)
         dy = float(self.theta_dot_star - fit.theta_dot_star)
@@ -91,10 +99,23 @@ class DTDesign(eqx.Module):
 
 
 def dlqr_scalar(A: float, B: float, Q: float, R: float) -> tuple[float, float]:
-    """Scalar DLQR in the u = +K y convention: returns (K, p).
+    """Scalar DLQR on y_{k+1} = A y_k + B u_k (eq. 7) in the u = +K y convention.
 
-    RimlessError (naming A, B, Q, R) if the weights are not positive, the pair is not
-    stabilisable, the DARE solver fails or |A + B K| ≥ 1.
+    The scalar DARE p = Q + A² p − (A B p)² / (R + B² p) and K = −A B p / (R + B² p), minimising
+    Σ Q y² + R u².
+
+    Arguments:
+        A: α_10, ∂y_next/∂y (dimensionless).
+        B: α_01, ∂y_next/∂u [rad/s per rad].
+        Q: state weight (> 0).
+        R: input weight (> 0).
+
+    Returns:
+        (K [s], p): the gain of u = φ − φ0 = K (θ̇ − θ̇*) and the DARE solution.
+
+    Raises:
+        RimlessError: (naming A, B, Q, R) the weights are not positive, the pair is not
+            stabilisable, the DARE solver fails or |A + B K| ≥ 1.
     """
     if not (Q > 0 and R > 0):
         raise RimlessError(f"DLQR weights must be positive, got Q = {Q}, R = {R}")
@@ -125,8 +146,19 @@ def dlqr_scalar(A: float, B: float, Q: float, R: float) -> tuple[float, float]:
 
 
 def check_true_closed_loop(A: float, B: float, A_true: float, B_true: float, K: float) -> float:
-    """A_true + B_true K, the true local closed-loop multiplier of the gain K designed on the
-    fit (A, B); RimlessError unless it is < 1 in magnitude."""
+    """The true local closed-loop multiplier of the gain K designed on the fit (A, B) of eq. (7).
+
+    Arguments:
+        A, B: the fit's linear model (α_10, α_01 [rad/s per rad]).
+        A_true, B_true: ∂P/∂θ̇ and ∂P/∂φ [rad/s per rad] of the true map at the fixed point.
+        K: the DLQR gain [s].
+
+    Returns:
+        A_true + B_true K.
+
+    Raises:
+        RimlessError: |A_true + B_true K| ≥ 1.
+    """
     lam = A_true + B_true * K
     if not abs(lam) < 1:
         raise RimlessError(
@@ -158,7 +190,16 @@ def exact_linearisation(params: WheelParams, phi0: float, theta_dot_star: float,
     A and B of the true map, not of a fit).
 
     The map is ``poincare_map`` under ``config`` (the θ engine by default: equal to the
-    closed-form constant-φ map to ~1e-15, and compiled in about a second).
+    closed-form constant-φ map to ~1e-15).
+
+    Arguments:
+        params: the wheel.
+        phi0: the torso angle φ0 [rad] held over the step.
+        theta_dot_star: θ̇* at θ = 0 [rad/s].
+        config: solver settings of the map.
+
+    Returns:
+        (P(θ̇*) [rad/s], A_true = ∂P/∂θ̇ (dimensionless), B_true = ∂P/∂φ [rad/s per rad]) as floats.
 
     Raises:
         RimlessError: the step from θ̇* does not walk.
@@ -182,14 +223,32 @@ def design_dt(
     n_check: int = 8,
     config: SolverConfig = SolverConfig(),
 ) -> DTDesign:
-    """Algorithm 1, DT branch: fit eq. (6) (degrees 1 and 2), DLQR on eq. (7).
+    """Algorithm 1, DT branch (lines 2–6): fit eq. (6) (degrees 1 and 2), DLQR on eq. (7).
 
-    ``phi_range`` defaults to the paper's (γ, π/2 + γ). Fit samples use the closed-form
-    map (exact at constant φ); ``n_check`` of them are re-run on the integrated map and
-    the largest disagreement is stored in ``integrated_vs_exact``. (A_true, B_true) are
-    the derivatives of the integrated map under ``config`` (``exact_linearisation``).
-    RimlessError unless both the fit's closed-loop multiplier
-    A + B K and the true one A_true + B_true K are < 1 in magnitude.
+    Fit samples use the closed-form map (exact at constant φ); ``n_check`` of them are re-run
+    on the integrated map and the largest disagreement is stored in ``integrated_vs_exact``.
+    (A_true, B_true) are the derivatives of the integrated map under ``config``
+    (``exact_linearisation``).
+
+    Arguments:
+        params: the wheel.
+        phi0: the nominal torso angle φ0 [rad]; None: the nominal gait's (eq. 13 optimum).
+        Q: state weight of Σ Q y² + R u².
+        R: input weight.
+        theta_dot_range: sampling range of θ̇ at θ = 0 [rad/s].
+        phi_range: sampling range of φ [rad]; None: the paper's (γ, π/2 + γ).
+        n_samples: fit samples (uniform random).
+        seed: PRNG seed of the samples.
+        n_check: samples re-run on the integrated map (0: none).
+        config: solver settings of the integrated map.
+
+    Returns:
+        The :class:`DTDesign` (fits, A, B, A_true, B_true, K [s], p).
+
+    Raises:
+        RimlessError: φ0 outside the torso range or without a gait, too few walking samples
+            for a fit, a failed DLQR, or a fit or true closed-loop multiplier (A + B K,
+            A_true + B_true K) of magnitude ≥ 1.
     """
     phi0 = resolve_phi0(params, phi0)
     thd_star = nominal_theta_dot0(params, phi0)
@@ -224,9 +283,26 @@ class DTTorso(TorsoAnglePolicy):
 
     design: DTDesign
 
-    def at_section(self, x):
+    def at_section(self, x: ReducedState) -> Scalar:
+        """The step's torso angle, set once at the section (eq. 7's u_k = K y_k).
+
+        Arguments:
+            x: the reduced state (θ, θ̇) at the start of the step [rad, rad/s].
+
+        Returns:
+            φ_ref = clip(φ0 + K (θ̇ − θ̇*)) [rad].
+        """
         d = self.design
         return clip_phi(d.phi0 + d.K * (x[1] - d.theta_dot_star), d.params)
 
-    def __call__(self, x, ctx):
+    def __call__(self, x: ReducedState, ctx: Scalar) -> Scalar:
+        """The torso angle during the step: the one set at the section.
+
+        Arguments:
+            x: the reduced state (unused: φ is held for the step).
+            ctx: φ_ref from :meth:`at_section` [rad].
+
+        Returns:
+            ``ctx`` [rad].
+        """
         return ctx

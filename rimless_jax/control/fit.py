@@ -20,12 +20,21 @@ import numpy as np
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import AngleGrid, Scalar, SectionBatch
 from rimless_jax.poincare.exact import exact_poincare_map
 from rimless_jax.status import Status
 
 
 def monomial_exponents(degree: int) -> np.ndarray:
-    """(η1, η2) with η1 + η2 ≤ degree, ordered by total degree then by η2 (Table 2 order)."""
+    """The monomials y^η1 u^η2 of eq. (6), in Table 2's order.
+
+    Arguments:
+        degree: m, the total degree.
+
+    Returns:
+        (n_terms, 2) int numpy array of (η1, η2) with η1 + η2 ≤ m, ordered by total degree then
+        by η2.
+    """
     return np.array([(d - j, j) for d in range(degree + 1) for j in range(d + 1)], dtype=int)
 
 
@@ -55,35 +64,77 @@ class PoincareFit(eqx.Module):
 
     @property
     def degree(self) -> int:
+        """m, the fit's total degree."""
         return int(self.exponents.sum(axis=1).max())
 
     def coefficient(self, i: int, j: int) -> float:
-        """α_{i,j} (0 if the monomial is absent)."""
+        """One coefficient of eq. (6).
+
+        Arguments:
+            i: η1, the power of y = θ̇ − θ̇*.
+            j: η2, the power of u = φ − φ0.
+
+        Returns:
+            α_{i,j} [rad/s per (rad/s)^i rad^j] (0 if the monomial is absent).
+        """
         for k, (a, b) in enumerate(self.exponents):
             if a == i and b == j:
                 return float(self.coefficients[k])
         return 0.0
 
     def table(self) -> dict[str, float]:
-        """{"a_ij": α_ij}: the analogue of the paper's Table 2."""
+        """The coefficients by name, the analogue of the paper's Table 2.
+
+        Returns:
+            {"a_ij": α_ij} in ``exponents`` order.
+        """
         return {f"a_{a}{b}": float(c) for (a, b), c in zip(self.exponents, self.coefficients)}
 
-    def centred(self, y, u):
-        """y_next = P(y, u) in centred coordinates."""
+    def centred(self, y: Scalar, u: Scalar) -> Scalar:
+        """Eq. (6) in centred coordinates.
+
+        Arguments:
+            y: θ̇ − θ̇* at the section [rad/s] (arrays broadcast with ``u``).
+            u: φ − φ0 [rad].
+
+        Returns:
+            y_next = P(y, u) = Σ α_η y^η1 u^η2 [rad/s].
+        """
         # integer_pow per static exponent: y**e with an exponent array has NaN derivatives at 0
         y, u = jnp.asarray(y), jnp.asarray(u)
         terms = jnp.stack([jax.lax.integer_pow(y, i) * jax.lax.integer_pow(u, j) for i, j in self.exponents_], -1)
         return terms @ self.coefficients
 
-    def __call__(self, theta_dot, phi):
-        """θ̇_next predicted by the fit from (θ̇, φ) in absolute coordinates."""
+    def __call__(self, theta_dot: Scalar, phi: Scalar) -> Scalar:
+        """The fitted section map in absolute coordinates.
+
+        Arguments:
+            theta_dot: θ̇ at θ = 0 [rad/s] (arrays broadcast with ``phi``).
+            phi: the torso angle held over the step [rad].
+
+        Returns:
+            θ̇_next predicted by the fit [rad/s].
+        """
         return self.centred(theta_dot - self.theta_dot_star, phi - self.phi0) + self.theta_dot_star
 
 
-def sample_section(params: WheelParams, theta_dot_range, phi_range, n_samples: int, seed: int):
-    """Uniform random (θ̇, φ) in the given ranges and the closed-form next θ̇ (vmapped).
+def sample_section(params: WheelParams, theta_dot_range: tuple[float, float], phi_range: tuple[float, float],
+                   n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Samples of the reduced section map for the fit of eq. (6).
 
-    Returns numpy arrays (theta_dot, phi, theta_dot_next, status).
+    Uniform random (θ̇, φ) in the given ranges and the closed-form next θ̇
+    (``poincare.exact_poincare_map``, vmapped; exact at constant φ).
+
+    Arguments:
+        params: the wheel.
+        theta_dot_range: (low, high) of θ̇ at θ = 0 [rad/s].
+        phi_range: (low, high) of φ [rad].
+        n_samples: number of samples.
+        seed: PRNG seed.
+
+    Returns:
+        numpy arrays (theta_dot [rad/s], phi [rad], theta_dot_next [rad/s], status
+        (:class:`~rimless_jax.status.Status` codes)), each of length ``n_samples``.
     """
     k1, k2 = jax.random.split(jax.random.PRNGKey(seed))
     thd = jax.random.uniform(k1, (n_samples,), minval=theta_dot_range[0], maxval=theta_dot_range[1])
@@ -97,8 +148,25 @@ def _exact_batch(thd, phi, params):
     return jax.vmap(exact_poincare_map, in_axes=(0, 0, None))(thd, phi, params)
 
 
-def fit_poincare_map(theta_dot, phi, theta_dot_next, status, degree: int, theta_dot_star, phi0) -> PoincareFit:
-    """Least squares for eq. (6) on the samples whose status is WALKING (stalls dropped)."""
+def fit_poincare_map(theta_dot: SectionBatch, phi: AngleGrid, theta_dot_next: SectionBatch, status,
+                     degree: int, theta_dot_star: Scalar, phi0: Scalar) -> PoincareFit:
+    """Least squares for eq. (6) on the samples whose status is WALKING (stalls dropped).
+
+    Arguments:
+        theta_dot: sampled θ̇ at θ = 0 [rad/s].
+        phi: sampled torso angles φ [rad].
+        theta_dot_next: θ̇ at the next section [rad/s].
+        status: :class:`~rimless_jax.status.Status` code of each sample's step.
+        degree: m, the fit's total degree.
+        theta_dot_star: the centre θ̇* of y [rad/s].
+        phi0: the centre φ0 of u [rad].
+
+    Returns:
+        The :class:`PoincareFit` with its residuals (rms, max) over the samples used.
+
+    Raises:
+        RimlessError: fewer than twice as many walking samples as monomials.
+    """
     ok = (np.asarray(status) == Status.WALKING) & np.isfinite(theta_dot_next)
     e = monomial_exponents(degree)
     if ok.sum() < 2 * len(e):

@@ -13,13 +13,14 @@ import jax.numpy as jnp
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle
+from rimless_jax.model.types import Scalar
 from rimless_jax.poincare.exact import exact_limit_cycle
 
 __all__ = ["nominal_theta_dot0", "resolve_phi0"]
 
 
-def resolve_phi0(params: WheelParams, phi0) -> float:
-    """The design's torso angle φ0.
+def resolve_phi0(params: WheelParams, phi0: Scalar | None) -> float:
+    """The design's torso angle φ0 (Algorithm 1, line 1).
 
     Arguments:
         params: the wheel.
@@ -39,8 +40,11 @@ def resolve_phi0(params: WheelParams, phi0) -> float:
     return float(phi0)
 
 
-def nominal_theta_dot0(params: WheelParams, phi0: float) -> float:
+def nominal_theta_dot0(params: WheelParams, phi0: Scalar) -> float:
     """θ̇* at θ = 0 of the constant-φ0 reduced gait (closed form, ``poincare.exact_limit_cycle``).
+
+    The fixed point of the reduced section map: the first integral of eq. (2) over a stance and
+    the reduced impact θ̇⁺ = ξ_r(φ0) θ̇⁻ of eq. (4).
 
     Arguments:
         params: the wheel.

@@ -22,11 +22,21 @@ import numpy as np
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.dynamics import coriolis_matrix, gravity_vector, mass_matrix
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import FullState, Scalar
 from rimless_jax.simulate.policies import TorquePolicy, TorsoAnglePolicy
 
 
-def pfl_terms(x: jax.Array, p: WheelParams):
-    """(Δ22, h, b) of §3.3 at the full state x = (θ, φ, θ̇, φ̇)."""
+def pfl_terms(x: FullState, p: WheelParams) -> tuple[Scalar, Scalar, Scalar]:
+    """(Δ22, h, b) of §3.3: eq. (1) with θ̈ eliminated reads Δ22 φ̈ + h = b u.
+
+    Arguments:
+        x: the full state (θ, φ, θ̇, φ̇) [rad, rad/s].
+        p: the plant's parameters.
+
+    Returns:
+        (Δ22, h, b): Δ22 = m22 − m12²/m11 [kg m²], h = (C q̇)₂ + g₂ − (m12/m11)((C q̇)₁ + g₁)
+        [N m], b = 1 + m12/m11 (dimensionless), with M, C, G of eq. (1).
+    """
     q, qd = x[:2], x[2:]
     M = mass_matrix(q, p)
     n = coriolis_matrix(q, qd, p) @ qd + gravity_vector(q, p)
@@ -35,7 +45,16 @@ def pfl_terms(x: jax.Array, p: WheelParams):
 
 
 def check_pfl(p: WheelParams) -> None:
-    """Raise RimlessError unless b(q) = 1 + m12/m11 is bounded away from 0 for every q."""
+    """Check that eq. (11) is defined everywhere: b(q) = 1 + m12/m11 bounded away from 0.
+
+    b > 0 for every q iff m11 + m12 ≥ I1 + m_t l1² − m2 l1 l2 > 0.
+
+    Arguments:
+        p: the plant's parameters (concrete, or batched: every member is checked).
+
+    Raises:
+        RimlessError: I1 + m_t l1² ≤ m2 l1 l2 for some member.
+    """
     lo = np.asarray(p.I1 + p.m_total * p.l1**2 - p.m2 * p.l1 * p.l2)
     if not np.all(lo > 0):
         raise RimlessError(
@@ -62,11 +81,30 @@ class PFLTorque(TorquePolicy):
         if not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(self.params)):
             check_pfl(self.params)
 
-    def at_section(self, x):
+    def at_section(self, x: FullState):
+        """The reference's per-step context at the reduced state (θ, θ̇) of ``x`` (eq. 5: once per step).
+
+        Arguments:
+            x: the full state (θ, φ, θ̇, φ̇) at the start of the step.
+
+        Returns:
+            ``reference.at_section((θ, θ̇))`` (e.g. the DT controller's φ_ref for the step).
+        """
         return self.reference.at_section(_reduced(x))
 
-    def reference_and_rate(self, x, ctx):
-        """(φ_ref, φ̇_ref) at the full state x."""
+    def reference_and_rate(self, x: FullState, ctx) -> tuple[Scalar, Scalar]:
+        """(φ_ref, φ̇_ref) at the full state x.
+
+        φ̇_ref = ∂φ_ref/∂θ θ̇ + ∂φ_ref/∂θ̇ θ̈ (one JVP), with θ̈ from the first row of eq. (1) at
+        φ̈ = 0; 0 when ``rate_feedforward`` is False.
+
+        Arguments:
+            x: the full state (θ, φ, θ̇, φ̇) [rad, rad/s].
+            ctx: the step's context (from :meth:`at_section`).
+
+        Returns:
+            (φ_ref [rad], φ̇_ref [rad/s]).
+        """
         d22, h, b = pfl_terms(x, self.params)
         M = mass_matrix(x[:2], self.params)
         n = coriolis_matrix(x[:2], x[2:], self.params) @ x[2:] + gravity_vector(x[:2], self.params)
@@ -76,12 +114,29 @@ class PFLTorque(TorquePolicy):
         # forward mode inside: φ̇_ref = Dφ_ref(x_r)·(θ̇, θ̈)
         return jax.jvp(lambda xr: self.reference(xr, ctx), (_reduced(x),), (jnp.stack([x[2], thdd0]),))
 
-    def command(self, x, ctx):
-        """v, the commanded φ̈."""
+    def command(self, x: FullState, ctx) -> Scalar:
+        """v = −k_p (φ − φ_ref) − k_d (φ̇ − φ̇_ref), the commanded φ̈ of eq. (11).
+
+        Arguments:
+            x: the full state (θ, φ, θ̇, φ̇) [rad, rad/s].
+            ctx: the step's context (from :meth:`at_section`).
+
+        Returns:
+            v [rad/s²].
+        """
         phi_r, dphi_r = self.reference_and_rate(x, ctx)
         return -self.kp * (x[1] - phi_r) - self.kd * (x[3] - dphi_r)
 
-    def __call__(self, x, ctx):
+    def __call__(self, x: FullState, ctx) -> Scalar:
+        """The motor torque u = clip((h + Δ22 v) / b, ±u_max) of eq. (11).
+
+        Arguments:
+            x: the full state (θ, φ, θ̇, φ̇) [rad, rad/s].
+            ctx: the step's context (from :meth:`at_section`).
+
+        Returns:
+            u [N m].
+        """
         d22, h, b = pfl_terms(x, self.params)
         u = (h + d22 * self.command(x, ctx)) / b
         return jnp.clip(u, -self.u_max, self.u_max)

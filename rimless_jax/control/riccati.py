@@ -23,26 +23,50 @@ import numpy as np
 from rimless_jax.control.transverse import nominal_theta_dot, transverse_ab
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import AngleGrid, Flag, Scalar
 
 
 class RiccatiField(eqx.Module):
     """ds/dθ of the transverse Riccati equation (θ as the independent variable)."""
 
     phi0: jax.Array
+    """φ0 [rad] of the nominal cycle."""
     theta_dot0: jax.Array
+    """θ̇*(0) [rad/s]."""
     params: WheelParams
     Q: jax.Array
+    """State weight of the cost ∫ (Q x⊥² + R δu²) dt."""
     R: jax.Array
+    """Input weight of the cost."""
 
-    def __call__(self, theta, s, args=None):
+    def __call__(self, theta: Scalar, s: Scalar, args=None) -> Scalar:
+        """ds/dθ = −(2 a s + Q − b² s²/R) / θ̇*(θ), with a, b of eq. (10).
+
+        Arguments:
+            theta: the wheel angle θ [rad].
+            s: the cost-to-go weight s(θ) of s x⊥².
+            args: unused (the diffrax signature).
+
+        Returns:
+            ds/dθ [per rad].
+        """
         a, b = transverse_ab(theta, self.phi0, self.theta_dot0, self.params)
         speed = nominal_theta_dot(theta, self.phi0, self.theta_dot0, self.params)
         return -(2 * a * s + self.Q - b * b * s * s / self.R) / speed
 
 
 @eqx.filter_jit
-def riccati_period(field: RiccatiField, s_minus, grid):
-    """Integrate one stance backward in time: s(−α⁻) ↦ s on ``grid`` (ascending, ends ±α)."""
+def riccati_period(field: RiccatiField, s_minus: Scalar, grid: AngleGrid) -> tuple[AngleGrid, Flag]:
+    """Integrate one stance backward in time: s(−α⁻) ↦ s on ``grid`` (ascending, ends ±α).
+
+    Arguments:
+        field: the Riccati right-hand side.
+        s_minus: s(−α⁻), just before an impact.
+        grid: ascending θ nodes [rad] from −α to +α.
+
+    Returns:
+        (s on ``grid``, whether the ODE solve succeeded) (Dopri8, rtol = atol = 1e-12).
+    """
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(lambda t, y, args: field(t, y)),
         diffrax.Dopri8(),
@@ -54,11 +78,26 @@ def riccati_period(field: RiccatiField, s_minus, grid):
     return sol.ys, sol.result == diffrax.RESULTS.successful
 
 
-def periodic_riccati(field: RiccatiField, F, grid, *, tol: float = 1e-12, max_periods: int = 200):
-    """Periodic solution on ``grid``: returns (s on grid, periods used).
+def periodic_riccati(field: RiccatiField, F: Scalar, grid: AngleGrid, *, tol: float = 1e-12,
+                     max_periods: int = 200) -> tuple[AngleGrid, int]:
+    """Periodic solution of the hybrid Riccati equation on ``grid`` (paper §3.2).
 
-    Iterates s⁻ ← F² s(+α) until |Δs⁻| ≤ tol (1 + s⁻). RimlessError if the solve fails,
-    s is not finite/positive, or it does not converge within ``max_periods``.
+    Iterates s⁻ ← F² s(+α) (the jump condition s(−α⁻) = F² s(+α⁺)) from s = 0 until
+    |Δs⁻| ≤ tol (1 + s⁻).
+
+    Arguments:
+        field: the Riccati right-hand side ds/dθ.
+        F: the impact jump x⊥⁺ = F x⊥⁻ (ξ_r(φ0) of eq. 4).
+        grid: ascending θ nodes [rad] from −α to +α.
+        tol: relative tolerance on s(−α⁻).
+        max_periods: most periods iterated.
+
+    Returns:
+        (s on ``grid`` with s(−α⁻) at its first node, periods used).
+
+    Raises:
+        RimlessError: the ODE solve fails, s is not finite or not positive, or the iteration does
+            not converge within ``max_periods``.
     """
     s_minus = jnp.zeros((), jnp.float64)
     F2 = float(F) ** 2

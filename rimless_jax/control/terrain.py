@@ -25,31 +25,50 @@ controller's design (DT/CT gains, nominal cycle, φ_ref range), which is for lev
 from __future__ import annotations
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import AngleGrid, Scalar, State
 from rimless_jax.simulate.rollout import Rollout, segment_rollout
 from rimless_jax.simulate.swing import SolverConfig
 
 
 def slope_sequence(n_steps: int, *, amplitude_deg: float = 3.0, period_steps: float = 12.0, seed: int = 0,
                    noise_deg: float = 0.5) -> np.ndarray:
-    """A smooth rolling terrain: γ_k = A sin(2π k / period) + small noise [rad] (n_steps + 1 values)."""
+    """A smooth rolling terrain: γ_k = A sin(2π k / period) + noise.
+
+    Arguments:
+        n_steps: steps to walk (the sequence has n_steps + 1 slopes).
+        amplitude_deg: A [deg].
+        period_steps: period of the sine in steps.
+        seed: seed of the noise (numpy ``default_rng``).
+        noise_deg: standard deviation of the Gaussian noise [deg].
+
+    Returns:
+        γ_0, …, γ_{n_steps} [rad], a numpy array.
+    """
     rng = np.random.default_rng(seed)
     k = np.arange(n_steps + 1)
     deg = amplitude_deg * np.sin(2 * np.pi * k / period_steps) + noise_deg * rng.standard_normal(k.size)
     return np.radians(deg)
 
 
-def with_slope(system, slope):
+def with_slope(system, slope: Scalar):
     """The system with its plant's slope replaced (an array leaf: no recompile).
 
     Replaces ``system.params.slope`` and, when the policy carries a plant model
-    (``policy.params``, e.g. ``PFLTorque``), that model's slope too; the reference's
-    design parameters are left alone (the controller is designed for level ground).
+    (``policy.params``, e.g. ``PFLTorque``: eq. 11 cancels the true plant's gravity), that
+    model's slope too; the reference's design parameters are left alone (the controller is
+    designed for level ground).
+
+    Arguments:
+        system: a ``ReducedSystem`` or ``FullSystem``.
+        slope: the new slope γ [rad].
+
+    Returns:
+        The same kind of system on slope γ.
     """
     system = eqx.tree_at(lambda s: s.params.slope, system, slope)
     if isinstance(getattr(system.policy, "params", None), WheelParams):
@@ -58,16 +77,35 @@ def with_slope(system, slope):
 
 
 @eqx.filter_jit
-def terrain_rollout(system, x0, slopes: jax.Array, config: SolverConfig = SolverConfig()) -> Rollout:
+def terrain_rollout(system, x0: State, slopes: AngleGrid, config: SolverConfig = SolverConfig()) -> Rollout:
     """Walk len(slopes) − 1 steps over the slope sequence (``simulate.segment_rollout``; failures freeze).
 
-    Step k runs on slope γ_k until heel-strike and on γ_{k+1} after it (module docstring).
+    Step k runs on slope γ_k until heel-strike and on γ_{k+1} after it, the post-impact state
+    rotated into the new frame (impact map eq. 3/4 of the old segment; module docstring).
+
+    Arguments:
+        system: a ``ReducedSystem`` or ``FullSystem`` (its slope is replaced per step).
+        x0: the start state (reduced or full).
+        slopes: γ_0, …, γ_n [rad] (n + 1 values for n steps).
+        config: solver settings.
+
+    Returns:
+        The :class:`~rimless_jax.simulate.rollout.Rollout` of the n steps.
     """
     slopes = jnp.asarray(slopes, jnp.float64)
     return segment_rollout(eqx.filter_vmap(lambda g: with_slope(system, g))(slopes), x0, config)
 
 
-def check_slopes(slopes, alpha: float) -> None:
+def check_slopes(slopes: AngleGrid, alpha: float) -> None:
+    """Check a slope sequence for :func:`terrain_rollout`.
+
+    Arguments:
+        slopes: γ_0, …, γ_n [rad].
+        alpha: half the inter-spoke angle α [rad].
+
+    Raises:
+        RimlessError: not a finite 1-D sequence of at least 2 values with every |γ_k| < α.
+    """
     s = np.asarray(slopes, dtype=float)
     if s.ndim != 1 or s.size < 2 or not np.all(np.isfinite(s)) or not np.all(np.abs(s) < alpha):
         raise RimlessError(f"slopes must be a 1-D sequence (>= 2 values) with |slope| < alpha = {alpha:.4f} rad")

@@ -13,6 +13,7 @@ import math
 import jax.numpy as jnp
 
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import Scalar
 
 __all__ = ["PHI_EPS", "clip_distance", "clip_phi"]
 
@@ -20,15 +21,15 @@ PHI_EPS = 1e-6
 """Clip margin ε [rad] keeping φ_ref strictly inside the papers' range (γ, π/2 + γ)."""
 
 
-def clip_phi(phi, params: WheelParams):
+def clip_phi(phi: Scalar, params: WheelParams) -> Scalar:
     """Clip a torso reference into the range.
 
     Arguments:
-        phi: torso angle(s) φ [rad] (traceable).
-        params: the wheel; ``params.slope`` is γ.
+        phi: torso angle(s) φ [rad] (traceable; an array is clipped elementwise).
+        params: the wheel; ``params.slope`` is γ [rad].
 
     Returns:
-        clip(φ, γ + ε, π/2 + γ − ε).
+        clip(φ, γ + ε, π/2 + γ − ε) [rad], the range of eq. (13) kept strictly inside.
     """
     return jnp.clip(phi, params.slope + PHI_EPS, params.slope + jnp.pi / 2 - PHI_EPS)
 

@@ -26,13 +26,25 @@ import jax.numpy as jnp
 
 from rimless_jax.model.dynamics import reduced_dynamics, reduced_first_integral_potential, reduced_mass
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import Gain, ReducedState, Scalar
 from rimless_jax.numerics import safe_sqrt
 
 
-def nominal_theta_dot(theta, phi0, theta_dot0, p: WheelParams):
+def nominal_theta_dot(theta: Scalar, phi0: Scalar, theta_dot0: Scalar, p: WheelParams) -> Scalar:
     """θ̇*(θ) on the constant-φ0 nominal cycle through θ̇*(0) = ``theta_dot0`` (closed form).
 
-    Where the orbit cannot reach θ (π0² − 2ΔW ≤ 0) it returns 0 with a zero (not NaN) gradient.
+    θ̇*(θ) = −√(π0² − 2 (W(θ) − W(0))) / m̃(θ), π0 = m̃(0) θ̇*(0): the first integral of eq. (2)
+    at constant φ0 (``model.reduced_first_integral_potential``). Also valid a little beyond ±α.
+
+    Arguments:
+        theta: the wheel angle θ [rad].
+        phi0: the constant torso angle φ0 [rad].
+        theta_dot0: θ̇*(0) [rad/s] (negative: walking).
+        p: the wheel.
+
+    Returns:
+        θ̇*(θ) [rad/s]; 0, with a zero (not NaN) gradient, where the orbit cannot reach θ
+        (π0² − 2ΔW ≤ 0).
     """
     pi0_2 = (reduced_mass(0.0, phi0, p) * theta_dot0) ** 2
     dW = reduced_first_integral_potential(theta, phi0, p) - reduced_first_integral_potential(0.0, phi0, p)
@@ -44,8 +56,21 @@ def _f2(theta, theta_dot, phi, p):
     return reduced_dynamics(jnp.stack([theta, theta_dot]), phi, p)[1]
 
 
-def transverse_ab(theta, phi0, theta_dot0, p: WheelParams):
-    """(a(θ), b(θ)) of eq. (10) for the transverse coordinate x⊥ = θ̇ − θ̇*(θ) (scalar θ)."""
+def transverse_ab(theta: Scalar, phi0: Scalar, theta_dot0: Scalar, p: WheelParams) -> tuple[Scalar, Scalar]:
+    """(a(θ), b(θ)) of eq. (10) for the transverse coordinate x⊥ = θ̇ − θ̇*(θ).
+
+    a = ∂f₂/∂θ̇ (θ, θ̇*(θ), φ0) − dθ̇*/dθ and b = ∂f₂/∂φ (θ, θ̇*(θ), φ0), f₂ = θ̈ of eq. (2), by
+    ``jax.grad``.
+
+    Arguments:
+        theta: the section θ [rad] (a scalar).
+        phi0: the nominal torso angle φ0 [rad].
+        theta_dot0: θ̇*(0) [rad/s].
+        p: the wheel.
+
+    Returns:
+        (a [1/s], b [rad/s² per rad]).
+    """
     theta = jnp.asarray(theta, jnp.float64)
     phi0 = jnp.asarray(phi0, jnp.float64)
     thd_star, dthd = jax.value_and_grad(nominal_theta_dot)(theta, phi0, theta_dot0, p)
@@ -53,8 +78,21 @@ def transverse_ab(theta, phi0, theta_dot0, p: WheelParams):
     return df_dthd - dthd, df_dphi
 
 
-def transverse_field(theta, x_perp, phi, phi0, theta_dot0, p: WheelParams):
-    """The nonlinear transverse dynamics d x⊥/dt = f₂(θ, θ̇*+x⊥, φ) − θ̇*'(θ)(θ̇*+x⊥), eq. (8)."""
+def transverse_field(theta: Scalar, x_perp: Scalar, phi: Scalar, phi0: Scalar, theta_dot0: Scalar,
+                     p: WheelParams) -> Scalar:
+    """The nonlinear transverse dynamics d x⊥/dt = f₂(θ, θ̇*+x⊥, φ) − θ̇*'(θ)(θ̇*+x⊥), eq. (8).
+
+    Arguments:
+        theta: the wheel angle θ [rad].
+        x_perp: x⊥ = θ̇ − θ̇*(θ) [rad/s].
+        phi: the torso angle φ applied [rad].
+        phi0: the nominal cycle's torso angle φ0 [rad].
+        theta_dot0: θ̇*(0) [rad/s].
+        p: the wheel.
+
+    Returns:
+        d x⊥/dt [rad/s²].
+    """
     thd_star, dthd = jax.value_and_grad(nominal_theta_dot)(theta, phi0, theta_dot0, p)
     thd = thd_star + x_perp
     return _f2(theta, thd, phi, p) - dthd * thd
@@ -77,21 +115,57 @@ class AbstractTransverseLaw(eqx.Module):
     """θ̇*(0) [rad/s]."""
 
     @abc.abstractmethod
-    def k_at(self, theta):
-        """The feedback gain k(θ) [s] (traceable, differentiable in θ)."""
+    def k_at(self, theta: Scalar) -> Gain:
+        """The feedback gain k(θ) [s] (traceable, differentiable in θ).
+
+        Arguments:
+            theta: the wheel angle θ [rad].
+
+        Returns:
+            k(θ) [s] of φ_ref = φ0 + k(θ) x⊥.
+        """
 
     @abc.abstractmethod
-    def p_at(self, theta):
-        """The Lyapunov weight p(θ) > 0 of V = p(θ) x⊥² (traceable, differentiable in θ)."""
+    def p_at(self, theta: Scalar) -> Scalar:
+        """The Lyapunov weight p(θ) > 0 of V = p(θ) x⊥² (traceable, differentiable in θ).
 
-    def nominal_theta_dot(self, theta):
-        """θ̇*(θ) on the nominal cycle (closed form; also valid a little beyond ±α)."""
+        Arguments:
+            theta: the wheel angle θ [rad].
+
+        Returns:
+            p(θ) (the Riccati solution of eq. 9's cost for the CT design).
+        """
+
+    def nominal_theta_dot(self, theta: Scalar) -> Scalar:
+        """θ̇*(θ) on the nominal cycle (closed form, :func:`nominal_theta_dot`; also valid a little
+        beyond ±α).
+
+        Arguments:
+            theta: the wheel angle θ [rad].
+
+        Returns:
+            θ̇*(θ) [rad/s].
+        """
         return nominal_theta_dot(theta, self.phi0, self.theta_dot0, self.params)
 
-    def transverse(self, x):
-        """x⊥ = θ̇ − θ̇*(θ) of the reduced state x = (θ, θ̇)."""
+    def transverse(self, x: ReducedState) -> Scalar:
+        """The transverse coordinate of eq. (8) at the reduced state.
+
+        Arguments:
+            x: the reduced state (θ, θ̇) [rad, rad/s].
+
+        Returns:
+            x⊥ = θ̇ − θ̇*(θ) [rad/s].
+        """
         return x[1] - self.nominal_theta_dot(x[0])
 
-    def phi_ref(self, x):
-        """φ_ref = φ0 + k(θ)(θ̇ − θ̇*(θ)) of the reduced state x = (θ, θ̇) (unclipped; the policies clip)."""
+    def phi_ref(self, x: ReducedState) -> Scalar:
+        """The torso reference of the law at the reduced state (unclipped; the policies clip).
+
+        Arguments:
+            x: the reduced state (θ, θ̇) [rad, rad/s].
+
+        Returns:
+            φ_ref = φ0 + k(θ)(θ̇ − θ̇*(θ)) [rad].
+        """
         return self.phi0 + self.k_at(x[0]) * self.transverse(x)
