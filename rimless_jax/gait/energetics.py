@@ -16,10 +16,12 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+from jaxtyping import Array, Float
 
 from rimless_jax.model.dynamics import holding_torque, reduced_mass
 from rimless_jax.model.dynamics import reduced_first_integral_potential as W
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import Scalar
 from rimless_jax.numerics import FixedPoint, bisect, fixed_point, gauss_legendre, safe_sqrt
 from rimless_jax.poincare.exact import HALF_STEP_NODES, exact_limit_cycle, exact_poincare_map
 
@@ -102,12 +104,23 @@ def _positive_part_integral(f, f_nograd, lo, hi):
 
 
 @jax.jit
-def step_energetics(theta_dot, phi, params: WheelParams) -> StepEnergetics:
+def step_energetics(theta_dot: Scalar, phi: Scalar, params: WheelParams) -> StepEnergetics:
     """Energetics of one constant-φ step from θ̇ = ``theta_dot`` < 0 at θ = 0 (closed form + GL).
 
-    Differentiable in ``theta_dot``, ``phi`` and every parameter; pass θ̇* of a limit
-    cycle (``exact_limit_cycle`` or ``solve_limit_cycle``, whose IFT gradients then flow
-    through) for per-step-of-the-gait numbers.
+    The reduced model (eq. 2) with the holding torque of eq. (1)'s second row, and the reduced
+    impact (eq. 4) with its impulsive torque (docs/derivations.md#energetics). Differentiable
+    in ``theta_dot``, ``phi`` and every parameter; pass θ̇* of a limit cycle
+    (``exact_limit_cycle`` or ``solve_limit_cycle``, whose IFT gradients then flow through)
+    for per-step-of-the-gait numbers.
+
+    Arguments:
+        theta_dot: θ̇ at the section θ = 0 [rad/s] (negative: walking).
+        phi: the torso angle held over the step [rad].
+        params: the wheel.
+
+    Returns:
+        The :class:`StepEnergetics` of the step (works [J], period [s], speed [m/s], cost of
+        transport); a step that stalls has ``status`` STALL.
     """
     p = params
     a = p.alpha
@@ -154,30 +167,49 @@ def step_energetics(theta_dot, phi, params: WheelParams) -> StepEnergetics:
 
 
 @jax.jit
-def cycle_energetics(phi, params: WheelParams) -> StepEnergetics:
+def cycle_energetics(phi: Scalar, params: WheelParams) -> StepEnergetics:
     """Per-step energetics on the constant-φ limit cycle, all in closed form.
 
     θ̇* comes from ``exact_limit_cycle`` (the fixed point solved analytically), so
     ``jax.grad`` of any field is the exact derivative of the limit-cycle quantity — an
-    independent path to the IFT gradient of ``solve_limit_cycle``. Where no gait exists θ̇*
-    is 0 and ``status`` is STALL.
+    independent path to the IFT gradient of ``solve_limit_cycle``.
+
+    Arguments:
+        phi: the constant torso angle φ [rad].
+        params: the wheel.
+
+    Returns:
+        :func:`step_energetics` at θ̇*(φ); where no gait exists θ̇* is 0 and ``status`` is STALL.
     """
     return step_energetics(exact_limit_cycle(phi, params).theta_dot, phi, params)
 
 
-def cycle_speed(phi, params: WheelParams):
-    """Average hip speed d/T of the constant-φ cycle (closed form; lean: no energetics)."""
+def cycle_speed(phi: Scalar, params: WheelParams) -> Scalar:
+    """Average hip speed of the constant-φ cycle (closed form; lean: no energetics).
+
+    Arguments:
+        phi: the constant torso angle φ [rad].
+        params: the wheel.
+
+    Returns:
+        d/T [m/s], d = 2 l1 sin α the step length and T the cycle's period.
+    """
     p = params
     T = exact_poincare_map(exact_limit_cycle(phi, p).theta_dot, phi, p).period
     return 2 * p.l1 * jnp.sin(p.alpha) / T
 
 
-def exact_cycle_ift(phi, params: WheelParams):
+def exact_cycle_ift(phi: Scalar, params: WheelParams) -> Scalar:
     """θ̇* by the implicit function theorem on the closed-form map (for cross-checks).
 
-    Returns θ̇* with the derivative dθ̇*/dz = ∂P/∂z / (1 − ∂P/∂θ̇) at the fixed point,
-    z = (φ, params) (``numerics.fixed_point``): the IFT applied to the exact Poincaré map
-    instead of the integrated one.
+    Arguments:
+        phi: the constant torso angle φ [rad].
+        params: the wheel.
+
+    Returns:
+        θ̇* at θ = 0 [rad/s] with the derivative dθ̇*/dz = ∂P/∂z / (1 − ∂P/∂θ̇) at the fixed
+        point, z = (φ, params) (``numerics.fixed_point``): the IFT applied to the exact
+        Poincaré map instead of the integrated one.
     """
     return fixed_point(_exact_map, _exact_fixed_point, (phi, params), None).value
 
@@ -195,20 +227,34 @@ QUANTITIES = ("theta_dot", "period", "speed", "cost_of_transport")
 """Limit-cycle quantities that ``cycle_quantities`` returns, in order."""
 
 
-def cycle_quantities(phi, params: WheelParams) -> jax.Array:
-    """[θ̇*, period, speed, cost of transport] of the constant-φ cycle, in closed form.
+def cycle_quantities(phi: Scalar, params: WheelParams) -> Float[Array, "4"]:
+    """The ``QUANTITIES`` of the constant-φ cycle, in closed form.
 
     The exact fixed point (``exact_limit_cycle``), so gradients are exact; see
     :func:`integrated_cycle_quantities` for the same numbers on the integrated map.
+
+    Arguments:
+        phi: the constant torso angle φ [rad].
+        params: the wheel.
+
+    Returns:
+        [θ̇* [rad/s], period [s], speed [m/s], cost of transport].
     """
     e = cycle_energetics(phi, params)
     return jnp.stack([e.theta_dot, e.period, e.speed, e.cost_of_transport])
 
 
-def integrated_cycle_quantities(phi, params: WheelParams) -> jax.Array:
+def integrated_cycle_quantities(phi: Scalar, params: WheelParams) -> Float[Array, "4"]:
     """:func:`cycle_quantities` from Newton on the integrated Poincaré map (``solve_limit_cycle``,
     guess from the closed form): reverse-mode gradients by its implicit-function-theorem VJP at
     the fixed point, never through the Newton iterations. Agrees with the closed form to ~1e-8.
+
+    Arguments:
+        phi: the constant torso angle φ [rad].
+        params: the wheel.
+
+    Returns:
+        [θ̇* [rad/s], period [s], speed [m/s], cost of transport].
     """
     from rimless_jax.poincare.cycles import solve_limit_cycle
     from rimless_jax.simulate.systems import reduced_system
@@ -224,8 +270,12 @@ def _grad_weighted(phi, params, w, quantities):
     return jax.grad(lambda ph, pa: w @ quantities(ph, pa), argnums=(0, 1))(phi, params)
 
 
-def cycle_gradient(phi, params: WheelParams, quantity: str, quantities=cycle_quantities):
-    """d(quantity)/dφ and d(quantity)/d(params) (a WheelParams of partials) on the cycle.
+def cycle_gradient(phi: Scalar, params: WheelParams, quantity: str,
+                   quantities=cycle_quantities) -> tuple[Scalar, WheelParams]:
+    """d(quantity)/dφ and d(quantity)/d(params) on the constant-φ cycle.
+
+    One jit per ``quantities`` serves every quantity and parameter value (the quantity is
+    picked by a weight vector).
 
     Arguments:
         phi: torso angle [rad].
@@ -234,8 +284,12 @@ def cycle_gradient(phi, params: WheelParams, quantity: str, quantities=cycle_qua
         quantities: the function giving them, :func:`cycle_quantities` (closed form, default) or
             :func:`integrated_cycle_quantities`.
 
-    One jit per ``quantities`` serves every quantity and parameter value (the quantity is
-    picked by a weight vector).
+    Returns:
+        (d/dφ [unit of the quantity per rad], a ``WheelParams`` of the partials with respect to
+        each parameter).
+
+    Raises:
+        RimlessError: ``quantity`` is not one of ``QUANTITIES``.
     """
     if quantity not in QUANTITIES:
         from rimless_jax.errors import RimlessError

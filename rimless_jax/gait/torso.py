@@ -26,6 +26,7 @@ import optax
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import impact_objective
 from rimless_jax.model.params import WheelParams, check_torso_angle
+from rimless_jax.model.types import Scalar
 from rimless_jax.numerics import projected_gradient_box
 from rimless_jax.poincare.cycles import LimitCycle, find_gait, find_walking_boundary
 
@@ -65,7 +66,17 @@ def _objective_grid(lo, hi, p):
 
 
 def count_local_minima(params: WheelParams, lo: float | None = None, hi: float | None = None) -> int:
-    """Number of strict local minima of eq. (13) on a 2·10⁵-point grid of [lo, hi]."""
+    """Number of strict local minima of eq. (13) on a 2·10⁵-point grid of [lo, hi].
+
+    Arguments:
+        params: the wheel.
+        lo: lower end [rad] (None: γ).
+        hi: upper end [rad] (None: π/2 + γ).
+
+    Returns:
+        Strict interior grid minima plus the ends that are lower than their neighbour (1 for a
+        unimodal f).
+    """
     gam = float(params.slope)
     lo = gam if lo is None else lo
     hi = gam + math.pi / 2 if hi is None else hi
@@ -106,33 +117,57 @@ OPEN_EDGE_RAD = 1e-9
 """Distance kept from the ends of the open interval (γ, π/2 + γ) [rad]."""
 
 
-def walking_lower_bound(phi_min, slope):
+def walking_lower_bound(phi_min: Scalar, slope: Scalar) -> Scalar:
     """Lowest admissible nominal torso angle: φ_min + δ if the boundary is active, else γ + 1e-9.
 
     δ = ``STALL_MARGIN_RAD`` (at φ_min itself no cycle exists); where the wheel walks at
     every φ (φ_min = γ) the bound is the open interval's lower edge γ + ``OPEN_EDGE_RAD``.
-    Traced-safe (``jnp.where``); floats in, a 0-d array out.
+    Traced-safe (``jnp.where``).
+
+    Arguments:
+        phi_min: the walking boundary φ_min(γ) [rad].
+        slope: γ [rad].
+
+    Returns:
+        φ_lb [rad], a 0-d array.
     """
     return jnp.where(phi_min > slope, phi_min + STALL_MARGIN_RAD, slope + OPEN_EDGE_RAD)
 
 
-def nominal_torso_angle(phi_star, phi_min, slope):
+def nominal_torso_angle(phi_star: Scalar, phi_min: Scalar, slope: Scalar) -> Scalar:
     """φ0 = max(φ*, ``walking_lower_bound``): the §3.5 constrained optimum when eq. (13) is unimodal.
 
     Traced-safe. (``nominal_gait`` runs the general constrained optimiser instead, which gives
     the same value on unimodal designs and guards the others.)
+
+    Arguments:
+        phi_star: the eq. (13) minimiser φ* [rad].
+        phi_min: the walking boundary φ_min(γ) [rad].
+        slope: γ [rad].
+
+    Returns:
+        φ0 [rad], a 0-d array.
     """
     return jnp.maximum(phi_star, walking_lower_bound(phi_min, slope))
 
 
 def impact_optimal_torso_angle(params: WheelParams = WheelParams()) -> float:
-    """φ* = argmin of eq. (13) over γ < φ < π/2 + γ [rad] (optax L-BFGS, sigmoid-reparameterised).
+    """φ* = argmin of eq. (13) over γ < φ < π/2 + γ (optax L-BFGS, sigmoid-reparameterised).
 
     On steep downhill slopes γ above the unconstrained minimiser (≈ 16.476° < γ < α = 18° for
     Table 1) f is increasing on the whole open interval and has no minimiser in it: the
     infimum is approached as φ → γ⁺. We then return the open interval's lower edge
     γ + ``OPEN_EDGE_RAD`` — the constrained optimum at the boundary, which is also where the
     wheel walks (it walks at every φ there), so ``nominal_gait`` stays defined.
+
+    Arguments:
+        params: the wheel (``slope`` is γ).
+
+    Returns:
+        φ* [rad] as a Python float.
+
+    Raises:
+        RimlessError: L-BFGS leaves the interval or returns a non-finite angle.
     """
     p = params
     gam = float(params.slope)
@@ -154,6 +189,17 @@ def constrained_impact_optimum(params: WheelParams, lo: float, hi: float) -> flo
     From the best point of a dense grid, ``_PG_STEPS`` fixed steps 1/L, L a bound on |f''| from
     the grid's second differences: with no line search the iterate converges to round-off in
     f', also at an interior optimum.
+
+    Arguments:
+        params: the wheel.
+        lo: lower end of the torso-angle interval [rad].
+        hi: upper end [rad].
+
+    Returns:
+        The constrained minimiser [rad] as a Python float (``lo`` when the bound is active).
+
+    Raises:
+        RimlessError: an empty interval (lo ≥ hi).
     """
     if not lo < hi:
         raise RimlessError(f"empty torso-angle interval [{lo:.6f}, {hi:.6f}] rad")
@@ -171,9 +217,18 @@ def constrained_impact_optimum(params: WheelParams, lo: float, hi: float) -> flo
 def nominal_gait(params: WheelParams = WheelParams(), *, phi: float | None = None) -> NominalGait:
     """The nominal gait of paper §3.5 with the eq. (13) optimum constrained to walking angles.
 
-    ``phi`` given: use it as φ0 (checked against the papers' range); else
-    φ0 = argmin f over [``walking_lower_bound``(φ_min, γ), π/2 + γ] (= ``nominal_torso_angle``
-    for unimodal f). Raises :class:`RimlessError` if no torso angle gives a gait.
+    Arguments:
+        params: the wheel.
+        phi: φ0 [rad] to use (checked against the papers' range); None:
+            φ0 = argmin f over [``walking_lower_bound``(φ_min, γ), π/2 + γ] (= ``nominal_torso_angle``
+            for unimodal f).
+
+    Returns:
+        The :class:`NominalGait`: φ*, φ_min, φ0 [rad] and the reduced-model limit cycle at φ0.
+
+    Raises:
+        RimlessError: no torso angle gives a gait, ``phi`` outside the papers' range, or no gait
+            at ``phi``.
     """
     gam = float(params.slope)
     phi_star = impact_optimal_torso_angle(params)
