@@ -26,6 +26,7 @@ from rimless_jax.errors import RimlessError
 from rimless_jax.gait.energetics import cycle_energetics, cycle_speed
 from rimless_jax.gait.torso import OPEN_EDGE_RAD, impact_optimal_torso_angle, walking_lower_bound
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import AngleGrid, Scalar
 from rimless_jax.numerics import bisection_root, projected_gradient_box
 from rimless_jax.poincare.cycles import find_walking_boundary
 from rimless_jax.poincare.exact import BOUNDARY_HALVINGS
@@ -35,15 +36,21 @@ class GaitOptimum(eqx.Module):
     """The CoT-optimal constant torso angle and how it compares with eq. (13)."""
 
     phi: float
+    """The CoT-optimal torso angle [rad]."""
     cost_of_transport: float
+    """CoT at ``phi`` (dimensionless)."""
     speed: float
+    """Cycle speed at ``phi`` [m/s]."""
     theta_dot: float
+    """θ̇* at θ = 0 at ``phi`` [rad/s]."""
     lower: float
-    """Lower end of the feasible φ interval: max(φ_min + δ, φ_v)."""
+    """Lower end of the feasible φ interval: max(φ_min + δ, φ_v) [rad]."""
     upper: float
+    """Upper end, π/2 + γ − 1e-9 [rad]."""
     active: str
-    """'stall boundary', 'speed' or 'none' (interior optimum)."""
+    """'stall boundary', 'slope (torso hanging down)', 'speed', 'upper' or 'none' (interior optimum)."""
     projected_gradient: float
+    """Projected-gradient norm at the optimum (KKT residual on the box)."""
     iterations: int
     phi_star: float
     """Eq. (13)'s minimiser, for comparison."""
@@ -58,13 +65,21 @@ def _cot_objective(x, p):
 _speed = eqx.filter_jit(cycle_speed)
 
 
-def speed_root(params: WheelParams, speed, lo, hi):
+def speed_root(params: WheelParams, speed: Scalar, lo: Scalar, hi: Scalar) -> Scalar:
     """φ in [lo, hi] with cycle speed(φ) = ``speed``, for speed(lo) < speed ≤ speed(hi); traced.
 
     Bisection to round-off on the closed-form speed, which is increasing in φ (Proposition 1)
-    (``numerics.bisection_root``, ``BOUNDARY_HALVINGS`` halvings): the fast end of the final
-    bracket, speed(φ) > ``speed``, with the implicit-function derivative
-    dφ/dz = −(∂s/∂z)/(∂s/∂φ) in z = (params, speed).
+    (``numerics.bisection_root``, ``BOUNDARY_HALVINGS`` halvings).
+
+    Arguments:
+        params: the wheel.
+        speed: the required cycle speed v [m/s].
+        lo: lower end of the bracket [rad].
+        hi: upper end [rad].
+
+    Returns:
+        φ_v [rad]: the fast end of the final bracket, speed(φ_v) > ``speed``, with the
+        implicit-function derivative dφ/dz = −(∂s/∂z)/(∂s/∂φ) in z = (params, speed).
     """
     return bisection_root(lambda ph, a: cycle_speed(ph, a[0]) - a[1], lo, hi, (params, speed), steps=BOUNDARY_HALVINGS)
 
@@ -73,7 +88,7 @@ _speed_root = eqx.filter_jit(speed_root)
 
 
 @eqx.filter_jit
-def cot_speed_grid(phis, p):
+def cot_speed_grid(phis: AngleGrid, p: WheelParams) -> tuple[AngleGrid, AngleGrid]:
     """Cost of transport and hip speed of the constant-torso cycle at each torso angle.
 
     Arguments:
@@ -91,9 +106,20 @@ def cot_speed_grid(phis, p):
 def speed_lower_bound(params: WheelParams, speed: float, lo: float, hi: float, *, check: bool = True) -> float:
     """φ_v on [lo, hi] with cycle speed(φ_v) = ``speed`` (``speed_root``; speed increasing in φ).
 
-    ``check``: first verify on a 257-point grid that the speed is increasing (so that
-    {speed ≥ v} is the interval [φ_v, hi]); otherwise only the end points are evaluated.
-    Returns ``lo`` where the slowest gait is fast enough.
+    Arguments:
+        params: the wheel.
+        speed: the required cycle speed v [m/s].
+        lo: lowest admissible torso angle [rad] (e.g. ``walking_lower_bound``).
+        hi: highest [rad].
+        check: first verify on a 257-point grid that the speed is increasing (so that
+            {speed ≥ v} is the interval [φ_v, hi]); otherwise only the end points are evaluated.
+
+    Returns:
+        φ_v [rad] as a Python float; ``lo`` where the slowest gait is fast enough.
+
+    Raises:
+        RimlessError: the speed is not increasing on the grid (``check``), or no gait on
+            [lo, hi] reaches ``speed``.
     """
     p = params
     s = lambda ph: float(_speed(jnp.asarray(ph), p))
@@ -115,7 +141,22 @@ def speed_lower_bound(params: WheelParams, speed: float, lo: float, hi: float, *
 
 
 def cot_optimal_torso_angle(params: WheelParams = WheelParams(), *, speed: float | None = None) -> GaitOptimum:
-    """argmin of the cost of transport over walking torso angles (optionally speed ≥ ``speed`` m/s)."""
+    """argmin of the cost of transport over walking torso angles (optionally speed ≥ ``speed``).
+
+    Grid start (257 points) plus projected gradient over [max(φ_min + δ, φ_v), π/2 + γ], compared
+    with eq. (13)'s φ* (docs/derivations.md#cot-optimal-torso-angle).
+
+    Arguments:
+        params: the wheel.
+        speed: the required cycle speed [m/s]; None: no speed requirement.
+
+    Returns:
+        The :class:`GaitOptimum` (φ, CoT, speed, the active bound, φ* and its CoT).
+
+    Raises:
+        RimlessError: ``speed`` not a positive number, no torso angle walks, or the speed is not
+            reachable.
+    """
     if speed is not None and not (math.isfinite(speed) and speed > 0):
         raise RimlessError(f"required speed must be a positive number of m/s, got {speed!r}")
     gam = float(params.slope)

@@ -29,6 +29,7 @@ from rimless_jax.gait.energetics import cycle_energetics, cycle_speed
 from rimless_jax.gait.torso import OPEN_EDGE_RAD, impact_optimal_torso_angle, walking_lower_bound
 from rimless_jax.model.impact import impact_objective
 from rimless_jax.model.params import WheelParams, with_fields
+from rimless_jax.model.types import DesignVector, Scalar
 from rimless_jax.numerics import gauss_legendre, projected_gradient_box, value_and_grad_at
 from rimless_jax.poincare.cycles import find_walking_boundary
 from rimless_jax.poincare.exact import walking_boundary
@@ -38,14 +39,24 @@ _IMPACT_NODES = 32
 
 
 class MechanismResult(eqx.Module):
+    """An optimised mechanism design: the optimum, the start, and the checks of its optimality."""
+
     objective: str
+    """"impact" (mean of eq. 13 over a torso range) or "cot" (cost of transport at a speed)."""
     names: tuple[str, ...]
+    """The design variables (``WheelParams`` field names)."""
     x: np.ndarray
+    """Their optimal values (SI units of each field)."""
     x_start: np.ndarray
+    """The start of the descent."""
     value: float
+    """The objective at ``x``."""
     value_start: float
+    """The objective at the start."""
     iterations: int
+    """Projected-gradient steps taken."""
     projected_gradient: float
+    """Projected-gradient norm at ``x`` in unit-box coordinates (KKT residual)."""
     perturbation_ok: bool
     """No ±δ move of any single variable (inside the box) lowers the objective, and the
     optimum is no worse than the best point of the 5ⁿ start grid."""
@@ -56,9 +67,11 @@ class MechanismResult(eqx.Module):
 
     @property
     def verified(self) -> bool:
+        """``perturbation_ok`` and a projected-gradient norm ≤ 1e-6."""
         return bool(self.perturbation_ok and self.projected_gradient <= 1e-6)
 
     def report(self) -> dict:
+        """The result as a JSON-able dict (optimum and start by variable name, checks, ``extra``)."""
         return {
             "objective": self.objective,
             "names": list(self.names),
@@ -82,12 +95,15 @@ def _set(p: WheelParams, names, x) -> WheelParams:
 # --- (a) impact objective, mean over a torso-angle range -------------------------------------
 
 
-def mean_impact_objective(x, args):
+def mean_impact_objective(x: DesignVector, args) -> Scalar:
     """Mean of eq. (13) over the torso-angle range [lo, hi] for the design x of ``names``.
 
     Arguments:
         x: values of the design variables ``names`` (1-D array).
         args: (params, names, lo, hi): the base design, the variable names, the φ range [rad].
+
+    Returns:
+        J_a = (1/(hi − lo)) ∫ ‖I − Ξ₂(φ)‖²_F dφ (dimensionless; 32-node Gauss–Legendre).
     """
     p, names, lo, hi = args
     q = _set(p, names, x)
@@ -118,12 +134,17 @@ def _phi_at_speed(p: WheelParams, v):
     return jnp.where(feasible, phi, jax.lax.stop_gradient(hi)), feasible
 
 
-def cot_at_speed(x, args):
+def cot_at_speed(x: DesignVector, args) -> Scalar:
     """Cost of transport of the design x's gait at the speed v (+inf where no gait reaches v).
 
     Arguments:
         x: values of the design variables ``names`` (1-D array).
         args: (params, names, v): the base design, the variable names, the required speed [m/s].
+
+    Returns:
+        J_b = CoT(φ_v, p) (dimensionless) on the closed-form cycle at the lowest admissible torso
+        angle with speed ≥ v, differentiable through φ_v by the implicit function theorem;
+        +inf where no gait reaches v.
     """
     p, names, v = args
     q = _set(p, names, x)
@@ -133,7 +154,14 @@ def cot_at_speed(x, args):
 
 
 def compiled_value(fun):
-    """x, args ↦ fun(x, args) through the optimiser's compiled value-and-gradient (no new compile)."""
+    """x, args ↦ fun(x, args) through the optimiser's compiled value-and-gradient (no new compile).
+
+    Arguments:
+        fun: an objective (x, args) ↦ scalar, e.g. :func:`mean_impact_objective`.
+
+    Returns:
+        (x, args) ↦ the objective's value as a Python float.
+    """
     return lambda x, args: value_and_grad_at(fun, x, args)[0]
 
 
@@ -187,9 +215,21 @@ def design_for_impact(
 ) -> MechanismResult:
     """Optimise ``names`` in the box [lower, upper] for the mean of eq. (13) over ``phi_range``.
 
-    ``phi_range`` [rad] defaults to φ* ± 5° with φ* the base design's eq. (13) minimiser
-    (``impact_optimal_torso_angle``; Table 1: [11.476°, 21.476°]). Start, global grid check and
-    verification as in the module docstring.
+    Remark 1: make the impact matrix close to the identity uniformly over a torso range. Start,
+    global grid check and verification as in the module docstring.
+
+    Arguments:
+        names: the design variables (a subset of ``DESIGNABLE``).
+        lower: their lower bounds (SI units of each field).
+        upper: their upper bounds.
+        params: the base design (the other fields, and the start).
+        phi_range: (φ_a, φ_b) [rad]; None: φ* ± 5° with φ* the base design's eq. (13) minimiser
+            (``impact_optimal_torso_angle``; Table 1: [11.476°, 21.476°]).
+        max_iter: most projected-gradient steps per descent.
+        rel_delta: the ±δ perturbation check's step, relative to each box width.
+
+    Returns:
+        The :class:`MechanismResult` (``extra``: φ_min, the range and the worst case over it).
 
     Raises:
         RimlessError: bad bounds or range, or an optimum with no walking gait in ``phi_range``.
@@ -216,7 +256,19 @@ def design_for_cot(
     max_iter: int = 500,
     rel_delta: float = 1e-3,
 ) -> MechanismResult:
-    """Optimise ``names`` in the box [lower, upper] for the cost of transport at ``speed`` [m/s].
+    """Optimise ``names`` in the box [lower, upper] for the cost of transport at ``speed``.
+
+    Arguments:
+        speed: the required cycle speed v [m/s].
+        names: the design variables (a subset of ``DESIGNABLE``).
+        lower: their lower bounds (SI units of each field).
+        upper: their upper bounds.
+        params: the base design (the other fields, and the start).
+        max_iter: most projected-gradient steps per descent.
+        rel_delta: the ±δ perturbation check's step, relative to each box width.
+
+    Returns:
+        The :class:`MechanismResult` (``extra``: φ_min, the torso angle φ_v, speed and θ̇*).
 
     Raises:
         RimlessError: bad bounds, a speed no design in the box reaches, or an optimum with no gait.
