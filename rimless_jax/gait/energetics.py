@@ -225,9 +225,11 @@ def _exact_fixed_point(z, _):
 
 QUANTITIES = ("theta_dot", "period", "speed", "cost_of_transport")
 """Limit-cycle quantities that ``cycle_quantities`` returns, in order."""
+CycleQuantities = Float[Array, "4"]
+"""[θ̇* [rad/s], period [s], speed [m/s], cost of transport], in ``QUANTITIES`` order."""
 
 
-def cycle_quantities(phi: Scalar, params: WheelParams) -> Float[Array, "4"]:
+def cycle_quantities(phi: Scalar, params: WheelParams) -> CycleQuantities:
     """The ``QUANTITIES`` of the constant-φ cycle, in closed form.
 
     The exact fixed point (``exact_limit_cycle``), so gradients are exact; see
@@ -244,7 +246,7 @@ def cycle_quantities(phi: Scalar, params: WheelParams) -> Float[Array, "4"]:
     return jnp.stack([e.theta_dot, e.period, e.speed, e.cost_of_transport])
 
 
-def integrated_cycle_quantities(phi: Scalar, params: WheelParams) -> Float[Array, "4"]:
+def integrated_cycle_quantities(phi: Scalar, params: WheelParams) -> CycleQuantities:
     """:func:`cycle_quantities` from Newton on the integrated Poincaré map (``solve_limit_cycle``,
     guess from the closed form): reverse-mode gradients by its implicit-function-theorem VJP at
     the fixed point, never through the Newton iterations. Agrees with the closed form to ~1e-8.

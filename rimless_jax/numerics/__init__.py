@@ -12,6 +12,7 @@ Modules::
     safe                safe_sqrt
     quadrature          gauss_legendre_rule, gauss_legendre
     projected_gradient  BoxResult, projected_gradient_box, value_and_grad_at
+    types               the jaxtyping aliases of the signatures (Real, Reals, Vector, ...)
 """
 
 from rimless_jax.numerics.fixed_points import FixedPoint, fixed_point

@@ -26,16 +26,19 @@ import jax
 import jax.flatten_util
 import jax.numpy as jnp
 import lineax as lx
+from jaxtyping import Array, PyTree
+
+from rimless_jax.numerics.types import SquareMatrix
 
 
 class FixedPoint(eqx.Module):
     """What a fixed-point solver hands to :func:`fixed_point`."""
 
-    value: jax.Array
+    value: Array
     """x*, with P(x*, θ) = x*."""
     record: Any
     """S(x*, θ): the record the map returns at x* (a pytree, or None)."""
-    jacobian: jax.Array
+    jacobian: SquareMatrix
     """∂P/∂x at x*, as an (n, n) matrix over the flattened x (no derivative flows through it)."""
     stats: Any = None
     """Anything else the solver reports (iterations, ...); no derivative flows through it."""
@@ -45,7 +48,8 @@ FORWARD_MAX_TANGENTS = 64
 """``forward=True`` uses forward mode only when θ has at most this many scalars (else reverse)."""
 
 
-def fixed_point(fn: Callable, solve: Callable, theta, guess, *, forward: bool = False) -> FixedPoint:
+def fixed_point(fn: Callable[[PyTree, Array], tuple[Array, Any]], solve: Callable[[PyTree, PyTree], FixedPoint],
+                theta: PyTree, guess: PyTree, *, forward: bool = False) -> FixedPoint:
     """The solver's fixed point of ``fn``, differentiable in ``theta`` by the implicit function theorem.
 
     Arguments:

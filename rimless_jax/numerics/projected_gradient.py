@@ -27,14 +27,16 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import PyTree
 
 from rimless_jax.errors import RimlessError
+from rimless_jax.numerics.types import HostVector, Real, Vector
 
 
 class BoxResult(eqx.Module):
     """Outcome of :func:`projected_gradient_box`."""
 
-    x: np.ndarray
+    x: HostVector
     """The last iterate (in the original coordinates)."""
     value: float
     """f(x)."""
@@ -53,7 +55,7 @@ def _compiled(fun: Callable):
     """Jitted value-and-gradient of ``fun`` in unit-box coordinates, and the projected trial
     step (cached per fun). The line search and callers' grids reuse the value-and-gradient:
     one compile per objective."""
-    import optax  # here: the core layers import numerics and need not load optax (0.13 s)
+    import optax  # here: the core layers import numerics and need not load optax
 
     def f(z, lo, span, args):
         return fun(lo + span * z, args)
@@ -67,7 +69,7 @@ def _compiled(fun: Callable):
     return eqx.filter_jit(jax.value_and_grad(f)), trial
 
 
-def value_and_grad_at(fun: Callable, x, args):
+def value_and_grad_at(fun: Callable[[Vector, PyTree], Real], x: Vector, args: PyTree) -> tuple[float, HostVector]:
     """(fun(x, args), ∇fun(x, args)) through the optimiser's compiled function (no new compile).
 
     Arguments:
@@ -84,8 +86,8 @@ def value_and_grad_at(fun: Callable, x, args):
 
 
 def projected_gradient_box(
-    fun: Callable, x0, lower, upper, args=None, *, tol: float = 1e-10, max_iter: int = 2000, lr0: float = 1.0,
-    fixed_lr: float | None = None,
+    fun: Callable[[Vector, PyTree], Real], x0: Vector, lower: Vector, upper: Vector, args: PyTree = None, *,
+    tol: float = 1e-10, max_iter: int = 2000, lr0: float = 1.0, fixed_lr: float | None = None,
 ) -> BoxResult:
     """Minimise a smooth ``fun(x, args)`` over the box [lower, upper] by projected gradient.
 

@@ -19,23 +19,26 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rimless_jax.numerics.types import HostVector, Real
+
 
 @functools.lru_cache(maxsize=None)
-def gauss_legendre_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
+def gauss_legendre_rule(n: int) -> tuple[HostVector, HostVector]:
     """Nodes and weights of the n-point Gauss–Legendre rule on [−1, 1] (numpy, cached).
 
     Arguments:
         n: number of nodes (≥ 1).
 
     Returns:
-        (nodes, weights), float64 arrays of length n (``numpy.polynomial.legendre.leggauss``).
+        (nodes, weights), read-only float64 arrays of length n
+        (``numpy.polynomial.legendre.leggauss``).
     """
     nodes, weights = np.polynomial.legendre.leggauss(n)
     nodes.flags.writeable = weights.flags.writeable = False  # shared by every caller
     return nodes, weights
 
 
-def gauss_legendre(f: Callable, lower, upper, n: int):
+def gauss_legendre(f: Callable[[Real], Real], lower: Real, upper: Real, n: int) -> Real:
     """∫_lower^upper f(x) dx by the n-point Gauss–Legendre rule (see module docstring).
 
     Arguments:

@@ -20,9 +20,12 @@ import jax
 import jax.numpy as jnp
 import lineax as lx
 import optimistix as optx
+from jaxtyping import PyTree
+
+from rimless_jax.numerics.types import Mask, Real, Reals
 
 
-def bisect(pred: Callable, lower, upper, *, steps: int):
+def bisect(pred: Callable[[Reals], Mask], lower: Reals, upper: Reals, *, steps: int) -> tuple[Reals, Reals]:
     """``steps`` halvings of [lower, upper] towards the switch of ``pred`` (see module docstring).
 
     Arguments:
@@ -33,7 +36,8 @@ def bisect(pred: Callable, lower, upper, *, steps: int):
     Returns:
         (a, b): the final bracket, pred(a) false and pred(b) true wherever that held at the
         start; b − a = (upper − lower)/2^steps down to round-off. Where ``pred`` holds at no
-        midpoint, b stays ``upper``; where at every one, a stays ``lower``.
+        midpoint, b stays ``upper``; where at every one, a stays ``lower``. (60 halvings of an
+        interval of length π/2 reach neighbouring doubles near 0.1: the root to round-off.)
     """
 
     def halve(_, ab):
@@ -45,7 +49,8 @@ def bisect(pred: Callable, lower, upper, *, steps: int):
     return jax.lax.fori_loop(0, steps, halve, (lower, upper))
 
 
-def bisection_root(fn: Callable, lower, upper, args=None, *, steps: int):
+def bisection_root(fn: Callable[[Real, PyTree], Real], lower: Real, upper: Real, args: PyTree = None, *,
+                   steps: int) -> Real:
     """The root of an increasing fn(·, args) in [lower, upper], with implicit derivatives in ``args``.
 
     Arguments:

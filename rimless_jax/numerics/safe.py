@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from rimless_jax.numerics.types import Reals
 
-def safe_sqrt(x):
+
+def safe_sqrt(x: Reals) -> Reals:
     """√x where x > 0, else 0 — with a zero (not NaN) gradient where x ≤ 0.
 
     Arguments:
