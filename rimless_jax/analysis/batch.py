@@ -26,6 +26,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from rimless_jax.errors import RimlessError
+from rimless_jax.model.types import SampleRows
 
 __all__ = ["ProgressBar", "as_rows", "batch_apply", "batch_mesh"]
 
@@ -33,13 +34,28 @@ AXIS = "batch"
 
 
 def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
-    """A 1-D mesh over ``devices`` (default: every device of every process) named ``"batch"``."""
+    """A 1-D device mesh for :func:`batch_apply`.
+
+    Arguments:
+        devices: the devices (default: every device of every process, ``jax.devices()``).
+
+    Returns:
+        ``Mesh(devices, ("batch",))``.
+    """
     devs = list(devices) if devices is not None else jax.devices()
     return Mesh(np.array(devs), (AXIS,))
 
 
 class ProgressBar:
-    """``[#####.....] 12/40 chunks, 3.1e+04 samples/s`` on stderr (no dependency)."""
+    """``[#####.....] 12/40 chunks, 3.1e+04 samples/s`` on stderr (no dependency).
+
+    Arguments:
+        total: number of chunks.
+        n_samples: number of samples over all chunks (for the rate).
+        desc: a prefix.
+        enabled: draw at all (only process 0 draws).
+        width: characters of the bar.
+    """
 
     def __init__(self, total: int, n_samples: int, desc: str = "", enabled: bool = True, width: int = 28):
         self.total, self.n, self.desc, self.width = total, n_samples, desc, width
@@ -47,6 +63,11 @@ class ProgressBar:
         self.t0 = time.perf_counter()
 
     def update(self, done: int) -> None:
+        """Redraw the bar after ``done`` chunks (and close the line at ``total``).
+
+        Arguments:
+            done: chunks finished so far.
+        """
         if not self.enabled:
             return
         frac = done / max(self.total, 1)
@@ -101,7 +122,7 @@ def _fetch(out: Any) -> Any:
 
 def batch_apply(
     fn: Callable,
-    xs: np.ndarray | jax.Array,
+    xs: SampleRows | jax.Array,
     args: tuple = (),
     *,
     chunk_size: int = 1 << 16,
@@ -109,12 +130,26 @@ def batch_apply(
     progress: bool | None = None,
     desc: str = "",
 ) -> Any:
-    """``fn(x, *args)`` for every row of ``xs`` (shape ``(N, ...)``); returns host numpy pytrees.
+    """``fn(x, *args)`` for every row of ``xs``, vmapped, sharded over the devices and chunked.
 
-    ``chunk_size`` rows per device call (rounded up to a multiple of the device count and
-    capped at the padded batch size); ``mesh`` defaults to :func:`batch_mesh` over all
-    devices; ``progress`` None shows a bar when there are more than 4 chunks. Results do not
-    depend on ``chunk_size`` or on the number of devices (tested).
+    Results do not depend on ``chunk_size`` or on the number of devices (tested).
+
+    Arguments:
+        fn: (row, *args) ↦ pytree of arrays; a module-level function (the compiled form is
+            cached per function).
+        xs: the rows, shape ``(N, ...)`` (converted to float64).
+        args: pytrees replicated on every device; arrays in them do not recompile.
+        chunk_size: rows per device call (rounded up to a multiple of the device count and
+            capped at the padded batch size).
+        mesh: the device mesh (default :func:`batch_mesh` over all devices).
+        progress: draw a progress bar; None: when there are more than 4 chunks.
+        desc: the bar's prefix.
+
+    Returns:
+        ``fn``'s output pytree with a leading axis of length N, as host numpy arrays.
+
+    Raises:
+        RimlessError: ``xs`` has no row, or ``chunk_size`` < 1.
     """
     xs = np.asarray(xs, dtype=np.float64)
     if xs.ndim < 1 or xs.shape[0] == 0:
@@ -141,8 +176,15 @@ def batch_apply(
     return jax.tree.map(lambda a: a[:n], merged)
 
 
-def as_rows(*columns: np.ndarray | float) -> np.ndarray:
-    """Stack broadcast columns into an ``(N, k)`` float64 array (handy for sample grids)."""
+def as_rows(*columns: np.ndarray | float) -> SampleRows:
+    """Stack broadcast columns into an ``(N, k)`` float64 array (handy for sample grids).
+
+    Arguments:
+        columns: k arrays (or floats) broadcast against each other.
+
+    Returns:
+        (N, k) numpy array, N the broadcast size, one flattened column per argument.
+    """
     cols = np.broadcast_arrays(*[np.asarray(c, dtype=np.float64) for c in columns])
     return np.stack([c.reshape(-1) for c in cols], axis=1)
 

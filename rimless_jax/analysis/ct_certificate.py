@@ -34,6 +34,7 @@ from rimless_jax.analysis.taylor import taylor_jet
 from rimless_jax.control.transverse import AbstractTransverseLaw
 from rimless_jax.model.dynamics import reduced_dynamics
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import AngleGrid, Gain, Scalar
 from rimless_jax.status import LevelStatus
 
 __all__ = ["CTFamily", "OpenLoopCT", "ct_lie_derivative", "ct_roa"]
@@ -44,18 +45,34 @@ class OpenLoopCT(AbstractTransverseLaw):
 
     params: WheelParams
     phi0: jax.Array
+    """φ0 [rad], the constant torso angle."""
     theta_dot0: jax.Array
+    """θ̇*(0) [rad/s] of the constant-φ0 cycle."""
 
-    def p_at(self, theta):
-        """p ≡ 1."""
+    def p_at(self, theta: Scalar) -> Scalar:
+        """The Lyapunov weight of V = x⊥², p ≡ 1.
+
+        Arguments:
+            theta: the wheel angle θ [rad].
+
+        Returns:
+            1, shaped like ``theta``.
+        """
         return jnp.ones_like(jnp.asarray(theta, jnp.float64))
 
-    def k_at(self, theta):
-        """k ≡ 0 (open loop)."""
+    def k_at(self, theta: Scalar) -> Gain:
+        """The gain of the open loop, k ≡ 0.
+
+        Arguments:
+            theta: the wheel angle θ [rad].
+
+        Returns:
+            0 [s], shaped like ``theta``.
+        """
         return jnp.zeros_like(jnp.asarray(theta, jnp.float64))
 
 
-def ct_lie_derivative(design: AbstractTransverseLaw, theta, y):
+def ct_lie_derivative(design: AbstractTransverseLaw, theta: Scalar, y: Scalar) -> Scalar:
     """d/dt [p(θ) y²] along the closed-loop reduced flow at (θ, θ̇ = θ̇*(θ) + y).
 
     ẏ = θ̈(θ, θ̇, φ_ref(θ, θ̇)) − θ̇*'(θ) θ̇ (eq. 8a with τ̇ = θ̇/θ̇*), θ̇ = θ̇*(θ) + y, so
@@ -63,11 +80,11 @@ def ct_lie_derivative(design: AbstractTransverseLaw, theta, y):
 
     Arguments:
         design: the transverse law (unclipped φ_ref).
-        theta: the section θ (scalar).
-        y: x⊥ (scalar).
+        theta: the section θ [rad] (scalar).
+        y: x⊥ [rad/s] (scalar).
 
     Returns:
-        V̇ (scalar).
+        V̇ [unit of p · rad²/s³] (scalar).
     """
     thd_star, dthd = jax.value_and_grad(design.nominal_theta_dot)(theta)
     pv, dp = jax.value_and_grad(design.p_at)(theta)
@@ -111,8 +128,10 @@ class CTFamily:
     """The CT family of SOS programs, one per section θ_i: per-section slice estimates
     (see :func:`ct_roa` for exactly what each one proves)."""
 
-    theta: np.ndarray
+    theta: AngleGrid
+    """The sections θ_i [rad]."""
     levels: list[LevelSet]
+    """The certified level set of each section."""
     coefficients: np.ndarray
     """(N, degree + 1) Taylor coefficients of dV in y per section."""
     degree: int
@@ -125,18 +144,21 @@ class CTFamily:
     proof: ``n_check`` grid points with 0 < |y| < half-width (the two ends are excluded: the set
     is open and the model dV vanishes there); nothing is checked between grid points."""
     seconds: float = 0.0
+    """Wall time of :func:`ct_roa` [s]."""
     notes: list[str] = field(default_factory=list)
 
     @property
     def intervals(self) -> np.ndarray:
+        """(N, 2): the certified interval of y = x⊥ [rad/s] on each section."""
         return np.array([lv.interval for lv in self.levels])
 
     @property
     def statuses(self) -> list[LevelStatus]:
+        """Each section's :class:`~rimless_jax.status.LevelStatus`."""
         return [lv.status for lv in self.levels]
 
 
-def ct_roa(design: AbstractTransverseLaw, thetas, *, degree: int = 6, n_check: int = 401) -> CTFamily:
+def ct_roa(design: AbstractTransverseLaw, thetas: AngleGrid, *, degree: int = 6, n_check: int = 401) -> CTFamily:
     """Per-section slice estimates: SOS level p(θ_i) y² < ρ_i of V̇ on each section θ_i.
 
     What level ρ_i proves: V̇ < 0 on 0 < |y| < √(ρ_i/p(θ_i)) for dV = the degree-``degree``
@@ -154,7 +176,7 @@ def ct_roa(design: AbstractTransverseLaw, thetas, *, degree: int = 6, n_check: i
     Arguments:
         design: the transverse law (``CTDesign`` or :class:`OpenLoopCT`); the CT law is
             φ = φ0 + k(θ) y.
-        thetas: the sections θ_i.
+        thetas: the sections θ_i [rad] (in [−α, α]).
         degree: the Taylor degree in y.
         n_check: grid points per certified interval for the truncation check.
 

@@ -20,6 +20,7 @@ from rimless_jax.analysis.ct_certificate import CTFamily
 from rimless_jax.control.torso_range import clip_distance, clip_phi
 from rimless_jax.control.transverse import AbstractTransverseLaw
 from rimless_jax.model.impact import xi_reduced
+from rimless_jax.model.types import AngleGrid
 
 __all__ = ["CTTube", "ct_tube"]
 
@@ -30,7 +31,8 @@ class CTTube:
 
     rho: float
     """ρ_tube = min(rho_sections, rho_clip, rho_domain, rho_impact); nan if a section failed."""
-    theta: np.ndarray
+    theta: AngleGrid
+    """The sections θ_i [rad]."""
     p: np.ndarray
     """p(θ_i) per section."""
     caps: dict
@@ -38,15 +40,17 @@ class CTTube:
     impact_ok: bool
     """Does the impact check hold at ρ_tube (dense grid)?"""
     n_impact_grid: int
+    """Grid points of the impact check (0 when it was not run)."""
 
     @property
     def half_width(self) -> np.ndarray:
+        """√(ρ_tube/p(θ_i)) [rad/s] per section (nan if ρ_tube is nan)."""
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.sqrt(self.rho / self.p) if self.rho >= 0 else np.full(len(self.p), np.nan)
 
     @property
     def intervals(self) -> np.ndarray:
-        """(S, 2): |y| < √(ρ_tube/p(θ_i)) on each section."""
+        """(S, 2): |y| < √(ρ_tube/p(θ_i)) [rad/s] on each section."""
         h = self.half_width
         return np.stack([-h, h], 1)
 

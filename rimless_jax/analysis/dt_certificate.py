@@ -23,22 +23,24 @@ import numpy.polynomial.polynomial as npoly
 
 from rimless_jax.analysis.level_set import LevelSet, roa_level, trim_trailing
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import PolyCoefficients, Scalar
 from rimless_jax.poincare.exact import exact_poincare_map
 
 __all__ = ["DTEstimate", "dt_dv", "dt_exact_map", "dt_roa", "recentre_map"]
 
 
-def recentre_map(c: np.ndarray) -> tuple[np.ndarray, float]:
+def recentre_map(c: PolyCoefficients) -> tuple[PolyCoefficients, float]:
     """Shift y_next = Σ c_i yⁱ to its own fixed point y_f nearest 0.
 
     A least-squares fit need not pass exactly through (0, 0); V must be centred on the fixed
     point of the map it certifies, so we use z = y − y_f, z_next = P(y_f + z) − y_f.
 
     Arguments:
-        c: ascending coefficients of the map.
+        c: ascending coefficients of the map y ↦ y_next, y = θ̇ − θ̇* [rad/s].
 
     Returns:
-        (c̃, y_f): the ascending coefficients of z ↦ z_next and y_f (0 if no real fixed point).
+        (c̃, y_f): the ascending coefficients of z ↦ z_next and y_f [rad/s] (0 if no real fixed
+        point).
     """
     c = np.asarray(c, dtype=np.float64)
     g = c.copy()
@@ -55,8 +57,16 @@ def recentre_map(c: np.ndarray) -> tuple[np.ndarray, float]:
     return shifted, yf
 
 
-def dt_dv(p: float, c: np.ndarray) -> np.ndarray:
-    """Ascending coefficients of dV = p (P(y)² − y²) for y_next = P(y) = Σ c_i yⁱ."""
+def dt_dv(p: float, c: PolyCoefficients) -> PolyCoefficients:
+    """The DT decrease dV(y) = V(P(y)) − V(y) = p (P(y)² − y²) as a polynomial (eq. 12's dV).
+
+    Arguments:
+        p: the weight of V = p y² (the DLQR's DARE solution).
+        c: ascending coefficients of y_next = P(y) = Σ c_i yⁱ.
+
+    Returns:
+        Ascending coefficients of dV (length ≥ 3).
+    """
     sq = npoly.polymul(c, c)
     sq = np.pad(sq, (0, max(0, 3 - len(sq))))
     sq[2] -= 1.0
@@ -68,23 +78,25 @@ class DTEstimate:
     """DT estimate on θ = 0 from one polynomial section map."""
 
     level: LevelSet
-    map_coefficients: np.ndarray
+    map_coefficients: PolyCoefficients
     """Ascending coefficients of the (re-centred) closed-loop map z ↦ z_next."""
     fixed_point: float
-    """y_f, the map's own fixed point (the interval is y_f + level.interval)."""
+    """y_f, the map's own fixed point [rad/s] (the interval is y_f + level.interval)."""
     source: str
+    """A label for the map (e.g. "fit", "taylor")."""
 
     @property
     def interval(self) -> tuple[float, float]:
+        """The certified interval of y = θ̇ − θ̇* [rad/s]: y_f + level.interval."""
         lo, hi = self.level.interval
         return (self.fixed_point + lo, self.fixed_point + hi)
 
 
-def dt_roa(p: float, map_coefficients: np.ndarray, *, source: str = "") -> DTEstimate:
+def dt_roa(p: float, map_coefficients: PolyCoefficients, *, source: str = "") -> DTEstimate:
     """SOS ROA of the DT loop from a polynomial map (degree-2 fit, or a Taylor expansion).
 
     Arguments:
-        p: the weight of V = p y².
+        p: the weight of V = p y² (the DLQR's DARE solution, eq. 7).
         map_coefficients: ascending coefficients of y ↦ y_next (re-centred here, :func:`recentre_map`).
         source: a label for the map.
 
@@ -95,7 +107,7 @@ def dt_roa(p: float, map_coefficients: np.ndarray, *, source: str = "") -> DTEst
     return DTEstimate(roa_level(p, dt_dv(p, c)), c, yf, source)
 
 
-def dt_exact_map(design, y, params: WheelParams | None = None):
+def dt_exact_map(design, y: Scalar, params: WheelParams | None = None) -> Scalar:
     """The true DT closed-loop reduced section map y ↦ y_next (closed form, JAX).
 
     The DT torso angle φ = φ0 + K y (clipped) is held for the whole step, so a closed-loop step
@@ -103,11 +115,11 @@ def dt_exact_map(design, y, params: WheelParams | None = None):
 
     Arguments:
         design: a ``control.DTDesign``.
-        y: θ̇ − θ̇* at the section θ = 0 (traceable).
+        y: θ̇ − θ̇* at the section θ = 0 [rad/s] (traceable).
         params: the wheel the step runs on (default ``design.params``).
 
     Returns:
-        y_next = θ̇_next − θ̇*.
+        y_next = θ̇_next − θ̇* [rad/s].
     """
     from rimless_jax.control.dt import DTTorso
 

@@ -1,4 +1,4 @@
-"""Empirical regions of attraction: batched closed-loop runs, grids, bisection, 2-D maps.
+"""Empirical regions of attraction: batched closed-loop runs, grids, bisection, 2-D maps (paper §4.3).
 
 A sample is a state on a section θ_i: x0 = (θ_i, θ̇*(θ_i) + y) for the reduced model, plus
 torso perturbations (φ0 + δφ, δφ̇) for the full model. It is run for ``n_steps`` hybrid steps
@@ -14,9 +14,9 @@ Two engines give the same classification (tested against each other):
 * :class:`ClosedFormEngine`: for torso policies that hold φ constant over a step (open loop
   ``ConstantTorso``, the DT controller) every step is a constant-φ step, whose map is the
   closed form of ``poincare.exact`` (first integral ½(m̃θ̇)² + W; the first step from an
-  off-section start is ``exact_step_from_state``): exact and ~1000× cheaper;
-* :class:`IntegratedEngine`: ``simulate.rollout`` (diffrax, events) for any system/policy
-  (CT controller, full model with PFL).
+  off-section start is ``exact_step_from_state``): exact, and far cheaper than integrating;
+* :class:`IntegratedEngine`: ``simulate.rollout`` (the hybrid system of eq. 5; diffrax, events)
+  for any system/policy (CT controller, full model with PFL, eq. 11).
 
 All batches go through :func:`rimless_jax.analysis.batch.batch_apply` (vmap, sharded over
 the devices, chunked). The boundary of the recovered interval around y = 0 is refined by a
@@ -26,16 +26,19 @@ batched bisection: every (section, side) bracket is halved in one batch per iter
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array, Float
 
 from rimless_jax.analysis.batch import as_rows, batch_apply
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
+from rimless_jax.model.types import AngleGrid, SampleRows, SectionBatch
 from rimless_jax.poincare.exact import exact_poincare_map, exact_step_from_state
 from rimless_jax.simulate.rollout import rollout
 from rimless_jax.status import Status
@@ -49,20 +52,26 @@ __all__ = [
 BATCH_CONFIG = SolverConfig(engine="time", rtol=1e-9, atol=1e-9, event_tol=1e-11)
 """The time engine for both models: ROA samples include rolling-back and near-stall starts,
 which the θ engine hands to the time engine anyway (``fallback``), and under ``vmap`` a
-fallback runs both engines for every lane (measured: the quick ``reproduce`` roa stage got
-slower with it). Moving the batches onto the θ engine is ROA work (issue 12). Tolerance 1e-9 is far below any
-boundary resolution we report (the bisection stops at ~1e-4 rad/s) and ~2× cheaper than the
-1e-12 defaults."""
+fallback runs both engines for every lane. Moving the batches onto the θ engine is ROA work
+(issue 12). Tolerance 1e-9 is far below any boundary resolution we report (the bisection stops
+at ~1e-4 rad/s) and cheaper than the 1e-12 defaults."""
+
+
+StartRow = Float[Array, "4"]
+"""One start (θ, θ̇, δφ, δφ̇) [rad, rad/s, rad, rad/s] of a batch (``evaluate`` pads (θ, θ̇) with zeros)."""
 
 
 class Outcome(eqx.Module):
+    """The classification of one run (or, batched, of many: leading axis N)."""
+
     status: jax.Array
     """Final status (first failure, or WALKING)."""
     steps: jax.Array
     """Steps completed before the failure (n_steps if none): 'steps to failure'."""
     error: jax.Array
-    """Convergence error at the end (see module docstring)."""
+    """Convergence error at the end [rad/s] (see module docstring)."""
     recovered: jax.Array
+    """Every step walked and the run converged (the module docstring's "recovered")."""
 
 
 def _phi_of(policy, x):
@@ -82,9 +91,19 @@ class ClosedFormEngine(eqx.Module):
     target: jax.Array
     """θ̇*(0) of the cycle the runs must converge to [rad/s]."""
     conv_tol: jax.Array
+    """Largest |θ̇_N − θ̇*(0)| of a recovered run [rad/s]."""
     n_steps: int = eqx.field(static=True, default=30)
+    """Hybrid steps per run."""
 
-    def __call__(self, row):
+    def __call__(self, row: StartRow) -> Outcome:
+        """Run ``n_steps`` closed-form steps from one row and classify the run.
+
+        Arguments:
+            row: (θ, θ̇, δφ, δφ̇): the start state is (θ, θ̇) [rad, rad/s]; δφ, δφ̇ are ignored.
+
+        Returns:
+            The run's :class:`Outcome`.
+        """
         p = self.params
         theta, thd = row[0], row[1]
         x0 = jnp.stack([theta, thd])
@@ -114,10 +133,15 @@ class IntegratedEngine(eqx.Module):
     """
 
     system: eqx.Module
+    """A ``ReducedSystem`` or ``FullSystem`` (policy included)."""
     target: jax.Array
+    """θ̇*(0) the runs must converge to [rad/s], or NaN: to the run's own cycle."""
     conv_tol: jax.Array
+    """Largest convergence error of a recovered run [rad/s]."""
     phi_start: jax.Array
+    """Full model: the torso angle the perturbation δφ is added to [rad]."""
     n_steps: int = eqx.field(static=True, default=30)
+    """Hybrid steps per run."""
     config: SolverConfig = eqx.field(static=True, default=BATCH_CONFIG)
 
     def _x0(self, row):
@@ -125,7 +149,15 @@ class IntegratedEngine(eqx.Module):
             return row[:2]
         return jnp.stack([row[0], self.phi_start + row[2], row[1], row[3]])
 
-    def __call__(self, row):
+    def __call__(self, row: StartRow) -> Outcome:
+        """Roll out ``n_steps`` hybrid steps from one row and classify the run.
+
+        Arguments:
+            row: (θ, θ̇, δφ, δφ̇) [rad, rad/s, rad, rad/s]; the reduced model uses (θ, θ̇).
+
+        Returns:
+            The run's :class:`Outcome`.
+        """
         r = rollout(self.system, self._x0(row), self.n_steps, self.config)
         i = self.system.theta_dot_index
         last = r.steps.x_end[-1, i]
@@ -139,8 +171,20 @@ def _evaluate(row, engine):
     return engine(row)
 
 
-def evaluate(engine, rows: np.ndarray, **batch_kw) -> Outcome:
-    """Run ``engine`` on every row (θ, θ̇[, δφ, δφ̇]) — sharded, chunked — as host numpy."""
+def evaluate(engine, rows: SampleRows, **batch_kw) -> Outcome:
+    """Run ``engine`` on every row (θ, θ̇[, δφ, δφ̇]) — sharded, chunked — as host numpy.
+
+    Arguments:
+        engine: a :class:`ClosedFormEngine` or :class:`IntegratedEngine`.
+        rows: (N, 2) starts (θ, θ̇) [rad, rad/s], or (N, 4) with torso perturbations (δφ, δφ̇).
+        batch_kw: passed to :func:`~rimless_jax.analysis.batch.batch_apply` (chunk_size, mesh, ...).
+
+    Returns:
+        The :class:`Outcome` of every row (host numpy, leading axis N).
+
+    Raises:
+        RimlessError: ``rows`` is not (N, 2) or (N, 4).
+    """
     rows = np.asarray(rows, dtype=np.float64)
     if rows.ndim != 2 or rows.shape[1] < 2:
         raise RimlessError("evaluate: rows must be (N, 2) (theta, theta_dot) or (N, 4) with torso perturbations")
@@ -153,13 +197,18 @@ def evaluate(engine, rows: np.ndarray, **batch_kw) -> Outcome:
 class EmpiricalROA:
     """Recovered intervals of y = θ̇ − θ̇*(θ) around y = 0, one per section."""
 
-    theta: np.ndarray
+    theta: AngleGrid
+    """The sections θ_i [rad] (S of them)."""
     theta_dot_star: np.ndarray
+    """θ̇*(θ_i) [rad/s]."""
     y_grid: np.ndarray
+    """The G offsets y [rad/s] (0 included)."""
     recovered: np.ndarray
     """(S, G) grid classification."""
     steps: np.ndarray
+    """(S, G) steps to failure."""
     status: np.ndarray
+    """(S, G) final statuses."""
     interval: np.ndarray
     """(S, 2): [lo, hi], the innermost recovered points of the refined brackets (NaN if y = 0 fails)."""
     outer: np.ndarray
@@ -167,10 +216,13 @@ class EmpiricalROA:
     open_ends: np.ndarray
     """(S, 2) bool: no failure found on the grid on that side (the interval is a lower bound)."""
     n_samples: int = 0
+    """Runs evaluated (grid and bisection)."""
     seconds: float = 0.0
+    """Wall time [s]."""
 
     @property
     def width(self) -> np.ndarray:
+        """(S,): hi − lo of each recovered interval [rad/s]."""
         return self.interval[:, 1] - self.interval[:, 0]
 
 
@@ -180,9 +232,9 @@ def _rows(thetas, thd, dphi=0.0, dphid=0.0):
 
 def empirical_roa(
     engine,
-    thetas,
-    nominal,
-    y_grid,
+    thetas: AngleGrid,
+    nominal: Callable[[AngleGrid], SectionBatch],
+    y_grid: SectionBatch,
     *,
     n_bisect: int = 14,
     dphi: float = 0.0,
@@ -191,8 +243,24 @@ def empirical_roa(
 ) -> EmpiricalROA:
     """Grid classification per section, then batched bisection of both interval ends.
 
-    ``nominal(θ)`` is θ̇*(θ) (vectorised JAX/numpy function); ``y_grid`` the offsets (0 is
-    added if absent). The interval on each side is the connected recovered run from y = 0.
+    The interval on each side is the connected recovered run from y = 0; each (section, side)
+    bracket is halved in one batch per iteration.
+
+    Arguments:
+        engine: a :class:`ClosedFormEngine` or :class:`IntegratedEngine`.
+        thetas: the sections θ_i [rad].
+        nominal: θ ↦ θ̇*(θ) [rad/s] (vectorised JAX/numpy function).
+        y_grid: offsets y = θ̇ − θ̇*(θ) [rad/s] (0 is added if absent).
+        n_bisect: bisection halvings of every bracket.
+        dphi: torso angle perturbation δφ of every start [rad] (full model).
+        dphid: torso rate perturbation δφ̇ [rad/s] (full model).
+        batch_kw: passed to :func:`~rimless_jax.analysis.batch.batch_apply`.
+
+    Returns:
+        The :class:`EmpiricalROA` (grid classification, refined intervals and brackets).
+
+    Raises:
+        RimlessError: bad batch arguments (``batch_apply``).
     """
     import time
 
@@ -238,8 +306,18 @@ def empirical_roa(
     )
 
 
-def steps_map(engine, thetas, theta_dots, **batch_kw) -> tuple[np.ndarray, np.ndarray]:
-    """2-D map over (θ, θ̇) (absolute θ̇): (steps to failure, recovered), shapes (T, D)."""
+def steps_map(engine, thetas: AngleGrid, theta_dots: SectionBatch, **batch_kw) -> tuple[np.ndarray, np.ndarray]:
+    """2-D map over (θ, θ̇) (absolute θ̇): steps to failure and recovery of every start.
+
+    Arguments:
+        engine: a :class:`ClosedFormEngine` or :class:`IntegratedEngine`.
+        thetas: T wheel angles θ [rad].
+        theta_dots: D absolute angular rates θ̇ [rad/s].
+        batch_kw: passed to :func:`~rimless_jax.analysis.batch.batch_apply`.
+
+    Returns:
+        (steps to failure, recovered), numpy arrays of shape (T, D).
+    """
     thetas = np.asarray(thetas, dtype=np.float64)
     theta_dots = np.asarray(theta_dots, dtype=np.float64)
     out = evaluate(engine, _rows(thetas[:, None], theta_dots[None, :]), **batch_kw)
@@ -252,6 +330,7 @@ class Soundness:
     """Every sampled state inside an SOS estimate must recover."""
 
     sound: bool
+    """No violation."""
     violations: list[tuple[float, float]]
     """(θ, y) of sampled states inside the SOS interval that did not recover."""
     conservativeness: np.ndarray
@@ -263,6 +342,16 @@ def soundness(emp: EmpiricalROA, sos_intervals, *, warn: bool = True, label: str
 
     Violations are reported loudly: ``sound=False``, the offending states, and a
     ``RuntimeWarning``. Infinite SOS intervals (unbounded certificates) are checked too.
+
+    Arguments:
+        emp: the empirical ROA on the same sections.
+        sos_intervals: (S, 2) certified intervals of y [rad/s] (eq. 12 estimates), NaN rows
+            skipped.
+        warn: issue the ``RuntimeWarning`` on a violation.
+        label: names the estimate in the warning.
+
+    Returns:
+        The :class:`Soundness` (violations and per-section conservativeness).
     """
     sos = np.asarray(sos_intervals, dtype=np.float64).reshape(-1, 2)
     viol = []

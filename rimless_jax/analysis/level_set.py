@@ -23,6 +23,7 @@ import cvxpy as cp
 import numpy as np
 import numpy.polynomial.polynomial as npoly
 
+from rimless_jax.model.types import PolyCoefficients
 from rimless_jax.status import LevelStatus
 from rimless_jax.sos import Poly, free_poly, monomials, solve, sos_constraint
 
@@ -40,11 +41,15 @@ class LevelSet:
     """Certified ρ = min(ρ_SOS, ρ*): ρ* alone when the SDP failed (status ``UNVERIFIED``), inf when
     unbounded, 0 when unstable, nan only for invalid data."""
     p: float
+    """The weight of V = p y²."""
     status: LevelStatus
+    """How the level was obtained (``LevelStatus``; never an exception)."""
     exact_rho: float
     """ρ* from the real roots of dV (:func:`exact_level`)."""
     message: str = ""
+    """Why the status is what it is (solver message, cap, fallback)."""
     seconds: float = 0.0
+    """Solver wall time [s]."""
     rho_sos: float = float("nan")
     """The SDP's own optimum ρ_SOS (may exceed ρ* through solver error; nan if not solved)."""
 
@@ -57,6 +62,7 @@ class LevelSet:
 
     @property
     def interval(self) -> tuple[float, float]:
+        """(−half_width, half_width): the certified interval of y."""
         h = self.half_width
         return (-h, h)
 
@@ -71,6 +77,14 @@ class LevelSet:
         The polynomial dV is a model valid on a domain only (the section map is defined
         where the step walks; the transverse coordinates of eq. 8 need θ̇ < 0). A sound
         estimate must also lie inside that domain.
+
+        Arguments:
+            lo: lower end of the model's domain in y (< 0 for a non-empty cap).
+            hi: upper end (> 0).
+
+        Returns:
+            This level set if it already lies inside, else the capped one (message "capped to
+            the model's domain"); unchanged for statuses without a level.
         """
         if not (self.ok or self.status == LevelStatus.UNVERIFIED):
             return self
@@ -81,7 +95,7 @@ class LevelSet:
                         self.rho_sos)
 
 
-def trim_trailing(c: np.ndarray, rel: float = 1e-13) -> np.ndarray:
+def trim_trailing(c: PolyCoefficients, rel: float = 1e-13) -> PolyCoefficients:
     """Drop trailing polynomial coefficients negligible against the largest (they fake huge roots).
 
     Arguments:
@@ -116,7 +130,7 @@ def _split_dv(dv: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray | None, str
     return q, ""
 
 
-def exact_level(p: float, dv: np.ndarray) -> tuple[float, LevelStatus]:
+def exact_level(p: float, dv: PolyCoefficients) -> tuple[float, LevelStatus]:
     """The exact largest level ρ* from the real roots of dV (numpy roots).
 
     Arguments:
@@ -140,8 +154,8 @@ def exact_level(p: float, dv: np.ndarray) -> tuple[float, LevelStatus]:
     return float(p * np.min(real**2)), LevelStatus.OPTIMAL
 
 
-def roa_level(p: float, dv: np.ndarray, *, multiplier_degree: int | None = None) -> LevelSet:
-    """Maximise ρ with y²(V − ρ) + λ dV SOS (see the module docstring); never raises.
+def roa_level(p: float, dv: PolyCoefficients, *, multiplier_degree: int | None = None) -> LevelSet:
+    """Maximise ρ with y²(V − ρ) + λ dV SOS (eq. 12 in its sound form, module docstring); never raises.
 
     ``multiplier_degree`` defaults to min(deg dV − 2, 4), lowered by one if that makes deg F odd
     (an odd-degree F tends to −∞ on one side and cannot be SOS); when that solve fails (solver

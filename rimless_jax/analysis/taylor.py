@@ -1,9 +1,9 @@
-"""Taylor coefficients of scalar JAX functions, the polynomial models the SOS programs certify.
+"""Taylor coefficients of scalar JAX functions, the polynomial models the SOS programs certify (eq. 12).
 
 Taylor-mode AD (``jax.experimental.jet``): one pass, cost linear in the degree. Nested
-``jax.grad`` gives the same numbers (tested) but its compile time grows exponentially
-(measured: 51 s at degree 4 for the CT Lie derivative, > 2 min at degree 6); it is the
-fallback for primitives jet has no rule for (``asin`` in the closed-form map's stall test).
+``jax.grad`` gives the same numbers (tested) but its compile time grows exponentially with the
+degree; it is the fallback for primitives jet has no rule for (``asin`` in the closed-form
+map's stall test).
 Neither goes through the integrated ``poincare_map``: its diffrax while loop is
 reverse-differentiable once (checkpointed adjoint), a second reverse pass raises
 "Reverse-mode differentiation does not work for lax.while_loop", and forward/Taylor mode fails
@@ -13,16 +13,19 @@ at the events.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from rimless_jax.model.types import PolyCoefficients, Scalar, SeriesCoefficients
+
 __all__ = ["taylor_coefficients", "taylor_jet"]
 
 
-def taylor_coefficients(f, degree: int, at: float = 0.0) -> np.ndarray:
+def taylor_coefficients(f: Callable[[Scalar], Scalar], degree: int, at: float = 0.0) -> PolyCoefficients:
     """Ascending Taylor coefficients f^(k)(at)/k!, k ≤ degree, of a pure scalar JAX function.
 
     Compiled :func:`taylor_jet`; nested ``jax.grad`` where a primitive has no jet rule
@@ -54,7 +57,7 @@ def _nested_grad(f, degree: int, at):
 _nested_grad_jit = eqx.filter_jit(_nested_grad)
 
 
-def taylor_jet(f, degree: int, at):
+def taylor_jet(f: Callable[[Scalar], Scalar], degree: int, at: Scalar) -> SeriesCoefficients:
     """Ascending Taylor coefficients f^(k)(at)/k!, k ≤ degree, by one ``jet`` pass (traceable).
 
     For use inside ``jit``/``vmap`` (the CT sections); :func:`taylor_coefficients` is the
