@@ -9,6 +9,7 @@ Modules, one concept each::
     sprocedure  s_procedure: nonnegativity on {h = 0, g >= 0} (Lemma 2.1.2)
     matrix      SOS matrices via zᵀP(x)z (Lemma 2.1.4) and the matrix S-procedure
     solve       Clarabel solve returning a status, never raising for solver failure
+    types       jaxtyping aliases of the numpy arrays in the signatures (Exponents, ...)
 """
 
 from rimless_jax.sos.gram import GramCertificate, free_poly, sos_constraint, sos_poly

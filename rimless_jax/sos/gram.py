@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from rimless_jax.sos.monomials import newton_half_basis
 from rimless_jax.sos.poly import Poly
 from rimless_jax.sos.symmetry import parity_classes
+from rimless_jax.sos.types import Exponents, Symmetries
 
 __all__ = ["GramCertificate", "sos_constraint", "sos_poly", "free_poly"]
 
@@ -33,28 +34,36 @@ class GramCertificate:
     ``blocks`` lists ``(Z_b, Q_b)``; ``constraints`` go into the cvxpy problem.
     """
 
-    blocks: list[tuple[np.ndarray, cp.Variable]]
+    blocks: list[tuple[Exponents, cp.Variable]]
+    """(Z_b, Q_b) per block: the basis monomials and their PSD Gram variable."""
     poly: Poly
+    """The polynomial certified SOS."""
     constraints: list[cp.Constraint] = field(default_factory=list)
+    """The coefficient-matching constraints (the Q_b carry PSD=True)."""
 
     @property
-    def basis(self) -> np.ndarray:
+    def basis(self) -> Exponents:
         """All Gram-basis monomials (the union of the blocks)."""
         n = self.poly.nvars
         return np.vstack([b for b, _ in self.blocks]) if self.blocks else np.zeros((0, n), np.int64)
 
     @property
     def sizes(self) -> list[int]:
+        """The block sizes len(Z_b)."""
         return [len(b) for b, _ in self.blocks]
 
     def gram_values(self) -> list[np.ndarray]:
+        """The solved Gram matrices Q_b (float64), after a solve."""
         return [np.asarray(q.value, dtype=np.float64) for _, q in self.blocks]
 
     def check(self) -> tuple[float, float]:
-        """After a solve: ``(min eigenvalue over the Q_b, max |coefficient of p - ΣZᵀQZ|)``.
+        """How exactly the solved certificate holds.
 
         An interior-point solution meets both only to solver tolerance (~1e-8): the certificate
         is exact up to these two numbers.
+
+        Returns:
+            (min eigenvalue over the Q_b, max |coefficient of p − Σ Z_bᵀ Q_b Z_b|).
         """
         min_eig = min((float(np.linalg.eigvalsh(q).min()) for q in self.gram_values()), default=0.0)
         zqz = Poly.zero(self.poly.nvars)
@@ -94,10 +103,17 @@ def _blocks_poly(blocks: list[tuple[np.ndarray, cp.Variable]], nvars: int) -> Po
     return p
 
 
-def sos_poly(basis: np.ndarray, symmetries: np.ndarray | None = None) -> tuple[Poly, GramCertificate]:
+def sos_poly(basis: Exponents, symmetries: Symmetries | None = None) -> tuple[Poly, GramCertificate]:
     """A new SOS decision polynomial ``σ = Zᵀ Q Z`` (``Q ⪰ 0``, block diagonal by symmetry).
 
     Used for the SOS multipliers of the S-procedure (Lemma 2.1.2).
+
+    Arguments:
+        basis: the Gram basis Z.
+        symmetries: sign symmetries that split Q into blocks (None: one block).
+
+    Returns:
+        (σ with cvxpy coefficients, its :class:`GramCertificate`).
     """
     basis = np.asarray(basis, dtype=np.int64)
     blocks = _blocks(basis, symmetries)
@@ -105,25 +121,39 @@ def sos_poly(basis: np.ndarray, symmetries: np.ndarray | None = None) -> tuple[P
     return p, GramCertificate(blocks, p, [])
 
 
-def free_poly(support: np.ndarray) -> Poly:
+def free_poly(support: Exponents) -> Poly:
     """A polynomial with free (unconstrained) coefficients on ``support``.
 
     Multipliers of equality constraints ``h(x) = 0`` are free: ``λ h`` vanishes on the set
-    whatever the sign of ``λ``.
+    whatever the sign of ``λ`` (and eq. 12's multiplier λ of dV is free).
+
+    Arguments:
+        support: the monomials of λ.
+
+    Returns:
+        λ with one new ``cp.Variable`` coefficient per monomial.
     """
     support = np.asarray(support, dtype=np.int64)
     return Poly(support, cp.Variable(len(support)))
 
 
 def sos_constraint(
-    p: Poly, basis: np.ndarray | None = None, symmetries: np.ndarray | None = None
+    p: Poly, basis: Exponents | None = None, symmetries: Symmetries | None = None
 ) -> GramCertificate:
-    """Constrain ``p`` (affine coefficients) to be SOS: ``p = Zᵀ Q Z``, ``Q ⪰ 0``.
+    """Constrain ``p`` (affine coefficients) to be SOS: ``p = Zᵀ Q Z``, ``Q ⪰ 0`` (Thm 2.1.1).
 
-    ``basis`` defaults to :func:`~rimless_jax.sos.monomials.newton_half_basis` of ``supp p``;
-    ``symmetries`` (from :func:`~rimless_jax.sos.symmetry.sign_symmetries`) block Q.
     A monomial of ``p`` not reachable by ``Z_i Z_j`` gets the constraint ``p_m = 0``, so a
     numeric nonzero there makes the program infeasible rather than raising.
+
+    Arguments:
+        p: the polynomial (numeric or affine cvxpy coefficients).
+        basis: the Gram basis Z; None: :func:`~rimless_jax.sos.monomials.newton_half_basis` of
+            ``supp p``.
+        symmetries: sign symmetries (from :func:`~rimless_jax.sos.symmetry.sign_symmetries`)
+            that block Q; None: one block.
+
+    Returns:
+        The :class:`GramCertificate`; add its ``constraints`` to the cvxpy problem.
     """
     if basis is None:
         supp = p.exps if not p.numeric else p.exps[np.abs(p.coef) > 0]

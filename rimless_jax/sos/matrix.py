@@ -17,6 +17,7 @@ from rimless_jax.sos.gram import GramCertificate, sos_constraint
 from rimless_jax.sos.monomials import quadratic_form_basis, quadratic_form_support
 from rimless_jax.sos.poly import Poly
 from rimless_jax.sos.sprocedure import SProcedureCertificate, certificate_degree, s_procedure
+from rimless_jax.sos.types import Exponents
 
 __all__ = ["quadratic_form", "sos_matrix_constraint", "matrix_s_procedure"]
 
@@ -31,7 +32,17 @@ def _check_square(mat: PolyMatrix) -> tuple[int, int]:
 
 
 def quadratic_form(mat: PolyMatrix) -> Poly:
-    """``zᵀ P(x) z`` in ``n + m`` variables (z last); P is symmetrised as ``(P + Pᵀ)/2``."""
+    """``zᵀ P(x) z`` in ``n + m`` variables (z last); P is symmetrised as ``(P + Pᵀ)/2``.
+
+    Arguments:
+        mat: the m × m polynomial matrix P(x) (lists of rows, each entry in n variables).
+
+    Returns:
+        The scalar polynomial zᵀ P(x) z.
+
+    Raises:
+        ValueError: ``mat`` is not square and non-empty.
+    """
     m, n = _check_square(mat)
     z = [Poly.variable(n + i, n + m) for i in range(m)]
     out = Poly.zero(n + m)
@@ -47,7 +58,18 @@ def _matrix_degree(mat: PolyMatrix, constraints: Sequence[Poly]) -> int:
 
 
 def sos_matrix_constraint(mat: PolyMatrix, degree: int | None = None) -> GramCertificate:
-    """Constrain ``P(x)`` to be an SOS matrix (hence ``P(x) ⪰ 0`` for all x), Lemma 2.1.4."""
+    """Constrain ``P(x)`` to be an SOS matrix (hence ``P(x) ⪰ 0`` for all x), Lemma 2.1.4.
+
+    Arguments:
+        mat: the m × m polynomial matrix P(x).
+        degree: the x-degree of the certificate (default: the even degree covering P's entries).
+
+    Returns:
+        The :class:`~rimless_jax.sos.gram.GramCertificate` of zᵀ P z in the basis z ⊗ m(x).
+
+    Raises:
+        ValueError: ``mat`` is not square and non-empty.
+    """
     m, n = _check_square(mat)
     d = degree if degree is not None else _matrix_degree(mat, ())
     return sos_constraint(quadratic_form(mat), quadratic_form_basis(n, m, d // 2))
@@ -61,7 +83,7 @@ def matrix_s_procedure(
     degree: int | None = None,
     ineq_degrees: Sequence[int] | None = None,
     symmetry: bool = True,
-    leading: np.ndarray | None = None,
+    leading: Exponents | None = None,
 ) -> SProcedureCertificate:
     """Constrain ``P(x) ⪰ 0`` on ``{h = 0, g >= 0}`` (Lemmas 2.1.2 and 2.1.4 combined).
 
@@ -71,6 +93,22 @@ def matrix_s_procedure(
     ``degree - deg g_j`` rounded down to even).  Raising degrees climbs the hierarchy and can
     only tighten the bound.  ``symmetry`` and ``leading`` (in x variables only) are passed to
     :func:`~rimless_jax.sos.sprocedure.s_procedure`.
+
+    Arguments:
+        mat: the m × m polynomial matrix P(x).
+        equalities: the h_i(x) of the set.
+        inequalities: the g_j(x) of the set.
+        degree: the x-degree of every term (even; default from P and the constraints).
+        ineq_degrees: x-degree of each S_j.
+        symmetry: use the shared sign symmetries (block-diagonal Gram matrices).
+        leading: leading monomials (x variables) of a Gröbner basis of the h_i.
+
+    Returns:
+        The :class:`~rimless_jax.sos.sprocedure.SProcedureCertificate`; add its ``constraints``
+        to the cvxpy problem.
+
+    Raises:
+        ValueError: ``mat`` is not square and non-empty.
     """
     m, n = _check_square(mat)
     d = degree if degree is not None else _matrix_degree(mat, [*equalities, *inequalities])

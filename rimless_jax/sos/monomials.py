@@ -12,6 +12,8 @@ import itertools
 import numpy as np
 from scipy.optimize import linprog  # scipy is a hard dependency of cvxpy
 
+from rimless_jax.sos.types import Exponents
+
 __all__ = [
     "monomials",
     "pair_sums",
@@ -28,11 +30,21 @@ def _unique_rows(rows: np.ndarray, nvars: int) -> np.ndarray:
     return np.unique(rows, axis=0)
 
 
-def monomials(nvars: int, degree: int, min_degree: int = 0) -> np.ndarray:
+def monomials(nvars: int, degree: int, min_degree: int = 0) -> Exponents:
     """All exponent rows ``e`` in ``nvars`` variables with ``min_degree <= |e| <= degree``.
 
     There are ``C(n + d, n)`` of them for ``min_degree = 0`` (the vector ``m(x)`` of Thm 2.1.1).
-    A negative ``degree`` gives the empty basis.
+
+    Arguments:
+        nvars: n ≥ 0.
+        degree: the largest total degree d (negative: the empty basis).
+        min_degree: the smallest total degree.
+
+    Returns:
+        The rows, lexicographically sorted.
+
+    Raises:
+        ValueError: ``nvars`` < 0.
     """
     if nvars < 0:
         raise ValueError("nvars must be >= 0")
@@ -44,8 +56,16 @@ def monomials(nvars: int, degree: int, min_degree: int = 0) -> np.ndarray:
     return _unique_rows(np.array(rows, dtype=np.int64), nvars)
 
 
-def pair_sums(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """All sums ``a_i + b_j`` (the support of a product of polynomials with supports a, b), unique."""
+def pair_sums(a: Exponents, b: Exponents) -> Exponents:
+    """All sums ``a_i + b_j``: the support of a product of polynomials with supports a, b.
+
+    Arguments:
+        a: exponent rows (k_a, n).
+        b: exponent rows (k_b, n).
+
+    Returns:
+        The distinct sums, lexicographically sorted.
+    """
     a = np.asarray(a, dtype=np.int64)
     b = np.asarray(b, dtype=np.int64)
     n = a.shape[1]
@@ -61,7 +81,7 @@ def _in_hull(points: np.ndarray, target: np.ndarray) -> bool:
     return bool(res.status == 0)
 
 
-def newton_half_basis(support: np.ndarray) -> np.ndarray:
+def newton_half_basis(support: Exponents) -> Exponents:
     """Gram basis for a polynomial with the given support: integer points of ``½·N(p)``.
 
     If ``p = Σ q_i²`` then every monomial of every ``q_i`` lies in half the Newton polytope
@@ -70,7 +90,11 @@ def newton_half_basis(support: np.ndarray) -> np.ndarray:
     ``m`` when ``2m`` is neither in ``supp p`` nor a sum ``m_i + m_j`` of two other basis
     elements: then ``Q_mm = 0`` is forced and, Q being PSD, its whole row vanishes.
 
-    ``support`` must list every monomial whose coefficient may be nonzero (a superset is safe).
+    Arguments:
+        support: every monomial whose coefficient may be nonzero (a superset is safe).
+
+    Returns:
+        The Gram basis Z, lexicographically sorted (empty for an empty support).
     """
     s = np.asarray(support, dtype=np.int64)
     n = s.shape[1]
@@ -103,11 +127,19 @@ def newton_half_basis(support: np.ndarray) -> np.ndarray:
     return _unique_rows(np.array(basis, dtype=np.int64), n)
 
 
-def quadratic_form_basis(nx: int, nz: int, x_degree: int) -> np.ndarray:
+def quadratic_form_basis(nx: int, nz: int, x_degree: int) -> Exponents:
     """Rows of ``z_i · x^a`` (``|a| <= x_degree``) in ``nx + nz`` variables, z last.
 
     The Gram basis of ``zᵀ P(x) z`` for an SOS matrix ``P`` of degree ``2·x_degree`` (Lemma 2.1.4):
     ``zᵀ P z = (z ⊗ m(x))ᵀ Q (z ⊗ m(x))``.
+
+    Arguments:
+        nx: number of x variables.
+        nz: number of z variables (the matrix size m).
+        x_degree: the largest degree in x (negative: the empty basis).
+
+    Returns:
+        The rows z ⊗ m(x), lexicographically sorted.
     """
     if x_degree < 0:
         return np.zeros((0, nx + nz), dtype=np.int64)
@@ -117,8 +149,17 @@ def quadratic_form_basis(nx: int, nz: int, x_degree: int) -> np.ndarray:
     return _unique_rows(rows, nx + nz)
 
 
-def quadratic_form_support(nx: int, nz: int, x_degree: int) -> np.ndarray:
-    """Rows of ``z_i z_j · x^a`` (``|a| <= x_degree``): the support of ``zᵀ Λ(x) z`` with Λ free."""
+def quadratic_form_support(nx: int, nz: int, x_degree: int) -> Exponents:
+    """Rows of ``z_i z_j · x^a`` (``|a| <= x_degree``): the support of ``zᵀ Λ(x) z`` with Λ free.
+
+    Arguments:
+        nx: number of x variables.
+        nz: number of z variables (the matrix size m).
+        x_degree: the largest degree in x (negative: the empty support).
+
+    Returns:
+        The rows, lexicographically sorted.
+    """
     if x_degree < 0:
         return np.zeros((0, nx + nz), dtype=np.int64)
     xs = monomials(nx, x_degree)

@@ -20,10 +20,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from rimless_jax.errors import RimlessError
+from rimless_jax.sos.types import Coefficients, Exponents, Points
 
 __all__ = ["Poly", "variables"]
 
-Coef = np.ndarray | cp.Expression
+Coef = Coefficients | cp.Expression
+"""A coefficient vector: numeric (float64) or a cvxpy affine expression of shape (k,)."""
 
 
 def _is_numeric(c: object) -> bool:
@@ -46,12 +48,20 @@ def _concat(a: Coef, b: Coef) -> Coef:
 class Poly:
     """A polynomial ``Σ coef_k x^{e_k}``; see the module docstring.
 
-    Rows of ``exps`` are unique and lexicographically sorted after construction.
+    Rows of ``exps`` are unique and lexicographically sorted after construction (repeated
+    monomials are merged by adding their coefficients).
+
+    Arguments:
+        exps: (k, n) exponent rows.
+        coef: k coefficients: numbers, or a cvxpy expression of shape (k,) (or a scalar for k = 1).
+
+    Raises:
+        ValueError: ``exps`` is not 2-D, or the counts of monomials and coefficients differ.
     """
 
     __slots__ = ("exps", "coef")
 
-    def __init__(self, exps: np.ndarray, coef: Coef | Sequence[float]):
+    def __init__(self, exps: Exponents, coef: Coef | Sequence[float]):
         exps = np.asarray(exps, dtype=np.int64)
         if exps.ndim != 2:
             raise ValueError("exps must be a 2-D (terms, nvars) array")
@@ -74,23 +84,55 @@ class Poly:
     # ---- constructors -------------------------------------------------------------------
     @classmethod
     def constant(cls, c: float | cp.Expression, nvars: int) -> Poly:
-        """The constant polynomial ``c`` in ``nvars`` variables."""
+        """The constant polynomial ``c`` in ``nvars`` variables.
+
+        Arguments:
+            c: a number or a scalar cvxpy expression.
+            nvars: n.
+
+        Returns:
+            ``c · x⁰``.
+        """
         return cls(np.zeros((1, nvars), dtype=np.int64), c if not _is_numeric(c) else [float(c)])
 
     @classmethod
     def zero(cls, nvars: int) -> Poly:
+        """The zero polynomial (empty support).
+
+        Arguments:
+            nvars: n.
+
+        Returns:
+            The polynomial with no terms.
+        """
         return cls(np.zeros((0, nvars), dtype=np.int64), np.zeros(0))
 
     @classmethod
     def variable(cls, i: int, nvars: int) -> Poly:
-        """The indeterminate ``x_i`` (0-based) in ``nvars`` variables."""
+        """The indeterminate ``x_i`` in ``nvars`` variables.
+
+        Arguments:
+            i: the variable's index (0-based).
+            nvars: n.
+
+        Returns:
+            ``x_i`` with coefficient 1.
+        """
         e = np.zeros((1, nvars), dtype=np.int64)
         e[0, i] = 1
         return cls(e, [1.0])
 
     @classmethod
     def from_dict(cls, terms: dict[tuple[int, ...], float], nvars: int) -> Poly:
-        """From ``{exponent tuple: coefficient}`` (numeric coefficients)."""
+        """From ``{exponent tuple: coefficient}`` (numeric coefficients).
+
+        Arguments:
+            terms: the monomials and their coefficients.
+            nvars: n (each tuple has n entries).
+
+        Returns:
+            The polynomial (zero for no terms).
+        """
         if not terms:
             return cls.zero(nvars)
         return cls(np.array(list(terms.keys()), dtype=np.int64).reshape(-1, nvars), list(terms.values()))
@@ -98,10 +140,12 @@ class Poly:
     # ---- properties ---------------------------------------------------------------------
     @property
     def nvars(self) -> int:
+        """n, the number of variables."""
         return int(self.exps.shape[1])
 
     @property
     def numeric(self) -> bool:
+        """Are the coefficients numbers (not cvxpy expressions)?"""
         return _is_numeric(self.coef)
 
     @property
@@ -114,7 +158,14 @@ class Poly:
         return {tuple(int(v) for v in e): self.coef[i] for i, e in enumerate(self.exps)}
 
     def value(self) -> Poly:
-        """Numeric copy with cvxpy coefficients replaced by their solved ``.value``."""
+        """Numeric copy with cvxpy coefficients replaced by their solved ``.value``.
+
+        Returns:
+            ``self`` if numeric, else a numeric ``Poly`` on the same support.
+
+        Raises:
+            RimlessError: the coefficients have no value (the problem was not solved).
+        """
         if self.numeric:
             return self
         v = self.coef.value
@@ -122,8 +173,18 @@ class Poly:
             raise RimlessError("polynomial coefficients have no value: solve the problem first")
         return Poly(self.exps, np.asarray(v, dtype=np.float64).reshape(-1))
 
-    def align(self, target: np.ndarray) -> Coef:
-        """Coefficient vector on the rows of ``target`` (zeros where absent); supp ⊆ target required."""
+    def align(self, target: Exponents) -> Coef:
+        """Coefficient vector on the rows of ``target`` (zeros where absent).
+
+        Arguments:
+            target: exponent rows containing the support.
+
+        Returns:
+            len(target) coefficients (numeric or cvxpy, as ``coef``).
+
+        Raises:
+            ValueError: a monomial of the support is missing from ``target``.
+        """
         target = np.asarray(target, dtype=np.int64)
         index = {tuple(r): i for i, r in enumerate(target)}
         try:
@@ -136,13 +197,31 @@ class Poly:
         return _apply(sel, self.coef)
 
     def embed(self, nvars: int, offset: int = 0) -> Poly:
-        """The same polynomial viewed in ``nvars`` variables, its own placed from ``offset``."""
+        """The same polynomial viewed in ``nvars`` variables, its own placed from ``offset``.
+
+        Arguments:
+            nvars: the new number of variables (≥ offset + self.nvars).
+            offset: index of this polynomial's first variable among the new ones.
+
+        Returns:
+            The embedded polynomial (same coefficients).
+        """
         e = np.zeros((len(self.exps), nvars), dtype=np.int64)
         e[:, offset : offset + self.nvars] = self.exps
         return Poly(e, self.coef)
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """Evaluate at ``points`` of shape ``(N, nvars)`` (or ``(nvars,)``); needs numeric coefs."""
+    def __call__(self, points: Points) -> Coefficients:
+        """Evaluate at points (numeric coefficients, or solved cvxpy ones).
+
+        Arguments:
+            points: shape ``(N, nvars)``, or ``(nvars,)`` for one point.
+
+        Returns:
+            (N,) values, or a scalar for one point.
+
+        Raises:
+            RimlessError: symbolic coefficients that have no value yet.
+        """
         p = self.value()
         pts = np.asarray(points, dtype=np.float64)
         single = pts.ndim == 1
@@ -224,5 +303,12 @@ class Poly:
 
 
 def variables(nvars: int) -> list[Poly]:
-    """The indeterminates ``x_0, ..., x_{n-1}`` as polynomials."""
+    """The indeterminates ``x_0, ..., x_{n-1}`` as polynomials.
+
+    Arguments:
+        nvars: n.
+
+    Returns:
+        ``[Poly.variable(i, n) for i < n]``.
+    """
     return [Poly.variable(i, nvars) for i in range(nvars)]

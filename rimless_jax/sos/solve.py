@@ -32,14 +32,21 @@ class SolveResult:
     """Outcome of one solve; ``value`` is the objective (None unless optimal)."""
 
     status: SolveStatus
+    """optimal, infeasible, unbounded or solver_error."""
     value: float | None
+    """The objective at the optimum (None unless optimal)."""
     accurate: bool
+    """False for cvxpy's ``*_inaccurate`` statuses (and solver errors)."""
     solver_status: str
+    """cvxpy's own status string."""
     seconds: float
+    """Wall time of the solve [s]."""
     message: str = ""
+    """Why it is not optimal (empty when it is)."""
 
     @property
     def ok(self) -> bool:
+        """Is the status ``optimal``?"""
         return self.status == SolveStatus.OPTIMAL
 
 
@@ -48,6 +55,13 @@ def solve(problem: cp.Problem, **solver_options: object) -> SolveResult:
 
     Re-solving the same ``problem`` after changing its ``cp.Parameter`` values reuses cvxpy's
     cached canonicalisation (DPP), which is the fast path for families of programs.
+
+    Arguments:
+        problem: the cvxpy problem (e.g. eq. 12's SDP).
+        solver_options: passed to ``problem.solve``.
+
+    Returns:
+        The :class:`SolveResult` (a failure is a status, not an exception).
     """
     t0 = time.perf_counter()
     try:

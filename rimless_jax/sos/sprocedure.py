@@ -22,6 +22,7 @@ from rimless_jax.sos.gram import GramCertificate, free_poly, sos_constraint, sos
 from rimless_jax.sos.monomials import monomials, newton_half_basis
 from rimless_jax.sos.poly import Poly
 from rimless_jax.sos.symmetry import drop_divisible, invariant_rows, sign_symmetries
+from rimless_jax.sos.types import Exponents
 
 __all__ = ["SProcedureCertificate", "s_procedure", "certificate_degree"]
 
@@ -31,11 +32,15 @@ class SProcedureCertificate:
     """``p = s0 + Σ λ_i h_i + Σ σ_j g_j``; ``constraints`` go into the cvxpy problem."""
 
     s0: GramCertificate
+    """The SOS remainder p − Σ λ_i h_i − Σ σ_j g_j."""
     eq_multipliers: list[Poly] = field(default_factory=list)
+    """The free multipliers λ_i."""
     ineq_multipliers: list[GramCertificate] = field(default_factory=list)
+    """The SOS multipliers σ_j."""
 
     @property
     def constraints(self) -> list[cp.Constraint]:
+        """All constraints of the certificate (s0's and every σ_j's)."""
         cons = list(self.s0.constraints)
         for c in self.ineq_multipliers:
             cons += c.constraints
@@ -43,7 +48,15 @@ class SProcedureCertificate:
 
 
 def certificate_degree(p: Poly, *polys: Poly) -> int:
-    """Smallest even degree ``>=`` the degrees of ``p`` and the constraint polynomials."""
+    """Smallest even degree ``>=`` the degrees of ``p`` and the constraint polynomials.
+
+    Arguments:
+        p: the polynomial to certify.
+        polys: the constraint polynomials.
+
+    Returns:
+        D = 2⌈max deg / 2⌉.
+    """
     d = max([p.degree, *[q.degree for q in polys]])
     return d + (d % 2)
 
@@ -54,11 +67,11 @@ def s_procedure(
     inequalities: Sequence[Poly] = (),
     *,
     degree: int | None = None,
-    eq_supports: Sequence[np.ndarray] | None = None,
-    ineq_bases: Sequence[np.ndarray] | None = None,
-    basis: np.ndarray | None = None,
+    eq_supports: Sequence[Exponents] | None = None,
+    ineq_bases: Sequence[Exponents] | None = None,
+    basis: Exponents | None = None,
     symmetry: bool = True,
-    leading: np.ndarray | None = None,
+    leading: Exponents | None = None,
 ) -> SProcedureCertificate:
     """Constrain ``p >= 0`` on ``{h = 0, g >= 0}`` (sufficient condition, Lemma 2.1.2).
 
@@ -71,6 +84,20 @@ def s_procedure(
     :mod:`rimless_jax.sos.symmetry`).  ``leading``: leading monomials of a Gröbner basis of the
     ``h_i`` (e.g. ``y²`` for ``x² + y² - 1``); Gram-basis monomials divisible by them are dropped
     from ``s0`` (valid when the ``λ_i`` have full degree ``D - deg h_i``).
+
+    Arguments:
+        p: the polynomial to certify (numeric or affine cvxpy coefficients).
+        equalities: the h_i.
+        inequalities: the g_j.
+        degree: D (default: :func:`certificate_degree`).
+        eq_supports: supports of the λ_i (see above).
+        ineq_bases: Gram bases of the σ_j (see above).
+        basis: Gram basis of s0 (see above).
+        symmetry: use the shared sign symmetries.
+        leading: Gröbner leading monomials of the h_i (see above).
+
+    Returns:
+        The :class:`SProcedureCertificate`; add its ``constraints`` to the cvxpy problem.
     """
     n = p.nvars
     d = degree if degree is not None else certificate_degree(p, *equalities, *inequalities)

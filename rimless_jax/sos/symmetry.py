@@ -19,14 +19,22 @@ import itertools
 
 import numpy as np
 
+from rimless_jax.sos.types import Exponents, Symmetries
+
 __all__ = ["sign_symmetries", "parity_classes", "invariant_rows", "drop_divisible"]
 
 
-def sign_symmetries(*supports: np.ndarray, max_vars: int = 16) -> np.ndarray:
+def sign_symmetries(*supports: Exponents, max_vars: int = 16) -> Symmetries:
     """All nonzero 0/1 vectors ``s`` with ``s·e`` even for every row ``e`` of every support.
 
-    Brute force over ``2^n`` sign patterns (fine for the ≲ 16 variables of small SOS programs);
-    returns an ``(r, n)`` array, empty when there is no symmetry or ``n > max_vars``.
+    Brute force over ``2^n`` sign patterns (fine for the ≲ 16 variables of small SOS programs).
+
+    Arguments:
+        supports: the supports of the data polynomials (all in n variables).
+        max_vars: return no symmetry above this many variables.
+
+    Returns:
+        An ``(r, n)`` array, empty when there is no symmetry or ``n > max_vars``.
     """
     rows = np.vstack([np.asarray(s, dtype=np.int64) for s in supports if len(s)])
     n = rows.shape[1]
@@ -45,8 +53,16 @@ def _signature(rows: np.ndarray, syms: np.ndarray) -> np.ndarray:
     return (np.asarray(rows, dtype=np.int64) @ syms.T) % 2
 
 
-def parity_classes(basis: np.ndarray, syms: np.ndarray | None) -> list[np.ndarray]:
-    """Split a Gram basis into blocks of equal parity signature (one block if no symmetry)."""
+def parity_classes(basis: Exponents, syms: Symmetries | None) -> list[Exponents]:
+    """Split a Gram basis into blocks of equal parity signature (one block if no symmetry).
+
+    Arguments:
+        basis: the Gram basis Z.
+        syms: sign symmetries (None or empty: one block).
+
+    Returns:
+        The blocks Z_b, in sorted signature order.
+    """
     basis = np.asarray(basis, dtype=np.int64)
     if syms is None or len(syms) == 0 or len(basis) == 0:
         return [basis]
@@ -55,16 +71,32 @@ def parity_classes(basis: np.ndarray, syms: np.ndarray | None) -> list[np.ndarra
     return [basis[np.all(sig == np.array(k), axis=1)] for k in sorted(keys)]
 
 
-def invariant_rows(support: np.ndarray, syms: np.ndarray | None) -> np.ndarray:
-    """Rows of ``support`` that are invariant monomials (even for every symmetry)."""
+def invariant_rows(support: Exponents, syms: Symmetries | None) -> Exponents:
+    """Rows of ``support`` that are invariant monomials (even for every symmetry).
+
+    Arguments:
+        support: monomial rows.
+        syms: sign symmetries (None or empty: every row is kept).
+
+    Returns:
+        The invariant rows.
+    """
     support = np.asarray(support, dtype=np.int64)
     if syms is None or len(syms) == 0 or len(support) == 0:
         return support
     return support[~np.any(_signature(support, syms), axis=1)]
 
 
-def drop_divisible(basis: np.ndarray, leading: np.ndarray | None) -> np.ndarray:
-    """Rows of ``basis`` not divisible by any row of ``leading`` (standard monomials)."""
+def drop_divisible(basis: Exponents, leading: Exponents | None) -> Exponents:
+    """Rows of ``basis`` not divisible by any row of ``leading`` (standard monomials).
+
+    Arguments:
+        basis: a Gram basis.
+        leading: leading monomials of a Gröbner basis of the equalities (None: keep all).
+
+    Returns:
+        The standard monomials of ``basis``.
+    """
     basis = np.asarray(basis, dtype=np.int64)
     if leading is None or len(leading) == 0 or len(basis) == 0:
         return basis
