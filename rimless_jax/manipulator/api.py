@@ -21,6 +21,7 @@ from rimless_jax.manipulator.program import DesignCertifier, DesignProgram
 from rimless_jax.manipulator.verify import verify_certificate
 from rimless_jax.manipulator.workspace import Workspace
 from rimless_jax.model.paper import THESIS_PARETO_POINTS
+from rimless_jax.model.types import Scalar
 
 __all__ = [
     "DesignResult",
@@ -59,6 +60,7 @@ class DesignResult:
     seconds: float
 
     def summary(self) -> dict[str, float]:
+        """The design and its certified metrics: {l1 [m], l2 [m], GII, GDI}."""
         return {"l1": self.l1, "l2": self.l2, "GII": self.GII, "GDI": self.GDI}
 
     def report(self) -> dict[str, object]:
@@ -67,6 +69,7 @@ class DesignResult:
                 "gap_GII": self.gap_GII, "gap_GDI": self.gap_GDI}
 
     def to_dict(self) -> dict[str, object]:
+        """Every field as a plain dict."""
         d = asdict(self)
         d["loose"] = list(self.loose)
         return d
@@ -74,9 +77,14 @@ class DesignResult:
 
 @dataclass(frozen=True)
 class ParetoFront:
+    """The designs of (3.9) over a schedule of weights γ (Fig. 3.2)."""
+
     gammas: np.ndarray
+    """The weights γ ∈ [0, 1]."""
     designs: list[DesignResult]
+    """One design per γ."""
     seconds: float
+    """Wall time [s]."""
 
     @property
     def points(self) -> np.ndarray:
@@ -100,6 +108,15 @@ def gamma_schedule(n: int) -> np.ndarray:
 
     ``n - n//5`` points ``0.5 (k/(n_lo-1))³`` and ``n//5`` (at least one) evenly in (0.5, 1];
     both ends 0 and 1 are included.  For n = 101: 81 cubic + 20 linear.
+
+    Arguments:
+        n: number of points (≥ 2).
+
+    Returns:
+        (n,) ascending weights γ.
+
+    Raises:
+        RimlessError: n is not an integer ≥ 2.
     """
     if not isinstance(n, (int, np.integer)) or n < 2:
         raise RimlessError(f"pareto points = {n}: need an integer >= 2 (both extreme designs)")
@@ -111,7 +128,17 @@ def gamma_schedule(n: int) -> np.ndarray:
 
 
 class Designer:
-    """Holds the compiled programs (3.9) and the certifier; reuse it for many γ."""
+    """Holds the compiled programs (3.9) and the certifier; reuse it for many γ.
+
+    Arguments:
+        bounds: the design polytope (Table 3.2).
+        workspace: W (eq. 3.5).
+        masses: link masses and inertias (eq. 3.4).
+        degree: x-degree of the SOS certificates (even, ≥ 4 to be tight).
+        elbow_out: keep the elbow-out rows g1, g2 in the certificates.
+        n_samples: grid points per axis of the sampled verification.
+        tol: largest sampled − certified gap of a tight bound.
+    """
 
     def __init__(
         self,
@@ -130,7 +157,18 @@ class Designer:
         self.certifier = DesignCertifier(workspace, masses, degree=degree, elbow_out=elbow_out)
 
     def design(self, gamma: float) -> DesignResult:
-        """Solve (3.9) at ``gamma``, certify GII/GDI at the design, verify by sampling."""
+        """Solve (3.9) at ``gamma``, certify GII/GDI at the design, verify by sampling.
+
+        Arguments:
+            gamma: the weight γ ∈ [0, 1] (0: best GII, 3.8; 1: best trace GDI).
+
+        Returns:
+            The :class:`DesignResult`.
+
+        Raises:
+            RimlessError: γ outside [0, 1], infeasible bounds, a certificate degree too low, or a
+                failed solve.
+        """
         if not (0.0 <= float(gamma) <= 1.0):
             raise RimlessError(f"gamma = {gamma}: must lie in [0, 1]")
         t0 = time.perf_counter()
@@ -160,7 +198,17 @@ class Designer:
         )
 
     def pareto(self, n: int = THESIS_PARETO_POINTS) -> ParetoFront:
-        """The front of (3.9) over :func:`gamma_schedule` (``n`` points)."""
+        """The front of (3.9) over :func:`gamma_schedule` (``n`` points).
+
+        Arguments:
+            n: number of designs.
+
+        Returns:
+            The :class:`ParetoFront`.
+
+        Raises:
+            RimlessError: a bad ``n`` or a failed design (see :meth:`design`).
+        """
         gammas = gamma_schedule(n)
         t0 = time.perf_counter()
         designs = [self.design(g) for g in gammas]
@@ -174,7 +222,21 @@ def optimal_design(
     workspace: Workspace = Workspace(),
     **kwargs: object,
 ) -> DesignResult:
-    """One design of (3.9): ``gamma = 0`` is best GII (3.8), ``gamma = 1`` best (trace) GDI."""
+    """One design of (3.9): ``gamma = 0`` is best GII (3.8), ``gamma = 1`` best (trace) GDI.
+
+    Arguments:
+        gamma: the weight γ ∈ [0, 1].
+        bounds: the design polytope (Table 3.2).
+        masses: link masses and inertias.
+        workspace: W.
+        kwargs: passed to :class:`Designer` (degree, elbow_out, n_samples, tol).
+
+    Returns:
+        The :class:`DesignResult`.
+
+    Raises:
+        RimlessError: see :meth:`Designer.design`.
+    """
     return Designer(bounds, workspace, masses, **kwargs).design(gamma)
 
 
@@ -185,24 +247,57 @@ def pareto_front(
     workspace: Workspace = Workspace(),
     **kwargs: object,
 ) -> ParetoFront:
-    """The ``n``-point Pareto front of Fig. 3.2."""
+    """The ``n``-point Pareto front of Fig. 3.2.
+
+    Arguments:
+        n: number of designs (γ from :func:`gamma_schedule`).
+        bounds: the design polytope (Table 3.2).
+        masses: link masses and inertias.
+        workspace: W.
+        kwargs: passed to :class:`Designer`.
+
+    Returns:
+        The :class:`ParetoFront`.
+
+    Raises:
+        RimlessError: a bad ``n`` or a failed design.
+    """
     gamma_schedule(n)  # validate before building anything
     return Designer(bounds, workspace, masses, **kwargs).pareto(n)
 
 
 def table_3_3(designer: Designer | None = None) -> dict[str, DesignResult]:
-    """Table 3.3: ``{'kinematic': γ = 0 design, 'dynamic': γ = 1 design}``."""
+    """Table 3.3: the two extreme designs.
+
+    Arguments:
+        designer: the programs to use (None: a default :class:`Designer`).
+
+    Returns:
+        ``{'kinematic': γ = 0 design, 'dynamic': γ = 1 design}``.
+
+    Raises:
+        RimlessError: a failed design.
+    """
     d = designer or Designer()
     return {"kinematic": d.design(0.0), "dynamic": d.design(1.0)}
 
 
 def gdi_closed_form(
-    l1: float, l2: float, m1: float, m2: float, I1: float, I2: float, eps: float = 0.5
-) -> jnp.ndarray:
+    l1: Scalar, l2: Scalar, m1: Scalar, m2: Scalar, I1: Scalar, I2: Scalar, eps: float = 0.5
+) -> Scalar:
     """Exact GDI of (3.4) on W: ``1/(1 + max_{|c|<=ε} λ_max(H))`` (JAX, differentiable).
 
     ``λ_max = (h11+h22)/2 + √(((h11-h22)/2)² + (h12 c)²)`` grows with ``c²``, so the worst
     configuration has ``|cos(θ1 - θ2)| = ε``.
+
+    Arguments:
+        l1, l2: link lengths [m].
+        m1, m2: link masses [kg].
+        I1, I2: centroidal inertias [kg m²].
+        eps: ε, the bound on |cos(θ1 − θ2)| (Table 3.2).
+
+    Returns:
+        GDI = 1/(1 + λ_max), λ_max taken in kg m² (the thesis adds it to 1 as a number).
     """
     m = m1 + 4.0 * m2
     h11 = I1 + 0.25 * m * l1**2
@@ -219,6 +314,14 @@ def gdi_mass_dependence(
 
     The thesis gives GDI values but not the masses behind them; our defaults (m1 = 1, m2 = 2,
     I1 = I2 = 0) reproduce Table 3.3.  The gradient says how far other choices move GDI.
+
+    Arguments:
+        l1, l2: link lengths [m].
+        masses: the masses and inertias at which to differentiate.
+        eps: ε of Table 3.2.
+
+    Returns:
+        {"GDI": value, "dGDI_dm1": ∂GDI/∂m1 [1/kg], "dGDI_dm2", "dGDI_dI1" [1/(kg m²)], "dGDI_dI2"}.
     """
     args = jnp.array([masses.m1, masses.m2, masses.I1, masses.I2], dtype=jnp.float64)
     fn = lambda p: gdi_closed_form(l1, l2, p[0], p[1], p[2], p[3], eps)  # noqa: E731

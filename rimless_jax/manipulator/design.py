@@ -44,13 +44,18 @@ class DesignBounds:
                 raise RimlessError(f"DesignBounds.{name} = {v}: must be finite and > 0")
 
     def consistent(self) -> bool:
-        """Is the design set non-empty? (closed form, used only to word error messages)."""
+        """Is the design set non-empty? (closed form, used only to word error messages).
+
+        Returns:
+            True iff some (a1, a2) meets l_min² ≤ a_i ≤ l_max² and sum_sq_min ≤ a1 + a2 ≤ sum_sq_max.
+        """
         lo, hi = self.l_min**2, self.l_max**2
         return lo <= hi and self.sum_sq_min <= self.sum_sq_max and (
             2 * lo <= self.sum_sq_max and self.sum_sq_min <= 2 * hi
         )
 
     def describe(self) -> str:
+        """The bounds in words (for error messages)."""
         return (
             f"l_i in [{self.l_min:g}, {self.l_max:g}] m and l1²+l2² in "
             f"[{self.sum_sq_min:g}, {self.sum_sq_max:g}] m²"

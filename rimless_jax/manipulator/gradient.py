@@ -24,6 +24,7 @@ from rimless_jax.errors import RimlessError
 from rimless_jax.manipulator.design import DesignBounds
 from rimless_jax.manipulator.kinematics import Masses, manipulability_numeric
 from rimless_jax.manipulator.workspace import Workspace
+from rimless_jax.model.types import DesignVector
 from rimless_jax.numerics import bisect
 
 __all__ = ["GradientResult", "gradient_design", "sampled_objective", "project_design"]
@@ -31,18 +32,33 @@ __all__ = ["GradientResult", "gradient_design", "sampled_objective", "project_de
 
 @dataclass(frozen=True)
 class GradientResult:
+    """The best iterate of :func:`gradient_design`."""
+
     gamma: float
+    """The weight γ of (3.9)."""
     l1: float
+    """First link length [m]."""
     l2: float
+    """Second link length [m]."""
     objective: float
+    """f(a) of the sampled scalarised objective at the design."""
     steps: int
+    """SGD steps run."""
 
 
-def project_design(v: jnp.ndarray, bounds: DesignBounds, iters: int = 80) -> jnp.ndarray:
+def project_design(v: DesignVector, bounds: DesignBounds, iters: int = 80) -> DesignVector:
     """Euclidean projection of ``a`` onto ``{lo <= a_i <= hi, smin <= a1 + a2 <= smax}``.
 
     KKT: ``a = clip(v - μ, lo, hi)`` with μ = 0 if the sum is in range, else the μ (found by
     bisection) that puts the sum on the violated bound.
+
+    Arguments:
+        v: a point a = (a1, a2) = (l1², l2²) [m²] (traceable).
+        bounds: the design polytope (Table 3.2): lo = l_min², hi = l_max².
+        iters: bisection halvings for μ.
+
+    Returns:
+        The projected design (a1, a2) [m²].
     """
     lo, hi = bounds.l_min**2, bounds.l_max**2
 
@@ -61,7 +77,17 @@ def project_design(v: jnp.ndarray, bounds: DesignBounds, iters: int = 80) -> jnp
 def sampled_objective(
     gamma: float, masses: Masses = Masses(), workspace: Workspace = Workspace(), n: int = 41
 ):
-    """``f(a)`` of the module docstring as a jittable function of ``a = (l1², l2²)``."""
+    """``f(a)`` of the module docstring as a jittable function of ``a = (l1², l2²)``.
+
+    Arguments:
+        gamma: the weight γ ∈ [0, 1] of (3.9).
+        masses: link masses and inertias (the trace coefficients c1, c2 of eq. 3.4).
+        workspace: W, sampled on an ``n × n`` grid.
+        n: grid points per axis.
+
+    Returns:
+        f: (a1, a2) [m²] ↦ γ (c1 a1 + c2 a2) + (1 − γ)(max λ_max(M) − min λ_min(M)), a scalar.
+    """
     th1, th2 = (jnp.asarray(v) for v in workspace.sample(n))
     _, c1, c2 = masses.trace_coefficients()
 
@@ -88,10 +114,27 @@ def gradient_design(
     final_lr: float = 1e-7,
     start: tuple[float, float] | None = None,
 ) -> GradientResult:
-    """Projected-gradient minimiser of the sampled scalarised objective at weight ``gamma``.
+    """Projected-gradient minimiser of the sampled scalarised objective (3.9) at weight ``gamma``.
 
     Plain SGD, not Adam: Adam's per-coordinate normalisation moves both ``a_i`` by the same
     step, which the projection onto ``a1 + a2 = const`` then cancels.
+
+    Arguments:
+        gamma: the weight γ ∈ [0, 1].
+        bounds: the design polytope (Table 3.2).
+        masses: link masses and inertias.
+        workspace: W.
+        n: grid points per axis of the sampled workspace.
+        steps: SGD steps.
+        lr: first step size (decays geometrically to ``final_lr``).
+        final_lr: last step size.
+        start: (a1, a2) [m²] to start from; None: (l_max², l_min²).
+
+    Returns:
+        The :class:`GradientResult` of the best iterate.
+
+    Raises:
+        RimlessError: γ outside [0, 1], or an empty design set.
     """
     if not 0.0 <= gamma <= 1.0:
         raise RimlessError(f"gamma = {gamma}: must lie in [0, 1]")

@@ -29,6 +29,7 @@ import cvxpy as cp
 import jax.numpy as jnp
 
 from rimless_jax.errors import RimlessError
+from rimless_jax.model.types import AngleBatch, Matrix2Batch
 from rimless_jax.sos import Poly, variables
 
 __all__ = [
@@ -70,18 +71,33 @@ class Masses:
         """``(c0, c1, c2)`` with ``tr H = c0 + c1 a1 + c2 a2`` (eq. 3.4, Remark 3.4.1).
 
         ``m = m1 + 4 m2``, so ``c1 = m/4`` and ``c2 = m2/4``; ``c0 = I1 + I2``.
+
+        Returns:
+            (c0 [kg m²], c1 [kg], c2 [kg]).
         """
         return self.I1 + self.I2, (self.m1 + 4.0 * self.m2) / 4.0, self.m2 / 4.0
 
 
 def indeterminates() -> tuple[Poly, Poly, Poly, Poly]:
-    """``(x1, y1, x2, y2)`` as polynomials in 4 variables (Table 3.1)."""
+    """The indeterminates of Table 3.1.
+
+    Returns:
+        ``(x1, y1, x2, y2)`` = (cos θ1, sin θ1, cos θ2, sin θ2) as polynomials in 4 variables.
+    """
     x1, y1, x2, y2 = variables(NX)
     return x1, y1, x2, y2
 
 
 def jacobian_poly(l1: Scalar, l2: Scalar) -> list[list[Poly]]:
-    """Eq. (3.1): ``J = [[-l1 y1, -l2 y2], [l1 x1, l2 x2]]`` (absolute angles)."""
+    """Eq. (3.1): ``J = [[-l1 y1, -l2 y2], [l1 x1, l2 x2]]`` (absolute angles).
+
+    Arguments:
+        l1: first link length [m] (a number or a cvxpy scalar).
+        l2: second link length [m].
+
+    Returns:
+        J as a 2×2 list of polynomials in (x1, y1, x2, y2).
+    """
     x1, y1, x2, y2 = indeterminates()
     return [[-(y1 * l1), -(y2 * l2)], [x1 * l1, x2 * l2]]
 
@@ -90,6 +106,13 @@ def manipulability_poly(a1: Scalar, a2: Scalar) -> list[list[Poly]]:
     """Eq. (3.2): ``M = J Jᵀ = Σ_k a_k [[y_k², -x_k y_k], [-x_k y_k, x_k²]]``, ``a_k = l_k²``.
 
     Linear in ``(a1, a2)``, so ``a`` may be cvxpy variables or parameters.
+
+    Arguments:
+        a1: l1² [m²] (a number or a cvxpy scalar).
+        a2: l2² [m²].
+
+    Returns:
+        M as a 2×2 list of polynomials in (x1, y1, x2, y2).
     """
     x1, y1, x2, y2 = indeterminates()
     out = [[Poly.zero(NX), Poly.zero(NX)], [Poly.zero(NX), Poly.zero(NX)]]
@@ -109,6 +132,14 @@ def mass_matrix_poly(h11: Scalar, h22: Scalar, h12: Scalar) -> list[list[Poly]]:
 
     ``h12`` is not linear in ``(a1, a2)`` (it is ``√(a1 a2)``), which is why the design
     program uses ``tr H`` instead (Remark 3.4.1); H itself is only needed at a fixed design.
+
+    Arguments:
+        h11: I1 + m l1²/4 [kg m²] (a number or a cvxpy scalar).
+        h22: I2 + m2 l2²/4 [kg m²].
+        h12: m2 l1 l2 / 2 [kg m²].
+
+    Returns:
+        H as a 2×2 list of polynomials in (x1, y1, x2, y2).
     """
     x1, y1, x2, y2 = indeterminates()
     c = x1 * x2 + y1 * y2
@@ -117,7 +148,16 @@ def mass_matrix_poly(h11: Scalar, h22: Scalar, h12: Scalar) -> list[list[Poly]]:
 
 
 def mass_matrix_entries(l1: float, l2: float, masses: Masses) -> tuple[float, float, float]:
-    """``(h11, h22, h12)`` of eq. (3.4) at a design."""
+    """``(h11, h22, h12)`` of eq. (3.4) at a design.
+
+    Arguments:
+        l1: first link length [m].
+        l2: second link length [m].
+        masses: link masses and inertias.
+
+    Returns:
+        (I1 + m l1²/4, I2 + m2 l2²/4, m2 l1 l2/2) [kg m²], m = m1 + 4 m2.
+    """
     m = masses.m1 + 4.0 * masses.m2
     return (
         masses.I1 + 0.25 * m * l1 * l1,
@@ -127,23 +167,54 @@ def mass_matrix_entries(l1: float, l2: float, masses: Masses) -> tuple[float, fl
 
 
 # ---- numeric (JAX) versions, from the angles directly ----------------------------------------
-def jacobian_numeric(theta1: jnp.ndarray, theta2: jnp.ndarray, l1: float, l2: float) -> jnp.ndarray:
-    """Eq. (3.1) from angles; shape ``(..., 2, 2)``."""
+def jacobian_numeric(theta1: AngleBatch, theta2: AngleBatch, l1: float, l2: float) -> Matrix2Batch:
+    """Eq. (3.1) from angles.
+
+    Arguments:
+        theta1: absolute angle of link 1 [rad] (any shape, broadcast with ``theta2``).
+        theta2: absolute angle of link 2 [rad].
+        l1: first link length [m].
+        l2: second link length [m].
+
+    Returns:
+        J [m], shape ``(..., 2, 2)``.
+    """
     row0 = jnp.stack([-l1 * jnp.sin(theta1), -l2 * jnp.sin(theta2)], axis=-1)
     row1 = jnp.stack([l1 * jnp.cos(theta1), l2 * jnp.cos(theta2)], axis=-1)
     return jnp.stack([row0, row1], axis=-2)
 
 
-def manipulability_numeric(theta1: jnp.ndarray, theta2: jnp.ndarray, l1: float, l2: float) -> jnp.ndarray:
-    """``M = J Jᵀ`` (eq. 3.2) from angles; shape ``(..., 2, 2)``."""
+def manipulability_numeric(theta1: AngleBatch, theta2: AngleBatch, l1: float, l2: float) -> Matrix2Batch:
+    """``M = J Jᵀ`` (eq. 3.2) from angles.
+
+    Arguments:
+        theta1: absolute angle of link 1 [rad] (any shape, broadcast with ``theta2``).
+        theta2: absolute angle of link 2 [rad].
+        l1: first link length [m].
+        l2: second link length [m].
+
+    Returns:
+        M [m²], shape ``(..., 2, 2)``.
+    """
     j = jacobian_numeric(theta1, theta2, l1, l2)
     return j @ jnp.swapaxes(j, -1, -2)
 
 
 def mass_matrix_numeric(
-    theta1: jnp.ndarray, theta2: jnp.ndarray, l1: float, l2: float, masses: Masses
-) -> jnp.ndarray:
-    """Eq. (3.4) from angles; shape ``(..., 2, 2)``."""
+    theta1: AngleBatch, theta2: AngleBatch, l1: float, l2: float, masses: Masses
+) -> Matrix2Batch:
+    """Eq. (3.4) from angles.
+
+    Arguments:
+        theta1: absolute angle of link 1 [rad] (any shape, broadcast with ``theta2``).
+        theta2: absolute angle of link 2 [rad].
+        l1: first link length [m].
+        l2: second link length [m].
+        masses: link masses and inertias.
+
+    Returns:
+        H [kg m²], shape ``(..., 2, 2)``.
+    """
     m = masses.m1 + 4.0 * masses.m2
     c = jnp.cos(theta1 - theta2)
     h11 = (masses.I1 + 0.25 * m * l1**2) * jnp.ones_like(c)

@@ -1,7 +1,7 @@
 """The SOS programs of §3.4: (3.8) GII bounds, the GDI bound, and the scalarisation (3.9).
 
-All programs are built once with ``cp.Parameter``s and re-solved (cvxpy DPP caching), which is
-what makes a 101-point Pareto front take seconds.
+All programs are built once with ``cp.Parameter``s and re-solved (cvxpy DPP caching), so a
+101-point Pareto front canonicalises each program once.
 
 Certificates (Lemma 2.1.4 with the matrix S-procedure, Lemma 2.1.2): for a 2×2 polynomial
 matrix ``P(x)`` we require ``zᵀPz - Σ_i zᵀΛ_i z · h_i - Σ_j zᵀS_j z · g_j`` SOS with ``h_i`` the
@@ -17,7 +17,7 @@ leaves the eigenvalues of M and H unchanged, and they depend on the configuratio
 ``cos²(θ1-θ2)``, whose whole range ``[0, ε²]`` already occurs inside W; so dropping the
 elbow-out rows g1, g2 certifies the *same* bound on a superset of W.  It also restores two sign
 symmetries (rotation by π, mirror), which split each 26×26 Gram matrix into blocks 9+4+4+9 and
-make each solve ~20× faster.  ``elbow_out=True`` keeps g1, g2 (constant matrix multipliers), as
+make each solve much cheaper.  ``elbow_out=True`` keeps g1, g2 (constant matrix multipliers), as
 printed in (3.9); the tests check both give the same numbers.  Sampled verification always
 uses the full W.
 """
@@ -58,7 +58,17 @@ def _combine(a: float, pa: list[list[Poly]], b: float | cp.Expression, pb: list[
 def matrix_bound(
     mat: list[list[Poly]], workspace: Workspace, *, degree: int = 4, elbow_out: bool = False
 ) -> SProcedureCertificate:
-    """Certificate that ``mat(x) ⪰ 0`` on W (or on the elbow-free superset, see module doc)."""
+    """Certificate that ``mat(x) ⪰ 0`` on W (or on the elbow-free superset, see module doc).
+
+    Arguments:
+        mat: a 2×2 polynomial matrix in (x1, y1, x2, y2) (affine cvxpy coefficients allowed).
+        workspace: W (eq. 3.5).
+        degree: x-degree of the certificate.
+        elbow_out: keep the elbow-out rows g1, g2 (constant matrix multipliers).
+
+    Returns:
+        The matrix S-procedure certificate (Lemmas 2.1.2, 2.1.4); add its ``constraints``.
+    """
     gs = workspace.inequalities()
     if elbow_out:
         ineq_degrees = [0, 0, degree - 2, degree - 2]
@@ -151,7 +161,14 @@ class DesignProgram:
         self.problem = cp.Problem(cp.Minimize(objective), cons)
 
     def solve(self, gamma: float) -> WeightedSolution:
-        """Solve (3.9) at weight ``gamma``; a status, never an exception, for solver outcomes."""
+        """Solve (3.9) at weight ``gamma``; a status, never an exception, for solver outcomes.
+
+        Arguments:
+            gamma: the weight γ ∈ [0, 1].
+
+        Returns:
+            The :class:`WeightedSolution` (design fields None unless optimal).
+        """
         self.gamma.value = float(gamma)
         res = solve(self.problem)
         if not res.ok:
@@ -195,7 +212,16 @@ class DesignCertifier:
         self.problem = cp.Problem(cp.Minimize(self.s - self.t + self.u), cons)
 
     def certify(self, l1: float, l2: float) -> Certificate:
-        """Certified bounds at link lengths ``(l1, l2)`` [m]."""
+        """Certified bounds at a design (a status, never an exception, for solver outcomes).
+
+        Arguments:
+            l1: first link length [m].
+            l2: second link length [m].
+
+        Returns:
+            The :class:`Certificate`: s ≥ max λ_max(M), t ≤ min λ_min(M) [m²], u ≥ max λ_max(H)
+            [kg m²] over W, GII = √(t/s), GDI = 1/(1 + u).
+        """
         t0 = time.perf_counter()
         self.a.value = np.array([l1 * l1, l2 * l2])
         h11, h22, h12 = mass_matrix_entries(l1, l2, self.masses)

@@ -26,8 +26,11 @@ class SampledMetrics:
     """Extremes over the samples: eigenvalues of M and H, and GII / GDI (§3.1)."""
 
     lam_max_m: float
+    """max λ_max(M) over the samples [m²]."""
     lam_min_m: float
+    """min λ_min(M) [m²]."""
     lam_max_h: float
+    """max λ_max(H) [kg m²]."""
     gii: float  # min over samples of σ_min(J)/σ_max(J)
     gdi: float  # 1 / (1 + max over samples of σ̄(H))
     n_samples: int
@@ -60,7 +63,21 @@ def _checked_grid(workspace: Workspace, n: int) -> tuple[np.ndarray, np.ndarray]
 def sampled_metrics(
     l1: float, l2: float, masses: Masses = Masses(), workspace: Workspace = Workspace(), n: int = 201
 ) -> SampledMetrics:
-    """GII, GDI and eigenvalue extremes on an ``n × n`` grid of W (checked against G)."""
+    """GII, GDI and eigenvalue extremes on an ``n × n`` grid of W (checked against G of eq. 3.5).
+
+    Arguments:
+        l1: first link length [m].
+        l2: second link length [m].
+        masses: link masses and inertias (H of eq. 3.4).
+        workspace: W.
+        n: grid points per axis (the grid includes W's boundary).
+
+    Returns:
+        The :class:`SampledMetrics` (M = J Jᵀ of eq. 3.2 and H by dense ``eigvalsh``).
+
+    Raises:
+        RimlessError: a sample violates G (``Workspace.sample`` inconsistent with G).
+    """
     th1, th2 = _checked_grid(workspace, n)
     m = np.asarray(manipulability_numeric(th1, th2, l1, l2))
     h = np.asarray(mass_matrix_numeric(th1, th2, l1, l2, masses))
@@ -89,6 +106,22 @@ def verify_certificate(
     ``valid``: every sample obeys ``λ_max(M) <= s``, ``λ_min(M) >= t``, ``λ_max(H) <= u`` to
     ``feas_tol`` (interior-point certificates are exact only to solver tolerance).
     ``tight``: the certified GII and GDI are within ``tol`` of the sampled ones.
+
+    Arguments:
+        cert: the certified bounds at the design (status ``optimal``).
+        l1: first link length [m].
+        l2: second link length [m].
+        masses: link masses and inertias.
+        workspace: W.
+        n: grid points per axis.
+        tol: largest |sampled − certified| GII or GDI of a tight bound.
+        feas_tol: largest violation of a certified eigenvalue bound of a valid certificate.
+
+    Returns:
+        The :class:`Verification`.
+
+    Raises:
+        RimlessError: the certificate is not ``optimal``, or the samples violate G.
     """
     if cert.status != "optimal":
         raise RimlessError(f"cannot verify a certificate with status {cert.status!r}: solve it first")

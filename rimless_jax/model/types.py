@@ -58,11 +58,13 @@ DesignVector = Float[ArrayLike, "n"]
 """Values of n design variables (``WheelParams`` fields by name, each in its SI unit)."""
 SampleRows = Float[np.ndarray, "n k"]
 """n sample rows of k numbers (numpy), e.g. (θ, θ̇, δφ, δφ̇) starts of an empirical ROA batch."""
+AngleBatch = Float[ArrayLike, "*batch"]
+"""Angles [rad] of any batch shape (the manipulator's joint angles θ1, θ2 over a sample grid)."""
 Matrix2Batch = Float[ArrayLike, "*batch 2 2"]
 """2×2 matrices over a batch of configurations (the manipulator's J, M = J Jᵀ, H)."""
 
 __all__ = [
-    "AngleGrid", "Configuration", "DesignVector", "Flag", "FullSection", "FullState", "Gain", "Matrix2",
+    "AngleBatch", "AngleGrid", "Configuration", "DesignVector", "Flag", "FullSection", "FullState", "Gain", "Matrix2",
     "Matrix2Batch", "Point", "PolyCoefficients", "ReducedSection", "ReducedState", "SampleRows", "Scalar",
     "SectionBatch", "SectionState", "SeriesCoefficients", "State", "StatusCode",
 ]
