@@ -1,9 +1,9 @@
 """True per-step energetics of a constant-torso-angle gait (reduced model, eq. 2 and 4).
 
 Holding φ takes the holding torque u of eq. (1)'s second row, of power −u θ̇. Along the first
-integral π² = (m̃θ̇)² = π0² − 2 (W(θ) − W(θ0)) the swing work W_sw = ∫ u dθ and its positive
-part W_sw⁺ are Gauss–Legendre quadratures in θ (panels split at the sign changes of u). The
-impact (eq. 4) takes the impulsive torque U = −m2 l1 l2 (cos(α − φ) θ̇⁺ − cos(α + φ) θ̇⁻), whose
+integral π² = (m̃θ̇)² = π0² − 2 (W(θ) − W(θ0)) the swing work W_sw = ∫_{−α}^{α} u dθ and its
+positive part W_sw⁺ are Gauss–Legendre quadratures in θ (panels split at the sign changes of
+u). The impact (eq. 4) takes the impulsive torque U = −m2 l1 l2 (cos(α − φ) θ̇⁺ − cos(α + φ) θ̇⁻), whose
 work by Kelvin's midpoint rule is W_imp = −U (θ̇⁻ + θ̇⁺)/2 (a convention). The cost of
 transport is (W_sw⁺ + max(W_imp, 0)) / (m_t g d), d = 2 l1 sin α; the energy balance
 W_sw + W_grav = ΔK over a cycle is tested.
