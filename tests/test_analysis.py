@@ -311,6 +311,8 @@ def test_cli_json_keys_and_bad_input(capsys):
     assert main(["roa", "--controller", "dt", "--samples", "9", "--steps", "6", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"dt", "epsilon_roa", "paper_epsilon_roa"} <= set(out)
+    # a part that did not run is absent, not null; ε_ROA needs both loops, so it is null
+    assert not {"ct", "full_model"} & set(out) and out["epsilon_roa"] is None
     d = out["dt"]
     assert d["theta"] == [0.0] and len(d["sos"]) == 1 and len(d["empirical"]) == 1
     assert all(len(iv) == 2 for iv in d["sos"] + d["empirical"])

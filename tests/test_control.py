@@ -134,10 +134,10 @@ def test_reduced_closed_loops_converge(dt_small, ct, p):
 def test_full_model_ct_from_paper_state_walks(ct, p):
     sysf = full_closed_loop(make_reference("ct", PHI0, ct=ct), p)
     out = summarize(rollout(sysf, paper_initial_state(p), 20), sysf, float(ct.theta_dot0))
-    assert out["status"] == "walking" and out["converged"]
+    assert out.status == "walking" and out.converged
     # the actual cycle is close to (not on) the nominal one: the full impact differs from eq. (4)
-    assert abs(out["final_theta_dot"] - float(ct.theta_dot0)) < 0.01
-    assert out["motor_work_per_step"] > 0
+    assert abs(out.final_theta_dot - float(ct.theta_dot0)) < 0.01
+    assert out.motor_work_per_step > 0
 
 
 def test_cli_simulate_json_and_bad_input(capsys):

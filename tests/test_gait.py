@@ -227,23 +227,23 @@ def test_ift_gradients_against_finite_differences_of_converged_cycles(level):
 def test_slope_sweep_consistent_with_nominal_gait(level, uphill):
     slopes = np.array([UPHILL, 0.0, math.radians(-2.0), math.radians(5.0)])
     s = slope_sweep(slopes)
-    assert s["phi0"][1] == pytest.approx(level.phi0, abs=1e-9)
-    assert s["phi0"][0] == pytest.approx(uphill.phi0, abs=1e-9)
-    assert s["theta_dot"][1] == pytest.approx(float(level.cycle.theta_dot), abs=1e-9)
-    assert s["phi_min"][2] == pytest.approx(find_walking_boundary(with_fields(WheelParams(), slope=slopes[2])), abs=1e-10)
-    assert s["phi_min"][3] == slopes[3]  # steep downhill: the wheel walks at every φ
-    assert np.all(s["phi0"] >= s["phi_min"]) and np.all(s["status"] == 0)
-    assert np.max(np.abs(s["balance_residual"])) < 1e-12
+    assert s.phi0[1] == pytest.approx(level.phi0, abs=1e-9)
+    assert s.phi0[0] == pytest.approx(uphill.phi0, abs=1e-9)
+    assert s.theta_dot[1] == pytest.approx(float(level.cycle.theta_dot), abs=1e-9)
+    assert s.phi_min[2] == pytest.approx(find_walking_boundary(with_fields(WheelParams(), slope=slopes[2])), abs=1e-10)
+    assert s.phi_min[3] == slopes[3]  # steep downhill: the wheel walks at every φ
+    assert np.all(s.phi0 >= s.phi_min) and np.all(s.status == 0)
+    assert np.max(np.abs(s.balance_residual)) < 1e-12
 
 
 def test_paper_pair_is_not_reproduced_by_any_slope():
     r = paper_pair_analysis()
-    q = with_fields(WheelParams(), slope=r["slope_boundary"])
+    q = with_fields(WheelParams(), slope=r.slope_boundary)
     assert find_walking_boundary(q) == pytest.approx(PHI, abs=1e-9)
-    assert math.degrees(r["slope_theta_dot"]) == pytest.approx(-0.41585, abs=1e-4)
-    assert float(exact_limit_cycle(PHI, with_fields(WheelParams(), slope=r["slope_theta_dot"])).theta_dot) == pytest.approx(-0.65, abs=1e-9)
-    assert r["theta_dot_at_boundary"] > -0.3  # at the stall boundary the wheel is far slower than −0.65
-    assert not r["pair_reproducible"]
+    assert math.degrees(r.slope_theta_dot) == pytest.approx(-0.41585, abs=1e-4)
+    assert float(exact_limit_cycle(PHI, with_fields(WheelParams(), slope=r.slope_theta_dot)).theta_dot) == pytest.approx(-0.65, abs=1e-9)
+    assert r.theta_dot_at_boundary > -0.3  # at the stall boundary the wheel is far slower than −0.65
+    assert not r.pair_reproducible
 
 
 # --- CLI -------------------------------------------------------------------------------------

@@ -150,14 +150,14 @@ def test_bad_inputs_raise():
 def test_gdi_mass_dependence_matches_samples(table):
     d = table["dynamic"]
     dep = gdi_mass_dependence(d.l1, d.l2)
-    assert dep["GDI"] == pytest.approx(d.GDI, abs=1e-7)
+    assert dep.GDI == pytest.approx(d.GDI, abs=1e-7)
     # finite differences of the *sampled* GDI (independent of the closed form)
     for name in ("m1", "m2", "I1", "I2"):
         base = Masses()
         h = 1e-5
         up = Masses(**{**base.__dict__, name: getattr(base, name) + h})
         fd = (sampled_metrics(d.l1, d.l2, up, n=41).gdi - sampled_metrics(d.l1, d.l2, base, n=41).gdi) / h
-        assert dep[f"dGDI_d{name}"] == pytest.approx(fd, rel=1e-3, abs=1e-6)
+        assert getattr(dep, f"dGDI_d{name}") == pytest.approx(fd, rel=1e-3, abs=1e-6)
 
 
 def test_cli_json():

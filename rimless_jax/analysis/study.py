@@ -1,12 +1,10 @@
 """The ROA study behind ``rimless-jax roa`` and Fig. 4: SOS and empirical ROA of the DT and CT loops.
 
-Result (``study(...).summary``, JSON-able via :mod:`rimless_jax.results`): for each controller key ``dt`` and ``ct``: ``theta`` (sections, rad), ``sos`` and
-``empirical`` (one ``[lo, hi]`` interval of y = θ̇ − θ̇*(θ) per section, rad/s; ``null`` for
-an unbounded or failed end), ``sos_status``, ``conservativeness``, ``sound``, and
-diagnostics; top level ``epsilon_roa`` (CT minus DT upper SOS bound at θ = 0, rad/s; null
-unless both controllers ran) beside ``paper_epsilon_roa`` (:data:`~rimless_jax.model.paper.EPSILON_ROA`).
-
-Reduced-model study (φ0 = the paper's :data:`~rimless_jax.model.paper.PHI0` by default):
+Reduced-model study (φ0 = the paper's :data:`~rimless_jax.model.paper.PHI0` by default); the
+result is a :class:`StudySummary` (one :class:`DTSummary`, :class:`CTSummary`,
+:class:`OpenLoopSummary`, :class:`FullModelSummary` per part that ran), JSON-able via
+:mod:`rimless_jax.results`. Intervals are of y = θ̇ − θ̇*(θ) [rad/s], one ``[lo, hi]`` per
+section, ``None`` (JSON ``null``) for an unbounded or failed end.
 
 * DT: section θ = 0. SOS from the paper's degree-2 fit of the map (``sos``) and from the
   degree-``dt_degree`` Taylor expansion of the exact closed-loop map (``sos_taylor``); the
@@ -20,10 +18,13 @@ Reduced-model study (φ0 = the paper's :data:`~rimless_jax.model.paper.PHI0` by 
   ``sound``/``sound_tube`` compare each against every empirical sample.
 * Open loop (φ ≡ φ0) for contrast: closed-form empirical intervals on the CT sections.
 * Full model (``full_model=True``): PFL (eq. 11) tracking each reference, θ = 0, δφ ∈ {0, 0.05}.
+* ε_ROA: CT minus DT upper SOS bound at θ = 0 [rad/s], beside the paper's
+  :data:`~rimless_jax.model.paper.EPSILON_ROA`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 
@@ -44,29 +45,252 @@ from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.exact import exact_limit_cycle
 from rimless_jax.simulate.policies import ConstantTorso
 from rimless_jax.simulate.systems import FullSystem, ReducedSystem
+from rimless_jax.status import LevelStatus
 
-__all__ = ["ROAStudy", "check_study_sizes", "study"]
+__all__ = [
+    "CTSummary", "DTSummary", "FullModelIntervals", "FullModelSummary", "OpenLoopSummary", "ROAStudy",
+    "StudySummary", "check_study_sizes", "study",
+]
+
+Intervals = list[list[float | None]]
+"""One ``[lo, hi]`` interval of y = θ̇ − θ̇*(θ) per section [rad/s]; ``None`` for an unbounded or failed end."""
+
+
+def _without_absent(module: eqx.Module, optional: tuple[str, ...]) -> dict:
+    """The fields of ``module`` in declaration order, less those named in ``optional`` that are
+    ``None``: a part that did not run is absent from the JSON, not ``null``."""
+    fields = {f.name: getattr(module, f.name) for f in dataclasses.fields(module)}
+    return {k: v for k, v in fields.items() if not (k in optional and v is None)}
+
+
+class DTSummary(eqx.Module):
+    """The DT loop on the section θ = 0: SOS from the paper's degree-2 fit and
+    from a Taylor expansion of the exact map, the empirical interval, and their comparison."""
+
+    theta: list[float]
+    """Section angles θ [rad]: ``[0.0]``."""
+    theta_dot_star: list[float]
+    """θ̇* of the nominal cycle at each section [rad/s]."""
+    sos: Intervals
+    """SOS interval from the paper's degree-2 least-squares fit of the closed-loop map (eq. 12)."""
+    sos_status: list[LevelStatus]
+    """Status of the fit's level-set program."""
+    sos_in_domain: Intervals
+    """``sos`` shrunk to the largest level set inside ``domain``."""
+    domain: Intervals
+    """The model's domain: where one closed-loop step from the section walks (closed form)."""
+    sound_in_domain: bool
+    """Did every sampled state inside ``sos_in_domain`` recover?"""
+    sos_taylor: Intervals
+    """SOS interval from the degree-``dt_degree`` Taylor expansion of the exact closed-loop map."""
+    sos_taylor_status: list[LevelStatus]
+    """Status of the Taylor map's level-set program."""
+    sos_exact_rho: list[float]
+    """ρ* of the fit from the real roots of dV."""
+    sos_rho: list[float]
+    """Certified level ρ = min(ρ_SDP, ρ*) of the fit (inf when unbounded)."""
+    sos_rho_sdp: list[float]
+    """The SDP's own optimum ρ_SOS for the fit (nan if not solved)."""
+    empirical: Intervals
+    """Recovered interval from exact closed-form runs."""
+    empirical_open_ends: list[list[bool]]
+    """Per end: no failure found on the grid on that side (the interval is a lower bound)."""
+    conservativeness: list[float]
+    """SOS width / empirical width of the fit (≤ 1 for a sound, informative estimate)."""
+    conservativeness_taylor: list[float]
+    """SOS width / empirical width of the Taylor estimate."""
+    sound: bool
+    """Did every sampled state inside ``sos`` recover?"""
+    sound_taylor: bool
+    """Did every sampled state inside ``sos_taylor`` recover?"""
+    violations: list[tuple[float, float]]
+    """(θ [rad], y [rad/s]) of up to 20 samples inside ``sos`` that did not recover."""
+    violations_taylor: list[tuple[float, float]]
+    """(θ, y) of up to 20 samples inside ``sos_taylor`` that did not recover."""
+    K: float
+    """DLQR gain, φ − φ0 = K y [s]."""
+    p: float
+    """Weight of the Lyapunov function V = p y² (the scalar DARE solution of the DLQR design)."""
+    fit_map: list[float]
+    """Ascending coefficients of the re-centred degree-2 closed-loop map z ↦ z_next."""
+    fit_fixed_point: float
+    """The fit map's own fixed point y_f [rad/s] (``sos`` is y_f + its level interval)."""
+    taylor_map: list[float]
+    """Ascending coefficients of the re-centred Taylor closed-loop map."""
+    closed_loop_multiplier_taylor: float
+    """dy_next/dy at the fixed point from the Taylor expansion of the exact map."""
+    closed_loop_multiplier_autodiff_integrated: float
+    """The same multiplier by autodiff through the integrated map."""
+    closed_loop_multiplier_fit: float
+    """The same multiplier from the degree-2 fit."""
+    n_samples: int
+    """Closed-loop runs behind ``empirical``."""
+
+
+class CTSummary(eqx.Module):
+    """The CT loop on its sections in [−α, α]: per-section SOS slices, the one-ρ
+    tube, the empirical intervals, and their comparison."""
+
+    theta: list[float]
+    """Section angles θ_i [rad] (0 always included)."""
+    theta_dot_star: list[float]
+    """θ̇*(θ_i) of the nominal cycle [rad/s]."""
+    sos: Intervals
+    """Per-section slice estimates |y| < √(ρ_i/p(θ_i)) (V̇ < 0 on that slice only, see the module)."""
+    sos_kind: str
+    """``"per-section slice estimates"``: what ``sos`` proves."""
+    sos_status: list[LevelStatus]
+    """Status of each section's level-set program."""
+    sos_tube: Intervals
+    """±√(ρ_tube/p(θ_i)): one level ρ_tube over all sections (``ct_tube.ct_tube``)."""
+    sos_tube_rho: float
+    """ρ_tube = the least of ``sos_tube_caps`` (nan if a section failed)."""
+    sos_tube_caps: dict[str, float]
+    """The individual bounds on ρ_tube: ``sections``, ``clip``, ``domain``, ``impact``."""
+    sos_tube_impact_ok: bool
+    """Does the impact check hold at ρ_tube (dense grid, not a proof)?"""
+    sound_tube: bool
+    """Did every sampled state inside ``sos_tube`` recover?"""
+    violations_tube: list[tuple[float, float]]
+    """(θ [rad], y [rad/s]) of up to 20 samples inside ``sos_tube`` that did not recover."""
+    n_violations_tube: int
+    """All such samples."""
+    conservativeness_tube: list[float]
+    """Per section: ``sos_tube`` width / empirical width."""
+    sos_in_domain: Intervals
+    """``sos`` shrunk to θ̇ < 0 (y < −θ̇*(θ)), where the transverse coordinates (eq. 8) exist."""
+    sound_in_domain: bool
+    """Did every sampled state inside ``sos_in_domain`` recover?"""
+    sos_rho: list[float]
+    """Certified level ρ_i = min(ρ_SDP, ρ*) per section (inf when unbounded)."""
+    sos_rho_sdp: list[float]
+    """The SDP's own optimum ρ_SOS per section (nan if not solved)."""
+    sos_exact_rho: list[float]
+    """ρ* per section from the real roots of dV."""
+    p: list[float]
+    """p(θ_i) of the Lyapunov function V = p(θ) y² (periodic Riccati solution)."""
+    taylor_degree: int
+    """Degree in y of the Taylor model of V̇ (``ct_degree``)."""
+    truncation_error: list[float]
+    """max |V̇_true − V̇_Taylor| over each certified interval (0 if empty)."""
+    relative_truncation_error: list[float]
+    """``truncation_error`` / max |V̇_true| on the same interval."""
+    true_dv_negative: list[bool]
+    """Is the true V̇ < 0 on a grid inside each certified interval? (a heuristic, not a proof)"""
+    empirical: Intervals
+    """Recovered interval per section from integrated runs (diffrax)."""
+    empirical_open_ends: list[list[bool]]
+    """Per section and end: no failure found on the grid on that side (a lower bound)."""
+    conservativeness: list[float]
+    """Per section: ``sos`` width / empirical width."""
+    sound: bool
+    """Did every sampled state inside ``sos`` recover?"""
+    violations: list[tuple[float, float]]
+    """(θ [rad], y [rad/s]) of up to 20 samples inside ``sos`` that did not recover."""
+    n_violations: int
+    """All such samples."""
+    n_samples: int
+    """Closed-loop runs behind ``empirical``."""
+    sos_seconds: float
+    """Wall time of the per-section SOS programs [s]."""
+
+
+class OpenLoopSummary(eqx.Module):
+    """The open loop φ ≡ φ0 on the CT sections, for contrast."""
+
+    theta: list[float]
+    """Section angles θ_i [rad]."""
+    theta_dot_star: list[float]
+    """θ̇*(θ_i) of the constant-φ0 cycle [rad/s]."""
+    empirical: Intervals
+    """Recovered interval per section from closed-form runs."""
+    empirical_open_ends: list[list[bool]]
+    """Per section and end: no failure found on the grid on that side (a lower bound)."""
+
+
+class FullModelIntervals(eqx.Module):
+    """Empirical intervals of one controller on the full model (PFL, eq. 11) at θ = 0."""
+
+    theta: list[float]
+    """``[0.0]`` [rad]."""
+    dphi: list[float]
+    """Initial torso offsets δφ from φ0 [rad], one run set each."""
+    empirical: Intervals
+    """Recovered interval of y per δφ."""
+
+
+class FullModelSummary(eqx.Module):
+    """The full-model check; a controller that did not run is ``None``."""
+
+    dt: FullModelIntervals | None
+    """PFL tracking the DT reference."""
+    ct: FullModelIntervals | None
+    """PFL tracking the CT reference."""
+
+    def report(self) -> dict:
+        """The controllers that ran."""
+        return _without_absent(self, ("dt", "ct"))
+
+
+class StudySummary(eqx.Module):
+    """What ``rimless-jax roa --json`` prints; a part that did not run is ``None`` (absent from the JSON).
+
+    Numbers are numpy/Python floats with NaN until encoded by :mod:`rimless_jax.results`.
+    """
+
+    phi0: float
+    """Nominal torso angle φ0 [rad]."""
+    slope: float
+    """Ground slope γ [rad]."""
+    n_steps: int
+    """Closed-loop steps per run."""
+    y_grid: list[float | int]
+    """``[y_min, y_max, n]``: the grid of y per section [rad/s]."""
+    paper_epsilon_roa: float
+    """The paper's ε_ROA (:data:`~rimless_jax.model.paper.EPSILON_ROA`) [rad/s]."""
+    dt: DTSummary | None
+    """The DT loop, if it ran."""
+    ct: CTSummary | None
+    """The CT loop, if it ran."""
+    open_loop: OpenLoopSummary | None
+    """The open loop, if asked for (``open_loop=True``)."""
+    full_model: FullModelSummary | None
+    """The full-model check, if asked for (``full_model=True``)."""
+    warnings: list[str]
+    """UNSOUND warnings raised during the study (each also re-raised as a RuntimeWarning)."""
+    epsilon_roa: float | None
+    """CT minus DT upper SOS bound at θ = 0 [rad/s]; ``None`` unless both ran and both ends are finite."""
+    epsilon_roa_in_domain: float | None
+    """The same from ``sos_in_domain`` [rad/s]."""
+    epsilon_roa_empirical: float | None
+    """The same from the empirical intervals [rad/s]."""
+    seconds: float
+    """Wall time of the study [s]."""
+
+    def report(self) -> dict:
+        """The fields, without the parts that did not run."""
+        return _without_absent(self, ("dt", "ct", "open_loop", "full_model"))
 
 
 class ROAStudy(eqx.Module):
     """The result of :func:`study`: the numbers and the objects behind them.
 
-    ``summary`` is what ``rimless-jax roa --json`` prints (``report()``; the keys are in the
-    module docstring; numpy numbers and NaN until encoded by :mod:`rimless_jax.results`).
+    ``summary`` is what ``rimless-jax roa --json`` prints (``report()``).
     """
 
-    summary: dict
-    """Intervals, statuses, soundness and ε_ROA (see the module docstring)."""
+    summary: StudySummary
+    """Intervals, statuses, soundness and ε_ROA."""
     designs: dict
     """The controller designs that ran: ``"dt"`` (DTDesign), ``"ct"`` (CTDesign)."""
     empirical: dict
     """The raw :class:`~rimless_jax.analysis.empirical.EmpiricalROA` per ``"dt"``, ``"ct"``, ``"open_loop"``."""
 
-    def report(self) -> dict:
+    def report(self) -> StudySummary:
+        """The summary (the designs and raw samples stay in memory)."""
         return self.summary
 
 
-def _interval_list(a) -> list:
+def _interval_list(a) -> Intervals:
     return [[(float(v) if np.isfinite(v) else None) for v in row] for row in np.asarray(a, dtype=float)]
 
 
@@ -116,37 +340,37 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
     dom = empirical_roa(one, np.zeros(1), ref.nominal_theta_dot, y, n_bisect=30, **batch_kw).interval[0]
     fit_in = fit.level.within(dom[0] - fit.fixed_point, dom[1] - fit.fixed_point)
     s_in = soundness(emp, [np.add(fit.fixed_point, fit_in.interval)], label="DT, degree-2 fit within the domain")
-    return {
-        "theta": [0.0],
-        "theta_dot_star": [float(design.theta_dot_star)],
-        "sos": _interval_list([fit.interval]),
-        "sos_status": [fit.level.status.value],
-        "sos_in_domain": _interval_list([np.add(fit.fixed_point, fit_in.interval)]),
-        "domain": _interval_list([dom]),
-        "sound_in_domain": bool(s_in.sound),
-        "sos_taylor": _interval_list([tay.interval]),
-        "sos_taylor_status": [tay.level.status.value],
-        "sos_exact_rho": [fit.level.exact_rho],
-        "sos_rho": [fit.level.rho],
-        "sos_rho_sdp": [fit.level.rho_sos],
-        "empirical": _interval_list(emp.interval),
-        "empirical_open_ends": emp.open_ends.tolist(),
-        "conservativeness": [float(s_fit.conservativeness[0])],
-        "conservativeness_taylor": [float(s_tay.conservativeness[0])],
-        "sound": bool(s_fit.sound),
-        "sound_taylor": bool(s_tay.sound),
-        "violations": s_fit.violations[:20],
-        "violations_taylor": s_tay.violations[:20],
-        "K": float(design.K),
-        "p": p,
-        "fit_map": fit.map_coefficients.tolist(),
-        "fit_fixed_point": fit.fixed_point,
-        "taylor_map": tay.map_coefficients.tolist(),
-        "closed_loop_multiplier_taylor": float(coef[1]),
-        "closed_loop_multiplier_autodiff_integrated": float(design.closed_loop_multiplier_true),
-        "closed_loop_multiplier_fit": float(design.closed_loop_multiplier_fit),
-        "n_samples": emp.n_samples,
-    }, design, emp
+    return DTSummary(
+        theta=[0.0],
+        theta_dot_star=[float(design.theta_dot_star)],
+        sos=_interval_list([fit.interval]),
+        sos_status=[fit.level.status],
+        sos_in_domain=_interval_list([np.add(fit.fixed_point, fit_in.interval)]),
+        domain=_interval_list([dom]),
+        sound_in_domain=bool(s_in.sound),
+        sos_taylor=_interval_list([tay.interval]),
+        sos_taylor_status=[tay.level.status],
+        sos_exact_rho=[fit.level.exact_rho],
+        sos_rho=[fit.level.rho],
+        sos_rho_sdp=[fit.level.rho_sos],
+        empirical=_interval_list(emp.interval),
+        empirical_open_ends=emp.open_ends.tolist(),
+        conservativeness=[float(s_fit.conservativeness[0])],
+        conservativeness_taylor=[float(s_tay.conservativeness[0])],
+        sound=bool(s_fit.sound),
+        sound_taylor=bool(s_tay.sound),
+        violations=s_fit.violations[:20],
+        violations_taylor=s_tay.violations[:20],
+        K=float(design.K),
+        p=p,
+        fit_map=fit.map_coefficients.tolist(),
+        fit_fixed_point=fit.fixed_point,
+        taylor_map=tay.map_coefficients.tolist(),
+        closed_loop_multiplier_taylor=float(coef[1]),
+        closed_loop_multiplier_autodiff_integrated=float(design.closed_loop_multiplier_true),
+        closed_loop_multiplier_fit=float(design.closed_loop_multiplier_fit),
+        n_samples=emp.n_samples,
+    ), design, emp
 
 
 def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree, batch_kw):
@@ -163,48 +387,48 @@ def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree,
     # transverse coordinates (eq. 8) need θ̇ < 0: y < −θ̇*(θ)
     inside = [lv.within(-np.inf, -float(ts)) for lv, ts in zip(fam.levels, emp.theta_dot_star)]
     snd_in = soundness(emp, [lv.interval for lv in inside], label="CT within theta_dot < 0")
-    return {
-        "theta": thetas.tolist(),
-        "theta_dot_star": emp.theta_dot_star.tolist(),
-        "sos": _interval_list(fam.intervals),
-        "sos_kind": "per-section slice estimates",
-        "sos_status": [st.value for st in fam.statuses],
-        "sos_tube": _interval_list(tube.intervals),
-        "sos_tube_rho": tube.rho,
-        "sos_tube_caps": tube.caps,
-        "sos_tube_impact_ok": tube.impact_ok,
-        "sound_tube": bool(snd_tube.sound),
-        "violations_tube": snd_tube.violations[:20],
-        "n_violations_tube": len(snd_tube.violations),
-        "conservativeness_tube": snd_tube.conservativeness.tolist(),
-        "sos_in_domain": _interval_list([lv.interval for lv in inside]),
-        "sound_in_domain": bool(snd_in.sound),
-        "sos_rho": [lv.rho for lv in fam.levels],
-        "sos_rho_sdp": [lv.rho_sos for lv in fam.levels],
-        "sos_exact_rho": [lv.exact_rho for lv in fam.levels],
-        "p": [lv.p for lv in fam.levels],
-        "taylor_degree": fam.degree,
-        "truncation_error": fam.truncation_error.tolist(),
-        "relative_truncation_error": fam.relative_truncation_error.tolist(),
-        "true_dv_negative": fam.true_dv_negative.tolist(),
-        "empirical": _interval_list(emp.interval),
-        "empirical_open_ends": emp.open_ends.tolist(),
-        "conservativeness": snd.conservativeness.tolist(),
-        "sound": bool(snd.sound),
-        "violations": snd.violations[:20],
-        "n_violations": len(snd.violations),
-        "n_samples": emp.n_samples,
-        "sos_seconds": fam.seconds,
-    }, design, emp
+    return CTSummary(
+        theta=thetas.tolist(),
+        theta_dot_star=emp.theta_dot_star.tolist(),
+        sos=_interval_list(fam.intervals),
+        sos_kind="per-section slice estimates",
+        sos_status=fam.statuses,
+        sos_tube=_interval_list(tube.intervals),
+        sos_tube_rho=tube.rho,
+        sos_tube_caps=tube.caps,
+        sos_tube_impact_ok=tube.impact_ok,
+        sound_tube=bool(snd_tube.sound),
+        violations_tube=snd_tube.violations[:20],
+        n_violations_tube=len(snd_tube.violations),
+        conservativeness_tube=snd_tube.conservativeness.tolist(),
+        sos_in_domain=_interval_list([lv.interval for lv in inside]),
+        sound_in_domain=bool(snd_in.sound),
+        sos_rho=[lv.rho for lv in fam.levels],
+        sos_rho_sdp=[lv.rho_sos for lv in fam.levels],
+        sos_exact_rho=[lv.exact_rho for lv in fam.levels],
+        p=[lv.p for lv in fam.levels],
+        taylor_degree=fam.degree,
+        truncation_error=fam.truncation_error.tolist(),
+        relative_truncation_error=fam.relative_truncation_error.tolist(),
+        true_dv_negative=fam.true_dv_negative.tolist(),
+        empirical=_interval_list(emp.interval),
+        empirical_open_ends=emp.open_ends.tolist(),
+        conservativeness=snd.conservativeness.tolist(),
+        sound=bool(snd.sound),
+        violations=snd.violations[:20],
+        n_violations=len(snd.violations),
+        n_samples=emp.n_samples,
+        sos_seconds=fam.seconds,
+    ), design, emp
 
 
-def _full_part(designs, y, *, n_steps, n_bisect, conv_tol, batch_kw, dphi=(0.0, 0.05)):
+def _full_part(designs, y, *, n_steps, n_bisect, conv_tol, batch_kw, dphi=(0.0, 0.05)) -> FullModelSummary:
     """Full model with the PFL torso law (eq. 11) tracking the DT / CT reference, θ = 0 only.
 
     Start: (θ, φ, θ̇, φ̇) = (0, φ0 + δφ, θ̇*(0) + y, 0); recovered = walks all steps and settles
     on its own cycle (|θ̇_N − θ̇_{N−1}| ≤ conv_tol; the full loop's cycle differs, §4.3).
     """
-    res = {}
+    res = {"dt": None, "ct": None}
     for key, make in (("dt", DTTorso), ("ct", CTTorso)):
         if key not in designs:
             continue
@@ -217,8 +441,8 @@ def _full_part(designs, y, *, n_steps, n_bisect, conv_tol, batch_kw, dphi=(0.0, 
             emp = empirical_roa(eng, np.zeros(1), lambda th: star0 + 0.0 * th, y, n_bisect=n_bisect,
                                 dphi=dp, **batch_kw)
             ivs.append(emp.interval[0])
-        res[key] = {"theta": [0.0], "dphi": list(dphi), "empirical": _interval_list(ivs)}
-    return res
+        res[key] = FullModelIntervals(theta=[0.0], dphi=list(dphi), empirical=_interval_list(ivs))
+    return FullModelSummary(**res)
 
 
 def _open_loop_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, batch_kw):
@@ -227,8 +451,8 @@ def _open_loop_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, bat
     ref = OpenLoopCT(params, phi, ts)
     eng = ClosedFormEngine(params, ConstantTorso(phi), ts, jnp.asarray(conv_tol), n_steps)
     emp = empirical_roa(eng, thetas, ref.nominal_theta_dot, y, n_bisect=n_bisect, **batch_kw)
-    return {"theta": thetas.tolist(), "theta_dot_star": emp.theta_dot_star.tolist(),
-            "empirical": _interval_list(emp.interval), "empirical_open_ends": emp.open_ends.tolist()}, emp
+    return OpenLoopSummary(theta=thetas.tolist(), theta_dot_star=emp.theta_dot_star.tolist(),
+                           empirical=_interval_list(emp.interval), empirical_open_ends=emp.open_ends.tolist()), emp
 
 
 def study(
@@ -250,9 +474,25 @@ def study(
 ) -> ROAStudy:
     """Run the SOS and empirical ROA analyses (see the module docstring).
 
+    Arguments:
+        params: the wheel (slope included).
+        phi0: nominal torso angle φ0 [rad]; default the paper's :data:`~rimless_jax.model.paper.PHI0`.
+        controllers: which loops to study, of ``"dt"``, ``"ct"``.
+        n_sections: CT sections in [−α, α] (θ = 0 added).
+        n_samples: grid points of y per section.
+        y_range: the grid's [y_min, y_max] [rad/s].
+        n_steps: closed-loop steps per run.
+        n_bisect: bisection halvings of each empirical interval end.
+        conv_tol: convergence tolerance of a recovered run on θ̇ at the section [rad/s]
+            (:mod:`~rimless_jax.analysis.empirical`).
+        dt_degree: degree of the Taylor expansion of the exact DT map.
+        ct_degree: degree in y of the Taylor model of the CT V̇.
+        open_loop: also run the open loop φ ≡ φ0.
+        full_model: also run the full model with PFL tracking (slow).
+        progress: show progress bars (None: when interactive).
+
     Returns:
-        An :class:`ROAStudy`: ``summary`` (keys ``dt``, ``ct``, ``open_loop``, ``epsilon_roa``,
-        ...), the designs and the raw empirical results.
+        An :class:`ROAStudy`: its :class:`StudySummary`, the designs and the raw empirical results.
 
     Raises:
         RimlessError: a grid size below its minimum, or an unknown controller.
@@ -267,32 +507,40 @@ def study(
     kw = dict(n_steps=int(n_steps), n_bisect=int(n_bisect), conv_tol=conv_tol,
               batch_kw=dict(progress=progress))
     t0 = time.perf_counter()
-    out: dict = {"phi0": phi0, "slope": float(params.slope), "n_steps": int(n_steps),
-                 "y_grid": [float(y[0]), float(y[-1]), len(y)], "paper_epsilon_roa": paper.EPSILON_ROA}
+    dt = ct = ol = full = None
     designs, empirical = {}, {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
         if "dt" in controllers:
-            out["dt"], designs["dt"], empirical["dt"] = _dt_part(params, phi0, y, dt_degree=dt_degree, **kw)
+            dt, designs["dt"], empirical["dt"] = _dt_part(params, phi0, y, dt_degree=dt_degree, **kw)
         if "ct" in controllers:
-            out["ct"], designs["ct"], empirical["ct"] = _ct_part(params, phi0, thetas, y, ct_degree=ct_degree, **kw)
+            ct, designs["ct"], empirical["ct"] = _ct_part(params, phi0, thetas, y, ct_degree=ct_degree, **kw)
         if open_loop:
-            out["open_loop"], empirical["open_loop"] = _open_loop_part(params, phi0, thetas, y, **kw)
+            ol, empirical["open_loop"] = _open_loop_part(params, phi0, thetas, y, **kw)
         if full_model:
-            out["full_model"] = _full_part(designs, y, **kw)
-    out["warnings"] = [str(w.message) for w in caught if "UNSOUND" in str(w.message)]
-    for msg in out["warnings"]:  # re-raise loudly outside the recorder
+            full = _full_part(designs, y, **kw)
+    unsound = [str(w.message) for w in caught if "UNSOUND" in str(w.message)]
+    for msg in unsound:  # re-raise loudly outside the recorder
         warnings.warn(msg, RuntimeWarning, stacklevel=2)
-    out["epsilon_roa"] = None
-    out["epsilon_roa_in_domain"] = None
-    out["epsilon_roa_empirical"] = None
-    if "dt" in out and "ct" in out:
-        i0 = int(np.flatnonzero(np.asarray(out["ct"]["theta"]) == 0.0)[0])
-        ct_hi, dt_hi = out["ct"]["sos"][i0][1], out["dt"]["sos"][0][1]
-        out["epsilon_roa"] = (ct_hi - dt_hi) if (ct_hi is not None and dt_hi is not None) else None
-        ct_in, dt_in = out["ct"]["sos_in_domain"][i0][1], out["dt"]["sos_in_domain"][0][1]
-        out["epsilon_roa_in_domain"] = (ct_in - dt_in) if (ct_in is not None and dt_in is not None) else None
-        e_ct, e_dt = out["ct"]["empirical"][i0][1], out["dt"]["empirical"][0][1]
-        out["epsilon_roa_empirical"] = (e_ct - e_dt) if (e_ct is not None and e_dt is not None) else None
-    out["seconds"] = time.perf_counter() - t0
-    return ROAStudy(summary=out, designs=designs, empirical=empirical)
+    eps = _epsilons(dt, ct)
+    summary = StudySummary(
+        phi0=phi0, slope=float(params.slope), n_steps=int(n_steps), y_grid=[float(y[0]), float(y[-1]), len(y)],
+        paper_epsilon_roa=paper.EPSILON_ROA, dt=dt, ct=ct, open_loop=ol, full_model=full, warnings=unsound,
+        epsilon_roa=eps[0], epsilon_roa_in_domain=eps[1], epsilon_roa_empirical=eps[2],
+        seconds=time.perf_counter() - t0,
+    )
+    return ROAStudy(summary=summary, designs=designs, empirical=empirical)
+
+
+def _epsilons(dt: DTSummary | None, ct: CTSummary | None) -> tuple[float | None, float | None, float | None]:
+    """CT minus DT upper end at θ = 0 of ``sos``, ``sos_in_domain`` and ``empirical`` [rad/s]
+    (``None`` unless both loops ran and both ends are finite)."""
+    if dt is None or ct is None:
+        return None, None, None
+    i0 = ct.theta.index(0.0)
+
+    def diff(c: Intervals, d: Intervals) -> float | None:
+        hi_ct, hi_dt = c[i0][1], d[0][1]
+        return (hi_ct - hi_dt) if (hi_ct is not None and hi_dt is not None) else None
+
+    return diff(ct.sos, dt.sos), diff(ct.sos_in_domain, dt.sos_in_domain), diff(ct.empirical, dt.empirical)

@@ -1,6 +1,7 @@
 """``roa`` subcommand: ``rimless-jax roa [--controller dt|ct|both] [--sections N] [--samples N] [--json]``.
 
-A thin caller of :func:`rimless_jax.analysis.study.study` (see there for the JSON keys).
+A thin caller of :func:`rimless_jax.analysis.study.study`; ``--json`` prints its
+:class:`~rimless_jax.analysis.study.StudySummary` (see there for the keys).
 """
 
 from __future__ import annotations
@@ -54,23 +55,22 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(out)
         return 0
-    print(f"Regions of attraction (phi0 = {math.degrees(out['phi0']):.3f} deg, slope {out['slope']:.4f} rad), "
+    print(f"Regions of attraction (phi0 = {math.degrees(out.phi0):.3f} deg, slope {out.slope:.4f} rad), "
           f"intervals of y = theta_dot - theta_dot*(theta) [rad/s]")
     fmt = lambda iv: "[" + ", ".join("inf" if v is None else f"{v:+.4f}" for v in iv) + "]"
-    for key in ("dt", "ct"):
-        if key not in out:
+    for key, r in (("dt", out.dt), ("ct", out.ct)):
+        if r is None:
             continue
-        r = out[key]
-        print(f"{key.upper()}  (sound: {r['sound']})")
+        print(f"{key.upper()}  (sound: {r.sound})")
         print(f"  {'theta':>8s}  {'SOS':>20s}  {'empirical':>20s}  {'SOS/emp':>7s}  status")
-        for i, th in enumerate(r["theta"]):
-            c = r["conservativeness"][i]
-            print(f"  {th:+8.4f}  {fmt(r['sos'][i]):>20s}  {fmt(r['empirical'][i]):>20s}  "
-                  f"{(c if c is not None else float('nan')):7.3f}  {r['sos_status'][i]}")
-    if out["epsilon_roa"] is not None:
-        print(f"epsilon_ROA (CT - DT, SOS, theta = 0) = {out['epsilon_roa']:.4f} rad/s   "
+        for i, th in enumerate(r.theta):
+            c = r.conservativeness[i]
+            print(f"  {th:+8.4f}  {fmt(r.sos[i]):>20s}  {fmt(r.empirical[i]):>20s}  "
+                  f"{(c if c is not None else float('nan')):7.3f}  {r.sos_status[i]}")
+    if out.epsilon_roa is not None:
+        print(f"epsilon_ROA (CT - DT, SOS, theta = 0) = {out.epsilon_roa:.4f} rad/s   "
               f"(paper: {paper.EPSILON_ROA})")
-    for w in out["warnings"]:
+    for w in out.warnings:
         print(f"WARNING: {w}", file=sys.stderr)
-    print(f"total {out['seconds']:.1f} s")
+    print(f"total {out.seconds:.1f} s")
     return 0

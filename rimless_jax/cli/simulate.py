@@ -1,12 +1,10 @@
 """``simulate`` subcommand: the full model (eq. 1) in closed loop with the DT or CT
 controller through the PFL torque (eq. 11), from the paper's initial state by default.
 
-JSON keys: ``status`` (``walking`` or the failure name), ``converged`` (the section state
-(φ, θ̇, φ̇) changed by < 1e-6 over the last three steps), ``final_theta_dot`` (θ̇ at θ = 0
-after the last step, rad/s), ``nominal_theta_dot`` (θ̇* of the reduced nominal gait),
-``steps`` (completed), ``motor_work_per_step`` (net, last step, J), ``phi0``,
-``controller``, ``gain`` (K [s] for dt, k(0) [s] for ct), ``section_theta_dot``
-(the rest of :func:`~rimless_jax.control.closed_loop.summarize`).
+JSON keys: the fields of :class:`~rimless_jax.control.closed_loop.ClosedLoopSummary`
+(``status``, ``converged``, ``final_theta_dot``, ``steps``, ``motor_work_per_step``, ...),
+then the run's settings ``controller``, ``phi0`` [rad], ``slope`` [rad] and ``gain``
+(K [s] for dt, k(0) [s] for ct, 0 for none).
 """
 
 from __future__ import annotations
@@ -99,21 +97,21 @@ def run(args: argparse.Namespace) -> int:
                               kd=args.kd, u_max=float("inf") if args.u_max is None else args.u_max)
     result = rollout(system, x0, args.steps)
     out = summarize(result, system, thd_star)
-    out.update(controller=args.controller, phi0=phi0, slope=float(params.slope), gain=gain)
     if args.plot:
         from rimless_jax.plotting import save_phase_portrait
 
         save_phase_portrait(args.plot, system, result, phi0, thd_star)
     if args.json:
-        print_json(out)
+        print_json({**out.report(), "controller": args.controller, "phi0": phi0, "slope": float(params.slope),
+                    "gain": gain})
         return 0
     rows = [
-        ("controller", args.controller), ("status", out["status"]), ("converged", str(out["converged"])),
-        ("steps completed", str(out["steps"])),
+        ("controller", args.controller), ("status", out.status), ("converged", str(out.converged)),
+        ("steps completed", str(out.steps)),
         ("phi0", f"{phi0:.6f} rad ({math.degrees(phi0):.4f} deg)"),
         ("nominal theta_dot* at theta = 0", f"{thd_star:.6f} rad/s"),
-        ("final theta_dot at theta = 0", "-" if out["final_theta_dot"] is None else f"{out['final_theta_dot']:.6f} rad/s"),
-        ("motor work, last step", "-" if out["motor_work_per_step"] is None else f"{out['motor_work_per_step']:.6f} J"),
+        ("final theta_dot at theta = 0", "-" if out.final_theta_dot is None else f"{out.final_theta_dot:.6f} rad/s"),
+        ("motor work, last step", "-" if out.motor_work_per_step is None else f"{out.motor_work_per_step:.6f} J"),
     ]
     print_rows("Closed-loop full model (PFL torso tracking)", rows)
     return 0

@@ -16,6 +16,8 @@ y = (φ, θ̇, φ̇) at θ = 0, found by Newton (``poincare.find_limit_cycle``).
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -30,7 +32,7 @@ from rimless_jax.model.params import WheelParams
 from rimless_jax.poincare.cycles import LimitCycle, find_limit_cycle
 from rimless_jax.simulate.policies import ConstantTorso, TorsoAnglePolicy
 from rimless_jax.simulate.rollout import Rollout
-from rimless_jax.status import Status
+from rimless_jax.status import Status, status_name
 from rimless_jax.simulate.systems import FullSystem
 
 CONVERGED_TOL = 1e-6
@@ -107,8 +109,37 @@ def motor_work(steps, params: WheelParams, slopes=None) -> jax.Array:
     return (E(steps.x_pre, ga) - E(steps.x_start, ga)) + (E(steps.x_end, gb) - E(steps.x_post, gb))
 
 
-def summarize(run: Rollout, system: FullSystem, nominal_theta_dot: float, slopes=None) -> dict:
-    """Key numbers of a full-model run, JSON-able (``rimless-jax simulate --json`` prints them).
+class ClosedLoopSummary(eqx.Module):
+    """Key numbers of a full-model closed-loop run (:func:`summarize`); what
+    ``rimless-jax simulate --json`` prints, with the command's own settings beside."""
+
+    status: str
+    """``"walking"``, or the lower-case name of the first failure (:class:`~rimless_jax.status.Status`)."""
+    converged: bool
+    """Walking for at least 4 steps, and the section state (φ, θ̇, φ̇) changed by less than
+    :data:`CONVERGED_TOL` over the last three steps."""
+    final_theta_dot: float | None
+    """θ̇ at θ = 0 after the last completed step [rad/s]; ``None`` if no step completed."""
+    final_section_state: list[float] | None
+    """(φ [rad], θ̇ [rad/s], φ̇ [rad/s]) at θ = 0 after the last completed step; ``None`` if none."""
+    nominal_theta_dot: float
+    """θ̇* at θ = 0 of the nominal gait, for comparison [rad/s]."""
+    steps: int
+    """Steps completed."""
+    motor_work_per_step: float | None
+    """Net motor work of the last completed step, from the energy balance (:func:`motor_work`) [J]."""
+    section_theta_dot: list[float]
+    """θ̇ at θ = 0 after each walking step [rad/s]."""
+    period: float | None
+    """Duration of the last completed step [s]; ``None`` if none."""
+
+    def report(self) -> dict:
+        """The fields as a JSON-able dict, in declaration order."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+def summarize(run: Rollout, system: FullSystem, nominal_theta_dot: float, slopes=None) -> ClosedLoopSummary:
+    """Key numbers of a full-model run (``rimless-jax simulate --json`` prints them).
 
     Arguments:
         run: the rollout of ``system``.
@@ -117,8 +148,7 @@ def summarize(run: Rollout, system: FullSystem, nominal_theta_dot: float, slopes
         slopes: the per-step slopes of a terrain run (for the motor work), else None.
 
     Returns:
-        dict with ``status``, ``converged``, ``final_theta_dot``, ``final_section_state``,
-        ``nominal_theta_dot``, ``steps``, ``motor_work_per_step``, ``section_theta_dot``, ``period``.
+        The :class:`ClosedLoopSummary` of the run.
     """
     st = run.steps
     n_ok = int(run.n_completed)
@@ -127,23 +157,17 @@ def summarize(run: Rollout, system: FullSystem, nominal_theta_dot: float, slopes
     ok = np.asarray(st.status) == Status.WALKING
     conv = bool(int(run.status) == Status.WALKING and n_ok >= 4
                 and np.max(np.abs(np.diff(y[-4:], axis=0))) < CONVERGED_TOL)
-    return {
-        "status": _status(run.status),
-        "converged": conv,
-        "final_theta_dot": float(y[n_ok - 1, 1]) if n_ok else None,
-        "final_section_state": y[n_ok - 1].tolist() if n_ok else None,
-        "nominal_theta_dot": float(nominal_theta_dot),
-        "steps": n_ok,
-        "motor_work_per_step": float(work[n_ok - 1]) if n_ok else None,
-        "section_theta_dot": [float(v) for v in y[ok, 1]],
-        "period": float(st.t_end[n_ok - 1] - (st.t_end[n_ok - 2] if n_ok > 1 else 0.0)) if n_ok else None,
-    }
-
-
-def _status(code) -> str:
-    from rimless_jax.status import status_name
-
-    return status_name(int(code))
+    return ClosedLoopSummary(
+        status=status_name(int(run.status)),
+        converged=conv,
+        final_theta_dot=float(y[n_ok - 1, 1]) if n_ok else None,
+        final_section_state=y[n_ok - 1].tolist() if n_ok else None,
+        nominal_theta_dot=float(nominal_theta_dot),
+        steps=n_ok,
+        motor_work_per_step=float(work[n_ok - 1]) if n_ok else None,
+        section_theta_dot=[float(v) for v in y[ok, 1]],
+        period=float(st.t_end[n_ok - 1] - (st.t_end[n_ok - 2] if n_ok > 1 else 0.0)) if n_ok else None,
+    )
 
 
 def actual_cycle(system: FullSystem, y_guess, *, max_iter: int = 30) -> LimitCycle:

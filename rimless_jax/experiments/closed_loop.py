@@ -67,7 +67,7 @@ def run(out_dir, quick: bool = False) -> dict:
     for name in ("dt", "ct") if quick else ("dt", "ct", "none"):
         systems[name] = full_closed_loop(make_reference(name, phi0, dt=dt, ct=ct), p)
         runs[name] = rollout(systems[name], x0, n)
-        res["runs"][name] = summarize(runs[name], systems[name], thd_star)
+        res["runs"][name] = summarize(runs[name], systems[name], thd_star).report()
     cycles = {}
     if not quick:
         for name in ("dt", "ct"):
@@ -90,8 +90,8 @@ def run(out_dir, quick: bool = False) -> dict:
         res["remark2"] = _remark2(p, phi0, ct, x0)
         res["terrain"] = _terrain(out_dir, p, phi0, ct, dt, x0)
         sat = full_closed_loop(make_reference("ct", phi0, ct=ct), p, u_max=1.0)
-        res["saturation"] = {"u_max": 1.0, **{k: v for k, v in summarize(rollout(sat, x0, n), sat, thd_star).items()
-                                               if k in ("status", "steps", "converged")}}
+        summ = summarize(rollout(sat, x0, n), sat, thd_star)
+        res["saturation"] = {"u_max": 1.0, "status": summ.status, "converged": summ.converged, "steps": summ.steps}
     res["seconds"] = time.time() - t0
     write_json(out_dir / "closed_loop.json", res)
     return res
@@ -142,11 +142,11 @@ def _remark2(p, phi0, ct, x0):
         r = rollout(s, x0, 40)
         summ = summarize(r, s, float(ct.theta_dot0))
         w = np.asarray(motor_work(r.steps, s.params))
-        out[name] = {"status": summ["status"], "converged": summ["converged"], "motor_work_per_step": summ["motor_work_per_step"],
-                     "energy_lost_per_impact": float(r.steps.energy_lost[-1]), "final_theta_dot": summ["final_theta_dot"],
-                     "period": summ["period"], "total_motor_work_40_steps": float(np.sum(w[: int(r.n_completed)]))}
-        if summ["period"]:
-            out[name]["speed"] = 2 * p.l1 * math.sin(p.alpha) / summ["period"]
+        out[name] = {"status": summ.status, "converged": summ.converged, "motor_work_per_step": summ.motor_work_per_step,
+                     "energy_lost_per_impact": float(r.steps.energy_lost[-1]), "final_theta_dot": summ.final_theta_dot,
+                     "period": summ.period, "total_motor_work_40_steps": float(np.sum(w[: int(r.n_completed)]))}
+        if summ.period:
+            out[name]["speed"] = 2 * p.l1 * math.sin(p.alpha) / summ.period
     a, b = out["ct"]["motor_work_per_step"], out["ct_blend"]["motor_work_per_step"]
     if a and b:
         out["work_saving_fraction"] = 1 - b / a
@@ -164,7 +164,7 @@ def _terrain(out_dir, p, phi0, ct, dt, x0):
         for name, s in systems.items():
             r = terrain_rollout(s, x0, slopes)
             summ = summarize(r, s, float(ct.theta_dot0))
-            row[name] = {k: summ[k] for k in ("status", "steps")}
+            row[name] = {"status": summ.status, "steps": summ.steps}
             runs[(amp, name)] = (r, slopes)
         out["amplitudes"][f"{amp:g}"] = row
     walking = [a for a in (1.0, 2.0, 3.0) if out["amplitudes"][f"{a:g}"]["ct"]["status"] == "walking"]

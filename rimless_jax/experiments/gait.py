@@ -33,10 +33,10 @@ def run(out_dir: str | Path, quick: bool = False) -> dict:
     phi_deg, thd = paper.PHI0_DEG, seed_number(paper.THETA_DOT_STAR)
     verdict = (
         f"The procedure's φ0 equals {phi_deg}° only on the slope where φ_min = {phi_deg}° "
-        f"({math.degrees(pair['slope_boundary']):.4f}°), and there θ̇* = {pair['theta_dot_at_boundary']:.4f} rad/s, "
-        f"not {thd}; θ̇*({phi_deg}°) = {thd} needs slope {math.degrees(pair['slope_theta_dot']):.4f}°, where the "
-        f"procedure gives φ0 = {math.degrees(pair['phi0_at_slope_theta_dot']):.3f}°: "
-        + ("the pair is reproduced" if pair["pair_reproducible"] else "no slope reproduces the pair under our model")
+        f"({math.degrees(pair.slope_boundary):.4f}°), and there θ̇* = {pair.theta_dot_at_boundary:.4f} rad/s, "
+        f"not {thd}; θ̇*({phi_deg}°) = {thd} needs slope {math.degrees(pair.slope_theta_dot):.4f}°, where the "
+        f"procedure gives φ0 = {math.degrees(pair.phi0_at_slope_theta_dot):.3f}°: "
+        + ("the pair is reproduced" if pair.pair_reproducible else "no slope reproduces the pair under our model")
     )
     out = {
         "level": level,
@@ -47,7 +47,7 @@ def run(out_dir: str | Path, quick: bool = False) -> dict:
             "period": float(cyc.period),
             "speed": float(cyc.speed),
         },
-        "paper_pair": {**pair, "slope_for_theta_dot": pair["slope_theta_dot"], "verdict": verdict},
+        "paper_pair": {**pair.report(), "slope_for_theta_dot": pair.slope_theta_dot, "verdict": verdict},
         "cot_optimal": {
             "phi": cot.phi, "cost_of_transport": cot.cost_of_transport, "speed": cot.speed,
             "active": cot.active, "projected_gradient": cot.projected_gradient,

@@ -23,7 +23,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rimless_jax.analysis.empirical import ClosedFormEngine, steps_map  # noqa: E402
-from rimless_jax.analysis.study import study  # noqa: E402
+from rimless_jax.analysis.study import CTSummary, StudySummary, study  # noqa: E402
 from rimless_jax.results import to_jsonable  # noqa: E402
 from rimless_jax.control import DTTorso  # noqa: E402
 from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
@@ -55,21 +55,25 @@ NOTES = [
 ]
 
 
-def _figure(res: dict, dmap: dict, path: Path) -> None:
+def _array(intervals) -> np.ndarray:
+    """(S, 2) float array of a summary's intervals, NaN for an open (``None``) end."""
+    return np.array([[np.nan if v is None else v for v in iv] for iv in intervals], float)
+
+
+def _figure(res: StudySummary, dmap: dict, path: Path) -> None:
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.8))
-    ol = res.get("open_loop")
-    for key, colour, label in (("ct", "tab:blue", "CT"), ("dt", "tab:red", "DT")):
-        if key not in res:
+    ol = res.open_loop
+    for r, colour, label in ((res.ct, "tab:blue", "CT"), (res.dt, "tab:red", "DT")):
+        if r is None:
             continue
-        r = res[key]
-        th, star = np.asarray(r["theta"]), np.asarray(r["theta_dot_star"])
-        sos = np.array([[np.nan if v is None else v for v in iv] for iv in r["sos"]], float)
-        emp = np.array([[np.nan if v is None else v for v in iv] for iv in r["empirical"]], float)
+        th, star = np.asarray(r.theta), np.asarray(r.theta_dot_star)
+        sos = _array(r.sos)
+        emp = _array(r.empirical)
         if len(th) > 1:
             ax.fill_between(th, star + sos[:, 0], star + sos[:, 1], color=colour, alpha=0.2,
                             label=f"{label} SOS (per-section slices)")
-            if "sos_tube" in r:
-                tb = np.array([[np.nan if v is None else v for v in iv] for iv in r["sos_tube"]], float)
+            if isinstance(r, CTSummary):
+                tb = _array(r.sos_tube)
                 ax.plot(th, star + tb[:, 1], "-.", color=colour, lw=1.2, label=f"{label} SOS tube (one rho)")
                 ax.plot(th, star + tb[:, 0], "-.", color=colour, lw=1.2)
             ax.plot(th, star + emp[:, 1], "-", color=colour, lw=1.5, label=f"{label} empirical")
@@ -81,18 +85,18 @@ def _figure(res: dict, dmap: dict, path: Path) -> None:
             ax.plot(np.repeat(th, 2), star + emp[0], "s", mfc="none", color=colour, ms=9,
                     label=f"{label} empirical ends")
     if ol is not None:
-        th, star = np.asarray(ol["theta"]), np.asarray(ol["theta_dot_star"])
-        e = np.array([[np.nan if v is None else v for v in iv] for iv in ol["empirical"]], float)
+        th, star = np.asarray(ol.theta), np.asarray(ol.theta_dot_star)
+        e = _array(ol.empirical)
         ax.plot(th, star + e[:, 1], "k:", lw=1, label="open loop empirical")
         ax.plot(th, star + e[:, 0], "k:", lw=1)
         ax.plot(th, star, "k-", lw=0.8, label=r"$\dot\theta^*(\theta)$")
     ax.axhline(0, color="grey", lw=0.5)
-    eps = res.get("epsilon_roa")
+    eps = res.epsilon_roa
     ax.set_title(r"ROA vs section; $\varepsilon_{ROA}$ = " + (f"{eps:.3f}" if eps is not None else "n/a")
                  + f" rad/s (paper {paper.EPSILON_ROA})", fontsize=10)
     ax.set_xlabel(r"$\theta$ [rad]")
     ax.set_ylabel(r"$\dot\theta$ [rad/s]")
-    lo = min(np.nanmin(np.asarray(res[k]["theta_dot_star"])) for k in ("dt", "ct") if k in res) - 3.5
+    lo = min(np.nanmin(np.asarray(r.theta_dot_star)) for r in (res.dt, res.ct) if r is not None) - 3.5
     ax.set_ylim(lo, 3.5)  # the DT fit's SOS bar (about ±7.8 rad/s) runs off the axes: see the JSON
     ax.legend(fontsize=6.5, loc="lower left", framealpha=0.6)
     im = bx.pcolormesh(dmap["theta"], dmap["theta_dot"], np.asarray(dmap["steps"]).T, shading="nearest", cmap="viridis")
@@ -123,42 +127,43 @@ def run(out_dir, quick: bool = False) -> dict:
     kw = dict(n_sections=5, n_samples=21, n_steps=15, n_bisect=8) if quick else \
         dict(n_sections=15, n_samples=61, n_steps=25, n_bisect=12)
     raw = study(WheelParams(), paper.PHI0, progress=False, full_model=not quick, **kw)
-    res = dict(raw.summary)
+    s, dt, ct = raw.summary, raw.summary.dt, raw.summary.ct
     dmap = _dt_map(raw.designs["dt"], quick, kw["n_steps"])
-    _figure(res, dmap, out / "roa.png")
-    res["dt_map"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in dmap.items()}
-    res["notes"] = NOTES
-    res["quick"] = bool(quick)
-    res["seconds"] = time.perf_counter() - t0
-    write_json(out / "roa.json", res)
-    i0 = res["ct"]["theta"].index(0.0)
-    rho = [(a, b) for k in ("dt", "ct")
-           for a, b in zip(np.atleast_1d(res[k]["sos_rho_sdp"]), np.atleast_1d(res[k]["sos_exact_rho"]))
+    _figure(s, dmap, out / "roa.png")
+    seconds = time.perf_counter() - t0
+    write_json(out / "roa.json", {
+        **s.report(), "seconds": seconds,
+        "dt_map": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in dmap.items()},
+        "notes": NOTES, "quick": bool(quick),
+    })
+    i0 = ct.theta.index(0.0)
+    rho = [(a, b) for r in (dt, ct)
+           for a, b in zip(np.atleast_1d(r.sos_rho_sdp), np.atleast_1d(r.sos_exact_rho))
            if a is not None and b is not None]
     return to_jsonable({
         "sos_exactness_max_abs": max((abs(a - b) for a, b in rho), default=None),
-        "soundness_violations": {k: len(res[k]["violations"]) for k in ("dt", "ct")},
-        "soundness_violations_ct_tube": res["ct"]["n_violations_tube"],
-        "epsilon_roa": res["epsilon_roa"],
-        "epsilon_roa_in_domain": res["epsilon_roa_in_domain"],
-        "epsilon_roa_empirical": res["epsilon_roa_empirical"],
+        "soundness_violations": {"dt": len(dt.violations), "ct": len(ct.violations)},
+        "soundness_violations_ct_tube": ct.n_violations_tube,
+        "epsilon_roa": s.epsilon_roa,
+        "epsilon_roa_in_domain": s.epsilon_roa_in_domain,
+        "epsilon_roa_empirical": s.epsilon_roa_empirical,
         "paper_epsilon_roa": paper.EPSILON_ROA,
-        "dt_sos_theta0": res["dt"]["sos"][0],
-        "dt_sos_taylor_theta0": res["dt"]["sos_taylor"][0],
-        "dt_empirical_theta0": res["dt"]["empirical"][0],
-        "ct_sos_theta0": res["ct"]["sos"][i0],
-        "ct_empirical_theta0": res["ct"]["empirical"][i0],
-        "ct_sos_tube_theta0": res["ct"]["sos_tube"][i0],
-        "ct_tube_rho": res["ct"]["sos_tube_rho"],
-        "ct_tube_caps": res["ct"]["sos_tube_caps"],
-        "ct_tube_sound": res["ct"]["sound_tube"],
-        "dt_sound": res["dt"]["sound"],
-        "ct_sound": res["ct"]["sound"],
-        "dt_sound_in_domain": res["dt"]["sound_in_domain"],
-        "ct_sound_in_domain": res["ct"]["sound_in_domain"],
-        "ct_max_relative_truncation_error": max(res["ct"]["relative_truncation_error"]),
-        "full_model": res.get("full_model"),
-        "seconds": res["seconds"],
+        "dt_sos_theta0": dt.sos[0],
+        "dt_sos_taylor_theta0": dt.sos_taylor[0],
+        "dt_empirical_theta0": dt.empirical[0],
+        "ct_sos_theta0": ct.sos[i0],
+        "ct_empirical_theta0": ct.empirical[i0],
+        "ct_sos_tube_theta0": ct.sos_tube[i0],
+        "ct_tube_rho": ct.sos_tube_rho,
+        "ct_tube_caps": ct.sos_tube_caps,
+        "ct_tube_sound": ct.sound_tube,
+        "dt_sound": dt.sound,
+        "ct_sound": ct.sound,
+        "dt_sound_in_domain": dt.sound_in_domain,
+        "ct_sound_in_domain": ct.sound_in_domain,
+        "ct_max_relative_truncation_error": max(ct.relative_truncation_error),
+        "full_model": s.full_model,
+        "seconds": seconds,
         "figures": ["roa.png"],
         "notes": NOTES,
     })

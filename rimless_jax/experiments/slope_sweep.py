@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from rimless_jax.experiments.io import atomic_write_bytes, save_figure, write_json  # noqa: E402
-from rimless_jax.gait import nominal_gait, paper_pair_analysis, slope_sweep  # noqa: E402
+from rimless_jax.gait import PaperPairAnalysis, SlopeSweep, nominal_gait, paper_pair_analysis, slope_sweep  # noqa: E402
 from rimless_jax.model import WheelParams, paper, with_fields  # noqa: E402
 from rimless_jax.poincare import find_gait  # noqa: E402
 
@@ -29,13 +29,13 @@ COLUMNS = ("slope_deg", "phi_star_deg", "phi_min_deg", "phi0_deg", "on_boundary"
            "speed", "energy_lost", "motor_positive_work", "cost_of_transport")
 
 
-def _table(s: dict) -> dict:
+def _table(s: SlopeSweep) -> dict:
     deg = np.degrees
     return {
-        "slope_deg": deg(s["slope"]), "phi_star_deg": deg(s["phi_star"]), "phi_min_deg": deg(s["phi_min"]),
-        "phi0_deg": deg(s["phi0"]), "on_boundary": s["on_boundary"].astype(int), "theta_dot": s["theta_dot"],
-        "period": s["period"], "speed": s["speed"], "energy_lost": s["energy_lost"],
-        "motor_positive_work": s["motor_positive_work"], "cost_of_transport": s["cost_of_transport"],
+        "slope_deg": deg(s.slope), "phi_star_deg": deg(s.phi_star), "phi_min_deg": deg(s.phi_min),
+        "phi0_deg": deg(s.phi0), "on_boundary": s.on_boundary.astype(int), "theta_dot": s.theta_dot,
+        "period": s.period, "speed": s.speed, "energy_lost": s.energy_lost,
+        "motor_positive_work": s.motor_positive_work, "cost_of_transport": s.cost_of_transport,
     }
 
 
@@ -47,13 +47,13 @@ def _csv(t: dict) -> bytes:
     return buf.getvalue().encode()
 
 
-def _figure(t: dict, pair: dict):
+def _figure(t: dict, pair: PaperPairAnalysis):
     g = t["slope_deg"]
     fig, ax = plt.subplots(1, 3, figsize=(14, 4.2))
     ax[0].plot(g, t["phi_star_deg"], "--", label=r"$\varphi^*$ (eq. 13)")
     ax[0].plot(g, t["phi_min_deg"], ":", label=r"$\varphi_{min}$ (walking boundary)")
     ax[0].plot(g, t["phi0_deg"], "-", lw=2, label=r"$\varphi_0$ (constrained optimum)")
-    ax[0].plot(math.degrees(pair["slope_boundary"]), math.degrees(pair["phi_paper"]), "ko", ms=4,
+    ax[0].plot(math.degrees(pair.slope_boundary), math.degrees(pair.phi_paper), "ko", ms=4,
                label=r"$\varphi_{min}=%s°$" % paper.PHI0_DEG)
     ax[0].set(xlabel="slope γ [deg]", ylabel="torso angle [deg]", title="nominal torso angle")
     ax[0].legend(fontsize=8)
@@ -92,9 +92,9 @@ def run(out_dir, quick: bool = False) -> dict:
     level = {k: float(t[k][i0]) for k in COLUMNS}
     res = {
         "level_ground": level,
-        "paper_pair": pair,
+        "paper_pair": pair.report(),
         "n_slopes": int(slopes_deg.size),
-        "max_balance_residual": float(np.max(np.abs(s["balance_residual"]))),
+        "max_balance_residual": float(np.max(np.abs(s.balance_residual))),
         "phi_star_deg": float(t["phi_star_deg"][0]),
     }
     if not quick:
@@ -102,7 +102,7 @@ def run(out_dir, quick: bool = False) -> dict:
         res["level_ground_integrated"] = {"phi0": ng.phi0, "theta_dot": float(ng.cycle.theta_dot),
                                           "period": float(ng.cycle.period), "speed": float(ng.cycle.speed)}
         idx = [0, slopes_deg.size // 2, slopes_deg.size - 1]
-        res["max_theta_dot_error_vs_integrated"] = _cross_check(s["slope"][idx], s["phi0"][idx], s["theta_dot"][idx])
+        res["max_theta_dot_error_vs_integrated"] = _cross_check(s.slope[idx], s.phi0[idx], s.theta_dot[idx])
     atomic_write_bytes(out / "slope_sweep.csv", _csv(t))
     write_json(out / "slope_sweep.json", {"columns": {k: t[k] for k in COLUMNS}, **res})
     save_figure(_figure(t, pair), out / "slope_sweep.png")

@@ -12,7 +12,14 @@ from rimless_jax.gait.energetics import (
     step_energetics,
 )
 from rimless_jax.gait.summary import NominalGaitSummary, nominal_gait_summary
-from rimless_jax.gait.sweep import paper_pair_analysis, slope_for_boundary, slope_for_theta_dot, slope_sweep
+from rimless_jax.gait.sweep import (
+    PaperPairAnalysis,
+    SlopeSweep,
+    paper_pair_analysis,
+    slope_for_boundary,
+    slope_for_theta_dot,
+    slope_sweep,
+)
 from rimless_jax.gait.torso import (
     OPEN_EDGE_RAD,
     STALL_MARGIN_RAD,
@@ -29,7 +36,7 @@ __all__ = [
     "OPEN_EDGE_RAD", "QUANTITIES", "STALL_MARGIN_RAD", "NominalGait", "StepEnergetics",
     "constrained_impact_optimum", "count_local_minima", "cycle_energetics", "cycle_gradient",
     "cycle_quantities", "integrated_cycle_quantities", "cycle_speed", "exact_cycle_ift", "impact_optimal_torso_angle", "nominal_gait",
-    "paper_pair_analysis", "slope_for_boundary", "slope_for_theta_dot", "slope_sweep",
+    "PaperPairAnalysis", "SlopeSweep", "paper_pair_analysis", "slope_for_boundary", "slope_for_theta_dot", "slope_sweep",
     "step_energetics", "walking_lower_bound",
     "nominal_torso_angle", "NominalGaitSummary", "nominal_gait_summary",
 ]

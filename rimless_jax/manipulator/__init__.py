@@ -14,6 +14,7 @@ Layering (dependencies point down only)::
 from rimless_jax.manipulator.api import (
     Designer,
     DesignResult,
+    GDIMassDependence,
     ParetoFront,
     gamma_schedule,
     gdi_closed_form,
@@ -41,6 +42,7 @@ __all__ = [
     "DesignProgram",
     "DesignResult",
     "Designer",
+    "GDIMassDependence",
     "GradientResult",
     "Masses",
     "ParetoFront",

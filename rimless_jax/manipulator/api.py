@@ -32,6 +32,7 @@ __all__ = [
     "table_3_3",
     "gdi_closed_form",
     "gdi_mass_dependence",
+    "GDIMassDependence",
 ]
 
 
@@ -212,18 +213,40 @@ def gdi_closed_form(
     return 1.0 / (1.0 + lam)
 
 
+@dataclass(frozen=True)
+class GDIMassDependence:
+    """GDI of one design and its sensitivity to the masses/inertias (:func:`gdi_mass_dependence`)."""
+
+    GDI: float
+    """Exact GDI of (3.4) on W, ``1/(1 + max λ_max(H))``."""
+    dGDI_dm1: float
+    """∂GDI/∂m1 at the given masses."""
+    dGDI_dm2: float
+    """∂GDI/∂m2."""
+    dGDI_dI1: float
+    """∂GDI/∂I1."""
+    dGDI_dI2: float
+    """∂GDI/∂I2."""
+
+
 def gdi_mass_dependence(
     l1: float, l2: float, masses: Masses = Masses(), eps: float = 0.5
-) -> dict[str, float]:
+) -> GDIMassDependence:
     """How GDI depends on the unstated masses/inertias: value and ∂GDI/∂(m1, m2, I1, I2).
 
     The thesis gives GDI values but not the masses behind them; our defaults (m1 = 1, m2 = 2,
     I1 = I2 = 0) reproduce Table 3.3.  The gradient says how far other choices move GDI.
+
+    Arguments:
+        l1, l2: link lengths of the design.
+        masses: the masses and inertias at which to differentiate.
+        eps: the workspace bound |cos(θ1 − θ2)| ≤ ε of :func:`gdi_closed_form`.
+
+    Returns:
+        :class:`GDIMassDependence`: GDI (:func:`gdi_closed_form`) and its gradient by ``jax.grad``.
     """
     args = jnp.array([masses.m1, masses.m2, masses.I1, masses.I2], dtype=jnp.float64)
     fn = lambda p: gdi_closed_form(l1, l2, p[0], p[1], p[2], p[3], eps)  # noqa: E731
     val, grad = jax.value_and_grad(fn)(args)
-    out = {"GDI": float(val)}
-    for name, g in zip(("m1", "m2", "I1", "I2"), np.asarray(grad)):
-        out[f"dGDI_d{name}"] = float(g)
-    return out
+    g = [float(v) for v in np.asarray(grad)]
+    return GDIMassDependence(float(val), *g)
