@@ -46,9 +46,14 @@ def to_jsonable(x: Any) -> Any:
     return x
 
 
+def fields_dict(obj: Any) -> dict:
+    """The fields of a dataclass or ``eqx.Module`` result as a dict, in declaration order (not encoded)."""
+    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+
+
 def dumps(obj: Any, **kwargs) -> str:
     """Strict JSON text of :func:`to_jsonable` (``obj``); ``kwargs`` go to ``json.dumps``."""
     return json.dumps(to_jsonable(obj), allow_nan=False, **kwargs)
 
 
-__all__ = ["dumps", "to_jsonable"]
+__all__ = ["dumps", "fields_dict", "to_jsonable"]

@@ -16,7 +16,6 @@ y = (φ, θ̇, φ̇) at θ = 0, found by Newton (``poincare.find_limit_cycle``).
 
 from __future__ import annotations
 
-import dataclasses
 
 import equinox as eqx
 import jax
@@ -34,6 +33,7 @@ from rimless_jax.simulate.policies import ConstantTorso, TorsoAnglePolicy
 from rimless_jax.simulate.rollout import Rollout
 from rimless_jax.status import Status, status_name
 from rimless_jax.simulate.systems import FullSystem
+from rimless_jax.results import fields_dict
 
 CONVERGED_TOL = 1e-6
 """``converged``: the section state (φ, θ̇, φ̇) changed by less than this over the last
@@ -135,7 +135,7 @@ class ClosedLoopSummary(eqx.Module):
 
     def report(self) -> dict:
         """The fields as a JSON-able dict, in declaration order."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return fields_dict(self)
 
 
 def summarize(run: Rollout, system: FullSystem, nominal_theta_dot: float, slopes=None) -> ClosedLoopSummary:

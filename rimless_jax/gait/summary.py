@@ -3,13 +3,13 @@ what ``rimless-jax optimal-torso`` prints and the ``gait`` stage of ``reproduce`
 
 from __future__ import annotations
 
-import dataclasses
 
 import equinox as eqx
 
 from rimless_jax.gait.energetics import step_energetics
 from rimless_jax.gait.torso import nominal_gait
 from rimless_jax.model.params import WheelParams
+from rimless_jax.results import fields_dict
 
 
 class NominalGaitSummary(eqx.Module):
@@ -42,7 +42,7 @@ class NominalGaitSummary(eqx.Module):
 
     def report(self) -> dict:
         """The fields as a JSON-able dict, in declaration order."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return fields_dict(self)
 
 
 def nominal_gait_summary(params: WheelParams) -> NominalGaitSummary:

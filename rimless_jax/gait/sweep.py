@@ -13,7 +13,6 @@ one φ0 rule shared with ``nominal_gait``).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import equinox as eqx
@@ -34,6 +33,7 @@ from rimless_jax.model.params import WheelParams, with_fields
 from rimless_jax.numerics import bisect
 from rimless_jax.poincare.cycles import find_walking_boundary
 from rimless_jax.poincare.exact import BOUNDARY_HALVINGS, exact_limit_cycle, walking_boundary
+from rimless_jax.results import fields_dict
 
 
 @eqx.filter_jit
@@ -189,7 +189,7 @@ class PaperPairAnalysis(eqx.Module):
 
     def report(self) -> dict:
         """The fields as a JSON-able dict, in declaration order."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return fields_dict(self)
 
 
 def paper_pair_analysis(phi_deg: float = paper.PHI0_DEG, theta_dot: float = paper.THETA_DOT_STAR,
