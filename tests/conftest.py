@@ -1,10 +1,19 @@
 import os
+import tempfile
 
 import pytest
 from hypothesis import settings
 
 import rimless_jax  # noqa: F401  (enables float64)
+from rimless_jax.compilation_cache import enable_compilation_cache
 from rimless_jax.model import WheelParams
+
+# One persistent XLA cache for the whole run, shared by the xdist workers (pyproject: -n auto):
+# a program that one test compiled is loaded, not compiled again, by the next test (or worker)
+# that builds the same program. It is never the user's cache (~/.cache/rimless_jax), which the
+# in-process CLI tests would otherwise fill.
+os.environ.setdefault("RIMLESS_JAX_CACHE_DIR", os.path.join(tempfile.gettempdir(), f"rimless_jax_tests_xla_{os.getuid()}"))
+enable_compilation_cache()
 
 # CI runs the property tests on a fixed example sequence, so a red run is reproducible;
 # locally they explore new examples (HYPOTHESIS_PROFILE=ci to replay CI's).
