@@ -225,7 +225,7 @@ def test_walking_boundary_and_no_gait_error():
 
 def test_full_model_limit_cycle_by_newton():
     """3-D Poincaré map of the full model with a PD torso hold: Newton finds the fixed point,
-    which a long rollout approaches; DP matches central differences."""
+    which a long rollout approaches; its multipliers are those of central differences."""
     from rimless_jax.simulate import rollout
 
     sys = full_system(PDTorsoHold(phi_ref=jnp.asarray(0.6), kp=jnp.asarray(200.0), kd=jnp.asarray(20.0)), WheelParams())
@@ -238,10 +238,11 @@ def test_full_model_limit_cycle_by_newton():
     # the rollout converges to it at the rate of the leading multiplier
     lead = float(np.max(np.abs(np.asarray(cyc.multipliers))))
     assert float(jnp.max(jnp.abs(r.steps.x_end[-1, 1:] - cyc.section_state))) < 10 * lead**10
-    P = jax.jit(lambda y: poincare_map(sys, y)[0])
-    J = jax.jacrev(lambda y: poincare_map(sys, y)[0])(cyc.section_state)
+    # Newton's multipliers (eigenvalues of its autodiff DP) equal those of the central-difference
+    # Jacobian of the map (one batched call: one compile, no eager reverse pass)
     h = 1e-6
-    for i in range(3):
-        e = jnp.zeros(3).at[i].set(h)
-        fd = (P(cyc.section_state + e) - P(cyc.section_state - e)) / (2 * h)
-        np.testing.assert_allclose(np.asarray(J[:, i]), np.asarray(fd), atol=1e-5)
+    steps = h * jnp.concatenate([jnp.eye(3), -jnp.eye(3)])
+    P = jax.jit(jax.vmap(lambda y: poincare_map(sys, y)[0]))(cyc.section_state + steps)
+    J_fd = np.asarray((P[:3] - P[3:]) / (2 * h)).T
+    by_size = lambda z: sorted(np.asarray(z), key=lambda v: (-abs(v), v.imag))
+    np.testing.assert_allclose(by_size(np.linalg.eigvals(J_fd)), by_size(cyc.multipliers), atol=1e-5)
