@@ -123,7 +123,7 @@ def _ct_true_on_grid(design, thetas, ys):
     return jax.vmap(lambda th, yy: jax.vmap(lambda v: ct_lie_derivative(design, th, v))(yy))(thetas, ys)
 
 
-@dataclass
+@dataclass(frozen=True)
 class CTFamily:
     """The CT family of SOS programs, one per section θ_i: per-section slice estimates
     (see :func:`ct_roa` for exactly what each one proves)."""

@@ -25,7 +25,7 @@ from rimless_jax.model.types import AngleGrid
 __all__ = ["CTTube", "ct_tube"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class CTTube:
     """One level ρ_tube of V(θ, y) = p(θ) y² over all sections: D = {V < ρ_tube} (see :func:`ct_tube`)."""
 

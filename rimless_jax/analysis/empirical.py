@@ -193,7 +193,7 @@ def evaluate(engine, rows: SampleRows, **batch_kw) -> Outcome:
     return batch_apply(_evaluate, rows, (engine,), **batch_kw)
 
 
-@dataclass
+@dataclass(frozen=True)
 class EmpiricalROA:
     """Recovered intervals of y = θ̇ − θ̇*(θ) around y = 0, one per section."""
 
@@ -325,7 +325,7 @@ def steps_map(engine, thetas: AngleGrid, theta_dots: SectionBatch, **batch_kw) -
     return out.steps.reshape(shape), out.recovered.reshape(shape)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Soundness:
     """Every sampled state inside an SOS estimate must recover."""
 

@@ -27,7 +27,7 @@ from rimless_jax.sos.types import Exponents, Symmetries
 __all__ = ["GramCertificate", "sos_constraint", "sos_poly", "free_poly"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class GramCertificate:
     """``poly = Σ_b Z_bᵀ Q_b Z_b`` with every ``Q_b ⪰ 0``.
 

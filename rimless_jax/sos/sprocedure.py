@@ -27,7 +27,7 @@ from rimless_jax.sos.types import Exponents
 __all__ = ["SProcedureCertificate", "s_procedure", "certificate_degree"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class SProcedureCertificate:
     """``p = s0 + Σ λ_i h_i + Σ σ_j g_j``; ``constraints`` go into the cvxpy problem."""
 
