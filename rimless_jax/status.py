@@ -9,7 +9,8 @@ carries its message (``member.message``, as diffrax's ``RESULTS`` do):
 * :class:`LevelStatus` — one SOS / region-of-attraction level set (``analysis.level_set``),
   a string member (``LevelStatus.OPTIMAL == "optimal"``), so JSON output holds the plain word.
 * :class:`SolveStatus` — one convex program solved by Clarabel (``sos.solve``), string members
-  too; an inaccurate solve keeps its word and says so in ``SolveResult.accurate``.
+  too, cvxpy's own words: an inaccurate solve is its own member (``OPTIMAL_INACCURATE``, ...),
+  never folded into the accurate one.
 
 Simulation codes are integers because they travel in JAX arrays; the others are strings so that
 JSON and comparisons with the plain words keep working. (One enumeration cannot be both.)
@@ -81,7 +82,10 @@ class LevelStatus(enum.StrEnum):
     message: str
 
     OPTIMAL = "optimal", "The SDP's ρ_SOS matches the real-root level ρ* and its F passes the a-posteriori check."
-    OPTIMAL_INACCURATE = "optimal_inaccurate", "Clarabel solved the SDP but reports the solution as inaccurate."
+    OPTIMAL_INACCURATE = "optimal_inaccurate", (
+        "Clarabel solved the SDP but reports the solution as inaccurate: ρ = min(ρ_SOS, ρ*) passed the "
+        "checks but is not proven (``LevelSet.ok`` is False)."
+    )
     UNBOUNDED = "unbounded", "dV has no nonzero real root: every level set is certified, ρ = inf."
     UNVERIFIED = "unverified", (
         "The SDP overshot ρ* (ρ_SOS > ρ*(1 + 1e-6)), its F failed the a-posteriori check, or it failed "
@@ -93,12 +97,40 @@ class LevelStatus(enum.StrEnum):
 
 
 class SolveStatus(enum.StrEnum):
-    """Outcome of one convex program (``sos.solve.solve``): a status, never an exception."""
+    """Outcome of one convex program (``sos.solve.solve``): a status, never an exception.
+
+    The values are cvxpy's status words. ``solved`` says whether the program returned a point
+    (and an objective value), ``accurate`` whether the solver vouches for it: an inaccurate
+    optimum is solved but not accurate, and a result built on it must say so.
+    """
 
     __new__ = _member_with_message
     message: str
 
-    OPTIMAL = "optimal", "Clarabel found an optimal point (see ``accurate`` for its precision)."
+    OPTIMAL = "optimal", "Clarabel found an optimal point to its tolerances."
+    OPTIMAL_INACCURATE = "optimal_inaccurate", (
+        "Clarabel returned a point but reports it as inaccurate (it stopped short of its tolerances): "
+        "the objective and certificate are approximate, not proven."
+    )
     INFEASIBLE = "infeasible", "The program has no feasible point (a certificate of infeasibility)."
+    INFEASIBLE_INACCURATE = "infeasible_inaccurate", (
+        "Clarabel reports infeasibility, but its certificate of infeasibility is inaccurate."
+    )
     UNBOUNDED = "unbounded", "The objective is unbounded on the feasible set."
-    SOLVER_ERROR = "solver_error", "Clarabel failed or raised; the message says why."
+    UNBOUNDED_INACCURATE = "unbounded_inaccurate", (
+        "Clarabel reports the objective unbounded, but its certificate is inaccurate."
+    )
+    SOLVER_ERROR = "solver_error", (
+        "Clarabel failed or raised, or ended with a status not listed here (e.g. a user limit); the "
+        "message says which."
+    )
+
+    @property
+    def solved(self) -> bool:
+        """Did the program return a point (``OPTIMAL`` or ``OPTIMAL_INACCURATE``)?"""
+        return self in (SolveStatus.OPTIMAL, SolveStatus.OPTIMAL_INACCURATE)
+
+    @property
+    def accurate(self) -> bool:
+        """Does the solver vouch for the outcome (not a ``*_INACCURATE`` member, not ``SOLVER_ERROR``)?"""
+        return self in (SolveStatus.OPTIMAL, SolveStatus.INFEASIBLE, SolveStatus.UNBOUNDED)

@@ -16,3 +16,16 @@ if os.environ.get("CI") or os.environ.get("HYPOTHESIS_PROFILE") == "ci":
 @pytest.fixture
 def params():
     return WheelParams()
+
+
+@pytest.fixture
+def inaccurate_solves(monkeypatch):
+    """``patch(module)``: ``module.solve`` runs the real Clarabel solve, then reports cvxpy's
+    ``optimal_inaccurate`` wherever it found an optimum (a fake solver status, no big SDP)."""
+    from rimless_jax.sos.solve import result_of, solve
+
+    def inaccurate(problem, **options):
+        res = solve(problem, **options)
+        return result_of("optimal_inaccurate", res.value, res.seconds) if res.solved else res
+
+    return lambda module: monkeypatch.setattr(module, "solve", inaccurate)

@@ -136,18 +136,18 @@ def test_long_multiplier_bases_keep_the_level_invariants(openloop):
 def test_sdp_overshoot_and_failure_are_capped_by_the_roots(monkeypatch):
     """An SDP value above ρ*, or a failed SDP, still reports ρ* (injected solver results)."""
     import rimless_jax.analysis.level_set as sr
-    from rimless_jax.sos.solve import SolveResult
+    from rimless_jax.sos.solve import result_of
 
     dv = npoly.polymul([0, 0, 1.0], [-1.0, 0.3, -0.2, 0.1, 0.05])  # y² q, real roots -3.82 and 1.80
     exact = sr.exact_level(2.0, dv)[0]
     grid = _grid_level(2.0, dv)
-    ok = SolveResult("optimal", 0.0, True, "optimal", 0.0)
+    ok = result_of("optimal", 0.0, 0.0)
     monkeypatch.setattr(sr, "_solve_scaled_program", lambda d, s, m: (ok, 1.01, None))  # ρ_z = 1.01: 2 % over
     over = roa_level(2.0, dv, multiplier_degree=4)
     assert over.status == "unverified" and over.rho_sos == pytest.approx(1.01 * exact, rel=1e-9)
     _assert_level_invariants(over, grid)
     for failed in ("solver_error", "infeasible"):
-        bad = SolveResult(failed, None, False, failed, 0.0, "injected")
+        bad = result_of(failed, None, 0.0, "injected")
         monkeypatch.setattr(sr, "_solve_scaled_program", lambda d, s, m, b=bad: (b, float("nan"), None))
         lv = roa_level(2.0, dv, multiplier_degree=4)
         assert "not confirmed by the SDP" in lv.message
@@ -316,6 +316,8 @@ def test_cli_json_keys_and_bad_input(capsys):
     d = out["dt"]
     assert d["theta"] == [0.0] and len(d["sos"]) == 1 and len(d["empirical"]) == 1
     assert all(len(iv) == 2 for iv in d["sos"] + d["empirical"])
+    # certified: the SDP proved the level (an inaccurate or unverified solve does not)
+    assert d["sos_certified"] == [d["sos_status"][0] in ("optimal", "unbounded", "unstable")]
     lo, hi = d["empirical"][0]
     assert lo < 0 < hi
     assert main(["roa", "--sections", "0", "--json"]) == 2

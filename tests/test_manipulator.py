@@ -60,7 +60,7 @@ def test_certificates_valid_and_tight_on_samples(table):
     for r in table.values():
         assert r.valid and r.tight and r.loose == ()
         assert abs(r.gap_GII) < 1e-3 and abs(r.gap_GDI) < 1e-3
-        assert r.residual < 1e-6
+        assert r.residual < 1e-6 and r.accurate
         # GDI bound chain (3.3): 1/(1 + tr H) <= GDI
         assert r.GDI_trace <= r.GDI + 1e-12
 
@@ -195,5 +195,18 @@ def test_cli_json_reports_the_sampling_verdict(capsys):
     out = json.loads(capsys.readouterr().out)
     assert len(out["pareto"]) == 5 and out["loose_or_invalid"] == []
     for key in ("kinematic", "dynamic"):
-        assert out[key]["valid"] and out[key]["tight"] and out[key]["loose"] == []
+        assert out[key]["valid"] and out[key]["tight"] and out[key]["loose"] == [] and out[key]["accurate"] is True
     assert abs(out["kinematic"]["GII"] - 3 ** -0.5) < 1e-6
+
+
+def test_inaccurate_solve_is_flagged_in_the_design_and_its_json(designer, inaccurate_solves):
+    from rimless_jax.manipulator import program
+    from rimless_jax.results import to_jsonable
+
+    inaccurate_solves(program)
+    cert = designer.certifier.certify(0.1, 0.3)
+    assert cert.status == "optimal_inaccurate" and not cert.accurate and cert.gii is not None
+    res = designer.design(0.0)  # an inaccurate optimum keeps its design, flagged
+    assert res.accurate is False and res.report()["accurate"] is False
+    assert to_jsonable(res)["accurate"] is False and res.to_dict()["accurate"] is False
+    assert res.GII == pytest.approx(1 / np.sqrt(3), abs=1e-6)  # same numbers, only the flag differs

@@ -144,3 +144,68 @@ def test_empty_gram_basis_gives_infeasible_status_not_a_crash():
     for p in (x, x**3):
         cert = sos_constraint(p)
         assert solve(cp.Problem(cp.Minimize(0), cert.constraints)).status == "infeasible"
+
+
+class _FakeProblem:
+    """A stand-in for ``cp.Problem``: ``solve`` sets cvxpy's status word (or raises)."""
+
+    def __init__(self, status: str, value: float | None = 1.5, raises: bool = False):
+        self._set, self.value, self.raises, self.status = status, value, raises, None
+
+    def solve(self, **options):
+        if self.raises:
+            raise cp.error.SolverError("Clarabel gave up")
+        self.status = self._set
+
+
+@pytest.mark.parametrize("word, solved, accurate", [
+    ("optimal", True, True),
+    ("optimal_inaccurate", True, False),
+    ("infeasible", False, True),
+    ("infeasible_inaccurate", False, False),
+    ("unbounded", False, True),
+    ("unbounded_inaccurate", False, False),
+])
+def test_each_cvxpy_status_is_its_own_word(word, solved, accurate, caplog):
+    from rimless_jax.results import to_jsonable
+    from rimless_jax.status import SolveStatus
+
+    res = solve(_FakeProblem(word))
+    assert res.status == SolveStatus(word) and to_jsonable(res)["status"] == word
+    assert (res.solved, res.accurate, res.ok) == (solved, accurate, word == "optimal")
+    assert res.value == (1.5 if solved else None)
+    assert (res.message == "") == (word == "optimal")
+    # an inaccurate outcome is logged with its reason, not only flagged
+    assert any(word in r.getMessage() for r in caplog.records) == (not accurate)
+
+
+def test_unlisted_status_and_raising_solver_are_solver_errors():
+    from rimless_jax.status import SolveStatus
+
+    limit = solve(_FakeProblem("user_limit"))
+    assert limit.status == SolveStatus.SOLVER_ERROR and "user_limit" in limit.message and limit.value is None
+    raised = solve(_FakeProblem("optimal", raises=True))
+    assert raised.status == SolveStatus.SOLVER_ERROR and "Clarabel gave up" in raised.message
+    assert not (raised.solved or raised.accurate)
+
+
+def test_inaccurate_level_set_is_reported_and_not_certified(inaccurate_solves):
+    """An inaccurate SDP keeps its level but is not proven: status, ``ok``, ``certified`` and JSON say so."""
+    from rimless_jax.analysis import level_set
+    from rimless_jax.analysis.dt_certificate import dt_roa
+    from rimless_jax.results import to_jsonable
+    from rimless_jax.status import LevelStatus
+
+    dv = np.array([0.0, 0.0, -1.0, 0.0, 1.0])  # dV = y²(y² − 1): ρ* = 1 for V = y²
+    amap = [0.0, 0.5, 0.3]  # y_next = 0.5 y + 0.3 y²
+    exact = level_set.roa_level(1.0, dv)
+    assert exact.status == LevelStatus.OPTIMAL and exact.ok and dt_roa(2.0, amap).certified
+    inaccurate_solves(level_set)
+    lv = level_set.roa_level(1.0, dv)
+    assert lv.status == LevelStatus.OPTIMAL_INACCURATE and not lv.ok and "inaccurate" in lv.message
+    assert lv.rho == pytest.approx(exact.rho, rel=1e-6)
+    assert to_jsonable(lv)["status"] == "optimal_inaccurate"
+    capped = lv.within(-0.5, 2.0)  # the domain cap applies to an inaccurate level too
+    assert capped.status == LevelStatus.OPTIMAL_INACCURATE and capped.rho == pytest.approx(0.25)
+    est = dt_roa(2.0, amap)
+    assert est.level.status == LevelStatus.OPTIMAL_INACCURATE and not est.certified

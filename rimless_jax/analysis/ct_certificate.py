@@ -157,6 +157,12 @@ class CTFamily:
         """Each section's :class:`~rimless_jax.status.LevelStatus`."""
         return [lv.status for lv in self.levels]
 
+    @property
+    def certified(self) -> list[bool]:
+        """Per section: is its level proven (``LevelSet.ok``)? False for an inaccurate or
+        unverified SDP (``analysis.level_set``)."""
+        return [lv.ok for lv in self.levels]
+
 
 def ct_roa(design: AbstractTransverseLaw, thetas: AngleGrid, *, degree: int = 6, n_check: int = 401) -> CTFamily:
     """Per-section slice estimates: SOS level p(θ_i) y² < ρ_i of V̇ on each section θ_i.

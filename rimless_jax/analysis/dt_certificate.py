@@ -10,7 +10,9 @@ and its largest certified level set is ``analysis.level_set.roa_level``.
 
 What is proven, and for what: {V < ρ} on θ = 0 is forward invariant for the polynomial map
 y ↦ P_cl(y) and every start in it converges to y_f (V decreases from step to step) — for the
-*model* map (the degree-2 fit, or a Taylor polynomial of the exact map), not the exact map.
+*model* map (the degree-2 fit, or a Taylor polynomial of the exact map), not the exact map —
+and only when ``DTEstimate.certified`` (the SDP solved accurately and matched the roots; an
+inaccurate solve is not a proof, ``analysis.level_set``).
 """
 
 from __future__ import annotations
@@ -84,6 +86,11 @@ class DTEstimate:
     """y_f, the map's own fixed point [rad/s] (the interval is y_f + level.interval)."""
     source: str
     """A label for the map (e.g. "fit", "taylor")."""
+
+    @property
+    def certified(self) -> bool:
+        """Is the level proven (``level.ok``)? False for an inaccurate or unverified SDP."""
+        return self.level.ok
 
     @property
     def interval(self) -> tuple[float, float]:

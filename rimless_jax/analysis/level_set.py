@@ -11,6 +11,15 @@ one SDP (eq. 12 as printed is infeasible at y = 0). In one variable its optimum 
 min(ρ_SOS, ρ*). Failed programs are :class:`~rimless_jax.status.LevelStatus` members, never
 exceptions.
 
+Decision (inaccurate solves). An SDP that Clarabel solves but reports as inaccurate gives the
+status ``OPTIMAL_INACCURATE``: ρ = min(ρ_SOS, ρ*) is still reported (after the same ρ* and
+a-posteriori checks), but the level is *not proven* — ``LevelSet.ok`` is False, so the
+certificates built on it (``DTEstimate.certified``, ``CTFamily.certified``,
+``CTTube.sections_certified``) are False, and :func:`roa_level` first tries lower multiplier
+degrees for an accurate solve. An inaccurate infeasible/unbounded outcome is ``UNVERIFIED``
+(ρ* from the roots). The sampled soundness checks (``analysis.empirical.soundness``) stay what
+they are — a comparison with simulations, whatever the solver's accuracy.
+
 Derivation: docs/derivations.md#level-set-certificate
 """
 
@@ -24,13 +33,13 @@ import numpy as np
 import numpy.polynomial.polynomial as npoly
 
 from rimless_jax.model.types import PolyCoefficients
-from rimless_jax.status import LevelStatus
+from rimless_jax.status import LevelStatus, SolveStatus
 from rimless_jax.sos import Poly, free_poly, monomials, solve, sos_constraint
 
 __all__ = ["LevelSet", "certificate_holds", "exact_level", "roa_level", "trim_trailing"]
 
 _SETTLED = (LevelStatus.OPTIMAL, LevelStatus.UNBOUNDED, LevelStatus.UNSTABLE)
-"""Statuses whose ρ needs no caveat (``LevelSet.ok``)."""
+"""Statuses whose ρ needs no caveat (``LevelSet.ok``): not ``OPTIMAL_INACCURATE`` nor ``UNVERIFIED``."""
 
 
 @dataclass(frozen=True)
@@ -68,7 +77,11 @@ class LevelSet:
 
     @property
     def ok(self) -> bool:
-        """Is the status ``OPTIMAL``, ``UNBOUNDED`` or ``UNSTABLE`` (a level without caveat)?"""
+        """Is the level proven: status ``OPTIMAL``, ``UNBOUNDED`` or ``UNSTABLE`` (no caveat)?
+
+        False for ``OPTIMAL_INACCURATE`` (an inaccurate SDP proves nothing), ``UNVERIFIED`` and
+        ``INVALID``.
+        """
         return self.status in _SETTLED
 
     def within(self, lo: float, hi: float) -> LevelSet:
@@ -84,9 +97,9 @@ class LevelSet:
 
         Returns:
             This level set if it already lies inside, else the capped one (message "capped to
-            the model's domain"); unchanged for statuses without a level.
+            the model's domain", the status kept); unchanged for ``INVALID`` data (no level).
         """
-        if not (self.ok or self.status == LevelStatus.UNVERIFIED):
+        if self.status == LevelStatus.INVALID:
             return self
         cap = self.p * min(lo * lo, hi * hi) if lo < 0 < hi else 0.0
         if self.rho <= cap:
@@ -221,7 +234,7 @@ def _solve_scaled_program(dv: np.ndarray, s: float, m: int):
     lam = free_poly(monomials(1, max(m, 0)))
     F = (z**2) * (z**2 - rho) + lam * Poly(np.arange(len(dz)).reshape(-1, 1), dz)
     res = solve(cp.Problem(cp.Maximize(rho), sos_constraint(F).constraints))
-    if res.status != "optimal" or rho.value is None:
+    if not res.solved or rho.value is None:
         return res, float("nan"), None
     return res, float(rho.value), F.value()
 
@@ -238,7 +251,7 @@ def _roa_level(p: float, dv: np.ndarray, multiplier_degree: int | None) -> Level
     m = multiplier_degree if multiplier_degree is not None else _default_multiplier_degree(len(dv) - 1)
     s = _root_scale(p, dv, exact)
     res, rho_z, F = _solve_scaled_program(dv, s, m)
-    if res.status == "optimal":
+    if res.solved:  # accurate or not: the status below says which
         rho_sos = rho_z * s * s * p
         status = LevelStatus.OPTIMAL if res.accurate else LevelStatus.OPTIMAL_INACCURATE
         msg = res.message if res.accurate else "Clarabel reports the solution as inaccurate"
@@ -247,11 +260,11 @@ def _roa_level(p: float, dv: np.ndarray, multiplier_degree: int | None) -> Level
         elif not certificate_holds(F, rho_z):
             status, msg = LevelStatus.UNVERIFIED, "the solved F fails the a-posteriori nonnegativity check"
         return LevelSet(min(rho_sos, exact), p, status, exact, msg, res.seconds, rho_sos)
-    if res.status == "unbounded":
+    if res.status == SolveStatus.UNBOUNDED:  # accurately unbounded only
         # the roots bound ρ: trust them
         status = LevelStatus.UNBOUNDED if math.isinf(exact) else LevelStatus.UNVERIFIED
         return LevelSet(exact, p, status, exact, res.message, res.seconds, float("inf"))
-    # The SDP failed (solver error, or infeasible/inaccurate from round-off). In one variable
+    # The SDP failed (solver error, or infeasible / inaccurately unbounded from round-off). In one variable
     # the real roots of q are themselves the proof (docs/derivations.md#level-set-certificate), so ρ* is still
     # reported; the status says the SDP did not confirm it.
     return LevelSet(exact, p, LevelStatus.UNVERIFIED, exact,

@@ -16,6 +16,9 @@ section, ``None`` (JSON ``null``) for an unbounded or failed end.
   ``sos_tube``: one level ρ_tube over all sections (min of the slices' ρ_i, capped by the φ clip,
   θ̇ < 0 and a dense-grid impact check; ``ct_tube.ct_tube``), interval ±√(ρ_tube/p(θ_i)).
   ``sound``/``sound_tube`` compare each against every empirical sample.
+* ``*_certified``: did each SDP prove its level (``LevelSet.ok``)? False for an inaccurate
+  (``optimal_inaccurate``) or unverified solve, whatever the samples say; ``sound`` stays the
+  sampled check (``analysis.level_set``, decision on inaccurate solves).
 * Open loop (φ ≡ φ0) for contrast: closed-form empirical intervals on the CT sections.
 * Full model (``full_model=True``): PFL (eq. 11) tracking each reference, θ = 0, δφ ∈ {0, 0.05}.
 * ε_ROA: CT minus DT upper SOS bound at θ = 0 [rad/s], beside the paper's
@@ -75,6 +78,8 @@ class DTSummary(eqx.Module):
     """SOS interval from the paper's degree-2 least-squares fit of the closed-loop map (eq. 12)."""
     sos_status: list[LevelStatus]
     """Status of the fit's level-set program."""
+    sos_certified: list[bool]
+    """Is the fit's level proven (``DTEstimate.certified``)? False for an inaccurate or unverified SDP."""
     sos_in_domain: Intervals
     """``sos`` shrunk to the largest level set inside ``domain``."""
     domain: Intervals
@@ -85,6 +90,8 @@ class DTSummary(eqx.Module):
     """SOS interval from the degree-``dt_degree`` Taylor expansion of the exact closed-loop map."""
     sos_taylor_status: list[LevelStatus]
     """Status of the Taylor map's level-set program."""
+    sos_taylor_certified: list[bool]
+    """Is the Taylor map's level proven?"""
     sos_exact_rho: list[float]
     """ρ* of the fit from the real roots of dV."""
     sos_rho: list[float]
@@ -141,6 +148,8 @@ class CTSummary(eqx.Module):
     """``"per-section slice estimates"``: what ``sos`` proves."""
     sos_status: list[LevelStatus]
     """Status of each section's level-set program."""
+    sos_certified: list[bool]
+    """Per section: is its level proven (``CTFamily.certified``)? False for an inaccurate or unverified SDP."""
     sos_tube: Intervals
     """±√(ρ_tube/p(θ_i)): one level ρ_tube over all sections (``ct_tube.ct_tube``)."""
     sos_tube_rho: float
@@ -149,6 +158,8 @@ class CTSummary(eqx.Module):
     """The individual bounds on ρ_tube: ``sections``, ``clip``, ``domain``, ``impact``."""
     sos_tube_impact_ok: bool
     """Does the impact check hold at ρ_tube (dense grid, not a proof)?"""
+    sos_tube_sections_certified: bool
+    """Is every section's level behind ρ_tube proven (``CTTube.sections_certified``)?"""
     sound_tube: bool
     """Did every sampled state inside ``sos_tube`` recover?"""
     violations_tube: list[tuple[float, float]]
@@ -345,11 +356,13 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
         theta_dot_star=[float(design.theta_dot_star)],
         sos=_interval_list([fit.interval]),
         sos_status=[fit.level.status],
+        sos_certified=[fit.certified],
         sos_in_domain=_interval_list([np.add(fit.fixed_point, fit_in.interval)]),
         domain=_interval_list([dom]),
         sound_in_domain=bool(s_in.sound),
         sos_taylor=_interval_list([tay.interval]),
         sos_taylor_status=[tay.level.status],
+        sos_taylor_certified=[tay.certified],
         sos_exact_rho=[fit.level.exact_rho],
         sos_rho=[fit.level.rho],
         sos_rho_sdp=[fit.level.rho_sos],
@@ -393,10 +406,12 @@ def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree,
         sos=_interval_list(fam.intervals),
         sos_kind="per-section slice estimates",
         sos_status=fam.statuses,
+        sos_certified=fam.certified,
         sos_tube=_interval_list(tube.intervals),
         sos_tube_rho=tube.rho,
         sos_tube_caps=tube.caps,
         sos_tube_impact_ok=tube.impact_ok,
+        sos_tube_sections_certified=tube.sections_certified,
         sound_tube=bool(snd_tube.sound),
         violations_tube=snd_tube.violations[:20],
         n_violations_tube=len(snd_tube.violations),

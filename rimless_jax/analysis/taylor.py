@@ -12,6 +12,7 @@ at the events.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 
@@ -23,6 +24,8 @@ import numpy as np
 from rimless_jax.model.types import PolyCoefficients, Scalar, SeriesCoefficients
 
 __all__ = ["taylor_coefficients", "taylor_jet"]
+
+_log = logging.getLogger(__name__)
 
 
 def taylor_coefficients(f: Callable[[Scalar], Scalar], degree: int, at: float = 0.0) -> PolyCoefficients:
@@ -42,7 +45,9 @@ def taylor_coefficients(f: Callable[[Scalar], Scalar], degree: int, at: float = 
     at = jnp.asarray(at, jnp.float64)
     try:
         return np.asarray(_taylor_jit(f, int(degree), at))
-    except (KeyError, NotImplementedError):  # a primitive without a jet rule (e.g. asin)
+    except (KeyError, NotImplementedError) as err:  # a primitive without a jet rule (e.g. asin)
+        _log.debug("taylor_coefficients: no Taylor-mode rule (%s: %s); nested jax.grad instead",
+                   type(err).__name__, err)
         return np.asarray(_nested_grad_jit(f, int(degree), at))
 
 

@@ -2,7 +2,9 @@
 
 Every returned design carries its certified GII/GDI, the sampled ones, their gaps and
 ``tight``/``valid`` flags (:mod:`rimless_jax.manipulator.verify`), so a loose SOS bound shows up
-in the result.  Infeasible or failed programs raise :class:`~rimless_jax.errors.RimlessError`.
+in the result, and an ``accurate`` flag, so an inaccurate solve (Clarabel's
+``optimal_inaccurate``) shows up too.  Infeasible or failed programs raise
+:class:`~rimless_jax.errors.RimlessError`.
 """
 
 from __future__ import annotations
@@ -59,15 +61,19 @@ class DesignResult:
     loose: tuple[str, ...]
     residual: float  # worst Gram residual / negative eigenvalue of the certificates
     seconds: float
+    accurate: bool
+    """Did Clarabel solve both the design program and the certificate accurately? False when
+    either was ``optimal_inaccurate``: the design and GII/GDI are then approximate, not certified."""
 
     def summary(self) -> dict[str, float]:
         """The design and its certified metrics: {l1 [m], l2 [m], GII, GDI}."""
         return {"l1": self.l1, "l2": self.l2, "GII": self.GII, "GDI": self.GDI}
 
     def report(self) -> dict[str, object]:
-        """``summary()`` plus the sampling verdict, so a loose or invalid bound is visible."""
+        """``summary()`` plus the sampling verdict and the solver's accuracy, so a loose, invalid or
+        inaccurate bound is visible."""
         return {**self.summary(), "valid": self.valid, "tight": self.tight, "loose": list(self.loose),
-                "gap_GII": self.gap_GII, "gap_GDI": self.gap_GDI}
+                "gap_GII": self.gap_GII, "gap_GDI": self.gap_GDI, "accurate": self.accurate}
 
     def to_dict(self) -> dict[str, object]:
         """Every field as a plain dict."""
@@ -164,11 +170,11 @@ class Designer:
             gamma: the weight γ ∈ [0, 1] (0: best GII, 3.8; 1: best trace GDI).
 
         Returns:
-            The :class:`DesignResult`.
+            The :class:`DesignResult` (``accurate`` False if either solve was inaccurate).
 
         Raises:
             RimlessError: γ outside [0, 1], infeasible bounds, a certificate degree too low, or a
-                failed solve.
+                failed solve (no point returned; an inaccurate optimum is flagged, not raised).
         """
         if not (0.0 <= float(gamma) <= 1.0):
             raise RimlessError(f"gamma = {gamma}: must lie in [0, 1]")
@@ -184,10 +190,10 @@ class Designer:
                 f"SOS design program infeasible at gamma={gamma} although the bounds admit designs: "
                 f"the certificate degree {self.degree!r} is too low; use an even degree >= 4"
             )
-        if sol.status != "optimal":
+        if not sol.status.solved:
             raise RimlessError(f"SOS design program failed at gamma={gamma}: {sol.message}")
         cert = self.certifier.certify(sol.l1, sol.l2)
-        if cert.status != "optimal":
+        if not cert.status.solved:
             raise RimlessError(f"SOS certification failed at l1={sol.l1:.5f}, l2={sol.l2:.5f}: {cert.message}")
         ver = verify_certificate(
             cert, sol.l1, sol.l2, self.masses, self.workspace, n=self.n_samples, tol=self.tol
@@ -195,7 +201,7 @@ class Designer:
         return DesignResult(
             float(gamma), sol.l1, sol.l2, cert.gii, cert.gdi, cert.gdi_trace, cert.s, cert.t, cert.u,
             ver.sampled.gii, ver.sampled.gdi, ver.gap_gii, ver.gap_gdi, ver.valid, ver.tight,
-            ver.loose, float(cert.residual), time.perf_counter() - t0,
+            ver.loose, float(cert.residual), time.perf_counter() - t0, sol.accurate and cert.accurate,
         )
 
     def pareto(self, n: int = THESIS_PARETO_POINTS) -> ParetoFront:

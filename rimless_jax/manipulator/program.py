@@ -41,6 +41,7 @@ from rimless_jax.manipulator.kinematics import (
 )
 from rimless_jax.manipulator.workspace import Workspace
 from rimless_jax.sos import Poly, SProcedureCertificate, matrix_s_procedure, solve
+from rimless_jax.status import SolveStatus
 
 __all__ = ["DesignProgram", "DesignCertifier", "WeightedSolution", "Certificate", "matrix_bound"]
 
@@ -86,13 +87,14 @@ def matrix_bound(
 
 @dataclass(frozen=True)
 class WeightedSolution:
-    """Solution of (3.9) at one γ; design fields are None unless ``status == 'optimal'``.
+    """Solution of (3.9) at one γ; design fields are None unless ``status.solved``.
 
     ``s``/``t`` are the tightest bounds for the design only when γ < 1 (at γ = 1 they do not
-    enter the objective); :class:`DesignCertifier` gives them for any design.
+    enter the objective); :class:`DesignCertifier` gives them for any design. An
+    ``optimal_inaccurate`` solve keeps its design, flagged by ``accurate``.
     """
 
-    status: str
+    status: SolveStatus
     gamma: float
     l1: float | None
     l2: float | None
@@ -102,12 +104,21 @@ class WeightedSolution:
     seconds: float
     message: str = ""
 
+    @property
+    def accurate(self) -> bool:
+        """Does Clarabel vouch for the solve (``status.accurate``)?"""
+        return self.status.accurate
+
 
 @dataclass(frozen=True)
 class Certificate:
-    """Tightest SOS bounds at a fixed design (degree as built)."""
+    """Tightest SOS bounds at a fixed design (degree as built); bounds None unless ``status.solved``.
 
-    status: str
+    An ``optimal_inaccurate`` solve keeps its bounds, flagged by ``accurate``: they are then
+    approximate, not certified.
+    """
+
+    status: SolveStatus
     s: float | None  # >= max_W λ_max(M)
     t: float | None  # <= min_W λ_min(M)
     u: float | None  # >= max_W λ_max(H)
@@ -117,6 +128,11 @@ class Certificate:
     seconds: float
     residual: float | None = None  # worst Gram residual / negative eigenvalue (solver accuracy)
     message: str = ""
+
+    @property
+    def accurate(self) -> bool:
+        """Does Clarabel vouch for the solve (``status.accurate``)?"""
+        return self.status.accurate
 
 
 class DesignProgram:
@@ -167,17 +183,17 @@ class DesignProgram:
             gamma: the weight γ ∈ [0, 1].
 
         Returns:
-            The :class:`WeightedSolution` (design fields None unless optimal).
+            The :class:`WeightedSolution` (design fields None unless ``status.solved``; an
+            inaccurate solve is ``optimal_inaccurate``, never ``optimal``).
         """
         self.gamma.value = float(gamma)
         res = solve(self.problem)
-        if not res.ok:
-            msg = res.message or res.status
-            return WeightedSolution(res.status, gamma, None, None, None, None, None, res.seconds, msg)
+        if not res.solved:
+            return WeightedSolution(res.status, gamma, None, None, None, None, None, res.seconds, res.message)
         a = np.clip(np.asarray(self.a.value, dtype=np.float64), 0.0, None)
         return WeightedSolution(
-            "optimal", gamma, math.sqrt(a[0]), math.sqrt(a[1]),
-            float(self.s.value), float(self.t.value), res.value, res.seconds,
+            res.status, gamma, math.sqrt(a[0]), math.sqrt(a[1]),
+            float(self.s.value), float(self.t.value), res.value, res.seconds, res.message,
         )
 
 
@@ -220,16 +236,17 @@ class DesignCertifier:
 
         Returns:
             The :class:`Certificate`: s ≥ max λ_max(M), t ≤ min λ_min(M) [m²], u ≥ max λ_max(H)
-            [kg m²] over W, GII = √(t/s), GDI = 1/(1 + u).
+            [kg m²] over W, GII = √(t/s), GDI = 1/(1 + u) (approximate, ``accurate`` False, for
+            an ``optimal_inaccurate`` solve).
         """
         t0 = time.perf_counter()
         self.a.value = np.array([l1 * l1, l2 * l2])
         h11, h22, h12 = mass_matrix_entries(l1, l2, self.masses)
         self.h.value = np.array([h11, h22, h12])
         res = solve(self.problem)
-        if not res.ok:
-            msg = res.message or res.status
-            return Certificate(res.status, None, None, None, None, None, None, time.perf_counter() - t0, None, msg)
+        if not res.solved:
+            return Certificate(res.status, None, None, None, None, None, None, time.perf_counter() - t0, None,
+                               res.message)
         s, t, u = float(self.s.value), float(self.t.value), float(self.u.value)
         residual = 0.0
         for cert in self.certs:
@@ -237,6 +254,6 @@ class DesignCertifier:
             residual = max(residual, resid, -min_eig)
         gii = math.sqrt(max(t, 0.0) / s) if s > 0 else 0.0
         return Certificate(
-            "optimal", s, t, u, gii, 1.0 / (1.0 + u), 1.0 / (1.0 + h11 + h22),
-            time.perf_counter() - t0, residual,
+            res.status, s, t, u, gii, 1.0 / (1.0 + u), 1.0 / (1.0 + h11 + h22),
+            time.perf_counter() - t0, residual, res.message,
         )

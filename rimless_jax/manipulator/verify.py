@@ -108,7 +108,8 @@ def verify_certificate(
     ``tight``: the certified GII and GDI are within ``tol`` of the sampled ones.
 
     Arguments:
-        cert: the certified bounds at the design (status ``optimal``).
+        cert: the certified bounds at the design (``status.solved``: ``optimal``, or
+            ``optimal_inaccurate``, whose bounds the samples then check all the more).
         l1: first link length [m].
         l2: second link length [m].
         masses: link masses and inertias.
@@ -121,9 +122,9 @@ def verify_certificate(
         The :class:`Verification`.
 
     Raises:
-        RimlessError: the certificate is not ``optimal``, or the samples violate G.
+        RimlessError: the certificate has no bounds (not ``status.solved``), or the samples violate G.
     """
-    if cert.status != "optimal":
+    if not cert.status.solved:
         raise RimlessError(f"cannot verify a certificate with status {cert.status!r}: solve it first")
     sm = sampled_metrics(l1, l2, masses, workspace, n)
     violation = max(sm.lam_max_m - cert.s, cert.t - sm.lam_min_m, sm.lam_max_h - cert.u)
