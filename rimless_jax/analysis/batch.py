@@ -4,8 +4,15 @@
 vmapped over the rows of fixed-size chunks (device memory bounded by one chunk, one compile),
 each chunk sharded over a 1-D device mesh ``("batch",)``, ``args`` replicated, results copied
 to host numpy chunk by chunk. The compiled function is cached per ``(fn, mesh)``: pass
-module-level functions and put everything that varies into ``args`` as arrays. The same calls
-run on several hosts after ``jax.distributed.initialize()``.
+module-level functions and put everything that varies into ``args`` as arrays.
+
+Multi-host: after ``jax.distributed.initialize(...)`` on every process, ``jax.devices()`` lists
+the devices of all processes and the default mesh spans them. Every process calls
+``batch_apply`` with the *same* ``xs`` and ``args``; each places only the rows of its own
+devices (:func:`_put`), XLA runs the chunk over all of them (the batched while loops'
+predicates are all-reduced across processes: gloo on CPU, NCCL on GPU), and every process
+gets the whole result (:func:`_fetch`). tests/test_multihost.py checks two CPU processes
+against one process bit for bit.
 
 Derivation: docs/derivations.md#batch-evaluation
 """
@@ -104,15 +111,35 @@ def _compiled(fn: Callable, mesh: Mesh):
 
 
 def _put(mesh: Mesh, chunk: np.ndarray) -> jax.Array:
-    """Place one chunk sharded over the batch axis; each process supplies only its own rows."""
-    sharding = NamedSharding(mesh, P(AXIS))
-    n_proc, i_proc = jax.process_count(), jax.process_index()
-    rows = chunk.shape[0] // n_proc
-    local = chunk[i_proc * rows : (i_proc + 1) * rows]
-    return jax.make_array_from_process_local_data(sharding, local, chunk.shape)
+    """One chunk as a global array sharded over the batch axis.
+
+    Every process holds the whole chunk on the host; each copies to its own (addressable)
+    devices only the rows the sharding assigns them, by global index. That holds for any
+    order of the mesh's devices (a process's rows need not be one contiguous block), and on
+    one process it is a plain sharded ``device_put``.
+
+    Arguments:
+        mesh: the batch mesh (possibly spanning several processes).
+        chunk: ``(C, ...)`` rows, C a multiple of the mesh size, the same on every process.
+
+    Returns:
+        The global ``jax.Array`` of shape ``chunk.shape``.
+    """
+    return jax.make_array_from_callback(chunk.shape, NamedSharding(mesh, P(AXIS)), lambda index: chunk[index])
 
 
 def _fetch(out: Any) -> Any:
+    """The chunk's outputs as host numpy arrays on every process.
+
+    On one process a copy; on several, ``multihost_utils.process_allgather`` gathers the rows
+    held by the other processes' devices (a collective: every process must call it).
+
+    Arguments:
+        out: the compiled function's output pytree (global arrays sharded over the batch axis).
+
+    Returns:
+        The same pytree of numpy arrays, whole on every process.
+    """
     if jax.process_count() == 1:
         return jax.tree.map(np.asarray, out)
     from jax.experimental import multihost_utils
@@ -132,7 +159,10 @@ def batch_apply(
 ) -> Any:
     """``fn(x, *args)`` for every row of ``xs``, vmapped, sharded over the devices and chunked.
 
-    Results do not depend on ``chunk_size`` or on the number of devices (tested).
+    Results do not depend on ``chunk_size`` or on the number of devices (tested), nor on how
+    the mesh's devices are split over processes: under ``jax.distributed`` every process calls
+    this with the same ``xs`` and ``args`` and gets the whole result (module docstring; bit for
+    bit the one-process result on the same mesh size, tests/test_multihost.py).
 
     Arguments:
         fn: (row, *args) ↦ pytree of arrays; a module-level function (the compiled form is
