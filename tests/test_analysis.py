@@ -316,8 +316,8 @@ def test_cli_json_keys_and_bad_input(capsys):
     d = out["dt"]
     assert d["theta"] == [0.0] and len(d["sos"]) == 1 and len(d["empirical"]) == 1
     assert all(len(iv) == 2 for iv in d["sos"] + d["empirical"])
-    # certified: the SDP proved the level (an inaccurate or unverified solve does not)
-    assert d["sos_certified"] == [d["sos_status"][0] in ("optimal", "unbounded", "unstable")]
+    # sdp_verified: the SDP solved accurately and matched the model's roots (an inaccurate or unverified solve does not)
+    assert d["sos_sdp_verified"] == [d["sos_status"][0] in ("optimal", "unbounded", "unstable")]
     lo, hi = d["empirical"][0]
     assert lo < 0 < hi
     assert main(["roa", "--sections", "0", "--json"]) == 2

@@ -189,8 +189,8 @@ def test_unlisted_status_and_raising_solver_are_solver_errors():
     assert not (raised.solved or raised.accurate)
 
 
-def test_inaccurate_level_set_is_reported_and_not_certified(inaccurate_solves):
-    """An inaccurate SDP keeps its level but is not proven: status, ``ok``, ``certified`` and JSON say so."""
+def test_inaccurate_level_set_is_reported_and_not_sdp_verified(inaccurate_solves):
+    """An inaccurate SDP keeps its level but is not SDP-verified: status, ``ok``, ``sdp_verified`` and JSON say so."""
     from rimless_jax.analysis import level_set
     from rimless_jax.analysis.dt_certificate import dt_roa
     from rimless_jax.results import to_jsonable
@@ -199,7 +199,7 @@ def test_inaccurate_level_set_is_reported_and_not_certified(inaccurate_solves):
     dv = np.array([0.0, 0.0, -1.0, 0.0, 1.0])  # dV = y²(y² − 1): ρ* = 1 for V = y²
     amap = [0.0, 0.5, 0.3]  # y_next = 0.5 y + 0.3 y²
     exact = level_set.roa_level(1.0, dv)
-    assert exact.status == LevelStatus.OPTIMAL and exact.ok and dt_roa(2.0, amap).certified
+    assert exact.status == LevelStatus.OPTIMAL and exact.ok and dt_roa(2.0, amap).sdp_verified
     inaccurate_solves(level_set)
     lv = level_set.roa_level(1.0, dv)
     assert lv.status == LevelStatus.OPTIMAL_INACCURATE and not lv.ok and "inaccurate" in lv.message
@@ -208,4 +208,4 @@ def test_inaccurate_level_set_is_reported_and_not_certified(inaccurate_solves):
     capped = lv.within(-0.5, 2.0)  # the domain cap applies to an inaccurate level too
     assert capped.status == LevelStatus.OPTIMAL_INACCURATE and capped.rho == pytest.approx(0.25)
     est = dt_roa(2.0, amap)
-    assert est.level.status == LevelStatus.OPTIMAL_INACCURATE and not est.certified
+    assert est.level.status == LevelStatus.OPTIMAL_INACCURATE and not est.sdp_verified

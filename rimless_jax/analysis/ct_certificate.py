@@ -158,9 +158,9 @@ class CTFamily:
         return [lv.status for lv in self.levels]
 
     @property
-    def certified(self) -> list[bool]:
-        """Per section: is its level proven (``LevelSet.ok``)? False for an inaccurate or
-        unverified SDP (``analysis.level_set``)."""
+    def sdp_verified(self) -> list[bool]:
+        """Per section: did its SDP solve accurately and match the Taylor model's roots (``LevelSet.ok``)?
+        About the Taylor model, not the true system; False for an inaccurate or unverified SDP."""
         return [lv.ok for lv in self.levels]
 
 

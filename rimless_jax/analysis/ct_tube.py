@@ -41,8 +41,8 @@ class CTTube:
     """Does the impact check hold at ρ_tube (dense grid)?"""
     n_impact_grid: int
     """Grid points of the impact check (0 when it was not run)."""
-    sections_certified: bool
-    """Is every section's level proven (``CTFamily.certified``)? False if any SDP was inaccurate
+    sections_sdp_verified: bool
+    """Did every section's SDP solve accurately and match its Taylor model's roots (``CTFamily.sdp_verified``)? Not a proof for the true system; False if any SDP was inaccurate
     or unverified: the ``sections`` cap then rests on an unproven level."""
 
     @property
@@ -109,7 +109,7 @@ def ct_tube(design: AbstractTransverseLaw, family: CTFamily, *, n_grid: int = 40
     theta = np.asarray(family.theta, dtype=np.float64)
     pv = np.array([lv.p for lv in family.levels])
     rhos = np.array([lv.rho for lv in family.levels])
-    certified = all(family.certified)
+    sdp_verified = all(family.sdp_verified)
     k, star, pm = (np.asarray(v) for v in _tube_data(design, jnp.asarray(theta)))
     d = clip_distance(float(design.phi0), float(design.params.slope))
     with np.errstate(divide="ignore"):
@@ -119,7 +119,7 @@ def ct_tube(design: AbstractTransverseLaw, family: CTFamily, *, n_grid: int = 40
     rho0 = min(caps.values()) if not math.isnan(caps["sections"]) else float("nan")
     if not (rho0 > 0 and math.isfinite(rho0)):
         caps["impact"] = rho0
-        return CTTube(rho0, theta, pv, caps, bool(rho0 == 0), 0, certified)
+        return CTTube(rho0, theta, pv, caps, bool(rho0 == 0), 0, sdp_verified)
     # grid 0 ≤ y ≤ h (both signs): ρ_j = p(−α) y_j² is admissible iff max g over |y| ≤ y_j is < ρ_j
     h = math.sqrt(rho0 / float(pm))
     y = np.linspace(0.0, h, int(n_grid))
@@ -129,4 +129,4 @@ def ct_tube(design: AbstractTransverseLaw, family: CTFamily, *, n_grid: int = 40
     ok = (run_max < rho_j) & (rho_j > 0)
     rho_imp = rho0 if ok[-1] else (float(rho_j[np.flatnonzero(ok)[-1]]) if ok.any() else 0.0)
     caps["impact"] = rho_imp
-    return CTTube(min(rho0, rho_imp), theta, pv, caps, bool(ok.any()), int(n_grid), certified)
+    return CTTube(min(rho0, rho_imp), theta, pv, caps, bool(ok.any()), int(n_grid), sdp_verified)

@@ -11,7 +11,7 @@ and its largest certified level set is ``analysis.level_set.roa_level``.
 What is proven, and for what: {V < ρ} on θ = 0 is forward invariant for the polynomial map
 y ↦ P_cl(y) and every start in it converges to y_f (V decreases from step to step) — for the
 *model* map (the degree-2 fit, or a Taylor polynomial of the exact map), not the exact map —
-and only when ``DTEstimate.certified`` (the SDP solved accurately and matched the roots; an
+and only when ``DTEstimate.sdp_verified`` (the SDP solved accurately and matched the roots; an
 inaccurate solve is not a proof, ``analysis.level_set``).
 """
 
@@ -88,8 +88,9 @@ class DTEstimate:
     """A label for the map (e.g. "fit", "taylor")."""
 
     @property
-    def certified(self) -> bool:
-        """Is the level proven (``level.ok``)? False for an inaccurate or unverified SDP."""
+    def sdp_verified(self) -> bool:
+        """Did the SDP solve accurately and match the model map's roots (``level.ok``)? About the
+        polynomial model, not the exact map; False for an inaccurate or unverified SDP."""
         return self.level.ok
 
     @property

@@ -13,9 +13,9 @@ exceptions.
 
 Decision (inaccurate solves). An SDP that Clarabel solves but reports as inaccurate gives the
 status ``OPTIMAL_INACCURATE``: ρ = min(ρ_SOS, ρ*) is still reported (after the same ρ* and
-a-posteriori checks), but the level is *not proven* — ``LevelSet.ok`` is False, so the
-certificates built on it (``DTEstimate.certified``, ``CTFamily.certified``,
-``CTTube.sections_certified``) are False, and :func:`roa_level` first tries lower multiplier
+a-posteriori checks), but the level is not verified even for the polynomial model — ``LevelSet.ok`` is False, so
+the flags built on it (``DTEstimate.sdp_verified``, ``CTFamily.sdp_verified``,
+``CTTube.sections_sdp_verified``) are False, and :func:`roa_level` first tries lower multiplier
 degrees for an accurate solve. An inaccurate infeasible/unbounded outcome is ``UNVERIFIED``
 (ρ* from the roots). The sampled soundness checks (``analysis.empirical.soundness``) stay what
 they are — a comparison with simulations, whatever the solver's accuracy.

@@ -16,7 +16,8 @@ section, ``None`` (JSON ``null``) for an unbounded or failed end.
   ``sos_tube``: one level ρ_tube over all sections (min of the slices' ρ_i, capped by the φ clip,
   θ̇ < 0 and a dense-grid impact check; ``ct_tube.ct_tube``), interval ±√(ρ_tube/p(θ_i)).
   ``sound``/``sound_tube`` compare each against every empirical sample.
-* ``*_certified``: did each SDP prove its level (``LevelSet.ok``)? False for an inaccurate
+* ``*_sdp_verified``: did each SDP solve accurately and match the polynomial model's roots
+  (``LevelSet.ok``)? A statement about the fit/Taylor model, not a proof for the true system. False for an inaccurate
   (``optimal_inaccurate``) or unverified solve, whatever the samples say; ``sound`` stays the
   sampled check (``analysis.level_set``, decision on inaccurate solves).
 * Open loop (φ ≡ φ0) for contrast: closed-form empirical intervals on the CT sections.
@@ -78,8 +79,9 @@ class DTSummary(eqx.Module):
     """SOS interval from the paper's degree-2 least-squares fit of the closed-loop map (eq. 12)."""
     sos_status: list[LevelStatus]
     """Status of the fit's level-set program."""
-    sos_certified: list[bool]
-    """Is the fit's level proven (``DTEstimate.certified``)? False for an inaccurate or unverified SDP."""
+    sos_sdp_verified: list[bool]
+    """Did the fit's SDP solve accurately and match the roots of the polynomial model (``DTEstimate.sdp_verified``)?
+    Not a proof for the true map; False for an inaccurate or unverified SDP."""
     sos_in_domain: Intervals
     """``sos`` shrunk to the largest level set inside ``domain``."""
     domain: Intervals
@@ -90,7 +92,7 @@ class DTSummary(eqx.Module):
     """SOS interval from the degree-``dt_degree`` Taylor expansion of the exact closed-loop map."""
     sos_taylor_status: list[LevelStatus]
     """Status of the Taylor map's level-set program."""
-    sos_taylor_certified: list[bool]
+    sos_taylor_sdp_verified: list[bool]
     """Is the Taylor map's level proven?"""
     sos_exact_rho: list[float]
     """ρ* of the fit from the real roots of dV."""
@@ -148,8 +150,9 @@ class CTSummary(eqx.Module):
     """``"per-section slice estimates"``: what ``sos`` proves."""
     sos_status: list[LevelStatus]
     """Status of each section's level-set program."""
-    sos_certified: list[bool]
-    """Per section: is its level proven (``CTFamily.certified``)? False for an inaccurate or unverified SDP."""
+    sos_sdp_verified: list[bool]
+    """Per section: did its SDP solve accurately and match the Taylor model's roots (``CTFamily.sdp_verified``)?
+    Not a proof for the true system; False for an inaccurate or unverified SDP."""
     sos_tube: Intervals
     """±√(ρ_tube/p(θ_i)): one level ρ_tube over all sections (``ct_tube.ct_tube``)."""
     sos_tube_rho: float
@@ -158,8 +161,8 @@ class CTSummary(eqx.Module):
     """The individual bounds on ρ_tube: ``sections``, ``clip``, ``domain``, ``impact``."""
     sos_tube_impact_ok: bool
     """Does the impact check hold at ρ_tube (dense grid, not a proof)?"""
-    sos_tube_sections_certified: bool
-    """Is every section's level behind ρ_tube proven (``CTTube.sections_certified``)?"""
+    sos_tube_sections_sdp_verified: bool
+    """Did every section's SDP behind ρ_tube solve accurately (``CTTube.sections_sdp_verified``)? Not a proof."""
     sound_tube: bool
     """Did every sampled state inside ``sos_tube`` recover?"""
     violations_tube: list[tuple[float, float]]
@@ -356,13 +359,13 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
         theta_dot_star=[float(design.theta_dot_star)],
         sos=_interval_list([fit.interval]),
         sos_status=[fit.level.status],
-        sos_certified=[fit.certified],
+        sos_sdp_verified=[fit.sdp_verified],
         sos_in_domain=_interval_list([np.add(fit.fixed_point, fit_in.interval)]),
         domain=_interval_list([dom]),
         sound_in_domain=bool(s_in.sound),
         sos_taylor=_interval_list([tay.interval]),
         sos_taylor_status=[tay.level.status],
-        sos_taylor_certified=[tay.certified],
+        sos_taylor_sdp_verified=[tay.sdp_verified],
         sos_exact_rho=[fit.level.exact_rho],
         sos_rho=[fit.level.rho],
         sos_rho_sdp=[fit.level.rho_sos],
@@ -406,12 +409,12 @@ def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree,
         sos=_interval_list(fam.intervals),
         sos_kind="per-section slice estimates",
         sos_status=fam.statuses,
-        sos_certified=fam.certified,
+        sos_sdp_verified=fam.sdp_verified,
         sos_tube=_interval_list(tube.intervals),
         sos_tube_rho=tube.rho,
         sos_tube_caps=tube.caps,
         sos_tube_impact_ok=tube.impact_ok,
-        sos_tube_sections_certified=tube.sections_certified,
+        sos_tube_sections_sdp_verified=tube.sections_sdp_verified,
         sound_tube=bool(snd_tube.sound),
         violations_tube=snd_tube.violations[:20],
         n_violations_tube=len(snd_tube.violations),
