@@ -41,7 +41,7 @@ from rimless_jax.control import CTTorso, DTTorso, design_ct, design_dt
 from rimless_jax.control.pfl import PFLTorque
 from rimless_jax.errors import RimlessError
 from rimless_jax.model import paper
-from rimless_jax.model.params import WheelParams
+from rimless_jax.model.params import WheelParams, check_torso_angle
 from rimless_jax.poincare.exact import exact_limit_cycle
 from rimless_jax.simulate.policies import ConstantTorso
 from rimless_jax.simulate.systems import FullSystem, ReducedSystem
@@ -495,13 +495,15 @@ def study(
         An :class:`ROAStudy`: its :class:`StudySummary`, the designs and the raw empirical results.
 
     Raises:
-        RimlessError: a grid size below its minimum, or an unknown controller.
+        RimlessError: a grid size below its minimum, an unknown controller, or φ0 not finite or
+            outside the torso range (``model.check_torso_angle``).
     """
     check_study_sizes(n_sections, n_samples, n_steps)
     for c in controllers:
         if c not in ("dt", "ct"):
             raise RimlessError(f"unknown controller {c!r}: use dt, ct or both")
     phi0 = float(phi0) if phi0 is not None else paper.PHI0
+    check_torso_angle(phi0, params)  # before any work (the designs would refuse it later)
     thetas = _sections(int(n_sections), float(params.alpha))
     y = _y_grid(int(n_samples), y_range)
     kw = dict(n_steps=int(n_steps), n_bisect=int(n_bisect), conv_tol=conv_tol,

@@ -1,8 +1,10 @@
 """Command line: ``rimless-jax <command>``.
 
 Every command prints a human-readable table by default and one JSON object with
-``--json``. Bad input raises :class:`RimlessError` inside the library; here it becomes a
-one-line message on stderr and exit status 2, with no traceback.
+``--json``. Bad input raises :class:`RimlessError` inside the library (or a traced check's
+``equinox.EquinoxRuntimeError``, or a usage error of the parser); here it becomes a one-line
+message on stderr and exit status 2, with no traceback. Any other exception is a bug: its
+traceback, a line asking for a report, and exit status 1.
 
 One module per command, each with ``register(subparsers)`` (its flags; sets ``func``) and
 ``run(args) -> int``; the shared flag helpers are in :mod:`rimless_jax.cli.common`. Building
@@ -14,8 +16,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 
 from rimless_jax.cli import cycle, design, manipulator, optimal_torso, reproduce, roa, simulate
+from rimless_jax.cli.common import Parser, UsageError
 from rimless_jax.errors import RimlessError
 
 COMMANDS = (cycle, manipulator, roa, optimal_torso, design, simulate, reproduce)
@@ -23,8 +27,9 @@ COMMANDS = (cycle, manipulator, roa, optimal_torso, design, simulate, reproduce)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``rimless-jax`` argument parser with every command registered."""
-    parser = argparse.ArgumentParser(
+    """The ``rimless-jax`` argument parser with every command registered (a :class:`Parser`:
+    values may begin with ``-``; a usage error raises :class:`UsageError`)."""
+    parser = Parser(
         prog="rimless-jax",
         description="Differentiable simulator and optimiser for the torso-actuated rimless wheel.",
     )
@@ -34,12 +39,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+BUG_LINE = "rimless-jax: this is a bug; please report it with the command line above"
+"""The last line on stderr after the traceback of an exception that is not bad input."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse ``argv`` (default ``sys.argv[1:]``), run the command, return its exit status.
 
-    A :class:`RimlessError` becomes one line on stderr and exit status 2.
+    Returns:
+        The command's status (0, or 1 where a command reports failures, e.g. ``reproduce``);
+        2 after one line on stderr for bad input: a usage error, a :class:`RimlessError`, or an
+        ``equinox.EquinoxRuntimeError`` (a traced check, reported by its message alone); 1 after
+        the traceback and :data:`BUG_LINE` for any other exception. ``KeyboardInterrupt`` and
+        ``SystemExit`` (``--help``) pass through.
     """
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except UsageError as e:
+        print(e, file=sys.stderr)
+        return 2
     # A repeated command reuses compiled executables (rimless_jax.compilation_cache; opt out
     # with RIMLESS_JAX_NO_CACHE=1). reproduce keeps its own cache beside its results.
     if args.command != "reproduce":
@@ -49,8 +67,39 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except RimlessError as e:
-        print(f"rimless-jax {args.command}: error: {e}", file=sys.stderr)
+        print(f"rimless-jax {args.command}: error: {_one_line(str(e))}", file=sys.stderr)
         return 2
+    except Exception as e:
+        if _is_traced_check(e):
+            print(f"rimless-jax {args.command}: error: {_runtime_message(e)}", file=sys.stderr)
+            return 2
+        traceback.print_exc()
+        print(BUG_LINE, file=sys.stderr)
+        return 1
 
 
-__all__ = ["COMMANDS", "build_parser", "main"]
+def _is_traced_check(e: Exception) -> bool:
+    """``e`` is an ``equinox.EquinoxRuntimeError`` (equinox is not imported for this: a command
+    that raised one has imported it), or carries one (XLA may wrap it in its own runtime error)."""
+    eqx = sys.modules.get("equinox")
+    return (eqx is not None and isinstance(e, eqx.EquinoxRuntimeError)) or "EquinoxRuntimeError:" in str(e)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(ln.strip() for ln in text.splitlines() if ln.strip())
+
+
+def _runtime_message(e: Exception) -> str:
+    """The check's own message in an ``EquinoxRuntimeError`` (whose text wraps it in the traced
+    stack and debugging advice): the line ``equinox.EquinoxRuntimeError: <message>``, else the
+    first line that is not stack."""
+    lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+    tag = "EquinoxRuntimeError:"
+    for ln in lines:
+        if tag in ln:
+            return ln.split(tag, 1)[1].strip()
+    body = [ln for ln in lines if not ln.startswith(("Above is the stack", "File ", "-"))]
+    return body[0] if body else type(e).__name__
+
+
+__all__ = ["BUG_LINE", "COMMANDS", "build_parser", "main"]

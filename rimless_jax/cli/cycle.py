@@ -14,6 +14,7 @@ from rimless_jax.cli.common import (
     add_json_argument,
     add_set_argument,
     add_slope_argument,
+    finite_float,
     print_json,
     print_rows,
     wheel_params,
@@ -26,7 +27,7 @@ __all__ = ["register", "run"]
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add the ``cycle`` subcommand."""
     p = subparsers.add_parser("cycle", help="the reduced-model gait (limit cycle) for a torso angle and slope")
-    p.add_argument("--phi-deg", type=float, default=paper.PHI0_DEG,
+    p.add_argument("--phi-deg", type=finite_float, default=paper.PHI0_DEG,
                    help=f"torso angle [deg] (default {paper.PHI0_DEG})")
     add_slope_argument(p)
     add_set_argument(p)

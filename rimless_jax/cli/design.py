@@ -15,6 +15,8 @@ from rimless_jax.cli.common import (
     add_json_argument,
     add_set_argument,
     add_slope_argument,
+    number_list,
+    positive_float,
     print_json,
     wheel_params,
 )
@@ -38,7 +40,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--names", default="l1,l2", help="comma-separated design variables (l1,l2,m1,m2,I1,I2)")
     p.add_argument("--lower", default=None, help="comma-separated lower bounds (default 0.15,0.01 for l1,l2)")
     p.add_argument("--upper", default=None, help="comma-separated upper bounds (default 0.40,0.15 for l1,l2)")
-    p.add_argument("--speed", type=float, default=0.3, help="required hip speed [m/s] for --objective cot")
+    p.add_argument("--speed", type=positive_float, default=0.3, help="required hip speed > 0 [m/s] for --objective cot")
     p.add_argument("--phi-range-deg", default=None, help="a,b torso-angle range [deg] for --objective impact")
     p.add_argument("--max-iter", type=int, default=500)
     add_slope_argument(p)
@@ -46,13 +48,6 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     add_json_argument(p)
     p.set_defaults(func=run)
     return p
-
-
-def _floats(text: str, what: str) -> list[float]:
-    try:
-        return [float(t) for t in text.split(",")]
-    except ValueError:
-        raise RimlessError(f"--{what} expects comma-separated numbers, got {text!r}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,13 +60,11 @@ def run(args: argparse.Namespace) -> int:
         missing = [n for n in names if n not in DEFAULT_BOX]
         if missing:
             raise RimlessError(f"give --lower and --upper: no default bounds for {', '.join(missing)}")
-    lower = _floats(args.lower, "lower") if args.lower else [DEFAULT_BOX[n][0] for n in names]
-    upper = _floats(args.upper, "upper") if args.upper else [DEFAULT_BOX[n][1] for n in names]
+    lower = number_list(args.lower, "--lower") if args.lower is not None else [DEFAULT_BOX[n][0] for n in names]
+    upper = number_list(args.upper, "--upper") if args.upper is not None else [DEFAULT_BOX[n][1] for n in names]
     phi_range = None
-    if args.phi_range_deg:
-        r = _floats(args.phi_range_deg, "phi-range-deg")
-        if len(r) != 2:
-            raise RimlessError(f"--phi-range-deg expects two numbers a,b, got {args.phi_range_deg!r}")
+    if args.phi_range_deg is not None:
+        r = number_list(args.phi_range_deg, "--phi-range-deg", 2, "a,b")
         phi_range = (math.radians(r[0]), math.radians(r[1]))
     if args.max_iter < 1:
         raise RimlessError(f"--max-iter must be >= 1, got {args.max_iter}")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from rimless_jax.errors import RimlessError
 from rimless_jax.experiments.stages import STAGES
 
 __all__ = ["register", "run"]
@@ -19,7 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Run every experiment stage on the paper's parameters (Table 1), write figures, "
         "results.json and report.md. Finished stages are reused on a rerun with the same DIR.",
     )
-    p.add_argument("--out", default="results", metavar="DIR", help="output directory (default results/)")
+    p.add_argument("--out", default="results", metavar="DIR",
+                   help="output directory, created if needed and checked writable first (default results/)")
     p.add_argument("--quick", action="store_true", help="coarser grids, fewer samples (~2 min on 2 cores)")
     p.add_argument("--force", action="store_true", help="recompute stages even if finished results exist")
     p.add_argument("--only", default=None, metavar="STAGE,...",
@@ -32,13 +34,18 @@ def run(args: argparse.Namespace) -> int:
     """Run the stages; report failed ones on stderr; return 1 if any failed, else 0."""
     from rimless_jax.experiments.reproduce import reproduce
 
-    only = [s.strip() for s in args.only.split(",") if s.strip()] if args.only else None
+    only = None
+    if args.only is not None:
+        only = [s.strip() for s in args.only.split(",") if s.strip()]
+        if not only:
+            raise RimlessError(f"--only {args.only!r} names no stage; stages are: {', '.join(s.name for s in STAGES)}")
     results = reproduce(args.out, quick=args.quick, force=args.force, only=only)
     failed = [n for n, r in results["stages"].items() if "error" in r]
     print(f"wrote {args.out}/report.md and {args.out}/results.json")
     if failed:
         for n in failed:
-            print(f"rimless-jax reproduce: stage {n} failed: {results['stages'][n]['error']} "
-                  f"(traceback in {args.out}/{n}/error.log)", file=sys.stderr)
+            rec = results["stages"][n]
+            where = f"traceback in {rec['error_log']}" if rec.get("error_log") else "traceback above"
+            print(f"rimless-jax reproduce: stage {n} failed: {rec['error']} ({where})", file=sys.stderr)
         return 1
     return 0

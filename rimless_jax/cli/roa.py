@@ -14,6 +14,7 @@ from rimless_jax.cli.common import (
     add_json_argument,
     add_set_argument,
     add_slope_argument,
+    finite_float,
     print_json,
     wheel_params,
 )
@@ -33,7 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--sections", type=int, default=9, metavar="N", help="CT sections in [-alpha, alpha] (default 9)")
     p.add_argument("--samples", type=int, default=41, metavar="N", help="grid points of y per section (default 41)")
     p.add_argument("--steps", type=int, default=25, metavar="N", help="steps per run (default 25)")
-    p.add_argument("--phi-deg", type=float, default=None,
+    p.add_argument("--phi-deg", type=finite_float, default=None,
                    help=f"nominal torso angle phi0 [deg] (default {paper.PHI0_DEG})")
     add_slope_argument(p)
     add_set_argument(p, "override a parameter (see `cycle`)")

@@ -16,6 +16,10 @@ from rimless_jax.cli.common import (
     add_json_argument,
     add_set_argument,
     add_slope_argument,
+    finite_float,
+    nonnegative_float,
+    number_list,
+    positive_float,
     print_json,
     print_rows,
     wheel_params,
@@ -38,14 +42,15 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--x0", type=str, default=None, metavar="TH,PHI,THD,PHID",
                    help="initial state (rad, rad/s); default the paper's (0, pi/2+slope, 1/2, 0)")
     add_slope_argument(p, "ground slope [deg], > 0 downhill")
-    p.add_argument("--phi-deg", type=float, default=None,
+    p.add_argument("--phi-deg", type=finite_float, default=None,
                    help="nominal torso angle phi0 [deg] (default: the eq. 13 nominal gait; "
                    f"the paper's is {paper.PHI0_DEG})")
     add_set_argument(p, "override a parameter")
-    p.add_argument("--kp", type=float, default=100.0, help="PFL gain k_p [1/s^2] (default 100)")
-    p.add_argument("--kd", type=float, default=20.0, help="PFL gain k_d [1/s] (default 20)")
-    p.add_argument("--u-max", type=float, default=None, help="torque saturation [N m] (default none)")
-    p.add_argument("--plot", type=str, default=None, metavar="FILE", help="save a phase portrait PNG")
+    p.add_argument("--kp", type=nonnegative_float, default=100.0, help="PFL gain k_p >= 0 [1/s^2] (default 100)")
+    p.add_argument("--kd", type=nonnegative_float, default=20.0, help="PFL gain k_d >= 0 [1/s] (default 20)")
+    p.add_argument("--u-max", type=positive_float, default=None, help="torque saturation > 0 [N m] (default none)")
+    p.add_argument("--plot", type=str, default=None, metavar="FILE",
+                   help="save a phase portrait (PNG, or another format by the suffix)")
     add_json_argument(p)
     p.set_defaults(func=run)
     return p
@@ -59,12 +64,7 @@ def _x0(text, params):
 
     if text is None:
         return paper_initial_state(params)
-    try:
-        vals = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise RimlessError(f"--x0 expects four numbers TH,PHI,THD,PHID, got {text!r}") from None
-    if len(vals) != 4 or not all(math.isfinite(v) for v in vals):
-        raise RimlessError(f"--x0 expects four finite numbers TH,PHI,THD,PHID, got {text!r}")
+    vals = number_list(text, "--x0", 4, "TH,PHI,THD,PHID")
     if abs(vals[0]) > params.alpha:
         raise RimlessError(f"--x0: theta must lie in [-alpha, alpha] = +-{params.alpha:.6f} rad, got {vals[0]}")
     return jnp.asarray(vals)
@@ -78,8 +78,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.steps < 1 or args.steps > 1000:
         raise RimlessError(f"--steps must be in 1..1000, got {args.steps}")
-    if args.u_max is not None and not args.u_max > 0:
-        raise RimlessError(f"--u-max must be > 0, got {args.u_max}")
+    if args.plot is not None:  # before the run: an unwritable path must not lose it
+        from rimless_jax.experiments.io import check_figure_path
+
+        check_figure_path(args.plot, "--plot")
     params = wheel_params(args)
     x0 = _x0(args.x0, params)
     phi0 = resolve_phi0(params, None if args.phi_deg is None else math.radians(args.phi_deg))
@@ -97,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
                               kd=args.kd, u_max=float("inf") if args.u_max is None else args.u_max)
     result = rollout(system, x0, args.steps)
     out = summarize(result, system, thd_star)
-    if args.plot:
+    if args.plot is not None:
         from rimless_jax.plotting import save_phase_portrait
 
         save_phase_portrait(args.plot, system, result, phi0, thd_star)

@@ -21,7 +21,7 @@ import numpy as np
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.dynamics import coriolis_matrix, gravity_vector, mass_matrix
-from rimless_jax.model.params import WheelParams
+from rimless_jax.model.params import WheelParams, checked_float
 from rimless_jax.model.types import FullState, Scalar
 from rimless_jax.simulate.policies import TorquePolicy, TorsoAnglePolicy
 
@@ -63,15 +63,33 @@ def check_pfl(p: WheelParams) -> None:
         )
 
 
+def _as_given(v):
+    return v
+
+
+def _gain(label: str, unit: str):
+    """A finite gain >= 0, kept as given (a Python float stays static under ``filter_jit``)."""
+    return checked_float(label, unit, lambda v: v >= 0, ">= 0", convert=_as_given)
+
+
 class PFLTorque(TorquePolicy):
-    """Eq. (11): the motor torque that makes φ̈ = −k_p(φ − φ_ref) − k_d(φ̇ − φ̇_ref)."""
+    """Eq. (11): the motor torque that makes φ̈ = −k_p(φ − φ_ref) − k_d(φ̇ − φ̇_ref).
+
+    Raises:
+        RimlessError: concrete gains that are negative or not finite, ``u_max`` not > 0 (NaN
+            included), or parameters for which eq. (11) is undefined (:func:`check_pfl`); traced
+            values are not checked (a NaN gain is data: status NONFINITE).
+    """
 
     reference: TorsoAnglePolicy
     params: WheelParams
     """The plant model (must be the simulated system's, slope included)."""
-    kp: jax.Array | float = 100.0
-    kd: jax.Array | float = 20.0
-    u_max: jax.Array | float = float("inf")
+    kp: jax.Array | float = eqx.field(default=100.0, converter=_gain("PFLTorque.kp", "1/s^2"))
+    """Stiffness k_p >= 0 of the commanded φ̈ [1/s²]."""
+    kd: jax.Array | float = eqx.field(default=20.0, converter=_gain("PFLTorque.kd", "1/s"))
+    """Damping k_d >= 0 of the commanded φ̈ [1/s]."""
+    u_max: jax.Array | float = eqx.field(default=float("inf"), converter=checked_float(
+        "PFLTorque.u_max", "N m", lambda v: v > 0, "> 0 (inf: no saturation)", finite=False, convert=_as_given))
     """Torque saturation [N m] (inf: none)."""
     rate_feedforward: bool = eqx.field(static=True, default=True)
     """Use φ̇_ref = dφ_ref/dt in the damping term (False: φ̇_ref = 0)."""

@@ -186,6 +186,11 @@ def _check_box(names, lower, upper, base: WheelParams):
         strict = n in ("l1", "m1")
         if a < 0 or (strict and a <= 0):
             raise RimlessError(f"lower bound for {n} must be {'> 0' if strict else '>= 0'}, got {a}")
+        try:  # both ends within the field's range (WheelParams' upper bounds included)
+            for v in (a, b):
+                with_fields(base, **{n: float(v)})
+        except RimlessError as e:
+            raise RimlessError(f"bounds for {n}: {e}") from None
     return names, lo, hi
 
 

@@ -2,7 +2,9 @@
 
 Each file is written to a temporary sibling and moved into place with ``os.replace``,
 which is atomic on POSIX and Windows file systems, so an interrupted run leaves either
-the old file or the new one.
+the old file or the new one. :func:`ensure_writable_dir` and :func:`check_figure_path` check
+an output path before the work that fills it (a run must not compute for minutes and then
+fail to save).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from rimless_jax.errors import RimlessError
 from rimless_jax.results import dumps
 
 
@@ -53,3 +56,74 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 150) -> Path:
     fig.savefig(buf, format=Path(path).suffix.lstrip(".") or "png", dpi=dpi)
     plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def _probe(directory: Path) -> None:
+    """Create and remove a file in ``directory`` (the one sure test: permissions, read-only
+    file systems and ACLs all answer it); raises OSError."""
+    with tempfile.TemporaryFile(dir=directory, prefix=".rimless-write-test-"):
+        pass
+
+
+def ensure_writable_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
+    """Create the directory ``path`` (and its parents) if needed and check a file can be written in it.
+
+    Arguments:
+        path: the directory.
+        what: how messages name it (e.g. ``"--out"``).
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+        RimlessError: naming the path, when it is empty, is a file, lies under a file, or
+            cannot be created or written.
+    """
+    if not str(path):
+        raise RimlessError(f"{what}: give a directory, not an empty path")
+    d = Path(path)
+    if d.exists() and not d.is_dir():
+        raise RimlessError(f"{what} {str(d)!r} is a file, not a directory")
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        _probe(d)
+    except OSError as e:
+        raise RimlessError(f"{what} {str(d)!r}: cannot write there ({e.strerror or e})") from None
+    return d
+
+
+def check_figure_path(path: str | os.PathLike, what: str = "figure") -> Path:
+    """Check that a figure can be saved at ``path``, before the work that draws it.
+
+    Arguments:
+        path: the file; its suffix (none: PNG) must be a format matplotlib writes.
+        what: how messages name it (e.g. ``"--plot"``).
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path` (nothing is created).
+
+    Raises:
+        RimlessError: naming the path, when it is empty or a directory, its folder does not
+            exist or cannot be written, the file exists read-only, or the format is unknown.
+    """
+    if not str(path):
+        raise RimlessError(f"{what}: give a file name, not an empty path")
+    f = Path(path)
+    if f.is_dir():
+        raise RimlessError(f"{what} {str(f)!r} is a directory, not a file")
+    parent = f.parent
+    if not parent.is_dir():
+        raise RimlessError(f"{what} {str(f)!r}: the folder {str(parent)!r} does not exist")
+    try:
+        _probe(parent)
+    except OSError as e:
+        raise RimlessError(f"{what} {str(f)!r}: cannot write there ({e.strerror or e})") from None
+    if f.exists() and not os.access(f, os.W_OK):
+        raise RimlessError(f"{what} {str(f)!r}: the file exists and is read-only")
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    fmt = f.suffix.lstrip(".").lower() or "png"
+    if fmt not in FigureCanvasBase.get_supported_filetypes():
+        known = ", ".join(sorted(FigureCanvasBase.get_supported_filetypes()))
+        raise RimlessError(f"{what} {str(f)!r}: unknown figure format {fmt!r}; use one of {known}")
+    return f

@@ -4,29 +4,61 @@ A run is a fixed list of *stages* (nominal gait, slope sweep, controllers, close
 regions of attraction, manipulator, mechanism design, independent checks). Each stage is
 ``run(out_dir, quick) -> dict`` of an experiment module; its result is written atomically to
 ``DIR/<stage>/stage.json`` as soon as it finishes, so an interrupted run loses at most the
-stage in progress and a rerun reuses every finished stage (same ``quick`` setting) unless
-``force``. A stage that fails does not stop the others: its error is recorded (traceback in
-``DIR/<stage>/error.log``) and the run exits non-zero at the end. Finally ``results.json``
-(every number of the report, machine-readable) and ``report.md`` are written.
+stage in progress. A rerun reuses a finished stage when its record is intact and of the same
+layout (:data:`FORMAT`), ``quick`` setting and package version, unless ``force``; any other
+record is recomputed (a selected stage) or left out of the report (a stage outside ``only``),
+with a warning on stderr. Records carry the package version and, when the package is a git
+checkout, its commit. A stage that fails does not stop the others: its error is recorded
+(traceback in ``DIR/<stage>/error.log``, or on stderr when that cannot be written) and the
+run exits non-zero at the end. Finally ``results.json`` (every number of the report,
+machine-readable) and ``report.md`` are written.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import platform
+import subprocess
 import sys
 import time
 import traceback
 from pathlib import Path
 
+import rimless_jax
 from rimless_jax.compilation_cache import enable_compilation_cache
 from rimless_jax.errors import RimlessError
-from rimless_jax.experiments.io import atomic_write_bytes, write_json
+from rimless_jax.experiments.io import atomic_write_bytes, ensure_writable_dir, write_json
 from rimless_jax.experiments.report import build_report
 from rimless_jax.experiments.stages import STAGES, Stage
 
 FORMAT = 1
 """Version of the stage.json layout; a change invalidates cached stages."""
+
+
+@functools.cache
+def git_commit() -> str | None:
+    """The commit (``git rev-parse HEAD``) of the git checkout the package was imported from.
+
+    Returns:
+        The 40-hex commit, or None when the package is not the top of a checkout (an installed
+        copy, even inside another repository), git is missing, or anything fails.
+    """
+    pkg = Path(rimless_jax.__file__).resolve().parent
+    try:
+        r = subprocess.run(["git", "-C", str(pkg), "rev-parse", "--show-toplevel", "HEAD"],
+                           capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    lines = r.stdout.splitlines()
+    if r.returncode != 0 or len(lines) != 2 or Path(lines[0]).resolve() != pkg.parent:
+        return None
+    return lines[1].strip() or None
+
+
+def provenance() -> dict:
+    """What wrote a record: ``{"version": rimless_jax.__version__, "commit": git_commit()}``."""
+    return {"version": rimless_jax.__version__, "commit": git_commit()}
 
 
 def _bar(done: int, total: int, width: int = 24) -> str:
@@ -38,45 +70,128 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+def _read_record(name: str, path: Path) -> dict | None:
+    """The stage record at ``path``; None when there is none, or when it is corrupt (not JSON,
+    not a JSON object: a truncated write, a stray edit), which is reported and then treated
+    as missing."""
+    try:
+        rec = json.loads(path.read_text())
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    except (OSError, ValueError) as e:  # ValueError: JSONDecodeError, UnicodeDecodeError
+        _log(f"warning: stage {name}: {path} is unreadable ({type(e).__name__}: {e}); treating it as missing")
+        return None
+    if not isinstance(rec, dict):
+        _log(f"warning: stage {name}: {path} holds {json.dumps(rec)[:40]}, not a stage record; treating it as missing")
+        return None
+    return rec
+
+
+def _not_reusable(rec: dict, quick: bool) -> str | None:
+    """Why a stage record cannot stand for this run's stage (None: it can)."""
+    if rec.get("format") != FORMAT:
+        return f"its layout is format {rec.get('format')!r}, not {FORMAT}"
+    if "result" not in rec:
+        return "it holds no result"
+    if rec.get("quick") != quick:
+        return "it is from a --quick run and this is a full one" if rec.get("quick") else \
+            "it is from a full run and this is a --quick one"
+    version = rimless_jax.__version__
+    if rec.get("version") != version:
+        return f"it was written by rimless_jax {rec.get('version') or '(unknown version)'}, this is {version}"
+    return None
+
+
+def _write_error_log(name: str, path: Path, text: str) -> str | None:
+    """Write a failed stage's traceback to ``path``; if that fails too, put it on stderr.
+
+    Returns:
+        ``str(path)``, or None when it could not be written.
+    """
+    try:
+        path.write_text(text)
+        return str(path)
+    except OSError as e:
+        _log(f"warning: stage {name}: cannot write {path} ({e.strerror or e}); its traceback:\n{text}")
+        return None
+
+
 def run_stage(stage: Stage, out: Path, quick: bool, force: bool) -> dict:
-    """Run one stage (or reuse its finished result) and return its stage record."""
+    """Run one stage (or reuse its finished result) and return its stage record.
+
+    A failure of the stage, or of writing its record, is recorded (``error``, and
+    ``error_log``: the traceback's file, or None when it went to stderr) instead of raised.
+    """
     stage_dir = out / stage.name
     record_path = stage_dir / "stage.json"
-    if record_path.exists() and not force:
-        try:
-            rec = json.loads(record_path.read_text())
-        except ValueError:
-            rec = {}
-        if rec.get("format") == FORMAT and rec.get("quick") == quick and "result" in rec:
+    rec = None if force else _read_record(stage.name, record_path)
+    if rec is not None:
+        why = _not_reusable(rec, quick)
+        if why is None:
             rec["reused"] = True
             return rec
-    stage_dir.mkdir(parents=True, exist_ok=True)
+        _log(f"warning: stage {stage.name}: recomputing it: {record_path} is not reusable ({why})")
+    base = {"format": FORMAT, "stage": stage.name, "quick": quick, **provenance()}
     t0 = time.perf_counter()
     try:
+        stage_dir.mkdir(parents=True, exist_ok=True)
         result = stage.run(stage_dir, quick)
-        rec = {"format": FORMAT, "stage": stage.name, "quick": quick,
-               "seconds": time.perf_counter() - t0, "result": result}
+        rec = {**base, "seconds": time.perf_counter() - t0, "result": result}
         write_json(record_path, rec)
         (stage_dir / "error.log").unlink(missing_ok=True)
     except Exception as e:  # a failed stage must not lose the others
-        (stage_dir / "error.log").write_text(traceback.format_exc())
-        rec = {"format": FORMAT, "stage": stage.name, "quick": quick,
-               "seconds": time.perf_counter() - t0,
-               "error": f"{type(e).__name__}: {e}".strip()}
+        rec = {**base, "seconds": time.perf_counter() - t0, "error": f"{type(e).__name__}: {e}".strip(),
+               "error_log": _write_error_log(stage.name, stage_dir / "error.log", traceback.format_exc())}
     rec["reused"] = False
     return rec
 
 
+def _earlier_records(out: Path, quick: bool, skip) -> dict[str, dict]:
+    """The reusable records of the stages not run this time (not in ``skip``), to report too;
+    a stage without one is left out, with a warning when a record is there but not reusable."""
+    records = {}
+    for s in STAGES:
+        path = out / s.name / "stage.json"
+        rec = None if s.name in skip else _read_record(s.name, path)
+        if rec is None:
+            continue
+        why = _not_reusable(rec, quick)
+        if why is not None:
+            _log(f"warning: stage {s.name}: left out of the report: {path} is not reusable ({why}); "
+                 f"rerun it with --only {s.name}")
+            continue
+        rec["reused"] = True
+        records[s.name] = rec
+    return records
+
+
 def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool = False,
               only: list[str] | None = None) -> dict:
-    """Run the stages (all, or those named in ``only``); write results.json and report.md."""
+    """Run the stages (all, or those named in ``only``); write results.json and report.md.
+
+    Arguments:
+        out_dir: the output directory (created; checked writable before any stage runs).
+        quick: coarser grids and fewer samples in every stage.
+        force: recompute stages even when a reusable record exists.
+        only: the names of the stages to run (None: all); the other stages' reusable records
+            are reported too.
+
+    Returns:
+        The ``results.json`` object: ``quick``, ``version``, ``commit``, ``machine`` and
+        ``stages`` {name: record}.
+
+    Raises:
+        RimlessError: an unknown stage name, ``only`` empty, or ``out_dir`` not a writable
+            directory (a file, under a file, read-only).
+    """
     names = [s.name for s in STAGES]
+    if only is not None and not only:
+        raise RimlessError(f"only=[] names no stage (None runs all of them); stages are: {', '.join(names)}")
     for n in only or []:
         if n not in names:
             raise RimlessError(f"unknown stage {n!r}; stages are: {', '.join(names)}")
     stages = [s for s in STAGES if not only or s.name in only]
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_writable_dir(out_dir, "output directory")
     enable_compilation_cache(out / ".jax_cache")
     records: dict[str, dict] = {}
     t_start = time.perf_counter()
@@ -88,15 +203,10 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
         _log(f"    {stage.name}: {'FAILED: ' + rec['error'] if 'error' in rec else 'done'} ({how})")
     _log(f"{_bar(len(stages), len(stages))}  total {time.perf_counter() - t_start:.1f} s")
     # Stages not run this time but finished earlier still belong in the report.
-    for s in STAGES:
-        p = out / s.name / "stage.json"
-        if s.name not in records and p.exists():
-            rec = json.loads(p.read_text())
-            if rec.get("format") == FORMAT:
-                rec["reused"] = True
-                records[s.name] = rec
+    records.update(_earlier_records(out, quick, skip=records))
     results = {
         "quick": quick,
+        **provenance(),
         "machine": {"python": platform.python_version(), "platform": platform.platform(),
                     "processor": platform.processor() or platform.machine()},
         "stages": {n: records[n] for n in names if n in records},

@@ -17,7 +17,11 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from rimless_jax.model.params import float_array
+from rimless_jax.model.params import checked_float, float_array
+
+
+def _nonnegative(v):
+    return v >= 0
 
 
 class TorsoAnglePolicy(eqx.Module):
@@ -61,11 +65,20 @@ class PDTorsoHold(TorquePolicy):
 
     A simple full-model policy for examples and tests; the paper's partial feedback
     linearisation (eq. 11) belongs to the control layer.
+
+    Attributes:
+        phi_ref: the held torso angle φ_ref [rad].
+        kp: stiffness k_p >= 0 [N m/rad].
+        kd: damping k_d >= 0 [N m s/rad].
+
+    Raises:
+        RimlessError: a concrete gain that is negative or not finite (the message names it);
+            traced gains are not checked (a NaN gain is data: status NONFINITE).
     """
 
     phi_ref: jax.Array = eqx.field(converter=float_array)
-    kp: jax.Array = eqx.field(default=200.0, converter=float_array)
-    kd: jax.Array = eqx.field(default=20.0, converter=float_array)
+    kp: jax.Array = eqx.field(default=200.0, converter=checked_float("PDTorsoHold.kp", "N m/rad", _nonnegative, ">= 0"))
+    kd: jax.Array = eqx.field(default=20.0, converter=checked_float("PDTorsoHold.kd", "N m s/rad", _nonnegative, ">= 0"))
 
     def __call__(self, x, ctx):
         return -self.kp * (x[1] - self.phi_ref) - self.kd * x[3]
