@@ -19,7 +19,8 @@ import sys
 import traceback
 
 from rimless_jax.cli import cycle, design, manipulator, optimal_torso, reproduce, roa, simulate
-from rimless_jax.cli.common import Parser, UsageError
+import rimless_jax
+from rimless_jax.cli.common import HelpFormatter, Parser, UsageError
 from rimless_jax.errors import RimlessError
 
 COMMANDS = (cycle, manipulator, roa, optimal_torso, design, simulate, reproduce)
@@ -32,10 +33,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="rimless-jax",
         description="Differentiable simulator and optimiser for the torso-actuated rimless wheel.",
+        formatter_class=HelpFormatter,
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--version", action="version", version=f"rimless-jax {rimless_jax.__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="command")
     for command in COMMANDS:
-        command.register(sub)
+        command.register(sub).formatter_class = HelpFormatter  # every --help shows its defaults
     return parser
 
 

@@ -14,6 +14,17 @@ SLOPE_HELP = "ground slope [deg], > 0 downhill (default 0)"
 SET_HELP = "override a parameter (l1, l2, m1, m2, I1, I2, g, slope [rad], n_spokes)"
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """argparse's defaults formatter, except where the help text already states its default
+    (``"... (default 20)"``) or there is nothing to state (None, False, a suppressed default)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text or any(action.default is v for v in (None, False, argparse.SUPPRESS)):
+            return text
+        return super()._get_help_string(action)
+
+
 class UsageError(RimlessError):
     """A command line the parser refuses (unknown flag, missing or malformed value).
 

@@ -1,6 +1,6 @@
 """``cycle`` subcommand: the reduced-model gait (limit cycle) for a torso angle and slope.
 
-JSON keys: ``theta_dot`` [rad/s at θ = 0], ``multiplier`` (real, or [re, im]), ``period`` [s],
+JSON keys: ``theta_dot`` [rad/s at θ = 0], ``multiplier`` (real: the reduced map is 1-D), ``period`` [s],
 ``speed`` [m/s], ``phi``, ``slope`` [rad], ``step_length`` [m], ``energy_lost_per_impact`` [J],
 ``phi_min`` [rad], ``newton_iterations``, ``residual``.
 """
@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     mult = complex(cyc.multipliers[0])
     out = {
         "theta_dot": float(cyc.theta_dot),
-        "multiplier": mult.real if abs(mult.imag) < 1e-12 else [mult.real, mult.imag],
+        "multiplier": mult.real,  # always real: the reduced section map is 1-D
         "period": float(cyc.period),
         "speed": float(cyc.speed),
         "phi": phi,

@@ -41,10 +41,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=20, help="number of steps (default 20)")
     p.add_argument("--x0", type=str, default=None, metavar="TH,PHI,THD,PHID",
                    help="initial state (rad, rad/s); default the paper's (0, pi/2+slope, 1/2, 0)")
-    add_slope_argument(p, "ground slope [deg], > 0 downhill")
-    p.add_argument("--phi-deg", type=finite_float, default=None,
-                   help="nominal torso angle phi0 [deg] (default: the eq. 13 nominal gait; "
-                   f"the paper's is {paper.PHI0_DEG})")
+    add_slope_argument(p)
+    p.add_argument("--phi-deg", type=finite_float, default=paper.PHI0_DEG,
+                   help=f"nominal torso angle phi0 [deg] (default {paper.PHI0_DEG}, the paper's, as for cycle, "
+                   "roa and reproduce)")
     add_set_argument(p, "override a parameter")
     p.add_argument("--kp", type=nonnegative_float, default=100.0, help="PFL gain k_p >= 0 [1/s^2] (default 100)")
     p.add_argument("--kd", type=nonnegative_float, default=20.0, help="PFL gain k_d >= 0 [1/s] (default 20)")
@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         check_figure_path(args.plot, "--plot")
     params = wheel_params(args)
     x0 = _x0(args.x0, params)
-    phi0 = resolve_phi0(params, None if args.phi_deg is None else math.radians(args.phi_deg))
+    phi0 = resolve_phi0(params, math.radians(args.phi_deg))
     thd_star = nominal_theta_dot0(params, phi0)
     dt = ct = None
     if args.controller == "dt":
