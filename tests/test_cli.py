@@ -90,3 +90,19 @@ def test_one_json_encoder_strict_and_typed():
     assert out == {"a": None, "b": [1.0, None], "c": "stall", "d": "unverified", "e": [[1.0, 2.0]],
                    "f": {"y": [0.0, 1.0], "status": 3}, "g": 0.5}
     assert json.loads(dumps(obj)) == out
+
+
+def test_version_and_every_help_shows_its_defaults(capsys):
+    import rimless_jax
+    from rimless_jax.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"rimless-jax {rimless_jax.__version__}"
+    for command in ("cycle", "simulate", "roa", "design", "manipulator", "optimal-torso", "reproduce"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        assert "default" in capsys.readouterr().out, command
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    assert "(default 18.26" in capsys.readouterr().out.replace("\n", " ")  # one φ0 default everywhere
