@@ -92,3 +92,26 @@ def test_json_writer_is_strict(tmp_path):
     p = write_json(tmp_path / "a.json", {"x": np.float64("nan"), "y": np.arange(3), "z": (1, 2.5)})
     assert json.loads(p.read_text()) == {"x": None, "y": [0, 1, 2], "z": [1, 2.5]}
     assert not [f for f in tmp_path.iterdir() if f.name.endswith(".tmp")]
+
+
+def test_report_rows_are_the_results_numbers_with_a_match_column(fake_stages):
+    """report.md is built from results.json alone: a seed row shows our number from the record,
+    ours − seed, and ✓ only when ours rounds to the seed's printed digits; provenance and the
+    out-of-scope seed figures are listed."""
+    from rimless_jax.experiments.report import build_report, matches
+    from rimless_jax.model import paper
+
+    out = fake_stages / "res"
+    res = rep.reproduce(out, quick=True, only=["ok"])
+    assert res["libraries"]["jax"] and res["version"]
+    near, far = paper.THETA_DOT_STAR + 0.004, paper.THETA_DOT_STAR + 0.2
+    for ours, verdict in ((near, "✓"), (far, "differs")):
+        res["stages"]["gait"] = {"result": {"paper_phi_level": {"theta_dot": ours}}}
+        text = build_report(res, out)
+        row = next(line for line in text.splitlines() if line.startswith("| θ̇* (rad/s) at the paper's φ0"))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert float(cells[2]) == pytest.approx(ours, abs=5e-5)  # fmt keeps 5 significant digits
+        assert float(cells[3].replace("−", "-")) == pytest.approx(ours - paper.THETA_DOT_STAR, rel=1e-2)
+        assert cells[4] == verdict == matches(paper.THETA_DOT_STAR, ours)
+    assert "jax " in text and "Seed figures out of scope" in text and "prototype (hardware)" in text
+    assert matches(18.26, 18.2649) == "✓" and matches(18.26, 18.2651) == "differs" and matches(None, 1.0) == "—"

@@ -54,6 +54,26 @@ def fmt(x: Any, digits: int = 5) -> str:
     return str(x)
 
 
+def _printed_decimals(x: float) -> int:
+    """Decimals the seed prints ``x`` with (``repr``): 18.26 → 2, 0.5 → 1, 3e-05 → 5."""
+    text = repr(float(x)).lower()
+    mantissa, _, exp = text.partition("e")
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa and mantissa.split(".")[1] != "0" else 0
+    return max(decimals - (int(exp) if exp else 0), 0)
+
+
+def matches(seed: Any, ours: Any) -> str:
+    """The "matches the seed?" cell: ✓ when ours rounds to the seed's printed digits (|ours −
+    seed| ≤ half a unit of the seed's last printed decimal), "differs" otherwise, "—" when
+    there is no seed number or no number of ours (the "why" column then carries the note)."""
+    if not (isinstance(seed, (int, float)) and isinstance(ours, (int, float))) or isinstance(ours, bool):
+        return "—"
+    if not (math.isfinite(seed) and math.isfinite(ours)):
+        return "—"
+    half_unit = 0.5 * 10.0 ** (-_printed_decimals(seed))
+    return "✓" if abs(float(ours) - float(seed)) <= half_unit * (1 + 1e-9) else "differs"
+
+
 def _diff(seed: Any, ours: Any) -> str:
     if isinstance(seed, (int, float)) and isinstance(ours, (int, float)):
         return fmt(float(ours) - float(seed), 3)
@@ -67,14 +87,15 @@ def _cell(text: str) -> str:
 
 class _Table:
     def __init__(self) -> None:
-        self.rows: list[tuple[str, str, str, str, str]] = []
+        self.rows: list[tuple[str, str, str, str, str, str]] = []
 
     def add(self, quantity: str, seed: Any, ours: Any, why: str = "", digits: int = 5) -> None:
-        row = (quantity, fmt(seed, digits), fmt(ours, digits), _diff(seed, ours), why)
+        row = (quantity, fmt(seed, digits), fmt(ours, digits), _diff(seed, ours), matches(seed, ours), why)
         self.rows.append(tuple(_cell(c) for c in row))
 
     def markdown(self) -> str:
-        head = "| quantity | seed (or reference) | ours | ours − seed | why they differ / note |\n|---|---|---|---|---|\n"
+        head = ("| quantity | seed | ours | ours − seed | matches the seed? | why they differ / note |\n"
+                "|---|---|---|---|---|---|\n")
         return head + "".join(f"| {' | '.join(r)} |\n" for r in self.rows)
 
 
@@ -146,6 +167,9 @@ def _comparison_table(st: dict) -> str:
               f"slopes {fmt(rec.get('slope_range_deg'))}°: CT {rec['ct']['status']} after {rec['ct']['steps']}, "
               f"DT {rec['dt']['status']} after {rec['dt']['steps']} steps")
     r = get(st, "roa.result", {})
+    # the headline ε_ROA is the measured one; the SOS estimates follow beside it
+    t.add("ε_ROA (rad/s), empirical (headline)", paper.EPSILON_ROA, get(r, "epsilon_roa_empirical"),
+          f"measured by simulation (batched bisection); SOS estimate {fmt(get(r, 'epsilon_roa'))} in the next row")
     t.add("ε_ROA (rad/s), SOS, CT − DT upper bound at θ = 0", paper.EPSILON_ROA, get(r, "epsilon_roa"),
           f"different nominal gait (θ̇* = −1.07 vs {_THD}); the DT SOS uses the degree-2 fit, whose "
           "level set misses the stall edge (flagged unsound)")
@@ -157,8 +181,6 @@ def _comparison_table(st: dict) -> str:
     t.add("CT SOS tube interval of y at θ = 0 (one level set, impact and clip checked)", None,
           get(r, "ct_sos_tube_theta0"), f"sound: {fmt(get(r, 'ct_tube_sound'))}; caps on ρ: "
           f"{fmt(get(r, 'ct_tube_caps'))}")
-    t.add("ε_ROA (rad/s), empirical", paper.EPSILON_ROA, get(r, "epsilon_roa_empirical"),
-          "measured by simulation (batched bisection)")
     m = get(st, "manipulator.result.table_3_3", {})
     for kind in ("kinematic", "dynamic"):
         for key in ("GII", "GDI", "l1", "l2"):
@@ -224,6 +246,29 @@ def _status(st: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+OUT_OF_SCOPE = (
+    ("paper Fig. 1 / thesis Fig. 4.1", "schematic of the rimless wheel with torso (a drawing, no data)"),
+    ("paper Fig. 5 / thesis Fig. 4.5", "photograph of the experimental prototype (hardware)"),
+    ("paper Fig. 6 / thesis Fig. 4.6", "measurements on the prototype (hardware; no simulation reproduces them)"),
+    ("thesis Fig. 2.1", "sketch of a Poincaré section (illustration)"),
+    ("thesis Fig. 3.1", "schematic of the two-link manipulator (a drawing)"),
+)
+"""The seeds' figures that ``reproduce`` does not regenerate, and why; every other figure has an
+analogue under Figures (paper Figs. 2–4 = thesis Figs. 4.2–4.4, thesis Fig. 3.2)."""
+
+
+def _out_of_scope() -> str:
+    return "| seed figure | why it is not reproduced |\n|---|---|\n" + "".join(
+        f"| {_cell(f)} | {_cell(why)} |\n" for f, why in OUT_OF_SCOPE)
+
+
+def _provenance(results: dict) -> str:
+    libs = ", ".join(f"{k} {v}" for k, v in (results.get("libraries") or {}).items() if v)
+    commit = results.get("commit")
+    return (f"**Provenance.** rimless_jax {results.get('version', '?')}"
+            f"{f' (commit {commit[:12]})' if commit else ''}; {libs or 'library versions not recorded'}.\n\n")
+
+
 def build_report(results: dict, out: Path) -> str:
     st = results.get("stages", {})
     notes = []
@@ -239,9 +284,11 @@ def build_report(results: dict, out: Path) -> str:
         "stage applies the paper's §3.5 procedure exactly; the controller, closed-loop and ROA stages use "
         f"the paper's own φ0 = {_PHI0} so that Table 2, K and Figs. 2–4 are at the paper's torso angle "
         "(and Remark 2's blend to φ* ≠ φ0 is not empty).\n\n"
+        + _provenance(results) +
         "## Stages\n\n" + _status(st) +
         "\n## Ours beside the seeds\n\n" + _comparison_table(st) +
         "\n## Independent checks\n\n" + _checks(st) +
         ("\n## Notes and decisions\n\n" + "\n".join(notes) + "\n" if notes else "") +
-        "\n## Figures\n\n" + _figures(st, out)
+        "\n## Figures\n\n" + _figures(st, out) +
+        "\n## Seed figures out of scope\n\n" + _out_of_scope()
     )

@@ -56,6 +56,23 @@ def git_commit() -> str | None:
     return lines[1].strip() or None
 
 
+LIBRARIES = ("jax", "jaxlib", "diffrax", "equinox", "optimistix", "lineax", "optax", "cvxpy", "clarabel", "numpy", "scipy")
+"""The libraries whose versions ``results.json`` and ``report.md`` record."""
+
+
+def library_versions() -> dict[str, str | None]:
+    """{name: installed version, or None when it is not installed} for :data:`LIBRARIES`."""
+    from importlib import metadata
+
+    versions = {}
+    for name in LIBRARIES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
 def provenance() -> dict:
     """What wrote a record: ``{"version": rimless_jax.__version__, "commit": git_commit()}``."""
     return {"version": rimless_jax.__version__, "commit": git_commit()}
@@ -177,7 +194,7 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
             are reported too.
 
     Returns:
-        The ``results.json`` object: ``quick``, ``version``, ``commit``, ``machine`` and
+        The ``results.json`` object: ``quick``, ``version``, ``commit``, ``machine``, ``libraries`` and
         ``stages`` {name: record}.
 
     Raises:
@@ -209,6 +226,7 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
         **provenance(),
         "machine": {"python": platform.python_version(), "platform": platform.platform(),
                     "processor": platform.processor() or platform.machine()},
+        "libraries": library_versions(),
         "stages": {n: records[n] for n in names if n in records},
     }
     write_json(out / "results.json", results)
