@@ -315,3 +315,27 @@ def test_fuzz_bad_numeric_options_are_one_line_exit_2(capsys, case, bad):
     assume(bad not in allowed)
     capsys.readouterr()  # capsys is shared by the examples: start from an empty capture
     _refused(capsys, [a.replace("{}", bad) for a in argv])
+
+
+def test_many_spokes_gain_energy_at_impact_through_the_motor_impulse(capsys):
+    """Issue 15: ``cycle --set n_spokes=1000`` reports a negative energy_lost_per_impact. Not a
+    sign error: the locked-torso impact (eq. 4b) keeps φ̇ = 0 with an impulsive motor torque,
+    whose work enters K⁺ − K⁻. To first order in α, num − den of ξ_r is
+    2 α l1 (m2 l2 sin φ − m_t l1 α): positive (ξ_r > 1, energy gained) for small α."""
+    import json
+    import math
+
+    from rimless_jax.cli import main
+    from rimless_jax.model import WheelParams
+    from rimless_jax.model.impact import xi_reduced
+
+    phi = math.radians(18.26)
+    for n in (10, 1000):
+        p = WheelParams(n_spokes=n)
+        a, mt = math.pi / n, float(p.m1 + p.m2)
+        first_order = 2 * a * float(p.l1) * (float(p.m2 * p.l2) * math.sin(phi) - mt * float(p.l1) * a)
+        xi = float(xi_reduced(phi, p))
+        assert (xi > 1) == (first_order > 0)
+        assert main(["cycle", "--set", f"n_spokes={n}", "--json"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert (out["energy_lost_per_impact"] < 0) == (xi > 1)  # K⁻ − K⁺ = K⁻ (1 − ξ_r²)

@@ -3,6 +3,11 @@
 JSON keys: ``theta_dot`` [rad/s at θ = 0], ``multiplier`` (real: the reduced map is 1-D), ``period`` [s],
 ``speed`` [m/s], ``phi``, ``slope`` [rad], ``step_length`` [m], ``energy_lost_per_impact`` [J],
 ``phi_min`` [rad], ``newton_iterations``, ``residual``.
+
+``energy_lost_per_impact`` = K⁻ − K⁺ can be negative: the locked-torso impact (eq. 4b) keeps
+φ̇ = 0 with an impulsive motor torque whose work is included; to first order in α,
+ξ_r − 1 ∝ 2 α l1 (m2 l2 sin φ − m_t l1 α), so with many spokes (Table 1: n ≳ 60 at φ = 18.26°)
+the motor adds more than the collision dissipates (tests/test_boundary.py).
 """
 
 from __future__ import annotations
