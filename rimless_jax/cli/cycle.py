@@ -6,7 +6,7 @@ JSON keys: ``theta_dot`` [rad/s at θ = 0], ``multiplier`` (real: the reduced ma
 
 ``energy_lost_per_impact`` = K⁻ − K⁺ can be negative: the locked-torso impact (eq. 4b) keeps
 φ̇ = 0 with an impulsive motor torque whose work is included; to first order in α,
-ξ_r − 1 ∝ 2 α l1 (m2 l2 sin φ − m_t l1 α), so with many spokes (Table 1: n ≳ 60 at φ = 18.26°)
+ξ_r − 1 ∝ 2 α l1 (m2 l2 sin φ − m_t l1 α), so with many spokes (Table 1 at φ = 18.26°: n ≥ 81)
 the motor adds more than the collision dissipates (tests/test_boundary.py).
 """
 
