@@ -106,3 +106,19 @@ def test_version_and_every_help_shows_its_defaults(capsys):
     with pytest.raises(SystemExit):
         main(["simulate", "--help"])
     assert "(default 18.26" in capsys.readouterr().out.replace("\n", " ")  # one φ0 default everywhere
+
+
+def test_quiet_silences_notes_and_notes_never_touch_stdout(capsys):
+    from rimless_jax.cli import common, main
+
+    common.set_quiet(False)
+    common.note("wrote x.png")
+    common.note("compiling ...", interactive_only=True)  # stderr is not a terminal under pytest
+    got = capsys.readouterr()
+    assert got.out == "" and got.err == "wrote x.png\n"
+    assert main(["cycle", "--quiet", "--json"]) == 0
+    got = capsys.readouterr()
+    assert got.err == "" and json.loads(got.out)["theta_dot"] < 0
+    common.note("wrote y.png")
+    assert capsys.readouterr().err == ""  # --quiet held for the rest of that command
+    common.set_quiet(False)

@@ -20,7 +20,7 @@ import traceback
 
 from rimless_jax.cli import cycle, design, manipulator, optimal_torso, reproduce, roa, simulate
 import rimless_jax
-from rimless_jax.cli.common import HelpFormatter, Parser, UsageError
+from rimless_jax.cli.common import HelpFormatter, Parser, UsageError, note, set_quiet
 from rimless_jax.errors import RimlessError
 
 COMMANDS = (cycle, manipulator, roa, optimal_torso, design, simulate, reproduce)
@@ -38,7 +38,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"rimless-jax {rimless_jax.__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="command")
     for command in COMMANDS:
-        command.register(sub).formatter_class = HelpFormatter  # every --help shows its defaults
+        p = command.register(sub)
+        p.formatter_class = HelpFormatter  # every --help shows its defaults
+        p.add_argument("--quiet", action="store_true",
+                       help="no notes, progress bars or 'wrote FILE' lines on stderr (errors still print)")
     return parser
 
 
@@ -63,10 +66,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     # A repeated command reuses compiled executables (rimless_jax.compilation_cache; opt out
     # with RIMLESS_JAX_NO_CACHE=1). reproduce keeps its own cache beside its results.
+    set_quiet(args.quiet)
     if args.command != "reproduce":
         from rimless_jax.compilation_cache import enable_compilation_cache
 
         enable_compilation_cache()
+        note(f"rimless-jax {args.command}: compiling on first use (a repeated command loads the compiled "
+             "code from the cache) ...", interactive_only=True)
     try:
         return args.func(args)
     except RimlessError as e:

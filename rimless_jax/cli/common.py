@@ -192,6 +192,28 @@ def print_rows(title: str, rows: list[tuple[str, str]]) -> None:
         print(f"  {k:<{w}}  {v}")
 
 
+_QUIET = False
+
+
+def set_quiet(quiet: bool) -> None:
+    """``--quiet``: no notes, progress bars or "wrote FILE" lines on stderr (errors still print)."""
+    global _QUIET
+    _QUIET = bool(quiet)
+
+
+def is_quiet() -> bool:
+    """Is ``--quiet`` in effect for this command?"""
+    return _QUIET
+
+
+def note(message: str, *, interactive_only: bool = False) -> None:
+    """A progress note on stderr (never stdout, which holds the table or the JSON), unless
+    ``--quiet``; ``interactive_only`` notes (the "compiling" line) only when stderr is a terminal."""
+    if _QUIET or (interactive_only and not sys.stderr.isatty()):
+        return
+    print(message, file=sys.stderr, flush=True)
+
+
 def print_json(obj) -> None:
     """The ``--json`` output of a command: ``obj`` as one line of strict JSON (NaN/inf → null;
     one encoder for every command: :func:`rimless_jax.results.dumps`)."""
@@ -201,6 +223,9 @@ def print_json(obj) -> None:
 
 
 __all__ = [
+    "is_quiet",
+    "note",
+    "set_quiet",
     "Parser", "UsageError", "add_json_argument", "add_set_argument", "add_slope_argument", "finite_float",
     "nonnegative_float", "number_list", "parse_sets", "positive_float", "print_json", "print_rows", "wheel_params",
 ]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from rimless_jax.cli.common import is_quiet
 from rimless_jax.errors import RimlessError
 from rimless_jax.experiments.stages import STAGES
 
@@ -41,7 +42,8 @@ def run(args: argparse.Namespace) -> int:
             raise RimlessError(f"--only {args.only!r} names no stage; stages are: {', '.join(s.name for s in STAGES)}")
     results = reproduce(args.out, quick=args.quick, force=args.force, only=only)
     failed = [n for n, r in results["stages"].items() if "error" in r]
-    print(f"wrote {args.out}/report.md and {args.out}/results.json")
+    if not is_quiet():
+        print(f"wrote {args.out}/report.md and {args.out}/results.json")
     if failed:
         for n in failed:
             rec = results["stages"][n]

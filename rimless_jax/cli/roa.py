@@ -15,6 +15,7 @@ from rimless_jax.cli.common import (
     add_set_argument,
     add_slope_argument,
     finite_float,
+    is_quiet,
     print_json,
     wheel_params,
 )
@@ -52,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     ctrl = ("dt", "ct") if args.controller == "both" else (args.controller,)
     phi0 = math.radians(args.phi_deg) if args.phi_deg is not None else None
     out = study(params, phi0, controllers=ctrl, n_sections=args.sections, n_samples=args.samples,
-                n_steps=args.steps, progress=False if args.json else None).summary
+                n_steps=args.steps, progress=False if (args.json or is_quiet()) else None).summary
     if args.json:
         print_json(out)
         return 0

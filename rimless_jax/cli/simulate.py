@@ -20,6 +20,7 @@ from rimless_jax.cli.common import (
     nonnegative_float,
     number_list,
     positive_float,
+    note,
     print_json,
     print_rows,
     wheel_params,
@@ -103,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
         from rimless_jax.plotting import save_phase_portrait
 
         save_phase_portrait(args.plot, system, result, phi0, thd_star)
+        note(f"wrote {args.plot}")
     if args.json:
         print_json({**out.report(), "controller": args.controller, "phi0": phi0, "slope": float(params.slope),
                     "gain": gain})
