@@ -46,6 +46,59 @@ def to_jsonable(x: Any) -> Any:
     return x
 
 
+UNITS: dict[str, str] = {
+    # angles and rates (y = θ̇ − θ̇*(θ) is a rate)
+    "theta": "rad", "phi": "rad", "phi0": "rad", "phi_star": "rad", "phi_min": "rad", "slope": "rad",
+    "phi_range": "rad", "slope_boundary": "rad", "slope_theta_dot": "rad",
+    "theta_dot": "rad/s", "theta_dot_star": "rad/s", "final_theta_dot": "rad/s", "nominal_theta_dot": "rad/s",
+    "section_theta_dot": "rad/s", "final_section_state": "rad, rad/s, rad/s (phi, theta_dot, phi_dot)",
+    "residual": "rad/s", "y_grid": "rad/s (first, last), count",
+    "sos": "rad/s", "sos_in_domain": "rad/s", "sos_taylor": "rad/s", "sos_tube": "rad/s", "domain": "rad/s",
+    "empirical": "rad/s", "fit_fixed_point": "rad/s", "epsilon_roa": "rad/s", "paper_epsilon_roa": "rad/s",
+    "epsilon_roa_in_domain": "rad/s", "epsilon_roa_empirical": "rad/s", "truncation_error": "1/s",
+    # time, length, speed, energy
+    "period": "s", "seconds": "s", "sos_seconds": "s", "step_length": "m", "speed": "m/s", "l1": "m", "l2": "m",
+    "energy_lost_per_impact": "J", "motor_work_per_step": "J", "motor_positive_work": "J",
+    # gains and coefficients
+    "K": "s", "gain": "s", "p": "s^2 (V = p y^2, y in rad/s)", "sos_rho": "1 (level of V)",
+    "sos_rho_sdp": "1 (level of V)", "sos_exact_rho": "1 (level of V)", "sos_tube_rho": "1 (level of V)",
+    # dimensionless
+    "multiplier": "1", "cost_of_transport": "1", "conservativeness": "1", "conservativeness_taylor": "1",
+    "conservativeness_tube": "1", "relative_truncation_error": "1", "closed_loop_multiplier_taylor": "1",
+    "closed_loop_multiplier_autodiff_integrated": "1", "closed_loop_multiplier_fit": "1", "GII": "1", "GDI": "1",
+    "value_before": "objective's unit", "value_after": "objective's unit", "worst_case": "objective's unit",
+    "grid_best": "objective's unit", "best_perturbation_gain": "objective's unit", "projected_gradient": "objective's unit per field unit",
+    "sos_tube_caps": "1 (levels of V)", "dphi": "rad", "clip": "1 (level of V)", "impact": "1 (level of V)", "sections": "1 (level of V)",  # caps on ρ_tube
+    "fit_map": "(rad/s)^(1-k) for the power y^k", "taylor_map": "(rad/s)^(1-k) for the power y^k",
+    "violations": "rad, rad/s (theta, y)", "violations_taylor": "rad, rad/s (theta, y)",
+    "violations_tube": "rad, rad/s (theta, y)", "gap_GII": "1", "gap_GDI": "1", "pareto": "1 (GII, GDI)",
+    # counts
+    "steps": "count", "n_steps": "count", "n_samples": "count", "newton_iterations": "count", "iterations": "count",
+    "n_violations": "count", "n_violations_tube": "count", "taylor_degree": "count",
+}
+"""The unit of every number a JSON output of the package holds, by key name: one rule
+everywhere (a key means the same quantity wherever it appears). SI units; angles in rad; "1"
+is dimensionless; ``y`` is the transverse coordinate θ̇ − θ̇*(θ) [rad/s]."""
+
+
+def units_of(obj: Any) -> dict[str, str]:
+    """{key: unit} for every key of :data:`UNITS` in the JSON of ``obj`` (nested objects too)."""
+    found: dict[str, str] = {}
+
+    def walk(x):
+        if isinstance(x, dict):
+            for k, v in x.items():
+                if k in UNITS and k not in found:
+                    found[k] = UNITS[k]
+                walk(v)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v)
+
+    walk(to_jsonable(obj))
+    return dict(sorted(found.items()))
+
+
 def fields_dict(obj: Any) -> dict:
     """The fields of a dataclass or ``eqx.Module`` result as a dict, in declaration order (not encoded)."""
     return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
@@ -56,4 +109,4 @@ def dumps(obj: Any, **kwargs) -> str:
     return json.dumps(to_jsonable(obj), allow_nan=False, **kwargs)
 
 
-__all__ = ["dumps", "fields_dict", "to_jsonable"]
+__all__ = ["UNITS", "dumps", "fields_dict", "to_jsonable", "units_of"]

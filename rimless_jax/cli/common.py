@@ -216,10 +216,14 @@ def note(message: str, *, interactive_only: bool = False) -> None:
 
 def print_json(obj) -> None:
     """The ``--json`` output of a command: ``obj`` as one line of strict JSON (NaN/inf → null;
-    one encoder for every command: :func:`rimless_jax.results.dumps`)."""
-    from rimless_jax.results import dumps
+    one encoder for every command: :func:`rimless_jax.results.dumps`), with a ``"units"`` object
+    giving the unit of every numeric key in it (:data:`rimless_jax.results.UNITS`)."""
+    from rimless_jax.results import dumps, to_jsonable, units_of
 
-    print(dumps(obj))
+    data = to_jsonable(obj)
+    if isinstance(data, dict):
+        data = {**data, "units": units_of(data)}
+    print(dumps(data))
 
 
 __all__ = [
