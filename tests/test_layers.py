@@ -16,7 +16,7 @@ LAYERS = {
     "cli": 10,
     "experiments": 9,
     "plotting": 8,
-    "design": 7, "analysis": 7, "manipulator": 7,
+    "design": 7, "analysis": 7, "manipulator": 7, "continuation": 7,
     "control": 6,
     "gait": 5,
     "poincare": 4,

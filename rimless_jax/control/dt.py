@@ -30,7 +30,7 @@ from rimless_jax.control.nominal import nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.torso_range import clip_phi
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
-from rimless_jax.model.types import PolyCoefficients, ReducedState, Scalar
+from rimless_jax.model.types import Gain, PolyCoefficients, ReducedState, Scalar
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import TorsoAnglePolicy
 from rimless_jax.simulate.swing import SolverConfig
@@ -274,6 +274,23 @@ def design_dt(
     )
 
 
+def dt_torso_angle(theta_dot: Scalar, K: Gain, phi0: Scalar, theta_dot_star: Scalar, params: WheelParams) -> Scalar:
+    """The DT law of eq. (7) at the section: the torso angle held for the next step.
+
+    Arguments:
+        theta_dot: θ̇ at θ = 0 at the start of the step [rad/s].
+        K: the DT gain [s] (u = φ − φ0 = K (θ̇ − θ̇*)).
+        phi0: the nominal torso angle φ0 [rad].
+        theta_dot_star: the nominal gait's θ̇* at θ = 0 [rad/s].
+        params: the wheel (its slope bounds the clip).
+
+    Returns:
+        φ_ref = clip(φ0 + K (θ̇ − θ̇*)) [rad] (``control.torso_range.clip_phi``). Traceable in
+        every argument (``continuation`` continues cycles in K through it).
+    """
+    return clip_phi(phi0 + K * (theta_dot - theta_dot_star), params)
+
+
 class DTTorso(TorsoAnglePolicy):
     """DT policy: φ_ref = φ0 + K(θ̇ − θ̇*) set at the section and held for the whole step.
 
@@ -293,7 +310,7 @@ class DTTorso(TorsoAnglePolicy):
             φ_ref = clip(φ0 + K (θ̇ − θ̇*)) [rad].
         """
         d = self.design
-        return clip_phi(d.phi0 + d.K * (x[1] - d.theta_dot_star), d.params)
+        return dt_torso_angle(x[1], d.K, d.phi0, d.theta_dot_star, d.params)
 
     def __call__(self, x: ReducedState, ctx: Scalar) -> Scalar:
         """The torso angle during the step: the one set at the section.
