@@ -16,5 +16,16 @@ doubling) and the full model's cycles.
 """
 
 from rimless_jax.continuation.branch import Bifurcation, BifurcationType, Branch, continue_branch
+from rimless_jax.continuation.problems import (
+    PARAMETERS,
+    DTCrossings,
+    DTGainMap,
+    ReducedMap,
+    continue_gait,
+    dt_gain_crossings,
+)
 
-__all__ = ["Bifurcation", "BifurcationType", "Branch", "continue_branch"]
+__all__ = [
+    "PARAMETERS", "Bifurcation", "BifurcationType", "Branch", "DTCrossings", "DTGainMap", "ReducedMap", "continue_branch",
+    "continue_gait", "dt_gain_crossings",
+]

@@ -24,9 +24,11 @@ iff every |μ| < 1. Between consecutive points four test functions are watched:
     Neimark–Sacker     τ_NS = Π_{i<j} (μ_i μ_j − 1) (n ≥ 2; a crossing counts only where a
                        complex pair lies on |μ| = 1, else it is a neutral saddle),
 
-and a sign change is located by bisection in the arclength s ∈ (0, Δs) from the previous
-point, with the corrector at each trial s, until the bracket is shorter than ``locate_tol``
-(|dλ/ds| ≤ 1 along the unit tangent, so λ is located at least that well). A map whose step
+and a sign change is located by bisection along the branch: the corrector from the midpoint
+of the chord between the bracket's ends, on the hyperplane normal to the chord, replaces the
+end on its side, until max |u_b − u_a| ≤ ``locate_tol`` (so λ to ``locate_tol``). A branch point
+is located by det F_y = Π (μ_i − 1), which needs no tangent (τ is not defined at the point, and
+the computed one is noise near it); the walking boundary by the step status. A map whose step
 status (the second output of P, or its ``.status``) is not ``Status.WALKING`` at a corrected
 point ends the branch at the **walking boundary** (the cycle grazes the stall), located by the
 same bisection and reported as a bifurcation of type ``walking_boundary``: an end of the
@@ -66,6 +68,8 @@ RESIDUAL_TOL = 1e-9
 _GROW, _SHRINK, _FAST = 1.5, 0.5, 3  # Δs ×1.5 after ≤ 3 Newton iterations, ×0.5 after a failure
 _MIN_TURN_COS = 0.95  # largest turn of the tangent per step, cos ≈ 18°: no jumping between branches
 _NS_TOL = 1e-6  # |(|μ|) − 1| of a located Neimark–Sacker pair
+_LOCATE_MAX = 200  # bisections of one location (a bracket of 1 reaches 1e-9 in 30)
+_DET_FY = "det_fy"  # the tangent-free test det F_y = Π (μ_i − 1) that locates a branch point
 
 
 class BifurcationType(enum.StrEnum):
@@ -217,6 +221,7 @@ def _tests(J: np.ndarray, tangent: np.ndarray, mu: np.ndarray) -> dict:
     """The test functions of the module docstring at one point (host numpy)."""
     n = mu.size
     out = {
+        _DET_FY: np.linalg.det(J[:, :n]),
         BifurcationType.FOLD: tangent[-1],
         BifurcationType.BRANCH_POINT: np.linalg.det(np.vstack([J, tangent[None]])),
         BifurcationType.PERIOD_DOUBLING: float(np.real(np.prod(mu + 1))),
@@ -253,33 +258,37 @@ class _Engine:
         e[-1] = 1.0
         return self.correct(np.append(u_guess[:-1], lam), e).oriented(t_orient)
 
-    def locate(self, p: _Point, s_hi: float, beyond: Callable[[_Point], bool], tol: float) -> _Point:
-        """Bisection in arclength for the switch of ``beyond`` (False at p, True at s_hi from p).
+    def locate(self, a: _Point, b: _Point, beyond: Callable[[_Point], bool], tol: float) -> _Point:
+        """Bisection along the branch for the switch of ``beyond`` (False at a, True at b).
 
-        Each trial steps half the bracket from the bracket's near end (the last point found
-        before the switch, along its own tangent), so the predictor's error shrinks with the
-        bracket and the corrector cannot jump onto a crossing branch near a branch point. A
-        trial that does not converge counts as beyond. Returns the last point before the switch,
-        at most ``tol`` of arclength from it.
+        Each trial is the corrector from the midpoint of the chord a–b on the hyperplane normal
+        to the chord, and replaces the end on its side; the chord's distance from the branch
+        shrinks with the bracket (∝ its length squared), so the corrector cannot jump onto a
+        crossing branch near a branch point, and no tangent is needed (at a branch point the
+        tangent is not defined). A trial that does not converge replaces b by the chord's
+        midpoint. Returns the end before the switch once |b − a|∞ ≤ ``tol`` (λ to ``tol``).
         """
-        best, h = p, s_hi
-        while h > tol:
-            h *= 0.5
-            q = self.step(best, h)
+        for _ in range(_LOCATE_MAX):
+            if np.max(np.abs(b.u - a.u)) <= tol:
+                break
+            chord = (b.u - a.u) / np.linalg.norm(b.u - a.u)
+            q = self.correct(0.5 * (a.u + b.u), chord).oriented(a.tangent)
             if q.good and not beyond(q):
-                best = q
-        return best
+                a = q
+            else:
+                b = q if q.good else dataclasses.replace(b, u=0.5 * (a.u + b.u))
+        return a
 
 
 def _check_controls(lam_start, lam_stop, ds, ds_min, ds_max, max_points, locate_tol):
     vals = {"lam_start": lam_start, "lam_stop": lam_stop, "ds": ds, "ds_min": ds_min, "ds_max": ds_max,
             "locate_tol": locate_tol}
     for name, v in vals.items():
-        if not math.isfinite(v):
+        if v is not None and not math.isfinite(v):
             raise RimlessError(f"continuation: {name} must be finite, got {v!r}")
     if lam_start == lam_stop:
         raise RimlessError(f"continuation: the parameter range is empty ({lam_start} to {lam_stop})")
-    if not 0 < ds_min <= ds <= ds_max:
+    if None not in (ds, ds_min, ds_max) and not 0 < ds_min <= ds <= ds_max:
         raise RimlessError(f"continuation: need 0 < ds_min <= ds <= ds_max, got {ds_min}, {ds}, {ds_max}")
     if not (isinstance(max_points, int) and max_points >= 2):
         raise RimlessError(f"continuation: max_points must be an integer >= 2, got {max_points!r}")
@@ -321,7 +330,8 @@ def continue_branch(
             and ends when λ leaves the closed range (the point at the bound is included).
         param: the name of λ (reported).
         ds, ds_min, ds_max: initial, smallest and largest arclength step in (y, λ); defaults
-            |range|/100, |range|·1e-7 and |range|/20.
+            L/100, L·1e-7 and L/20 with L = |range|/|t_λ| at the start (the arclength of the
+            range if the branch kept its starting slope).
         max_points: most points on the branch.
         locate_tol: the arclength bracket (hence the λ accuracy) of a located special point.
         xtol, ftol: Newton stops when its step is below xtol (1 + |u|); a point is accepted when
@@ -339,22 +349,23 @@ def continue_branch(
             ``jacobian``, or no walking fixed point of P near y0 at lam_start (or a start at a
             fold, where the tangent does not move λ).
     """
-    span = abs(lam_stop - lam_start)
-    ds = span / 100 if ds is None else ds
-    ds_min = span * 1e-7 if ds_min is None else ds_min
-    ds_max = span / 20 if ds_max is None else ds_max
     _check_controls(lam_start, lam_stop, ds, ds_min, ds_max, max_points, locate_tol)
     if jacobian not in ("forward", "reverse"):
         raise RimlessError(f"continuation: jacobian must be 'forward' or 'reverse', got {jacobian!r}")
     y0 = jnp.asarray(y0, jnp.float64)
     eng = _Engine(P, y0.shape, jacobian, xtol, ftol, max_iter)
     lo, hi = min(lam_start, lam_stop), max(lam_start, lam_stop)
-    direction = 1.0 if lam_stop > lam_start else -1.0
     u0 = np.append(np.ravel(np.asarray(y0)), lam_start)
     orient = np.zeros_like(u0)
-    orient[-1] = direction
+    orient[-1] = 1.0 if lam_stop > lam_start else -1.0
     first = eng.at_value(u0, lam_start, orient)
     _check_start(first, u0, lam_start, param)
+    # default steps in λ-lengths at the start's slope: Δs moves λ by |t_λ| Δs
+    unit = (hi - lo) / abs(first.tangent[-1])
+    ds_max = unit / 20 if ds_max is None else ds_max
+    ds = min(unit / 100, ds_max) if ds is None else ds
+    ds_min = min(unit * 1e-7, ds) if ds_min is None else ds_min
+    _check_controls(lam_start, lam_stop, ds, ds_min, ds_max, max_points, locate_tol)
     points, bifs, end = [first], [], "max_points"
     while len(points) < max_points:
         p = points[-1]
@@ -370,7 +381,7 @@ def continue_branch(
                 break
             ds = min(_GROW * ds, ds_max) if q.iterations <= _FAST else ds
         elif q.good and q.status != Status.WALKING:  # a fixed point past the stall: the branch ends
-            last = eng.locate(p, float(p.tangent @ (q.u - p.u)), lambda r: not r.walking, locate_tol)
+            last = eng.locate(p, q, lambda r: not r.walking, locate_tol)
             points += [last] if last is not p else []
             bifs.append(_bifurcation(BifurcationType.WALKING_BOUNDARY, last))
             end = "walking_boundary"
@@ -409,14 +420,18 @@ def _bifurcation(kind: BifurcationType, q: _Point) -> Bifurcation:
 
 
 def _located(eng: _Engine, p: _Point, q: _Point, tol: float) -> list[Bifurcation]:
-    """Every test function that changes sign between p and q, located by bisection in arclength."""
-    s = float(p.tangent @ (q.u - p.u))
+    """Every test function that changes sign between p and q, located (``_Engine.locate``).
+
+    A branch point is detected by the bordered determinant and located by det F_y = Π (μ_i − 1),
+    which needs no tangent (the tangent is not defined at the point itself), unless λ also turns
+    in the step (at a fold det F_y changes sign too).
+    """
+    changed = [k for k in BifurcationType if k in p.tests and k in q.tests and (p.tests[k] >= 0) != (q.tests[k] >= 0)]
     found = []
-    for kind, a in p.tests.items():
-        b = q.tests.get(kind)
-        if b is None or (a >= 0) == (b >= 0):
-            continue
-        at = eng.locate(p, s, lambda r, k=kind: (r.tests[k] >= 0) != (a >= 0), tol)
+    for kind in changed:
+        key = _DET_FY if kind == BifurcationType.BRANCH_POINT and BifurcationType.FOLD not in changed else kind
+        sign = p.tests[key] >= 0
+        at = eng.locate(p, q, lambda r: (r.tests[key] >= 0) != sign, tol)
         if kind == BifurcationType.NEIMARK_SACKER and not _on_circle_pair(at.multipliers):
             continue  # a neutral saddle (μ_i μ_j = 1 with real μ): no bifurcation
         found.append((float(p.tangent @ (at.u - p.u)), _bifurcation(kind, at)))

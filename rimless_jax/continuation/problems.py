@@ -1,0 +1,262 @@
+"""The built-in continuation problems: reduced-model gaits in φ, a wheel parameter, or the DT gain.
+
+* :class:`ReducedMap`: the reduced model at constant torso angle (eq. 2 with the impact of eq. 4),
+  P(θ̇; λ) with λ = φ or any continuous ``WheelParams`` field (slope, l2, m2, …): the closed-form
+  map ``poincare.exact_poincare_map`` (default) or the integrated one
+  (``poincare_map(reduced_system(φ, params), θ̇)``).
+* :class:`DTGainMap`: the DT-controlled reduced model (paper §3.1, eq. 7) in the gain K: each
+  step is a constant-φ step with φ = clip(φ0 + K (θ̇ − θ̇*)) (``control.dt_torso_angle``), in closed
+  form. Its fixed point is θ̇* for every K, with multiplier
+
+      μ(K) = ∂P/∂θ̇ + ∂P/∂φ K = A + B K     (the linearised loop, exactly),
+
+  so the branch is straight and μ crosses +1 at K₊ = (1 − A)/B (a branch point: another branch of
+  fixed points crosses there) and −1 at K₋ = (−1 − A)/B (period doubling):
+  :func:`dt_gain_crossings`.
+
+:func:`continue_gait` is the checked front door (``rimless-jax continuation``): it validates the
+parameter name and range, finds the cycle at the start and continues it with
+:func:`~rimless_jax.continuation.branch.continue_branch`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from rimless_jax.continuation.branch import Branch, continue_branch
+from rimless_jax.control.dt import dt_torso_angle
+from rimless_jax.control.nominal import resolve_phi0
+from rimless_jax.errors import RimlessError
+from rimless_jax.model.params import WheelParams, check_torso_angle, with_fields
+from rimless_jax.model.types import Gain, ReducedSection, Scalar, StatusCode
+from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_walking_boundary, poincare_map
+from rimless_jax.simulate.swing import SolverConfig
+from rimless_jax.simulate.systems import reduced_system
+
+__all__ = ["DTCrossings", "DTGainMap", "PARAMETERS", "ReducedMap", "continue_gait", "dt_gain_crossings"]
+
+WHEEL_FIELDS = tuple(f.name for f in dataclasses.fields(WheelParams) if f.name != "n_spokes")
+"""The continuous ``WheelParams`` fields (``n_spokes`` is an integer: not continuable)."""
+PARAMETERS = ("phi", *WHEEL_FIELDS, "K")
+"""Every λ :func:`continue_gait` takes: the torso angle, a wheel field, the DT gain (controller "dt")."""
+
+
+class ReducedMap(eqx.Module):
+    """P(θ̇; λ): the reduced section map at constant torso angle, λ = φ or a ``WheelParams`` field."""
+
+    params: WheelParams
+    phi: jax.Array
+    """The constant torso angle [rad] (unused when λ is φ)."""
+    param: str = eqx.field(static=True)
+    """"phi" or a field name of ``WheelParams``."""
+    integrated: bool = eqx.field(static=True, default=False)
+    """Integrate the swing (``poincare_map``) instead of the closed form."""
+    config: SolverConfig = SolverConfig()
+    """Solver settings of the integrated map."""
+
+    def at(self, lam: Scalar) -> tuple[Scalar, WheelParams]:
+        """(φ, params) with λ put in its place.
+
+        Arguments:
+            lam: λ in its unit (rad for φ and slope, m, kg, kg m², m/s²).
+
+        Returns:
+            The torso angle [rad] and the wheel (``eqx.tree_at``: traceable, not re-validated).
+        """
+        if self.param == "phi":
+            return lam, self.params
+        return self.phi, eqx.tree_at(lambda q: getattr(q, self.param), self.params, jnp.asarray(lam, jnp.float64))
+
+    def __call__(self, y: ReducedSection, lam: Scalar) -> tuple[ReducedSection, StatusCode]:
+        """One step from θ̇ = ``y`` at θ = 0.
+
+        Arguments:
+            y: θ̇ at the section [rad/s].
+            lam: the parameter λ.
+
+        Returns:
+            (θ̇ at the next section [rad/s], the step's ``Status``).
+        """
+        phi, p = self.at(lam)
+        if self.integrated:
+            y1, step = poincare_map(reduced_system(phi, p), y, self.config)
+            return y1, step.status
+        e = exact_poincare_map(y, phi, p)
+        return e.theta_dot_next, e.status
+
+    @property
+    def jacobian(self) -> str:
+        """The autodiff mode of this map: forward except for the time engine's diffrax events."""
+        forward = not self.integrated or (self.config.engine_for(reduced_system(self.phi, self.params)) == "theta"
+                                          and not self.config.fallback)
+        return "forward" if forward else "reverse"
+
+
+class DTGainMap(eqx.Module):
+    """P(θ̇; K): the DT-controlled reduced section map in the gain K (closed form, module docstring)."""
+
+    params: WheelParams
+    phi0: jax.Array
+    """The nominal torso angle φ0 [rad]."""
+    theta_dot_star: jax.Array
+    """The open-loop cycle's θ̇* at θ = 0 [rad/s] (the DT law's set point)."""
+
+    def __call__(self, y: ReducedSection, K: Gain) -> tuple[ReducedSection, StatusCode]:
+        """One DT step: φ = clip(φ0 + K (θ̇ − θ̇*)) held over a closed-form constant-φ step.
+
+        Arguments:
+            y: θ̇ at the section [rad/s].
+            K: the DT gain [s].
+
+        Returns:
+            (θ̇ at the next section less :meth:`defect` [rad/s], the step's ``Status``).
+        """
+        e = exact_poincare_map(y, dt_torso_angle(y, K, self.phi0, self.theta_dot_star, self.params), self.params)
+        return e.theta_dot_next - self.defect(), e.status
+
+    def defect(self) -> Scalar:
+        """ε = P(θ̇*; φ0) − θ̇*: the open-loop map's round-off residual at the closed-form θ̇* (~1e-15).
+
+        Subtracted from every step, so that θ̇* is the fixed point for every K to the last bit:
+        a constant defect ε would unfold the transcritical branch point at K₊ into an imperfect
+        bifurcation with a gap ∝ √ε (~1e-7 in K), and the branch would turn near K₊ instead of
+        crossing the other branch.
+
+        Returns:
+            ε [rad/s].
+        """
+        return exact_poincare_map(self.theta_dot_star, self.phi0, self.params).theta_dot_next - self.theta_dot_star
+
+
+@dataclasses.dataclass(frozen=True)
+class DTCrossings:
+    """The linearised DT loop's multiplier A + B K and where it crosses ±1."""
+
+    A: float
+    """∂P/∂θ̇ at the open-loop cycle (its Floquet multiplier)."""
+    B: float
+    """∂P/∂φ at the open-loop cycle [rad/s per rad]."""
+    K_plus: float
+    """(1 − A)/B [s]: the multiplier crosses +1 (branch point)."""
+    K_minus: float
+    """(−1 − A)/B [s]: the multiplier crosses −1 (period doubling)."""
+
+
+@eqx.filter_jit
+def _open_loop_derivatives(phi0, params):
+    cyc = exact_limit_cycle(phi0, params)
+    f = lambda v, ph: exact_poincare_map(v, ph, params).theta_dot_next
+    A, B = jax.grad(f, argnums=(0, 1))(cyc.theta_dot, phi0)
+    return cyc, A, B
+
+
+def dt_gain_crossings(phi0: float, params: WheelParams = WheelParams()) -> DTCrossings:
+    """The DT gains at which the closed loop's multiplier A + B K crosses ±1 (module docstring).
+
+    Arguments:
+        phi0: the nominal torso angle φ0 [rad].
+        params: the wheel.
+
+    Returns:
+        :class:`DTCrossings` with A = ∂P/∂θ̇ and B = ∂P/∂φ of the closed-form map at the
+        open-loop cycle (autodiff), K₊ = (1 − A)/B and K₋ = (−1 − A)/B [s].
+
+    Raises:
+        RimlessError: no gait at φ0, or B = 0 (the torso angle does not act on the map).
+    """
+    cyc, A, B = _open_loop_derivatives(jnp.asarray(phi0, jnp.float64), params)
+    _require_gait(cyc, "phi0", float(phi0), phi0, params)
+    A, B = float(A), float(B)
+    if B == 0:
+        raise RimlessError(f"dP/dphi = 0 at phi0 = {phi0}: the DT gain does not act on the map")
+    return DTCrossings(A, B, (1 - A) / B, (-1 - A) / B)
+
+
+def _require_gait(cyc, param: str, value: float, phi, params: WheelParams) -> None:
+    if float(cyc.margin) > 0:
+        return
+    msg = (f"continuation: no gait at the start {param} = {value:.6g} (torso angle {float(phi):.6f} rad, slope "
+           f"{float(params.slope):.6f} rad): the wheel stalls")
+    try:
+        msg += f"; at these parameters gaits exist for phi >= {find_walking_boundary(params):.6f} rad"
+    except RimlessError as e:
+        msg += f"; {e}"
+    raise RimlessError(msg + "; start the range where the wheel walks")
+
+
+def _check_range(param: str, start: float, stop: float, params: WheelParams, controller: str) -> None:
+    """The name is known for the controller, and both ends (hence the interval) lie in its domain."""
+    if param not in PARAMETERS:
+        raise RimlessError(f"continuation: unknown parameter {param!r}; known: {', '.join(PARAMETERS)}")
+    if controller not in ("none", "dt"):
+        raise RimlessError(f"continuation: controller must be 'none' or 'dt', got {controller!r}")
+    if (param == "K") != (controller == "dt"):
+        raise RimlessError("continuation: the DT gain K is the parameter of controller 'dt', and 'dt' continues only K; "
+                           f"got parameter {param!r} with controller {controller!r}")
+    for end in (start, stop):
+        if not math.isfinite(end):
+            raise RimlessError(f"continuation: the range of {param} must be finite, got {start} to {stop}")
+        try:
+            if param == "phi":
+                check_torso_angle(end, params)
+            elif param != "K":
+                with_fields(params, **{param: end})
+        except RimlessError as e:
+            raise RimlessError(f"continuation: the range {start} to {stop} of {param} leaves its domain: {e}") from None
+
+
+def continue_gait(
+    param: str,
+    start: float,
+    stop: float,
+    *,
+    params: WheelParams = WheelParams(),
+    phi: float | None = None,
+    controller: str = "none",
+    integrated: bool = False,
+    config: SolverConfig = SolverConfig(),
+    **controls,
+) -> Branch:
+    """Continue the reduced-model gait in ``param`` from ``start`` to ``stop`` (checked).
+
+    Arguments:
+        param: "phi" (the constant torso angle [rad]), a ``WheelParams`` field (slope [rad], l1,
+            l2 [m], m1, m2 [kg], I1, I2 [kg m²], g [m/s²]), or "K" (the DT gain [s], controller "dt").
+        start, stop: the range of λ, in its unit; the branch starts at ``start``.
+        params: the wheel (λ replaces its field).
+        phi: the constant torso angle (controller "none", λ a field) or the DT design's φ0
+            [rad]; None: the nominal gait's φ0 (``control.resolve_phi0``).
+        controller: "none" (open loop, constant φ) or "dt" (the DT law in the gain K).
+        integrated: continue the integrated map under ``config`` (controller "none") instead of
+            the closed form.
+        config: solver settings of the integrated map.
+        controls: step controls of :func:`~rimless_jax.continuation.branch.continue_branch`
+            (ds, ds_min, ds_max, max_points, locate_tol, ...).
+
+    Returns:
+        The :class:`~rimless_jax.continuation.branch.Branch` (``param`` named as given).
+
+    Raises:
+        RimlessError: an unknown parameter, a parameter that does not belong to the controller,
+            a range leaving the parameter's domain (the torso range γ < φ < π/2 + γ, the
+            ``WheelParams`` rules), no gait at the start, or bad step controls.
+    """
+    _check_range(param, float(start), float(stop), params, controller)
+    if integrated and controller != "none":
+        raise RimlessError("continuation: the integrated map is available for controller 'none' only")
+    phi0 = jnp.asarray(resolve_phi0(params, phi) if param != "phi" else start, jnp.float64)
+    if controller == "dt":
+        cyc = exact_limit_cycle(phi0, params)
+        _require_gait(cyc, "phi0", float(phi0), phi0, params)
+        P = DTGainMap(params, phi0, cyc.theta_dot)
+        return continue_branch(P, cyc.theta_dot, float(start), float(stop), param=param, **controls)
+    P = ReducedMap(params, phi0, param, integrated, config)
+    ph, p = P.at(jnp.asarray(start, jnp.float64))
+    cyc = exact_limit_cycle(ph, p)
+    _require_gait(cyc, param, float(start), ph, p)
+    return continue_branch(P, cyc.theta_dot, float(start), float(stop), param=param, jacobian=P.jacobian, **controls)
