@@ -143,8 +143,10 @@ class Corrected(eqx.Module):
     tangent: BranchVector
     """Unit τ with F_u τ = 0, oriented by the corrector's t (t·τ > 0)."""
     converged: Flag
-    """Newton's step fell below xtol, max |F| ≤ ftol and everything is finite."""
+    """max |F(u)| ≤ ftol, the arclength equation holds and everything is finite (Newton stops
+    earlier when its step falls below xtol (1 + |u|))."""
     iterations: Array
+    """Newton iterations used."""
     status: StatusCode
     """The map's step status at ``u`` (WALKING where P returns no status)."""
 
@@ -236,7 +238,7 @@ class _Engine:
     """The compiled corrector of one branch and the host decisions around it."""
 
     def __init__(self, P, shape, jacobian, xtol, ftol, max_iter):
-        self.P, self.shape = P, shape
+        self.P = P
         self.args = (xtol, ftol, shape, jacobian, max_iter)
 
     def correct(self, u_pred, t) -> _Point:
@@ -244,7 +246,7 @@ class _Engine:
         u, J, tau = np.asarray(c.u), np.asarray(c.jacobian), np.asarray(c.tangent)
         good = bool(c.converged)
         n = u.size - 1
-        mu = np.linalg.eigvals(J[:, :n] + np.eye(n)) if good else np.full(n, np.nan + 0j)
+        mu = np.linalg.eigvals(J[:, :n] + np.eye(n)).astype(complex) if good else np.full(n, np.nan + 0j)
         tests = _tests(J, tau, mu) if good else {}
         return _Point(u, J, tau, mu, tests, good, int(c.status), int(c.iterations))
 
