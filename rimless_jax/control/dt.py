@@ -285,8 +285,8 @@ def dt_torso_angle(theta_dot: Scalar, K: Gain, phi0: Scalar, theta_dot_star: Sca
         params: the wheel (its slope bounds the clip).
 
     Returns:
-        φ_ref = clip(φ0 + K (θ̇ − θ̇*)) [rad] (``control.torso_range.clip_phi``). Traceable in
-        every argument (``continuation`` continues cycles in K through it).
+        φ_ref = clip(φ0 + K (θ̇ − θ̇*)) [rad] (``control.torso_range.clip_phi``); traceable and
+        differentiable in every argument (the gain K included).
     """
     return clip_phi(phi0 + K * (theta_dot - theta_dot_star), params)
 
