@@ -18,12 +18,12 @@ import argparse
 import sys
 import traceback
 
-from rimless_jax.cli import cycle, design, manipulator, optimal_torso, reproduce, roa, simulate
+from rimless_jax.cli import continuation, cycle, design, manipulator, optimal_torso, reproduce, roa, simulate
 import rimless_jax
 from rimless_jax.cli.common import HelpFormatter, Parser, UsageError, note, set_quiet
 from rimless_jax.errors import RimlessError
 
-COMMANDS = (cycle, manipulator, roa, optimal_torso, design, simulate, reproduce)
+COMMANDS = (cycle, manipulator, roa, optimal_torso, design, simulate, continuation, reproduce)
 """The command modules, in the order ``--help`` lists them."""
 
 
