@@ -157,9 +157,10 @@ def _comparison_table(st: dict) -> str:
               get(cl, f"runs.{name}.actual_cycle.theta_dot") or get(cl, f"runs.{name}.final_theta_dot"),
               f"nominal {fmt(get(cl, 'nominal_theta_dot'))}; |Floquet multipliers| (Newton on the 3-D map) {mult}; status "
               f"{get(cl, f'runs.{name}.status')}")
-    t.add("Remark 2: motor work per step, CT blended to φ* (J)", get(cl, "remark2.ct.motor_work_per_step"),
+    t.add("Remark 2: motor work per step, CT blended to φ* (J)", None,  # the seeds give no number
           get(cl, "remark2.ct_blend.motor_work_per_step"),
-          (f"'seed' column: plain CT; blending saves {fmt(100 * get(cl, 'remark2.work_saving_fraction'), 3)} % "
+          (f"plain CT {fmt(get(cl, 'remark2.ct.motor_work_per_step'))} J; blending saves "
+           f"{fmt(100 * get(cl, 'remark2.work_saving_fraction'), 3)} % "
            f"per step but walks slower ({fmt(get(cl, 'remark2.ct_blend.speed'))} vs {fmt(get(cl, 'remark2.ct.speed'))} m/s)")
           if get(cl, "remark2") else "full run only")
     for amp, rec in (get(cl, "terrain.amplitudes", {}) or {}).items():
