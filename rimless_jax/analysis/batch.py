@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import functools
 import math
-import sys
-import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -54,38 +52,33 @@ def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
 
 
 class ProgressBar:
-    """``[#####.....] 12/40 chunks, 3.1e+04 samples/s`` on stderr (no dependency).
+    """The chunk progress bar of :func:`batch_apply`: tqdm on stderr (ETA, samples/s), drawn only
+    when stderr is a terminal and only by process 0.
 
     Arguments:
         total: number of chunks.
         n_samples: number of samples over all chunks (for the rate).
         desc: a prefix.
-        enabled: draw at all (only process 0 draws).
-        width: characters of the bar.
+        enabled: draw at all (False: never; True: when stderr is a terminal).
     """
 
-    def __init__(self, total: int, n_samples: int, desc: str = "", enabled: bool = True, width: int = 28):
-        self.total, self.n, self.desc, self.width = total, n_samples, desc, width
-        self.enabled = enabled and jax.process_index() == 0
-        self.t0 = time.perf_counter()
+    def __init__(self, total: int, n_samples: int, desc: str = "", enabled: bool = True):
+        from tqdm.auto import tqdm
+
+        self.total, self.per_chunk = total, n_samples / max(total, 1)
+        self.bar = tqdm(total=n_samples, desc=desc.strip() or None, unit="sample", unit_scale=True,
+                        disable=True if not (enabled and jax.process_index() == 0) else None, leave=False)
+        self.enabled = not self.bar.disable
 
     def update(self, done: int) -> None:
-        """Redraw the bar after ``done`` chunks (and close the line at ``total``).
+        """Advance the bar to ``done`` chunks (and close it at ``total``).
 
         Arguments:
             done: chunks finished so far.
         """
-        if not self.enabled:
-            return
-        frac = done / max(self.total, 1)
-        rate = frac * self.n / max(time.perf_counter() - self.t0, 1e-9)
-        bar = "#" * int(round(frac * self.width))
-        sys.stderr.write(
-            f"\r{self.desc}[{bar:<{self.width}}] {done}/{self.total} chunks, {rate:.2e} samples/s"
-        )
+        self.bar.update(round(done * self.per_chunk) - self.bar.n)
         if done >= self.total:
-            sys.stderr.write(f" ({time.perf_counter() - self.t0:.1f} s)\n")
-        sys.stderr.flush()
+            self.bar.close()
 
 
 @functools.lru_cache(maxsize=64)

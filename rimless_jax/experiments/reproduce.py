@@ -78,13 +78,11 @@ def provenance() -> dict:
     return {"version": rimless_jax.__version__, "commit": git_commit()}
 
 
-def _bar(done: int, total: int, width: int = 24) -> str:
-    k = round(width * done / total)
-    return "[" + "#" * k + "-" * (width - k) + f"] {done}/{total}"
-
-
 def _log(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
+    """A line on stderr that does not break the stage bar (tqdm.write), for logs and pipes alike."""
+    from tqdm.auto import tqdm
+
+    tqdm.write(msg, file=sys.stderr)
 
 
 def _read_record(name: str, path: Path) -> dict | None:
@@ -212,13 +210,16 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
     enable_compilation_cache(out / ".jax_cache")
     records: dict[str, dict] = {}
     t_start = time.perf_counter()
-    for i, stage in enumerate(stages):
-        _log(f"{_bar(i, len(stages))}  {stage.name}: {stage.title} ...")
+    from tqdm.auto import tqdm
+
+    # the stage bar (ETA) only on a terminal; the per-stage lines are logged either way
+    for i, stage in enumerate(tqdm(stages, desc="reproduce", unit="stage", disable=None, leave=False)):
+        _log(f"[{i + 1}/{len(stages)}] {stage.name}: {stage.title} ...")
         rec = run_stage(stage, out, quick, force)
         records[stage.name] = rec
         how = "reused" if rec["reused"] else f"{rec['seconds']:.1f} s"
         _log(f"    {stage.name}: {'FAILED: ' + rec['error'] if 'error' in rec else 'done'} ({how})")
-    _log(f"{_bar(len(stages), len(stages))}  total {time.perf_counter() - t_start:.1f} s")
+    _log(f"{len(stages)} stages, total {time.perf_counter() - t_start:.1f} s")
     # Stages not run this time but finished earlier still belong in the report.
     records.update(_earlier_records(out, quick, skip=records))
     results = {
