@@ -115,3 +115,13 @@ def test_report_rows_are_the_results_numbers_with_a_match_column(fake_stages):
         assert cells[4] == verdict == matches(paper.THETA_DOT_STAR, ours)
     assert "jax " in text and "Seed figures out of scope" in text and "prototype (hardware)" in text
     assert matches(18.26, 18.2649) == "✓" and matches(18.26, 18.2651) == "differs" and matches(None, 1.0) == "—"
+
+
+def test_quiet_reproduce_prints_no_progress_but_failures(fake_stages, capsys):
+    out = fake_stages / "res"
+    assert cli.main(["reproduce", "--out", str(out), "--quick", "--quiet"]) == 1
+    got = capsys.readouterr()
+    assert got.out == "" and "stage bad failed" in got.err and "[1/2]" not in got.err
+    assert cli.main(["reproduce", "--out", str(out), "--quick"]) == 1
+    got = capsys.readouterr()
+    assert "[1/2] ok" in got.err and "wrote" in got.out

@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
         only = [s.strip() for s in args.only.split(",") if s.strip()]
         if not only:
             raise RimlessError(f"--only {args.only!r} names no stage; stages are: {', '.join(s.name for s in STAGES)}")
-    results = reproduce(args.out, quick=args.quick, force=args.force, only=only)
+    results = reproduce(args.out, quick=args.quick, force=args.force, only=only, quiet=is_quiet())
     failed = [n for n, r in results["stages"].items() if "error" in r]
     if not is_quiet():
         print(f"wrote {args.out}/report.md and {args.out}/results.json")

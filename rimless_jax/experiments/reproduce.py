@@ -181,7 +181,7 @@ def _earlier_records(out: Path, quick: bool, skip) -> dict[str, dict]:
 
 
 def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool = False,
-              only: list[str] | None = None) -> dict:
+              only: list[str] | None = None, quiet: bool = False) -> dict:
     """Run the stages (all, or those named in ``only``); write results.json and report.md.
 
     Arguments:
@@ -190,6 +190,7 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
         force: recompute stages even when a reusable record exists.
         only: the names of the stages to run (None: all); the other stages' reusable records
             are reported too.
+        quiet: no stage bar and no per-stage progress lines (warnings and failures still print).
 
     Returns:
         The ``results.json`` object: ``quick``, ``version``, ``commit``, ``machine``, ``libraries`` and
@@ -213,13 +214,15 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
     from tqdm.auto import tqdm
 
     # the stage bar (ETA) only on a terminal; the per-stage lines are logged either way
-    for i, stage in enumerate(tqdm(stages, desc="reproduce", unit="stage", disable=None, leave=False)):
-        _log(f"[{i + 1}/{len(stages)}] {stage.name}: {stage.title} ...")
+    progress = (lambda msg: None) if quiet else _log
+    for i, stage in enumerate(tqdm(stages, desc="reproduce", unit="stage", disable=True if quiet else None,
+                                   leave=False)):
+        progress(f"[{i + 1}/{len(stages)}] {stage.name}: {stage.title} ...")
         rec = run_stage(stage, out, quick, force)
         records[stage.name] = rec
         how = "reused" if rec["reused"] else f"{rec['seconds']:.1f} s"
-        _log(f"    {stage.name}: {'FAILED: ' + rec['error'] if 'error' in rec else 'done'} ({how})")
-    _log(f"{len(stages)} stages, total {time.perf_counter() - t_start:.1f} s")
+        progress(f"    {stage.name}: {'FAILED: ' + rec['error'] if 'error' in rec else 'done'} ({how})")
+    progress(f"{len(stages)} stages, total {time.perf_counter() - t_start:.1f} s")
     # Stages not run this time but finished earlier still belong in the report.
     records.update(_earlier_records(out, quick, skip=records))
     results = {
