@@ -16,9 +16,9 @@ from rimless_jax.control.closed_loop import (
 from rimless_jax.control.pfl import PFLTorque
 from rimless_jax.control.ct import linear_multiplier
 from rimless_jax.control.riccati import riccati_period
-from rimless_jax.model import WheelParams, full_dynamics, reduced_dynamics, xi_reduced
-from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map
-from rimless_jax.simulate import ConstantTorso, ReducedSystem, rollout
+from rimless_jax.model import WheelParams, full_dynamics, reduced_dynamics
+from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, poincare_map
+from rimless_jax.simulate import ConstantTorso, ReducedSystem, reduced_system, rollout
 
 PHI0 = math.radians(18.26)
 
@@ -84,11 +84,17 @@ def test_transverse_ab_vs_finite_differences(p):
         assert abs(ds * s - f2(th, s, PHI0)) < 1e-7
 
 
-def test_nominal_orbit_closes_through_the_impact(p):
-    thd0 = float(exact_limit_cycle(PHI0, p).theta_dot)
-    pre = nominal_theta_dot(-p.alpha, PHI0, thd0, p)
-    post = nominal_theta_dot(p.alpha, PHI0, thd0, p)
-    assert abs(float(xi_reduced(PHI0, p) * pre - post)) < 1e-12
+def test_nominal_orbit_is_the_integrated_step_at_plus_minus_alpha(p):
+    """θ̇*(θ) of the nominal orbit (first integral and ξ_r) at heel-strike (−α) and after the
+    impact (+α) equals the integrated constant-φ0 step from θ̇*(0): its pre- and post-impact θ̇."""
+    thd0 = exact_limit_cycle(PHI0, p).theta_dot
+    step = jax.jit(lambda y: poincare_map(reduced_system(jnp.asarray(PHI0), p), y)[1])(thd0)
+    assert int(step.status) == 0
+    np.testing.assert_allclose(float(step.x_pre[0]), -p.alpha, atol=1e-12)
+    pre, post = (nominal_theta_dot(s * p.alpha, PHI0, thd0, p) for s in (-1.0, 1.0))
+    np.testing.assert_allclose(float(step.x_pre[1]), float(pre), rtol=1e-9)
+    np.testing.assert_allclose(float(step.x_post[1]), float(post), rtol=1e-9)
+    np.testing.assert_allclose(float(step.x_end[1]), float(thd0), rtol=1e-9)  # and closes the orbit
 
 
 def test_riccati_periodic_with_jump_condition(ct, p):
@@ -117,14 +123,30 @@ def test_pfl_tracks_exactly(p):
 
 
 def test_reduced_closed_loops_converge(dt_small, ct, p):
+    """DT: φ is constant within a step, so the closed-form map is the exact reduced closed
+    loop; its observed contraction e_{k+1}/e_k is the designed multiplier A_true + B_true K
+    (autodiff of the integrated map, DLQR gain; the open loop's A_true ≈ 0.68 would not pass).
+    CT: the integrated reduced model with φ = φ_ref(θ, θ̇) converges."""
     thd = float(dt_small.theta_dot_star)
-    # DT: φ is constant within a step, so the closed-form map is the exact reduced closed loop
-    policy, y = DTTorso(dt_small), jnp.asarray(thd + 0.3)
-    for _ in range(30):
-        step = exact_poincare_map(y, policy.at_section(jnp.stack([0.0, y])), ct.params)
-        assert int(step.status) == 0
-        y = step.theta_dot_next
-    assert abs(float(y) - thd) < 1e-6
+    policy = DTTorso(dt_small)
+
+    @jax.jit
+    def dt_loop(y0):
+        def step(y, _):
+            s = exact_poincare_map(y, policy.at_section(jnp.stack([0.0, y])), ct.params)
+            return s.theta_dot_next, (s.theta_dot_next, s.status)
+
+        return jax.lax.scan(step, y0, None, length=12)[1]
+
+    ys, status = dt_loop(jnp.asarray(thd + 0.3))
+    assert np.all(np.asarray(status) == 0)
+    e = np.concatenate([[0.3], np.asarray(ys) - thd])
+    lam = float(dt_small.closed_loop_multiplier_true)
+    measured = [(b / a, a) for a, b in zip(e, e[1:]) if 1e-7 < abs(a) < 1e-3]
+    assert len(measured) >= 3
+    for ratio, a in measured:  # e_{k+1}/e_k = λ + O(e_k), above round-off
+        assert abs(ratio - lam) <= abs(a), (ratio, lam, a)
+    assert abs(lam) < 0.5 * abs(float(dt_small.A_true))
     # CT: integrated reduced model with φ = φ_ref(θ, θ̇)
     run = jax.jit(lambda s, x: rollout(s, x, 12))(ReducedSystem(ct.params, CTTorso(ct)), jnp.array([0.0, thd + 0.3]))
     assert int(run.status) == 0

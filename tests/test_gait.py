@@ -2,12 +2,12 @@
 
 import math
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import rimless_jax  # noqa: F401
 from rimless_jax.errors import RimlessError
 from rimless_jax.gait import (
     OPEN_EDGE_RAD,
@@ -15,13 +15,13 @@ from rimless_jax.gait import (
     count_local_minima,
     impact_optimal_torso_angle,
     nominal_gait,
-    nominal_torso_angle,
     walking_lower_bound,
 )
 from rimless_jax.model import WheelParams, impact_objective, with_fields
-from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_walking_boundary
+from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_walking_boundary, solve_limit_cycle
+from rimless_jax.simulate import SolverConfig, reduced_system
 
-UPHILL = math.radians(-0.41585)  # the slope where θ̇*(18.26°) = −0.65 (paper's number)
+UPHILL = math.radians(-0.41585)  # where θ̇*(18.26°) = −0.65, the paper's pair (checked on the integrated cycle below)
 
 
 @pytest.fixture(scope="module")
@@ -73,8 +73,10 @@ def test_uphill_nominal_sits_on_walking_boundary(uphill):
 
 
 def test_user_phi_and_bad_phi():
-    ng = nominal_gait(WheelParams(), phi=math.radians(18.26))
-    assert float(ng.cycle.theta_dot) == pytest.approx(-1.07374, abs=1e-5)
+    phi = math.radians(18.26)
+    ng = nominal_gait(WheelParams(), phi=phi)
+    assert ng.phi0 == phi  # the user's φ, not the optimum; its integrated cycle is the closed form's
+    assert float(ng.cycle.theta_dot) == pytest.approx(float(exact_limit_cycle(phi, WheelParams()).theta_dot), abs=1e-9)
     with pytest.raises(RimlessError, match="no walking gait"):
         nominal_gait(WheelParams(), phi=math.radians(10.0))
     with pytest.raises(RimlessError, match="outside"):
@@ -92,14 +94,6 @@ def test_steep_downhill_beyond_phi_star_uses_lower_edge():
     ng = nominal_gait(q)
     assert ng.phi_min == gam and ng.phi0 == ps and not ng.on_boundary
     assert float(ng.cycle.residual) < 1e-9
-
-
-def test_phi0_rule_is_one_helper():
-    gam = 0.01
-    assert float(walking_lower_bound(0.2, gam)) == 0.2 + STALL_MARGIN_RAD
-    assert float(walking_lower_bound(gam, gam)) == gam + OPEN_EDGE_RAD
-    assert float(nominal_torso_angle(0.3, 0.2, gam)) == 0.3
-    assert float(nominal_torso_angle(0.2 + 1e-7, 0.2, gam)) == 0.2 + STALL_MARGIN_RAD  # inside the nudge
 
 
 # --- energetics ----------------------------------------------------------------------------
@@ -237,11 +231,22 @@ def test_slope_sweep_consistent_with_nominal_gait(level, uphill):
 
 
 def test_paper_pair_is_not_reproduced_by_any_slope():
+    """The two slopes of ``paper_pair_analysis`` against integrated cycles (Newton on the
+    integrated map): on γ_θ the gait at 18.26° walks at the paper's −0.65 rad/s; on γ_b, where
+    18.26° is the walking boundary, the gait just above it is the reported one, far slower."""
     r = paper_pair_analysis()
-    q = with_fields(WheelParams(), slope=r.slope_boundary)
-    assert find_walking_boundary(q) == pytest.approx(PHI, abs=1e-9)
-    assert math.degrees(r.slope_theta_dot) == pytest.approx(-0.41585, abs=1e-4)
-    assert float(exact_limit_cycle(PHI, with_fields(WheelParams(), slope=r.slope_theta_dot)).theta_dot) == pytest.approx(-0.65, abs=1e-9)
+    at_theta = find_gait(PHI, with_fields(WheelParams(), slope=r.slope_theta_dot))
+    assert float(at_theta.theta_dot) == pytest.approx(-0.65, abs=1e-9)
+    assert r.slope_theta_dot == pytest.approx(UPHILL, abs=2e-6)  # the uphill fixtures' slope
+    q_b = with_fields(WheelParams(), slope=r.slope_boundary)
+    assert find_walking_boundary(q_b) == pytest.approx(PHI, abs=1e-9)
+    # Newton from a 3 % faster start (a slower one stalls); the θ engine's θ̇* stays accurate
+    # near stall (only its step time does not), so no time-engine polish (find_gait's) is needed
+    sys_b = reduced_system(jnp.asarray(walking_lower_bound(PHI, r.slope_boundary)), q_b)
+    guess = jnp.asarray(1.03 * r.theta_dot_at_boundary, jnp.float64)  # float64, not weak: find_gait's compile
+    at_boundary = eqx.filter_jit(solve_limit_cycle)(sys_b, guess, SolverConfig(), 1e-12, 20)
+    assert int(at_boundary.status) == 0 and bool(at_boundary.step.near_stall)
+    assert float(at_boundary.theta_dot) == pytest.approx(r.theta_dot_at_boundary, abs=1e-9)
     assert r.theta_dot_at_boundary > -0.3  # at the stall boundary the wheel is far slower than −0.65
     assert not r.pair_reproducible
 
@@ -249,7 +254,7 @@ def test_paper_pair_is_not_reproduced_by_any_slope():
 # --- CLI -------------------------------------------------------------------------------------
 
 
-def test_cli_optimal_torso_json(capsys):
+def test_cli_optimal_torso_json(capsys, level):
     import json
 
     from rimless_jax.cli import main
@@ -258,6 +263,7 @@ def test_cli_optimal_torso_json(capsys):
     out = json.loads(capsys.readouterr().out)
     for k in ("phi_star", "phi_min", "phi0", "theta_dot", "cost_of_transport"):
         assert k in out
-    assert math.degrees(out["phi0"]) == pytest.approx(16.476, abs=1e-3)
+    assert out["phi0"] == pytest.approx(level.phi0, abs=1e-12) and not out["on_boundary"]
+    assert out["theta_dot"] == pytest.approx(float(level.cycle.theta_dot), abs=1e-12)
     assert main(["optimal-torso", "--set", "l1=-1"]) == 2
     assert "l1" in capsys.readouterr().err

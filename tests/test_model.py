@@ -174,9 +174,18 @@ def test_passive_wheel_allowed_and_torso_range_checked(params):
 
 
 def test_params_are_a_differentiable_pytree(params):
-    """Gradients flow through every continuous field (mechanism design needs this)."""
-    f = lambda p: full_dynamics(jnp.array([0.1, 0.4, -1.0, 0.2]), 0.3, p)[2]
-    g = jax.grad(f)(params)
-    for name in ("l1", "l2", "m1", "m2", "I1", "I2", "g", "slope"):
-        assert np.isfinite(float(getattr(g, name)))
+    """Gradients flow through every continuous field (mechanism design needs this), and each
+    equals the central difference in that field (one jitted call: the gradient and the 2 × 8
+    shifted evaluations, batched)."""
+    names = ("l1", "l2", "m1", "m2", "I1", "I2", "g", "slope")
+    x = jnp.array([0.1, 0.4, -1.0, 0.2])
+    f = lambda p: full_dynamics(x, jnp.asarray(0.3), p)[2]
+    shifted = lambda d: f(eqx.tree_at(lambda p: [getattr(p, n) for n in names], params,
+                                      [getattr(params, n) + d[i] for i, n in enumerate(names)]))
+    h = 1e-6 * np.array([max(1.0, abs(float(getattr(params, n)))) for n in names])
+    steps = jnp.asarray(np.concatenate([np.diag(h), -np.diag(h)]))
+    g, fs = jax.jit(lambda s: (jax.grad(f)(params), jax.vmap(shifted)(s)))(steps)
+    fd = (np.asarray(fs[:8]) - np.asarray(fs[8:])) / (2 * h)
+    grad = np.array([float(getattr(g, n)) for n in names])
+    np.testing.assert_allclose(grad, fd, rtol=1e-7, atol=1e-7 * max(1.0, float(np.max(np.abs(fd)))))
     assert float(g.l1) != 0.0 and float(g.m2) != 0.0

@@ -15,10 +15,13 @@ from rimless_jax.poincare import (
     exact_limit_cycle,
     exact_poincare_map,
     find_gait,
+    find_limit_cycle,
     poincare_map,
     solve_limit_cycle,
     find_walking_boundary,
 )
+from rimless_jax.poincare import cycles
+from rimless_jax.poincare.cycles import RESIDUAL_TOL
 from rimless_jax.simulate import PDTorsoHold, SolverConfig, Status, full_system, reduced_system
 
 PHI = math.radians(18.26)
@@ -61,14 +64,39 @@ def test_exact_period_near_stall_boundary_matches_integrated_map():
         assert float(ex.period) == pytest.approx(float(period), rel=1e-6), d
 
 
+FIELDS = ("l1", "l2", "m1", "m2", "I1", "I2", "g", "slope")
+
+
 def test_no_gait_gradients_are_zero_not_nan():
-    """Where no gait exists θ̇* = 0 (safe square root): its gradient is 0, never NaN."""
-    p = WheelParams()
-    g_phi, g_p = jax.grad(lambda ph, q: exact_limit_cycle(ph, q).theta_dot, argnums=(0, 1))(jnp.asarray(0.1), p)
-    assert float(exact_limit_cycle(0.1, p).margin) < 0
-    assert float(g_phi) == 0.0 and all(float(v) == 0.0 for v in jax.tree_util.tree_leaves(g_p))
-    g_map = jax.grad(lambda y: exact_poincare_map(y, 0.1, p).period)(jnp.asarray(-0.05))  # stalls
-    assert int(exact_poincare_map(-0.05, 0.1, p).status) == Status.STALL and np.isfinite(float(g_map))
+    """Where no gait exists θ̇* = 0 (safe square root), so its gradient is 0, never NaN; the
+    stall margin, which says how far the gait is, keeps its true gradient there: autodiff in φ
+    and in each field equals central differences (one jitted call, the shifts batched)."""
+    p, phi = WheelParams(), 0.1
+
+    def cycle(ph, q):
+        c = exact_limit_cycle(ph, q)
+        return jnp.stack([c.theta_dot, c.margin])
+
+    def shifted(d):  # d = (Δφ, Δfields)
+        q = eqx.tree_at(lambda q: [getattr(q, n) for n in FIELDS], p, [getattr(p, n) + d[i + 1] for i, n in enumerate(FIELDS)])
+        return cycle(phi + d[0], q)
+
+    @jax.jit
+    def derivatives(steps):
+        J_phi, J_p = jax.jacfwd(cycle, argnums=(0, 1))(jnp.asarray(phi), p)
+        stalled = lambda y: exact_poincare_map(y, phi, p)
+        return (J_phi, J_p, jax.vmap(shifted)(steps), jax.grad(lambda y: stalled(y).period)(-0.05),
+                stalled(-0.05).status)
+
+    h = 1e-6
+    steps = h * jnp.concatenate([jnp.eye(1 + len(FIELDS)), -jnp.eye(1 + len(FIELDS))])
+    J_phi, J_p, values, g_period, status = derivatives(steps)
+    fd = np.asarray(values[: 1 + len(FIELDS)] - values[1 + len(FIELDS):]).T / (2 * h)  # rows θ̇*, margin
+    ad = np.stack([np.asarray(J_phi)] + [np.asarray(getattr(J_p, n)) for n in FIELDS], 1)
+    assert np.all(np.asarray(values[:, 1]) < 0)  # no gait anywhere on the stencil around φ = 0.1
+    assert np.all(ad[0] == 0.0) and np.all(fd[0] == 0.0)  # θ̇* ≡ 0 around the point
+    np.testing.assert_allclose(ad[1], fd[1], rtol=1e-6, atol=1e-8 * np.max(np.abs(fd[1])))
+    assert int(status) == Status.STALL and np.isfinite(float(g_period))  # a stalled step's period: finite
 
 
 def test_passive_wheel_on_a_slope_matches_its_closed_form():
@@ -142,28 +170,38 @@ def test_parameter_gradient_of_map_matches_central_differences():
         assert abs(float(getattr(g, name)) - fd) <= 1e-5 * max(1.0, abs(fd)), name
 
 
-def test_newton_converges_quadratically():
-    """From 20 % off, ≤ 6 iterations to |P(y) − y| ≤ 1e-12 (integrator at 1e-14, whose map is
-    smooth below 1e-12), with e_{k+1} ≤ C e_k² along the way."""
-    cfg = SolverConfig(rtol=1e-14, atol=1e-14)
-    sys = reduced_system(jnp.asarray(PHI))
-    exact = float(exact_limit_cycle(PHI, WheelParams()).theta_dot)
+def test_newton_converges_quadratically(monkeypatch):
+    """The limit-cycle Newton iteration (``cycles._newton``) on the closed-form map, whose
+    fixed point is known exactly, from 20 % off: its errors obey e_{k+1} = c e_k² with
+    c = P''/(2 (P' − 1)) at y* (autodiff), the quadratic rate. On the integrated map Newton
+    from the same guess converges to what the integrator guarantees (≤ 1e-9 in θ̇*, the map's
+    agreement with the closed form, and residual ≤ ``RESIDUAL_TOL``) before its iteration cap."""
+    p = WheelParams()
+    sys = reduced_system(jnp.asarray(PHI), p)
+    exact = float(exact_limit_cycle(PHI, p).theta_dot)
     guess = 1.2 * exact
-    solve = eqx.filter_jit(solve_limit_cycle)  # xtol, max_iter as arrays: one compile for every k
-    tol = jnp.asarray(1e-14)
-    cyc = solve(sys, guess, cfg, tol, jnp.asarray(6))
-    assert float(cyc.residual) <= 1e-12 and int(cyc.iterations) <= 6
-    assert abs(float(cyc.theta_dot) - exact) < 1e-10
-    # max_iter = k evaluates P and DP k times; the returned point is the k-th evaluated one,
-    # i.e. after k − 1 Newton updates
-    errs = [abs(float(solve(sys, guess, cfg, tol, jnp.asarray(k + 1)).theta_dot) - float(cyc.theta_dot))
-            for k in (1, 2, 3)]
-    e0 = abs(guess - float(cyc.theta_dot))
-    seq = [e0] + errs
-    for a, b in zip(seq, seq[1:]):
-        if b > 1e-9:  # above the integrator's noise floor
-            assert b <= 2.0 * a**2
-    assert seq[3] < 1e-8
+    closed_form = lambda s, y, config: (exact_poincare_map(y, s.policy.phi, s.params).theta_dot_next, None)
+    monkeypatch.setattr(cycles, "poincare_map", closed_form)
+
+    @jax.jit
+    def iterates(ks):
+        # max_iter = k evaluates P and DP k times: the returned point is after k − 1 Newton updates
+        ys = jax.vmap(lambda k: cycles._newton(sys, jnp.asarray(guess), SolverConfig(), 0.0, k).value)(ks)
+        dP = jax.grad(lambda y: exact_poincare_map(y, PHI, p).theta_dot_next)
+        y_star = exact_limit_cycle(PHI, p).theta_dot
+        return ys, jax.grad(dP)(y_star) / (2 * (dP(y_star) - 1))
+
+    ys, c = iterates(jnp.arange(1, 7))
+    monkeypatch.undo()
+    e = np.asarray(ys) - exact
+    assert abs(e[0] - 0.2 * exact) < 1e-15 and abs(e[-1]) < 1e-14
+    rates = [(b / a**2, a) for a, b in zip(e, e[1:]) if abs(b) > 1e-11]  # above round-off
+    assert len(rates) >= 3
+    for rate, a in rates:  # e_{k+1}/e_k² = c + O(e_k)
+        assert abs(rate - float(c)) <= 3 * abs(a) * abs(float(c)), (rate, float(c), a)
+    cyc = find_limit_cycle(sys, guess)
+    assert int(cyc.status) == Status.WALKING and int(cyc.iterations) < 20
+    assert float(cyc.residual) <= RESIDUAL_TOL and abs(float(cyc.theta_dot) - exact) <= 1e-9
 
 
 def test_cycle_quantities_and_multiplier_against_closed_form():
@@ -207,15 +245,21 @@ def test_cycle_gradients_by_implicit_function_theorem():
 
 
 def test_walking_boundary_and_no_gait_error():
+    """φ_min against the integrator: started on the closed-form cycle, the integrated map stalls
+    at φ_min − 1e-4 and walks at φ_min + 1e-4 (back onto that cycle). The bisection's premise,
+    a monotone existence of gaits in φ, holds on a grid; below φ_min the error names φ_min."""
     p = WheelParams()
     pm = find_walking_boundary(p)
-    m = lambda phi: float(exact_limit_cycle(phi, p).margin)
-    assert m(pm - 1e-7) < 0 < m(pm + 1e-7)
-    grid = np.linspace(1e-4, math.pi / 2 - 1e-4, 400)
-    assert np.all(np.diff([m(x) > 0 for x in grid]) >= 0)  # one crossing: existence is monotone
-    cyc = find_gait(pm + 0.01, p)  # just above the boundary the integrator walks
-    assert int(cyc.status) == Status.WALKING
-    with pytest.raises(RimlessError, match="no walking gait.*phi_min = 0.2412"):
+    for d, want in ((-1e-4, Status.STALL), (1e-4, Status.WALKING)):
+        thd = exact_limit_cycle(pm + d, p).theta_dot
+        assert float(thd) < 0  # π*² > 0 on both sides: below φ_min the cycle passes the apex too slowly
+        y1, _, status = _map(jnp.asarray(pm + d), p, thd)
+        assert int(status) == want, d
+    assert abs(float(y1 - thd)) < 1e-9  # the walking one is on its cycle
+    grid = jnp.linspace(1e-4, math.pi / 2 - 1e-4, 400)
+    walks = np.asarray(jax.jit(jax.vmap(lambda x: exact_limit_cycle(x, p).margin))(grid)) > 0
+    assert np.all(np.diff(walks.astype(int)) >= 0) and walks[0] == 0 and walks[-1] == 1  # one crossing
+    with pytest.raises(RimlessError, match=f"no walking gait.*phi_min = {pm:.6f}"):
         find_gait(pm - 0.01, p)
     # on a steep enough downhill slope the passive-like wheel walks at every torso angle
     assert find_walking_boundary(WheelParams(slope=0.2)) == pytest.approx(0.2)

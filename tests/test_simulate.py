@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from rimless_jax.model import WheelParams
-from rimless_jax.poincare import exact_poincare_map, poincare_map
+from rimless_jax.model.reference import angular_momenta, kinematic_lagrangian
+from rimless_jax.poincare import exact_poincare_map, exact_step_from_state, poincare_map
 from rimless_jax.simulate import (
     PDTorsoHold,
     SolverConfig,
@@ -60,17 +61,33 @@ def test_failures_are_status_codes_and_do_not_poison_the_batch():
 
 
 def test_grad_of_batch_is_finite_despite_failures():
-    """Masking failed members by status gives finite gradients for the whole batch."""
-    sys = reduced_system(jnp.asarray(PHI))
+    """Masking failed members by status gives finite gradients for the whole batch; the walking
+    member's gradient is the closed-form step's (∂θ̇1/∂θ0 from ``exact_step_from_state``,
+    ∂θ̇1/∂θ̇0 = dP/dθ̇ of ``exact_poincare_map``) and does not depend on its batch-mates (the
+    same compiled gradient on a batch of its copies)."""
+    p = WheelParams()
+    sys = reduced_system(jnp.asarray(PHI), p)
 
     def masked(x):
         step = hybrid_step(sys, x)
         return jnp.where(step.status == Status.WALKING, step.x_end[1], 0.0)
 
+    grad_of_batch = jax.jit(jax.grad(lambda xs: jnp.sum(jax.vmap(masked)(xs))))
     x0 = jnp.array([[0.0, -1.0], [0.25, -0.05], [0.0, 0.3]])
-    g = jax.jit(jax.grad(lambda xs: jnp.sum(jax.vmap(masked)(xs))))(x0)
-    assert np.all(np.isfinite(np.asarray(g)))
-    assert float(g[0, 1]) > 0 and np.all(np.asarray(g[1:]) == 0.0)
+    g = np.asarray(grad_of_batch(x0))
+    assert np.all(np.isfinite(g)) and np.all(g[1:] == 0.0)
+    alone = np.asarray(grad_of_batch(jnp.tile(x0[:1], (3, 1))))
+    np.testing.assert_allclose(alone, np.tile(g[:1], (3, 1)), rtol=0, atol=1e-14)
+
+    @jax.jit
+    def exact_grads(x):
+        from_state = jax.grad(lambda v: exact_step_from_state(v[0], v[1], PHI, p)[0])(x)
+        return from_state, jax.grad(lambda y: exact_poincare_map(y, PHI, p).theta_dot_next)(x[1])
+
+    from_state, dP = exact_grads(x0[0])
+    assert abs(float(from_state[1]) - float(dP)) < 1e-12  # the two closed forms agree on the section
+    np.testing.assert_allclose(g[0], np.asarray(from_state), rtol=0, atol=1e-7)
+    assert float(g[0, 1]) > 0
 
 
 def test_vmap_over_parameters():
@@ -90,25 +107,66 @@ def test_vmap_over_parameters():
         assert abs(float(o) - float(e)) < 1e-9
 
 
-def test_full_model_rollout_from_paper_initial_state():
-    """The paper's initial state (0, π/2 + γ, 1/2, 0): the wheel first rolls backwards; with a
-    stiff torso hold it turns around and walks; times increase and steps are recorded."""
-    p = WheelParams()
-    x0 = jnp.array([0.0, math.pi / 2, 0.5, 0.0])
+PAPER_STATE = np.array([0.0, math.pi / 2, 0.5, 0.0])
+"""The paper's initial state (0, π/2 + γ, 1/2, 0) on level ground."""
+
+
+def _stiff_hold(ref):
+    """The full system with a stiff PD torso hold to ``ref`` (Table 1 parameters)."""
+    return full_system(PDTorsoHold(phi_ref=ref, kp=jnp.asarray(400.0), kd=jnp.asarray(40.0)), WheelParams())
+
+
+@pytest.fixture(scope="module")
+def paper_rollouts():
+    """6 steps from the paper's state with the torso held at 0.4 rad and at 1.2 rad (systems
+    built outside jit; one compile for both)."""
     run = eqx.filter_jit(rollout)
-    hold = lambda ref: full_system(PDTorsoHold(phi_ref=jnp.asarray(ref), kp=jnp.asarray(400.0), kd=jnp.asarray(40.0)), p)
+    return run(_stiff_hold(jnp.asarray(0.4)), PAPER_STATE, 6), run(_stiff_hold(jnp.asarray(1.2)), PAPER_STATE, 6)
+
+
+def test_full_model_rollout_from_paper_initial_state(paper_rollouts):
+    """From the paper's initial state the wheel first rolls backwards; with a stiff torso hold
+    it turns around and walks; times increase and steps are recorded. Every impact loses
+    K⁻ − K⁺ (kinetic energy from the point velocities, ``model.reference``) and conserves the
+    two angular momenta of eq. (3): the robot's about the new foot, the torso's about the hip."""
+    p = WheelParams()
+    weak, r = paper_rollouts
     # torso brought back to 0.4 rad: the wheel keeps rolling backwards onto its rear spoke
-    weak = run(hold(0.4), x0, 6)
     assert int(weak.status) == Status.BACKWARD and int(weak.n_completed) == 0
     np.testing.assert_allclose(float(weak.steps.x_pre[0, 0]), p.alpha, atol=1e-11)
-    r = run(hold(1.2), x0, 6)
     assert int(r.status) == Status.WALKING and int(r.n_completed) == 6
     t = np.asarray(r.steps.t_end)
     assert np.all(np.diff(t) > 0) and np.all(np.asarray(r.steps.t_impact) < t)
     np.testing.assert_allclose(r.steps.x_pre[:, 0], -p.alpha, atol=1e-11)
     np.testing.assert_allclose(r.steps.x_end[:, 0], 0.0, atol=1e-11)
     assert np.all(np.asarray(r.steps.x_end[:, 2]) < 0)  # walking forwards at every section
-    assert np.all(np.asarray(r.steps.energy_lost) > 0)
+
+    @jax.jit
+    @jax.vmap
+    def impact_laws(x_pre, x_post):
+        K = lambda x: kinematic_lagrangian(x[:2], x[2:], p) - kinematic_lagrangian(x[:2], jnp.zeros(2), p)
+        new_foot = jnp.array([2 * p.l1 * jnp.sin(p.alpha), 0.0])  # in the pre-impact frame
+        return K(x_pre) - K(x_post), angular_momenta(x_pre, new_foot, p), angular_momenta(x_post, jnp.zeros(2), p)
+
+    lost, h_pre, h_post = impact_laws(r.steps.x_pre, r.steps.x_post)
+    np.testing.assert_allclose(r.steps.energy_lost, lost, rtol=1e-10, atol=1e-12)
+    assert np.all(np.asarray(lost) > 0)  # a plastic impact
+    np.testing.assert_allclose(h_post, h_pre, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(r.steps.x_post[:, 0], p.alpha, atol=1e-15)  # the new stance spoke
+    np.testing.assert_allclose(r.steps.x_post[:, 1], r.steps.x_pre[:, 1], atol=1e-15)  # φ is continuous
+
+
+def test_systems_can_be_built_inside_jit(paper_rollouts):
+    """Constructing a system under jit (from a traced torso reference) does not branch on
+    tracers, and its map is that of the system built outside jit: the first steps of the
+    rollouts above (which start on the section), every field to 1e-12."""
+    f = jax.jit(lambda y, ref: poincare_map(_stiff_hold(ref), y)[1])
+    for ref, run in zip((0.4, 1.2), paper_rollouts):
+        step = f(PAPER_STATE[1:], jnp.asarray(ref))
+        first = jax.tree_util.tree_map(lambda v: v[0], run.steps)
+        assert int(step.status) == int(first.status)
+        for name in ("x_pre", "x_post", "x_end", "t_impact", "t_end", "energy_lost"):
+            np.testing.assert_allclose(getattr(step, name), getattr(first, name), rtol=0, atol=1e-12, err_msg=name)
 
 
 def test_rollout_freezes_after_failure():
@@ -131,12 +189,6 @@ def test_max_steps_is_reported():
     sys = reduced_system(jnp.asarray(PHI))
     step = jax.jit(lambda y: hybrid_step(sys, sys.from_section(y), SolverConfig(engine="time", max_steps=3)))(jnp.asarray(-1.0))
     assert int(step.status) == Status.MAX_STEPS
-
-
-def test_systems_can_be_built_inside_jit():
-    """Constructing a system under jit (e.g. from traced parameters) does not branch on tracers."""
-    f = jax.jit(lambda y, ref: poincare_map(full_system(PDTorsoHold(phi_ref=ref), WheelParams()), y)[1].status)
-    assert int(f(jnp.array([0.6, -1.5, 0.0]), jnp.asarray(0.6))) == Status.WALKING
 
 
 def test_segment_rollout_over_equal_segments_is_rollout_and_rotates_at_a_slope_change():
