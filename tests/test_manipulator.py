@@ -168,7 +168,8 @@ def test_cli_json():
     with redirect_stdout(buf):
         assert args.func(args) == 0
     out = json.loads(buf.getvalue())
-    assert set(out) == {"kinematic", "dynamic", "pareto", "seconds", "loose_or_invalid"}
+    assert set(out) == {"kinematic", "dynamic", "pareto", "seconds", "loose_or_invalid", "units"}
+    assert out["units"]["GII"] == "1" and out["units"]["seconds"] == "s"
     assert len(out["pareto"]) == 3 and out["kinematic"]["GII"] == pytest.approx(0.57735, abs=5e-6)
     assert out["dynamic"]["l1"] == pytest.approx(0.1, abs=1e-6)
     bad = ap.parse_args(["manipulator", "--pareto", "1"])
