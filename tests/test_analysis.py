@@ -320,6 +320,9 @@ def test_cli_json_keys_and_bad_input(capsys):
     assert d["sos_sdp_verified"] == [d["sos_status"][0] in ("optimal", "unbounded", "unstable")]
     lo, hi = d["empirical"][0]
     assert lo < 0 < hi
+    from json_units import assert_units_cover
+
+    assert_units_cover(out)
     assert main(["roa", "--sections", "0", "--json"]) == 2
     assert "--sections" in capsys.readouterr().err
     assert main(["roa", "--samples", "2"]) == 2

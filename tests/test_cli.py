@@ -124,43 +124,17 @@ def test_quiet_silences_notes_and_notes_never_touch_stdout(capsys):
     common.set_quiet(False)
 
 
-def _numeric_keys(x, found=None):
-    """Keys (at any depth) whose values are numbers or lists of numbers (not bools, not strings)."""
-    found = set() if found is None else found
-    def is_num(v):  # a number, or a (nested) list holding one
-        if isinstance(v, list):
-            return any(is_num(w) for w in v)
-        return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-    if isinstance(x, dict):
-        for k, v in x.items():
-            if k == "units":
-                continue
-            if is_num(v):
-                found.add(k)
-            _numeric_keys(v, found)
-    elif isinstance(x, list):
-        for v in x:
-            _numeric_keys(v, found)
-    return found
-
-
-@pytest.mark.parametrize("argv", [["cycle"], ["optimal-torso"], ["design", "--objective", "impact"],
-                                  ["roa", "--controller", "dt", "--sections", "1", "--samples", "5", "--steps", "3"]])
+@pytest.mark.parametrize("argv", [["cycle"], ["design", "--objective", "impact"]])
 def test_every_number_in_a_json_output_has_its_unit(argv, capsys):
     """One rule (rimless_jax.results.UNITS, by key name): the "units" object of a --json output
-    names the unit of every numeric key in it, and only of keys that are there."""
+    names the unit of every numeric key in it, and only of keys that are there (optimal-torso,
+    roa, manipulator: checked in their own CLI tests)."""
+    from json_units import assert_units_cover
+
     from rimless_jax.cli import main
 
     assert main([*argv, "--json", "--quiet"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    keys = _numeric_keys(out)
-    assert keys and keys <= set(out["units"]), sorted(keys - set(out["units"]))
-    every_key = set()
-    walk = lambda x: [every_key.add(k) or walk(v) for k, v in x.items()] if isinstance(x, dict) else (
-        [walk(v) for v in x] if isinstance(x, list) else None)
-    walk({k: v for k, v in out.items() if k != "units"})
-    assert set(out["units"]) <= every_key
+    assert_units_cover(json.loads(capsys.readouterr().out))
 
 
 def test_every_numeric_field_of_the_json_results_has_a_unit():

@@ -265,5 +265,8 @@ def test_cli_optimal_torso_json(capsys, level):
         assert k in out
     assert out["phi0"] == pytest.approx(level.phi0, abs=1e-12) and not out["on_boundary"]
     assert out["theta_dot"] == pytest.approx(float(level.cycle.theta_dot), abs=1e-12)
+    from json_units import assert_units_cover
+
+    assert_units_cover(out)
     assert main(["optimal-torso", "--set", "l1=-1"]) == 2
     assert "l1" in capsys.readouterr().err
