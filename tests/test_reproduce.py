@@ -125,3 +125,31 @@ def test_quiet_reproduce_prints_no_progress_but_failures(fake_stages, capsys):
     assert cli.main(["reproduce", "--out", str(out), "--quick"]) == 1
     got = capsys.readouterr()
     assert "[1/2] ok" in got.err and "wrote" in got.out
+
+
+def test_walking_gif_covers_every_step_with_a_counter(tmp_path, monkeypatch):
+    """The GIF spreads its frames over the whole run (issue 15: it used to stop after 60 frames
+    of real time) and shows the step it is in."""
+    import numpy as np
+    from PIL import Image
+
+    from rimless_jax.model import WheelParams
+    from rimless_jax.plotting import animate_walk
+
+    p = WheelParams()
+    n_phases, per = 2 * 30, 20  # 30 steps over 15 s: 180 frames of real time at 12 fps
+    seg = np.repeat(np.arange(n_phases), per)
+    t = np.linspace(0.0, 15.0, seg.size)
+    s = np.tile(np.linspace(0.0, 1.0, per), n_phases)
+    theta = np.where(seg % 2 == 0, -p.alpha * s, p.alpha * (1 - s))  # 0 → −α, then +α → 0
+    X = np.stack([theta, np.full_like(theta, 0.3), -np.ones_like(theta), np.zeros_like(theta)], 1)
+    import matplotlib.text
+
+    shown, set_text = [], matplotlib.text.Text.set_text
+    monkeypatch.setattr(matplotlib.text.Text, "set_text", lambda self, s: (shown.append(str(s)), set_text(self, s))[1])
+    frames = animate_walk(tmp_path / "walk.gif", t, X, seg, p, max_frames=40)
+    steps = [txt for txt in shown if txt.startswith("step ")]
+    assert frames == len(steps) == 40
+    assert steps[0].startswith("step 1/30") and steps[-1].startswith("step 30/30, t = 15.00 s")
+    with Image.open(tmp_path / "walk.gif") as gif:
+        assert gif.n_frames >= 2  # Pillow merges identical frames; the file has the animation

@@ -42,6 +42,7 @@ from rimless_jax.gait import impact_optimal_torso_angle  # noqa: E402
 from rimless_jax.model import WheelParams, paper  # noqa: E402
 from rimless_jax.plotting import animate_walk, dense_trajectory, phase_breaks  # noqa: E402
 from rimless_jax.poincare import poincare_map  # noqa: E402
+from rimless_jax.status import Status, status_name  # noqa: E402
 from rimless_jax.simulate import rollout  # noqa: E402
 
 
@@ -110,7 +111,10 @@ def _fig3(path, runs, systems, cycles, thd_star, ct, p, portrait=True):
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
     for name, r in runs.items():
         y = np.asarray(r.steps.x_end[: int(r.n_completed), 2])
-        ax[0].plot(np.arange(1, y.size + 1), y, ms=4, **style[name])
+        st = style[name]
+        if y.size == 0:  # no step completed: say why in the legend instead of an empty entry
+            st = {**st, "label": f"{st['label']}: {status_name(int(r.status))} at step 0 (no step)"}
+        ax[0].plot(np.arange(1, y.size + 1), y, ms=4, **st)
         if name in cycles:
             ax[0].axhline(cycles[name], color=style[name]["color"], lw=0.8, ls="-.")
         if not portrait:
@@ -178,6 +182,11 @@ def _terrain(out_dir, p, phi0, ct, dt, x0):
         r = runs[(amp, name)][0]
         y = np.asarray(r.steps.x_end[: int(r.n_completed), 2])
         ax[1].plot(np.arange(1, y.size + 1), y, color=color, marker=".", label=name.upper())
+        if int(r.status) != Status.WALKING:  # mark where the run ended and why (e.g. the DT stall)
+            k = y.size + 1
+            ax[1].axvline(k, color=color, ls=":", lw=1)
+            ax[1].annotate(f"{name.upper()}: {status_name(int(r.status))} in step {k}", (k, ax[1].get_ylim()[0]),
+                           color=color, fontsize=7, rotation=90, va="bottom", ha="right")
     ax[1].axhline(float(ct.theta_dot0), color="k", ls="--", lw=1, label=r"nominal $\dot\theta^*$ (level)")
     ax[1].set_xlabel("step k")
     ax[1].set_ylabel(r"$\dot\theta$ at $\theta=0$ [rad/s]")

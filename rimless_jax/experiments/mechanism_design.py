@@ -69,7 +69,7 @@ def _figure(curve, gait, land_a, res_a, land_b, res_b):
     ax[0].axvline(gait["free"]["phi_star_deg"], ls="--", c="k", lw=0.8, label=r"$\varphi^*$ (eq. 13)")
     ax[0].plot(gait["free"]["phi_deg"], gait["free"]["cost_of_transport"], "o", label="CoT optimum (no speed)")
     ax[0].plot(gait["speed_0.35"]["phi_deg"], gait["speed_0.35"]["cost_of_transport"], "s", label="CoT optimum, v ≥ 0.35")
-    ax[0].set(xlabel="torso angle φ [deg]", ylabel="cost of transport", title="level ground, Table 1")
+    ax[0].set(xlabel="torso angle φ [deg]", ylabel="cost of transport [1]", title="level ground, Table 1")
     ax[0].legend(fontsize=8)
     for a, land, res, title in ((ax[1], land_a, res_a, "(a) mean ‖I − Ξ₂‖² over φ* ± 5°"),
                                 (ax[2] if k == 3 else None, land_b, res_b, f"(b) CoT at {SPEED_B} m/s")):
@@ -77,7 +77,8 @@ def _figure(curve, gait, land_a, res_a, land_b, res_b):
             continue
         g1, g2, v = land
         cs = a.contourf(g1, g2, np.where(np.isfinite(v), v, np.nan), 30)
-        fig.colorbar(cs, ax=a)
+        # both objectives are dimensionless: ‖I − Ξ₂‖²_F and the cost of transport
+        fig.colorbar(cs, ax=a, label="objective [1]")
         a.plot(res["start"]["l1"], res["start"]["l2"], "w^", label="Table 1")
         a.plot(res["optimum"]["l1"], res["optimum"]["l2"], "r*", ms=14, label="optimum", clip_on=False, zorder=5)
         a.set(xlabel="l1 [m]", ylabel="l2 [m]", title=title)

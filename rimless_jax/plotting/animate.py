@@ -35,8 +35,11 @@ def world_frames(X: np.ndarray, seg: np.ndarray, slopes, p: WheelParams):
 
 
 def animate_walk(path, t: np.ndarray, X: np.ndarray, seg: np.ndarray, p: WheelParams, slopes=None,
-                 fps: int = 12, max_frames: int = 60) -> int:
-    """Write a GIF of the run (at most ``max_frames`` frames, ~real time); returns frames."""
+                 fps: int = 12, max_frames: int = 120) -> int:
+    """Write a GIF of the whole run with a step counter; returns the number of frames.
+
+    Frames are spread evenly over the run: real time when the run fits in ``max_frames`` frames
+    at ``fps``, else faster than real time (every step is shown either way)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -44,7 +47,8 @@ def animate_walk(path, t: np.ndarray, X: np.ndarray, seg: np.ndarray, p: WheelPa
     from matplotlib.animation import PillowWriter
 
     F, H, T, g, feet = world_frames(X, seg, slopes, p)
-    tf = np.arange(t[0], t[-1], 1.0 / fps)[:max_frames]
+    n_frames = int(min(max_frames, max(2, np.ceil((t[-1] - t[0]) * fps))))
+    tf = np.linspace(t[0], t[-1], n_frames)
     idx = np.minimum(np.searchsorted(t, tf), t.size - 1)
     fig, ax = plt.subplots(figsize=(4.0, 2.0))
     ax.set_aspect("equal")
@@ -53,6 +57,8 @@ def animate_walk(path, t: np.ndarray, X: np.ndarray, seg: np.ndarray, p: WheelPa
     spokes = [ax.plot([], [], "C0-", lw=1.2)[0] for _ in range(p.n_spokes)]
     torso, = ax.plot([], [], "C3-", lw=2)
     mass, = ax.plot([], [], "C3o", ms=5)
+    counter = ax.text(0.02, 0.92, "", transform=ax.transAxes, fontsize=8)
+    n_steps = int(np.max(seg)) // 2 + 1  # seg counts phases: two per step (before/after the impact)
     writer = PillowWriter(fps=fps)
     with writer.saving(fig, str(path), dpi=80):
         for i in idx:
@@ -65,6 +71,7 @@ def animate_walk(path, t: np.ndarray, X: np.ndarray, seg: np.ndarray, p: WheelPa
                 ln.set_data([H[i, 0], tip[0]], [H[i, 1], tip[1]])
             torso.set_data([H[i, 0], T[i, 0]], [H[i, 1], T[i, 1]])
             mass.set_data([T[i, 0]], [T[i, 1]])
+            counter.set_text(f"step {int(seg[i]) // 2 + 1}/{n_steps}, t = {t[i]:.2f} s")
             ax.set_xlim(H[i, 0] - 0.6, H[i, 0] + 0.6)
             ax.set_ylim(H[i, 1] - 0.4, H[i, 1] + 0.2)
             writer.grab_frame()
