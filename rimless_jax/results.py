@@ -63,12 +63,12 @@ UNITS: dict[str, str] = {
     "K": "s", "gain": "s", "p": "s^2 (V = p y^2, y in rad/s)", "sos_rho": "1 (level of V)",
     "sos_rho_sdp": "1 (level of V)", "sos_exact_rho": "1 (level of V)", "sos_tube_rho": "1 (level of V)",
     # dimensionless
-    "multiplier": "1", "cost_of_transport": "1", "conservativeness": "1", "conservativeness_taylor": "1",
+    "multiplier": "1", "multipliers": "1", "cost_of_transport": "1", "conservativeness": "1", "conservativeness_taylor": "1",
     "conservativeness_tube": "1", "relative_truncation_error": "1", "closed_loop_multiplier_taylor": "1",
     "closed_loop_multiplier_autodiff_integrated": "1", "closed_loop_multiplier_fit": "1", "GII": "1", "GDI": "1",
     "value_before": "objective's unit", "value_after": "objective's unit", "worst_case": "objective's unit",
     "grid_best": "objective's unit", "best_perturbation_gain": "objective's unit", "projected_gradient": "objective's unit per field unit",
-    "sos_tube_caps": "1 (levels of V)", "dphi": "rad", "clip": "1 (level of V)", "impact": "1 (level of V)", "sections": "1 (level of V)",  # caps on ρ_tube
+    "sos_tube_caps": "1 (levels of V)", "dphi": "rad", "clip": "1 (level of V)", "impact": "1 (level of V)", "sections": "1 (level of V)", "rolling": "1 (level of V)",  # caps on ρ_tube
     "fit_map": "(rad/s)^(1-k) for the power y^k", "taylor_map": "(rad/s)^(1-k) for the power y^k",
     "violations": "rad, rad/s (theta, y)", "violations_taylor": "rad, rad/s (theta, y)",
     "violations_tube": "rad, rad/s (theta, y)", "gap_GII": "1", "gap_GDI": "1", "pareto": "1 (GII, GDI)",

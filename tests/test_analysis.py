@@ -317,7 +317,7 @@ def test_cli_json_keys_and_bad_input(capsys):
     assert d["theta"] == [0.0] and len(d["sos"]) == 1 and len(d["empirical"]) == 1
     assert all(len(iv) == 2 for iv in d["sos"] + d["empirical"])
     # sdp_verified: the SDP solved accurately and matched the model's roots (an inaccurate or unverified solve does not)
-    assert d["sos_sdp_verified"] == [d["sos_status"][0] in ("optimal", "unbounded", "unstable")]
+    assert d["sos_sdp_verified"] == [d["sos_status"][0] in ("optimal", "unbounded")]
     lo, hi = d["empirical"][0]
     assert lo < 0 < hi
     from json_units import assert_units_cover

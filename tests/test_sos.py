@@ -209,3 +209,12 @@ def test_inaccurate_level_set_is_reported_and_not_sdp_verified(inaccurate_solves
     assert capped.status == LevelStatus.OPTIMAL_INACCURATE and capped.rho == pytest.approx(0.25)
     est = dt_roa(2.0, amap)
     assert est.level.status == LevelStatus.OPTIMAL_INACCURATE and not est.sdp_verified
+
+
+def test_an_unstable_map_is_not_sdp_verified():
+    """|μ| > 1: ρ = 0 is decided before any SDP, so nothing was verified (issue 15 review)."""
+    from rimless_jax.analysis.dt_certificate import dt_roa
+    from rimless_jax.status import LevelStatus
+
+    est = dt_roa(1.0, [0.0, 1.2, 0.1])
+    assert est.level.status == LevelStatus.UNSTABLE and est.level.ok and not est.sdp_verified

@@ -159,9 +159,9 @@ class CTFamily:
 
     @property
     def sdp_verified(self) -> list[bool]:
-        """Per section: did its SDP solve accurately and match the Taylor model's roots (``LevelSet.ok``)?
+        """Per section: did its SDP solve accurately and match the Taylor model's roots (``LevelSet.sdp_verified``)?
         About the Taylor model, not the true system; False for an inaccurate or unverified SDP."""
-        return [lv.ok for lv in self.levels]
+        return [lv.sdp_verified for lv in self.levels]
 
 
 def ct_roa(design: AbstractTransverseLaw, thetas: AngleGrid, *, degree: int = 6, n_check: int = 401) -> CTFamily:

@@ -30,13 +30,13 @@ class CTTube:
     """One level ρ_tube of V(θ, y) = p(θ) y² over all sections: D = {V < ρ_tube} (see :func:`ct_tube`)."""
 
     rho: float
-    """ρ_tube = min(rho_sections, rho_clip, rho_domain, rho_impact); nan if a section failed."""
+    """ρ_tube = min(rho_sections, rho_clip, rho_rolling, rho_impact); nan if a section failed."""
     theta: AngleGrid
     """The sections θ_i [rad]."""
     p: np.ndarray
     """p(θ_i) per section."""
     caps: dict
-    """The individual bounds on ρ (``sections``, ``clip``, ``domain``, ``impact``)."""
+    """The individual bounds on ρ (``sections``, ``clip``, ``rolling``, ``impact``)."""
     impact_ok: bool
     """Does the impact check hold at ρ_tube (dense grid)?"""
     n_impact_grid: int
@@ -90,7 +90,7 @@ def ct_tube(design: AbstractTransverseLaw, family: CTFamily, *, n_grid: int = 40
       ``CTTorso`` (γ + ε, π/2 + γ − ε; ``control.torso_range.clip_distance``): inside D the
       clipped and unclipped laws agree, so the slices' V̇ (computed with the unclipped law) is
       the running law's;
-    * ``domain``: min_i p(θ_i) θ̇*(θ_i)² (θ̇ < 0, needed by the transverse coordinate, eq. 8);
+    * ``rolling``: min_i p(θ_i) θ̇*(θ_i)² (θ̇ < 0, needed by the transverse coordinate, eq. 8);
     * ``impact``: the largest ρ ≤ the above with p(+α) x⊥⁺(y)² < ρ for all |y| < √(ρ/p(−α)),
       x⊥⁺ = ξ_r(φ) θ̇⁻ − θ̇*(+α) the exact reduced impact (eq. 4) at the closed-loop φ (impact
       maps D's pre-impact slice into its post-impact slice), checked on ``n_grid`` points.
@@ -115,7 +115,7 @@ def ct_tube(design: AbstractTransverseLaw, family: CTFamily, *, n_grid: int = 40
     with np.errstate(divide="ignore"):
         caps = {"sections": float(np.min(rhos)) if not np.any(np.isnan(rhos)) else float("nan"),
                 "clip": float(np.min(pv * (d / k) ** 2)),
-                "domain": float(np.min(pv * star**2))}
+                "rolling": float(np.min(pv * star**2))}
     rho0 = min(caps.values()) if not math.isnan(caps["sections"]) else float("nan")
     if not (rho0 > 0 and math.isfinite(rho0)):
         caps["impact"] = rho0

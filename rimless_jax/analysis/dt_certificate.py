@@ -89,9 +89,9 @@ class DTEstimate:
 
     @property
     def sdp_verified(self) -> bool:
-        """Did the SDP solve accurately and match the model map's roots (``level.ok``)? About the
+        """Did the SDP solve accurately and match the model map's roots (``level.sdp_verified``)? About the
         polynomial model, not the exact map; False for an inaccurate or unverified SDP."""
-        return self.level.ok
+        return self.level.sdp_verified
 
     @property
     def interval(self) -> tuple[float, float]:

@@ -40,6 +40,9 @@ __all__ = ["LevelSet", "certificate_holds", "exact_level", "roa_level", "trim_tr
 
 _SETTLED = (LevelStatus.OPTIMAL, LevelStatus.UNBOUNDED, LevelStatus.UNSTABLE)
 """Statuses whose ρ needs no caveat (``LevelSet.ok``): not ``OPTIMAL_INACCURATE`` nor ``UNVERIFIED``."""
+_SDP_VERIFIED = (LevelStatus.OPTIMAL, LevelStatus.UNBOUNDED)
+"""Statuses where an SDP was solved accurately and agreed with the roots (``LevelSet.sdp_verified``);
+``UNSTABLE`` (ρ = 0, decided before any solve) has no caveat but solved nothing."""
 
 
 @dataclass(frozen=True)
@@ -83,6 +86,12 @@ class LevelSet:
         ``INVALID``.
         """
         return self.status in _SETTLED
+
+    @property
+    def sdp_verified(self) -> bool:
+        """Did an SDP solve accurately and agree with the roots (``OPTIMAL`` or ``UNBOUNDED``)? A
+        statement about the polynomial model only; False for ``UNSTABLE`` (nothing was solved)."""
+        return self.status in _SDP_VERIFIED
 
     def within(self, lo: float, hi: float) -> LevelSet:
         """The largest sub-level set {p y² < ρ'} ⊂ (lo, hi), ρ' = min(ρ, p·min(lo², hi²)).
