@@ -140,6 +140,10 @@ def test_cli_json_table_plot_and_errors(with_command, capsys, tmp_path):
     assert out["param"] == "K" and plot.stat().st_size > 0
     assert set(out["branch"][0]) == {"value", "theta_dot", "multipliers", "stable"}
     assert len(out["branch"][0]["multipliers"][0]) == 2  # [re, im]
+    from json_units import assert_units_cover
+
+    assert_units_cover(out)
+    assert out["units"]["value"] == "s" and out["units"]["multipliers"] == "1"  # λ = K [s]
     c = dt_gain_crossings(paper.PHI0, P0)
     assert [(x["type"], round(x["value"], 6)) for x in out["bifurcations"]] == [
         ("branch_point", round(c.K_plus, 6)), ("period_doubling", round(c.K_minus, 6))]
@@ -147,6 +151,9 @@ def test_cli_json_table_plot_and_errors(with_command, capsys, tmp_path):
     table = capsys.readouterr().out
     assert "walking_boundary" in table and "theta_dot*" in table
     for argv, needle in [(["--param", "nope", "--from", "0", "--to", "1"], "unknown parameter"),
+                         (["--param", "K", "--from", "0", "--to", "1", "--plot", str(tmp_path / "no" / "x.png")],
+                          "--plot"),
+                         (["--param", "phi", "--from", "0.3", "--to", "0.2", "--phi-deg", "nan"], "--phi-deg"),
                          (["--param", "phi", "--from", "0.1", "--to", "0.3"], "no gait at the start")]:
         assert cli.main(["continuation", *argv]) == 2
         err = capsys.readouterr().err

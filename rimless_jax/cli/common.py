@@ -214,15 +214,16 @@ def note(message: str, *, interactive_only: bool = False) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def print_json(obj) -> None:
+def print_json(obj, units: dict[str, str] | None = None) -> None:
     """The ``--json`` output of a command: ``obj`` as one line of strict JSON (NaN/inf → null;
     one encoder for every command: :func:`rimless_jax.results.dumps`), with a ``"units"`` object
-    giving the unit of every numeric key in it (:data:`rimless_jax.results.UNITS`)."""
+    giving the unit of every numeric key in it (:data:`rimless_jax.results.UNITS`, and ``units``
+    for keys whose unit depends on the command's arguments)."""
     from rimless_jax.results import dumps, to_jsonable, units_of
 
     data = to_jsonable(obj)
     if isinstance(data, dict):
-        data = {**data, "units": units_of(data)}
+        data = {**data, "units": dict(sorted({**units_of(data), **(units or {})}.items()))}
     print(dumps(data))
 
 

@@ -18,6 +18,8 @@ from rimless_jax.cli.common import (
     add_json_argument,
     add_set_argument,
     add_slope_argument,
+    finite_float,
+    note,
     print_json,
     wheel_params,
 )
@@ -39,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--to", dest="stop", type=float, required=True, metavar="B", help="end of the range")
     p.add_argument("--controller", choices=("none", "dt"), default="none",
                    help="none: constant torso angle; dt: the DT law in the gain K (default none)")
-    p.add_argument("--phi-deg", type=float, default=paper.PHI0_DEG,
+    p.add_argument("--phi-deg", type=finite_float, default=paper.PHI0_DEG,
                    help=f"constant torso angle, or the DT design's phi0 [deg] (default {paper.PHI0_DEG})")
     p.add_argument("--integrated", action="store_true", help="integrate the swing instead of the closed-form map")
     p.add_argument("--max-points", type=int, default=500, metavar="N", help="most points on the branch (default 500)")
@@ -51,20 +53,30 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return p
 
 
+PARAMETER_UNITS = {"phi": "rad", "K": "s", "slope": "rad", "l1": "m", "l2": "m", "m1": "kg", "m2": "kg",
+                   "I1": "kg m^2", "I2": "kg m^2", "g": "m/s^2"}
+"""The unit of the continuation parameter λ (the JSON's ``value``)."""
+
+
 def run(args: argparse.Namespace) -> int:
     """Continue the branch; print a table or JSON (and save the plot); return the exit status."""
     from rimless_jax.continuation import continue_gait, dt_gain_crossings
 
+    if args.plot is not None:  # before the work: an unwritable path must not lose it
+        from rimless_jax.experiments.io import check_figure_path
+
+        check_figure_path(args.plot, "--plot")
     params = wheel_params(args)
     phi = math.radians(args.phi_deg)
     branch = continue_gait(args.param, args.start, args.stop, params=params, phi=phi, controller=args.controller,
                            integrated=args.integrated, max_points=args.max_points)
-    if args.plot:
+    if args.plot is not None:
         from rimless_jax.plotting import save_bifurcation_diagram
 
         save_bifurcation_diagram(args.plot, branch)
+        note(f"wrote {args.plot}")
     if args.json:
-        print_json(branch)
+        print_json(branch, units={"value": PARAMETER_UNITS.get(args.param, "?")})
         return 0
     print(f"Continuation of the reduced-model gait in {args.param} from {args.start:g} to {args.stop:g} "
           f"(controller {args.controller}, {len(branch.values)} points, ended: {branch.end})")
