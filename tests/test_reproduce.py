@@ -153,3 +153,14 @@ def test_walking_gif_covers_every_step_with_a_counter(tmp_path, monkeypatch):
     assert steps[0].startswith("step 1/30") and steps[-1].startswith("step 30/30, t = 15.00 s")
     with Image.open(tmp_path / "walk.gif") as gif:
         assert gif.n_frames >= 2  # Pillow merges identical frames; the file has the animation
+
+
+def test_a_record_from_another_commit_is_recomputed(fake_stages, monkeypatch):
+    out = fake_stages / "res"
+    monkeypatch.setattr(rep, "git_commit", lambda: "a" * 40)
+    rep.reproduce(out, quick=True, only=["ok"])
+    rep.reproduce(out, quick=True, only=["ok"])
+    assert _calls(fake_stages) == 1  # same commit: reused
+    monkeypatch.setattr(rep, "git_commit", lambda: "b" * 40)
+    res = rep.reproduce(out, quick=True, only=["ok"])
+    assert _calls(fake_stages) == 2 and res["stages"]["ok"]["commit"] == "b" * 40

@@ -114,6 +114,9 @@ def _not_reusable(rec: dict, quick: bool) -> str | None:
     version = rimless_jax.__version__
     if rec.get("version") != version:
         return f"it was written by rimless_jax {rec.get('version') or '(unknown version)'}, this is {version}"
+    commit = git_commit()
+    if rec.get("commit") and commit and rec["commit"] != commit:  # a development commit changes code, not version
+        return f"it was written at commit {rec['commit'][:12]}, this is {commit[:12]}"
     return None
 
 
