@@ -158,3 +158,13 @@ def test_cli_json_table_plot_and_errors(with_command, capsys, tmp_path):
         assert cli.main(["continuation", *argv]) == 2
         err = capsys.readouterr().err
         assert needle in err and err.count("\n") == 1
+
+
+def test_a_range_ending_just_above_the_walking_boundary_ends_at_the_range():
+    """A step that jumps past the range onto a stalled point is first brought back to the range's
+    end: the branch ends there ("range"), not at a walking boundary outside the range (review)."""
+    from rimless_jax.poincare import find_walking_boundary
+
+    pm = find_walking_boundary(P0)
+    b = continue_gait("phi", 0.40, pm + 1e-4, phi=0.3)
+    assert b.end == "range" and b.values[-1] == pytest.approx(pm + 1e-4, abs=1e-12) and not b.bifurcations

@@ -372,7 +372,8 @@ def continue_branch(
     while len(points) < max_points:
         p = points[-1]
         q = eng.step(p, ds)
-        at_bound = q.walking and not lo <= q.u[-1] <= hi
+        # any converged trial past the range (walking or stalled) is first brought back to its end
+        at_bound = q.good and not lo <= q.u[-1] <= hi
         if at_bound:
             q = _to_bound(eng, p, q, lo, hi)
         if q.walking and (at_bound or ds <= ds_min or q.tangent @ p.tangent >= _MIN_TURN_COS):
