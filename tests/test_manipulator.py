@@ -168,7 +168,7 @@ def test_cli_json():
     with redirect_stdout(buf):
         assert args.func(args) == 0
     out = json.loads(buf.getvalue())
-    assert set(out) == {"kinematic", "dynamic", "pareto", "seconds", "loose_or_invalid", "units"}
+    assert set(out) == {"kinematic", "dynamic", "pareto", "seconds", "loose_or_invalid", "inaccurate", "units"}
     assert out["units"]["GII"] == "1" and out["units"]["seconds"] == "s"
     assert len(out["pareto"]) == 3 and out["kinematic"]["GII"] == pytest.approx(0.57735, abs=5e-6)
     assert out["dynamic"]["l1"] == pytest.approx(0.1, abs=1e-6)
@@ -194,7 +194,7 @@ def test_cli_json_reports_the_sampling_verdict(capsys):
 
     assert main(["manipulator", "--pareto", "5", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert len(out["pareto"]) == 5 and out["loose_or_invalid"] == []
+    assert len(out["pareto"]) == 5 and out["loose_or_invalid"] == [] and out["inaccurate"] == []
     for key in ("kinematic", "dynamic"):
         assert out[key]["valid"] and out[key]["tight"] and out[key]["loose"] == [] and out[key]["accurate"] is True
     assert abs(out["kinematic"]["GII"] - 3 ** -0.5) < 1e-6

@@ -45,17 +45,20 @@ def run(args: argparse.Namespace) -> int:
             "kinematic": kin.report(),
             "dynamic": dyn.report(),
             "loose_or_invalid": [i for i, d in enumerate(front.designs) if not (d.tight and d.valid)],
+            "inaccurate": [i for i, d in enumerate(front.designs) if not d.accurate],
             "pareto": front.points.tolist(),
             "seconds": seconds,
         })
         return 0
-    print("Table 3.3 (SOS, certified and verified by sampling)")
+    print("Table 3.3 (SOS bounds, verified by sampling)" + ("" if kin.accurate and dyn.accurate else "; INACCURATE SDP: approximate"))
     print(f"{'':6s} {'kinematic':>12s} {'dynamic':>12s}")
     for key in ("GII", "GDI", "l1", "l2"):
         print(f"{key:6s} {kin.summary()[key]:12.5f} {dyn.summary()[key]:12.5f}")
     loose = [d for d in front.designs if not (d.tight and d.valid)]
+    inaccurate = [d for d in front.designs if not d.accurate]
     print(f"Pareto front: {n} points in {front.seconds:.2f} s; "
-          f"{'all tight' if not loose else f'{len(loose)} loose/invalid'} (tol {designer.tol:g})")
+          f"{'all tight' if not loose else f'{len(loose)} loose/invalid'} (tol {designer.tol:g}); "
+          f"{'all SDPs accurate' if not inaccurate else f'{len(inaccurate)} inaccurate SDP solve(s): approximate, not certified'}")
     k = front.tradeoff_index()
     d = front.designs[k]
     print(f"trade-off design: gamma={d.gamma:.4f} l1={d.l1:.5f} l2={d.l2:.5f} GII={d.GII:.5f} GDI={d.GDI:.5f}")
