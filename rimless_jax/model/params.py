@@ -51,7 +51,9 @@ The upper bounds (a kilometre of spoke or torso, a thousand tonnes, 100 g) are f
 walking machine, so no real design is refused; they exist because an absurd magnitude (say
 g = 1e300) is finite but overflows float64 as soon as the equations of motion square it or
 multiply it by another large term (θ̇² ~ g/l, the energies m g l), which would surface deep in
-a solver as a non-finite value instead of a message naming the field."""
+a solver as a non-finite value instead of a message naming the field. There are no lower
+bounds beyond the signs: absurdly small positive values (l1 = 1e-200) are accepted and fail
+later, as a one-line "Newton did not find a gait" error, not as a message naming the field."""
 
 
 def _show(v) -> str:
