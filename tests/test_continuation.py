@@ -95,6 +95,10 @@ def test_generic_fold_branch_point_period_doubling_and_neimark_sacker():
     assert [x.type for x in ns.bifurcations] == [BifurcationType.NEIMARK_SACKER]
     assert abs(ns.bifurcations[0].value) < 1e-8
     np.testing.assert_allclose(np.abs(ns.bifurcations[0].multipliers), 1.0, atol=1e-8)
+    # a loose location tolerance still names it (|μ| − 1 is then ~1e-3, not ≤ 1e-6: review finding)
+    loose = continue_branch(rotation, jnp.array([-0.5, 0.25]), -0.5, 0.5, locate_tol=1e-3)
+    assert [x.type for x in loose.bifurcations] == [BifurcationType.NEIMARK_SACKER]
+    assert abs(loose.bifurcations[0].value) < 2e-3
 
 
 def test_integrated_branch_matches_the_closed_form_and_find_gait():

@@ -67,7 +67,6 @@ RESIDUAL_TOL = 1e-9
 """Largest max |P(y; λ) − y| of a point accepted on a branch (as ``poincare.solve_limit_cycle``)."""
 _GROW, _SHRINK, _FAST = 1.5, 0.5, 3  # Δs ×1.5 after ≤ 3 Newton iterations, ×0.5 after a failure
 _MIN_TURN_COS = 0.95  # largest turn of the tangent per step, cos ≈ 18°: no jumping between branches
-_NS_TOL = 1e-6  # |(|μ|) − 1| of a located Neimark–Sacker pair
 _LOCATE_MAX = 200  # bisections of one location (a bracket of 1 reaches 1e-9 in 30)
 _DET_FY = "det_fy"  # the tangent-free test det F_y = Π (μ_i − 1) that locates a branch point
 
@@ -442,7 +441,17 @@ def _located(eng: _Engine, p: _Point, q: _Point, tol: float) -> list[Bifurcation
 
 
 def _on_circle_pair(mu: np.ndarray) -> bool:
-    return bool(np.any((np.abs(mu.imag) > 1e-9) & (np.abs(np.abs(mu) - 1) <= _NS_TOL)))
+    """Did a complex pair cross the unit circle (Neimark–Sacker), rather than a real pair reach
+    μ_i μ_j = 1 (a neutral saddle)? Both zero the bialternate test; whichever is closer to it at
+    the located point is the cause (no fixed tolerance: a loose ``locate_tol`` leaves |μ| − 1 large)."""
+    mu = np.asarray(mu)
+    cplx = np.abs(mu.imag) > 1e-9
+    if not cplx.any():
+        return False
+    d_complex = float(np.min(np.abs(np.abs(mu[cplx]) - 1)))
+    real = mu[~cplx].real
+    d_real = min((abs(a * b - 1) for i, a in enumerate(real) for b in real[i + 1:]), default=np.inf)
+    return d_complex <= d_real
 
 
 def _branch(points, bifs, end, param, theta_dot_index) -> Branch:
