@@ -199,6 +199,24 @@ def test_ct_interpolants_extend_linearly_beyond_alpha(ct, p):
     assert np.all(np.isfinite(np.asarray(ks)))
 
 
+def test_clenshaw_equals_numpy_chebval_and_chebder():
+    """Σ c_k T_k by ``control.ct.clenshaw`` against numpy's ``chebval``, value and derivative
+    (autodiff vs ``chebder``), up to degree 64 on [−1, 1], ends included."""
+    from rimless_jax.control.ct import clenshaw
+
+    rng = np.random.default_rng(7)
+    cheb = np.polynomial.chebyshev
+    x = np.concatenate([[-1.0, 1.0], rng.uniform(-1, 1, 200)])
+    for n in (1, 2, 3, 17, 65):
+        c = rng.standard_normal(n)
+        scale = np.sum(np.abs(c))
+        val = np.asarray(jax.vmap(lambda t: clenshaw(c, t))(x))
+        np.testing.assert_allclose(val, cheb.chebval(x, c), rtol=0, atol=1e-13 * scale)
+        der = np.asarray(jax.vmap(jax.grad(lambda t: clenshaw(c, t)))(x))
+        np.testing.assert_allclose(der, cheb.chebval(x, cheb.chebder(c)) if n > 1 else 0 * x,
+                                   rtol=0, atol=1e-12 * scale * n * n)
+
+
 def test_closed_loop_stability_checks(ct, dt_small, monkeypatch):
     import equinox as eqx
 

@@ -69,24 +69,31 @@ def _select(first, system, next_system):
     return eqx.combine(jax.tree_util.tree_map(lambda u, v: jnp.where(first, u, v), a, b), static)
 
 
-def _theta_phases(system, next_system, x0, ctx, post_impact, config):
-    """Both swing phases of a step with the θ engine, as a ``lax.scan`` over the two phases.
+def _phases(system, next_system, x0, ctx, post_impact, config):
+    """Both swing phases of a step, as a ``lax.scan`` of one phase body over the two phases.
 
-    One phase body in the graph instead of two halves compile time; phase 1 starts from
-    ``post_impact`` of phase 0's end (or a benign state if phase 0 failed) and runs on
-    ``next_system`` when one is given.
+    One phase body in the graph instead of two halves the compile time (either engine). Phase
+    1 starts from ``post_impact`` of phase 0's end (or a benign state if phase 0 failed) and
+    runs on ``next_system`` when one is given. θ engine: phase 0 ends at θ = −α, phase 1 at
+    θ = 0, with the time engine as its per-lane ``fallback``; time engine: the goal event is
+    selected by the phase (``integrate_swing``'s traced ``to_section``).
     """
     alpha = system.params.alpha
+    theta = config.engine_for(system) == "theta"
+
+    def phase(s, start, first):
+        in_time = lambda: integrate_swing(s, start, ctx, jnp.logical_not(first), config)
+        if not theta:
+            return in_time()
+        res = integrate_swing_theta(s, start, ctx, jnp.where(first, -alpha, 0.0), config)
+        return _with_fallback(res, in_time, config)
 
     def body(x_prev, p):
         first = p == 0
         x_post = jnp.where(x_prev[1] == Status.WALKING, post_impact(x_prev[0]), system.benign_post_impact(x0))
         start = jnp.where(first, x0, x_post)
         s = system if next_system is None else _select(first, system, next_system)
-        res = integrate_swing_theta(s, start, ctx, jnp.where(first, -alpha, 0.0), config)
-        if config.fallback:
-            res = jax.lax.cond(first, lambda: _with_fallback(res, lambda: integrate_swing(s, start, ctx, False, config), config),
-                               lambda: _with_fallback(res, lambda: integrate_swing(s, start, ctx, True, config), config))
+        res = phase(s, start, first)
         return (res.x_end, res.status), (res, start)
 
     # the carry's first state feeds only the (discarded) impact of phase 0: keep it finite, so a
@@ -121,12 +128,7 @@ def hybrid_step(system, x0: State, config: SolverConfig = SolverConfig(), next_s
             return x
         return rotate_frame(system, x, next_system.params.slope - system.params.slope)
 
-    if config.engine_for(system) == "theta":
-        a, x_post, b = _theta_phases(system, next_system, x0, ctx, post_impact, config)
-    else:
-        a = integrate_swing(system, x0, ctx, False, config)
-        x_post = jnp.where(a.status == Status.WALKING, post_impact(a.x_end), system.benign_post_impact(x0))
-        b = integrate_swing(system if next_system is None else next_system, x_post, ctx, True, config)
+    a, x_post, b = _phases(system, next_system, x0, ctx, post_impact, config)
     lost = system.kinetic_energy(a.x_end, ctx) - system.kinetic_energy(x_post, ctx)
     return StepResult(
         x_start=_finite(x0),

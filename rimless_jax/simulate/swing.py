@@ -105,7 +105,8 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
         system: a ``ReducedSystem`` or ``FullSystem`` (pytree; differentiable).
         x0: initial state.
         ctx: the policy's per-step context (from ``policy.at_section``).
-        to_section: stop at θ = 0 (True) or at heel-strike θ = −α (False). Static.
+        to_section: stop at θ = 0 (True) or at heel-strike θ = −α (False); a bool or a traced
+            boolean scalar.
         config: solver settings.
     """
     alpha = system.params.alpha
@@ -115,19 +116,17 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
         sys, c = args
         return sys.vector_field(x, c)
 
-    # diffrax calls event functions with keywords (t=, y=, args=, ...).
-    goal = (lambda t, y, args, **kw: _theta(y)) if to_section else (lambda t, y, args, **kw: _theta(y) + alpha)
+    # diffrax calls event functions with keywords (t=, y=, args=, ...). ``to_section`` may be
+    # traced (``hybrid_step`` scans one phase body over both phases, which halves the compile):
+    # the goal's offset is selected, and the backward-impact condition of a section phase is a
+    # constant that never changes sign.
+    goal = lambda t, y, args, **kw: _theta(y) + jnp.where(to_section, 0.0, alpha)
     stall = lambda t, y, args, **kw: y[i_dot]
-    conds = [goal, stall]
-    directions = [False, True]
-    if not to_section:
-        conds.append(lambda t, y, args, **kw: _theta(y) - alpha)
-        directions.append(True)
-
+    backward = lambda t, y, args, **kw: jnp.where(to_section, -1.0, _theta(y) - alpha)
     event = diffrax.Event(
-        cond_fn=tuple(conds),
+        cond_fn=(goal, stall, backward),
         root_finder=optx.Newton(rtol=config.event_tol, atol=config.event_tol),
-        direction=tuple(directions),
+        direction=(False, True, True),
     )
     # Non-finite or absurd (|x| ≥ 1e100) starts are NONFINITE data: integrate a harmless state
     # instead (double-where), so no NaN reaches diffrax's event root find or its linear solves,
@@ -168,7 +167,7 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
             mask[1],
             Status.STALL,
             jnp.where(
-                mask[2] if len(mask) > 2 else False,
+                mask[2],
                 Status.BACKWARD,
                 jnp.where(sol.result == diffrax.RESULTS.max_steps_reached, Status.MAX_STEPS, Status.TIMEOUT),
             ),
