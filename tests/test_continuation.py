@@ -1,8 +1,11 @@
-"""Continuation of limit cycles (issue 13, part 1): branches against direct Newton and the closed
-form, located bifurcations against analytic values, the walking boundary, bad input."""
+"""Continuation of limit cycles (issue 13): branches against direct Newton and the closed form,
+located bifurcations against analytic values, the walking boundary (located, and a fold before
+it), the Newton noise floor, period-2 branches against closed-form 2-cycles and the map itself,
+the orbit diagram against the continued branches, bad input."""
 
 import json
 import math
+from types import SimpleNamespace
 
 import jax
 import jax.numpy as jnp
@@ -10,18 +13,76 @@ import numpy as np
 import pytest
 
 from rimless_jax import cli
+from rimless_jax.analysis.dt_certificate import dt_exact_map
 from rimless_jax.cli import continuation as continuation_cli
-from rimless_jax.continuation import BifurcationType, continue_branch, continue_gait, dt_gain_crossings
+from rimless_jax.continuation import (
+    BifurcationType,
+    continue_branch,
+    continue_gait,
+    continue_period_doubling,
+    dt_gain_crossings,
+    gait_problem,
+    orbit_diagram,
+)
+from rimless_jax.control.torso_range import PHI_EPS
 from rimless_jax.errors import RimlessError
 from rimless_jax.model import WheelParams, paper, with_fields
 from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_gait, find_walking_boundary
+from rimless_jax.status import Status
 
 P0 = WheelParams()
+LOGISTIC_PD2 = 1 + math.sqrt(6)
+"""The logistic map's 2-cycle doubles (to period 4) at λ = 1 + √6."""
 
 
 def _exact(phi, p=P0):
     c = exact_limit_cycle(jnp.asarray(phi, jnp.float64), p)
     return float(c.theta_dot), float(c.multiplier)
+
+
+def logistic(y, lam):
+    return lam * y * (1 - y)
+
+
+def logistic_two_cycle(lam):
+    """The logistic map's 2-cycle {y₁, y₂} = ((λ+1) ± √((λ+1)(λ−3))) / (2λ) (closed form, λ > 3)."""
+    d = math.sqrt((lam + 1) * (lam - 3))
+    return sorted([((lam + 1) - d) / (2 * lam), ((lam + 1) + d) / (2 * lam)])
+
+
+@jax.jit
+@jax.vmap
+def _dt_closed_loop(y, K):
+    phi0 = jnp.asarray(paper.PHI0)
+    thd = exact_limit_cycle(phi0, P0).theta_dot
+    design = SimpleNamespace(params=P0, phi0=phi0, theta_dot_star=thd, K=K)
+    return dt_exact_map(design, y - thd) + thd
+
+
+def dt_closed_loop(y, K, size=128):
+    """One step of the DT closed loop at gain K by ``analysis.dt_exact_map`` (its own statement of
+    the map: the DT torso policy on the closed-form step), θ̇ in, θ̇ out, elementwise (padded to
+    ``size`` entries: one compiled program for every call)."""
+    y, K = np.broadcast_arrays(np.asarray(y, float), np.asarray(K, float))
+    pad = lambda a: np.resize(a, size)
+    return np.asarray(_dt_closed_loop(pad(y), pad(K)))[: y.size]
+
+
+@pytest.fixture(scope="module")
+def dt():
+    """The DT-controlled wheel in K from −0.5 to 1.5 s (the issue's example), its branch and period-2 branch."""
+    problem = gait_problem("K", -0.5, 1.5, phi=paper.PHI0, controller="dt")
+    branch = problem.branch()
+    pd = [b for b in branch.bifurcations if b.type == BifurcationType.PERIOD_DOUBLING]
+    return SimpleNamespace(problem=problem, branch=branch, period2=problem.period_two(pd[0]))
+
+
+@pytest.fixture(scope="module")
+def logistic_cascade():
+    """The logistic map from λ = 2 to 3.5: the fixed point 1 − 1/λ doubles at 3, the 2-cycle at 1 + √6."""
+    b1 = continue_branch(logistic, 0.5, 2.0, 3.5)
+    (pd,) = b1.bifurcations
+    return b1, continue_period_doubling(logistic, pd, (2.0, 3.5))
 
 
 def test_branch_in_phi_is_the_closed_form_cycle_and_ends_at_the_walking_boundary():
@@ -51,22 +112,29 @@ def test_branch_in_the_slope_and_its_tangent_against_finite_differences():
     assert np.max(np.abs(b.tangents[k] - t)) < 1e-7  # the autodiff tangent, oriented towards the end
 
 
-def test_dt_gain_crossings_are_those_of_the_linearised_loop():
+def test_dt_gain_crossings_are_those_of_the_linearised_loop(dt):
     phi0 = paper.PHI0
     thd = exact_limit_cycle(jnp.asarray(phi0), P0).theta_dot
     f = lambda v, ph: exact_poincare_map(v, ph, P0).theta_dot_next
-    A, B = (float(g) for g in jax.grad(f, argnums=(0, 1))(thd, jnp.asarray(phi0)))
+    A, B = (float(g) for g in jax.grad(f, argnums=(0, 1))(thd, jnp.asarray(phi0)))  # closed form, autodiff
     k_plus, k_minus = (1 - A) / B, (-1 - A) / B
     assert -0.5 < k_plus < 0 < k_minus < 1.5  # the issue's example
-    b = continue_gait("K", -0.5, 1.5, phi=phi0, controller="dt")
+    b = dt.branch
     assert b.end == "range"
     assert [x.type for x in b.bifurcations] == [BifurcationType.BRANCH_POINT, BifurcationType.PERIOD_DOUBLING]
-    assert abs(b.bifurcations[0].value - k_plus) < 1e-6 and abs(b.bifurcations[1].value - k_minus) < 1e-6
+    assert abs(b.bifurcations[0].value - k_plus) < 1e-8 and abs(b.bifurcations[1].value - k_minus) < 1e-8
     assert np.max(np.abs(b.section_states[:, 0] - float(thd))) < 1e-12  # θ̇* is the cycle for every K
     assert np.max(np.abs(b.multipliers[:, 0] - (A + B * b.values))) < 1e-9
     np.testing.assert_array_equal(b.stable, (b.values > k_plus) & (b.values < k_minus))
-    c = dt_gain_crossings(phi0, P0)
-    assert abs(c.K_plus - k_plus) < 1e-12 and abs(c.K_minus - k_minus) < 1e-12
+    c = dt_gain_crossings(phi0, P0)  # A, B by autodiff through the integrated map (control.exact_linearisation)
+    assert abs(c.K_plus - k_plus) < 1e-10 and abs(c.K_minus - k_minus) < 1e-10
+
+
+def test_the_dt_gain_map_is_the_dt_closed_loop_of_the_analysis_layer(dt):
+    K = np.array([0.3, 1.0, 0.78])
+    y = np.array([-1.2, -0.6, -1.48])  # the last: φ clipped at the torso range
+    P = dt.problem.map
+    assert np.max(np.abs(np.asarray(jax.vmap(lambda v, k: P(v, k)[0])(y, K)) - dt_closed_loop(y, K))) < 1e-14
 
 
 def test_generic_fold_branch_point_period_doubling_and_neimark_sacker():
@@ -76,7 +144,6 @@ def test_generic_fold_branch_point_period_doubling_and_neimark_sacker():
     assert [(x.type, round(x.value, 8) + 0.0) for x in fold.bifurcations] == [(BifurcationType.FOLD, 0.0)]
     assert abs(fold.bifurcations[0].section_state[0]) < 1e-4
     # logistic map: y* = 1 − 1/λ, μ = 2 − λ: period doubling at λ = 3, transcritical with y = 0 at λ = 1
-    logistic = lambda y, lam: lam * y * (1 - y)
     pd = continue_branch(logistic, 0.5, 2.0, 3.5)
     assert [x.type for x in pd.bifurcations] == [BifurcationType.PERIOD_DOUBLING]
     assert abs(pd.bifurcations[0].value - 3.0) < 1e-8
@@ -101,6 +168,134 @@ def test_generic_fold_branch_point_period_doubling_and_neimark_sacker():
     assert abs(loose.bifurcations[0].value) < 2e-3
 
 
+def _stalling(stalled):
+    """Fixed points y* = λ (multiplier 0.5) walking for y ≥ 0.3; below, the gait ends (STALL) and
+    the step returns ``stalled(y, λ)``."""
+
+    def P(y, lam):
+        walk = y >= 0.3
+        return jnp.where(walk, lam + 0.5 * (y - lam), stalled(y, lam)), jnp.where(walk, Status.WALKING, Status.STALL)
+
+    return P
+
+
+def test_the_walking_boundary_is_located_when_no_step_past_it_converges():
+    """Past the stall an integrated map has no fixed point (Newton fails there): the boundary
+    (here λ = 0.3) is still located to 1e-8 (bisection on the step length), not to ds_min, and a
+    stalled trial that converges far outside the range (the time engine's did) is no range end."""
+    for stalled in (lambda y, lam: y + 1.0, lambda y, lam: y + 1e-3 * (lam - 5.0)):
+        b = continue_branch(_stalling(stalled), 1.0, 1.0, 0.0, ds_min=1e-4)
+        assert b.end == "walking_boundary"
+        (wb,) = b.bifurcations
+        assert wb.type == BifurcationType.WALKING_BOUNDARY and abs(wb.value - 0.3) < 1e-8
+        assert wb.value == b.values[-1] and np.all(np.diff(b.values) < 0)
+
+
+def test_the_walking_boundary_of_a_curved_branch_whose_predictor_overshoots_into_the_stall():
+    """y* = −√λ walks while y ≥ −0.5 (boundary λ = 0.25); the stalled step returns θ̇ = 0, a
+    spurious fixed point that Newton from a stalled predictor converges to (as the time engine's
+    stalled step does). The tangent predictor overshoots into the stall before the branch does,
+    so one bisection on the step length stops short (by ~1e-3 here); repeated from each new point
+    it reaches the boundary to 1e-8."""
+
+    def P(y, lam):
+        ys = -jnp.sqrt(jnp.abs(lam))
+        walk = y >= -0.5
+        return jnp.where(walk, ys + 0.5 * (y - ys), 0.0), jnp.where(walk, Status.WALKING, Status.STALL)
+
+    for controls in ({}, {"ds": 0.2, "ds_max": 0.2}):
+        b = continue_branch(P, -0.2, 0.04, 1.0, **controls)
+        assert b.end == "walking_boundary" and [x.type for x in b.bifurcations] == [BifurcationType.WALKING_BOUNDARY]
+        assert abs(b.bifurcations[0].value - 0.25) < 1e-8
+
+
+def test_a_fold_just_before_the_walking_boundary_is_located_first():
+    """A long step over a fold onto a stalled point: the turn is taken with shorter steps, so the
+    fold (λ = 0) is located and the boundary (y = −0.2, λ = 0.04) is on the far side of it."""
+
+    def P(y, lam):
+        return y + 0.5 * (lam - y**2), jnp.where(y >= -0.2, Status.WALKING, Status.STALL)
+
+    b = continue_branch(P, 0.3, 0.09, -1.0, ds=0.6, ds_max=0.6)
+    assert [x.type for x in b.bifurcations] == [BifurcationType.FOLD, BifurcationType.WALKING_BOUNDARY]
+    fold, wb = b.bifurcations
+    assert abs(fold.value) < 1e-8 and abs(wb.value - 0.04) < 1e-8 and abs(wb.section_state[0] + 0.2) < 1e-8
+    assert b.end == "walking_boundary"
+
+
+def test_newton_stops_at_the_noise_floor_of_the_map():
+    """A map with round-off-like noise (3e-10, no derivative) below ftol: Newton stops once the
+    residual no longer falls (flagged), in a few iterations instead of max_iter, on the true branch."""
+
+    def noisy(y, lam):
+        return logistic(y, lam) + 3e-10 * jax.lax.stop_gradient(jnp.sin(1e13 * y))
+
+    b = continue_branch(noisy, 0.5, 2.0, 2.8)
+    assert b.end == "range" and len(b.values) > 5
+    assert np.max(np.abs(b.section_states[:, 0] - (1 - 1 / b.values))) < 1e-9
+    assert b.noise_floor[1:].mean() > 0.5 and np.max(b.newton_iterations[1:]) < 12
+    quiet = continue_branch(logistic, 0.5, 2.0, 2.8)  # no noise: the step test stops Newton, no flag
+    assert not quiet.noise_floor.any()
+
+
+def test_period_two_branch_of_the_logistic_map_is_its_closed_form_two_cycle(logistic_cascade):
+    b1, b2 = logistic_cascade
+    assert b2.period == 2 and b2.end == "range" and b2.values[-1] == 3.5
+    for v, orb in zip(b2.values, b2.orbits[:, :, 0]):
+        np.testing.assert_allclose(sorted(orb), logistic_two_cycle(v), atol=1e-9)
+    # its multiplier is μ = Π (λ (1 − 2 y_i)) over the cycle: stable up to 1 + √6, where it doubles again
+    mu = b2.values**2 * np.prod(1 - 2 * b2.orbits[:, :, 0], axis=1)
+    np.testing.assert_allclose(b2.multipliers[:, 0].real, mu, atol=1e-9)
+    (pd4,) = b2.bifurcations
+    assert pd4.type == BifurcationType.PERIOD_DOUBLING and pd4.period == 2
+    assert abs(pd4.value - LOGISTIC_PD2) < 1e-8
+    np.testing.assert_array_equal(b2.stable, b2.values < LOGISTIC_PD2)
+    b4 = continue_period_doubling(logistic, pd4, (2.0, 3.5), max_points=6)  # the cascade: period 4
+    assert b4.period == 4 and b4.orbits.shape[1] == 4
+    y = b4.orbits[-1, 0, 0]
+    for _ in range(4):
+        y = logistic(y, b4.values[-1])
+    assert abs(y - b4.orbits[-1, 0, 0]) < 1e-9 and np.ptp(b4.orbits[-1, :, 0]) > 1e-3
+
+
+def test_period_two_branch_of_the_dt_wheel_is_a_true_two_cycle_of_the_closed_form_map(dt):
+    b = dt.period2
+    pd = dt.branch.bifurcations[1]
+    assert b.period == 2 and len(b.values) > 5 and abs(b.values[0] - pd.value) < 1e-4
+    y1, y2, K = b.orbits[:, 0, 0], b.orbits[:, 1, 0], b.values
+    assert np.max(np.abs(dt_closed_loop(y1, K) - y2)) < 1e-9  # P(y₁) = y₂
+    assert np.max(np.abs(dt_closed_loop(y2, K) - y1)) < 1e-9  # P(y₂) = y₁
+    assert np.min(np.abs(y1 - y2)) > 1e-3  # not the fixed point
+    # the 2-cycle's multiplier is the product of the two steps' derivatives (central differences;
+    # not at the last point: the branch ends where the DT law's torso angle at y₂ reaches the clip
+    # γ + ε of the torso range, a corner of the map (border collision) the smooth corrector cannot pass)
+    h = 1e-6
+    d = lambda y: (dt_closed_loop(y + h, K) - dt_closed_loop(y - h, K)) / (2 * h)
+    assert np.max(np.abs(b.multipliers[:-1, 0].real - (d(y1) * d(y2))[:-1])) < 1e-7
+    phi_at_end = paper.PHI0 + K[-1] * (y2[-1] - dt.problem.map.theta_dot_star)
+    assert b.end == "step_too_small" and abs(phi_at_end - (float(P0.slope) + PHI_EPS)) < 1e-6
+
+
+def test_orbit_diagram_collapses_onto_the_stable_branches(dt, logistic_cascade):
+    # DT wheel: where |A + B K| < 0.9 every run collapses onto the continued θ̇*
+    od = dt.problem.orbit_diagram(dt.branch, continuation_cli.ORBIT_VALUES, n_transient=continuation_cli.ORBIT_TRANSIENT,
+                                  n_keep=continuation_cli.ORBIT_KEEP)  # the CLI's program (compiled once)
+    c = dt.branch
+    mu = np.interp(np.asarray(od.values), c.values, np.abs(c.multipliers[:, 0]))
+    inside = mu < 0.9
+    assert inside.sum() > 50 and np.asarray(od.walking)[inside].all()
+    assert np.max(np.abs(np.asarray(od.iterates)[inside] - c.section_states[0, 0])) < 1e-10
+    # logistic: on the stable 2-cycle the kept iterates alternate between the period-2 branch's points
+    _, b2 = logistic_cascade
+    k = b2.stable & (np.abs(b2.multipliers[:, 0]) < 0.9)
+    lam = b2.values[k]
+    y0 = np.broadcast_to(np.array([0.2, 0.7]), (lam.size, 2))
+    od = orbit_diagram(logistic, lam, y0, n_transient=400, n_keep=6)
+    assert k.sum() >= 3 and np.asarray(od.walking).all()
+    for it, orb in zip(np.asarray(od.iterates), b2.orbits[k, :, 0]):
+        assert np.max(np.abs(np.sort(it[:, -2:], axis=-1) - np.sort(orb))) < 1e-9
+
+
 def test_integrated_branch_matches_the_closed_form_and_find_gait():
     b = continue_gait("phi", 0.30, 0.34, integrated=True, max_points=3)
     assert len(b.values) == 3 and b.end == "max_points"
@@ -111,18 +306,27 @@ def test_integrated_branch_matches_the_closed_form_and_find_gait():
     assert abs(float(cyc.theta_dot) - b.section_states[-1, 0]) < 1e-10
 
 
-def test_bad_input_is_a_clear_error():
+def test_bad_input_is_a_clear_error(logistic_cascade):
+    b1, _ = logistic_cascade
+    pd = b1.bifurcations[0]
     cases = [
         (lambda: continue_gait("l3", 0.0, 1.0), "unknown parameter 'l3'"),
         (lambda: continue_gait("n_spokes", 8, 12), "unknown parameter 'n_spokes'"),
         (lambda: continue_gait("K", 0.0, 1.0, phi=paper.PHI0), "DT gain K is the parameter of controller 'dt'"),
         (lambda: continue_gait("slope", 0.0, 1.0, phi=paper.PHI0), "leaves its domain"),
+        # the torso range moves with the slope: φ0 = 0.3 rad < γ = 0.31 at the end (review finding)
+        (lambda: continue_gait("slope", 0.0, 0.31, phi=0.3), "leaves its domain at the torso angle"),
         (lambda: continue_gait("phi", 0.3, 2.0), "leaves its domain"),
+        (lambda: continue_gait("phi", 0.3, 0.4, phi=0.3), "the range (--from/--to) is the torso angle"),
         (lambda: continue_gait("m2", 4.0, -1.0, phi=paper.PHI0), "leaves its domain"),
         (lambda: continue_gait("phi", 0.2, 0.4), "no gait at the start phi = 0.2"),
         (lambda: continue_gait("phi", 0.3, 0.3), "range is empty"),
         (lambda: continue_gait("phi", 0.3, 0.4, ds=1.0, ds_max=0.1), "ds_min <= ds <= ds_max"),
         (lambda: continue_branch(lambda y, lam: y + 1.0 + lam**2, 0.0, 0.0, 1.0), "no walking fixed point"),
+        (lambda: continue_period_doubling(logistic, pd, (3.2, 3.5)), "lies outside the range"),
+        (lambda: continue_period_doubling(logistic, b1.bifurcations[0].__class__(
+            BifurcationType.FOLD, 3.0, pd.section_state, pd.multipliers), (2.0, 3.5)), "needs a period_doubling"),
+        (lambda: orbit_diagram(logistic, [3.0, 3.1], np.zeros((3, 2))), "shape (L=2, M, ...)"),
     ]
     for call, needle in cases:
         with pytest.raises(RimlessError) as e:
@@ -136,21 +340,26 @@ def with_command(monkeypatch):
         monkeypatch.setattr(cli, "COMMANDS", cli.COMMANDS + (continuation_cli,))
 
 
-def test_cli_json_table_plot_and_errors(with_command, capsys, tmp_path):
+def test_cli_json_table_plot_and_errors(with_command, dt, capsys, tmp_path):
     plot = tmp_path / "branch.png"
     assert cli.main(["continuation", "--param", "K", "--from", "-0.5", "--to", "1.5", "--controller", "dt",
-                     "--json", "--plot", str(plot)]) == 0
+                     "--json", "--orbit", "--plot", str(plot)]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["param"] == "K" and plot.stat().st_size > 0
-    assert set(out["branch"][0]) == {"value", "theta_dot", "multipliers", "stable"}
+    assert out["param"] == "K" and out["period_steps"] == 1 and plot.stat().st_size > 0
+    assert set(out["branch"][0]) == {"value", "theta_dot", "multipliers", "stable", "newton_iterations", "noise_floor"}
     assert len(out["branch"][0]["multipliers"][0]) == 2  # [re, im]
     from json_units import assert_units_cover
 
     assert_units_cover(out)
     assert out["units"]["value"] == "s" and out["units"]["multipliers"] == "1"  # λ = K [s]
-    c = dt_gain_crossings(paper.PHI0, P0)
-    assert [(x["type"], round(x["value"], 6)) for x in out["bifurcations"]] == [
-        ("branch_point", round(c.K_plus, 6)), ("period_doubling", round(c.K_minus, 6))]
+    c = dt.branch.bifurcations
+    assert [(x["type"], x["value"]) for x in out["bifurcations"]] == [(x.type, x.value) for x in c]
+    (p2,) = out["period2_branches"]
+    assert p2["period_steps"] == 2 and not out["period2_failures"]
+    assert [r["orbit_theta_dot"] for r in p2["branch"]] == dt.period2.orbits[:, :, 0].tolist()
+    od = out["orbit_diagram"]
+    assert len(od["value"]) == continuation_cli.ORBIT_VALUES and len(od["theta_dot"][0][0]) == continuation_cli.ORBIT_KEEP
+    assert {s for row in od["status"] for s in row} <= {"walking", "stall"}
     assert cli.main(["continuation", "--param", "phi", "--from", "0.3", "--to", "0.2"]) == 0
     table = capsys.readouterr().out
     assert "walking_boundary" in table and "theta_dot*" in table
@@ -158,6 +367,7 @@ def test_cli_json_table_plot_and_errors(with_command, capsys, tmp_path):
                          (["--param", "K", "--from", "0", "--to", "1", "--plot", str(tmp_path / "no" / "x.png")],
                           "--plot"),
                          (["--param", "phi", "--from", "0.3", "--to", "0.2", "--phi-deg", "nan"], "--phi-deg"),
+                         (["--param", "phi", "--from", "0.3", "--to", "0.2", "--phi-deg", "18"], "--phi-deg"),
                          (["--param", "phi", "--from", "0.1", "--to", "0.3"], "no gait at the start")]:
         assert cli.main(["continuation", *argv]) == 2
         err = capsys.readouterr().err
@@ -167,8 +377,6 @@ def test_cli_json_table_plot_and_errors(with_command, capsys, tmp_path):
 def test_a_range_ending_just_above_the_walking_boundary_ends_at_the_range():
     """A step that jumps past the range onto a stalled point is first brought back to the range's
     end: the branch ends there ("range"), not at a walking boundary outside the range (review)."""
-    from rimless_jax.poincare import find_walking_boundary
-
     pm = find_walking_boundary(P0)
-    b = continue_gait("phi", 0.40, pm + 1e-4, phi=0.3)
+    b = continue_gait("phi", 0.40, pm + 1e-4)
     assert b.end == "range" and b.values[-1] == pytest.approx(pm + 1e-4, abs=1e-12) and not b.bifurcations

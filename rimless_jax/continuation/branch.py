@@ -10,6 +10,11 @@ Jacobian, by ``jax.jacfwd`` or ``jax.jacrev``) one step of length Δs is
     tangent     [F_u(u_{k+1}); t_kᵀ] τ = e_{n+1},  t_{k+1} = τ/|τ|   (t_{k+1}·t_k > 0: the
                 orientation is kept through folds).
 
+Newton stops when its step is below xtol (1 + |u|), or at the **noise floor**: once
+max |F| ≤ ftol, a residual that no longer falls (by less than 10 % in one iteration) is the
+round-off of P (an integrated map's ~1e-13), so Newton keeps its best iterate and stops instead
+of iterating to ``max_iter`` (the point is flagged ``noise_floor``).
+
 The same compiled corrector with t = e_{n+1} (the λ axis) and û = (y, λ*) is Newton at fixed
 λ = λ* (natural parameter): the start, the end of the λ range. Δs grows (×1.5, up to ds_max) after
 a corrector that converged in ≤ 3 iterations and is halved after one that failed (down to
@@ -28,15 +33,27 @@ and a sign change is located by bisection along the branch: the corrector from t
 of the chord between the bracket's ends, on the hyperplane normal to the chord, replaces the
 end on its side, until max |u_b − u_a| ≤ ``locate_tol`` (so λ to ``locate_tol``). A branch point
 is located by det F_y = Π (μ_i − 1), which needs no tangent (τ is not defined at the point, and
-the computed one is noise near it); the walking boundary by the step status. A map whose step
-status (the second output of P, or its ``.status``) is not ``Status.WALKING`` at a corrected
-point ends the branch at the **walking boundary** (the cycle grazes the stall), located by the
-same bisection and reported as a bifurcation of type ``walking_boundary``: an end of the
-branch, not a solver failure.
+the computed one is noise near it).
 
-Out of scope for now: branch switching (onto the other branch at a branch point, onto the
-period-2 branch of P∘P at a period doubling) and continuation of the full model's cycles
-(a 3-D section map: the engine is generic, the built-in problems are the reduced model's).
+**Walking boundary.** A trial whose step status (the second output of P, or its ``.status``)
+says the gait ends (``Status.STALL``, ``BACKWARD``, ``ROLLBACK``: :data:`GAIT_ENDS`), whether
+its Newton converged or not (past the stall the closed-form map has fixed points, an
+integrated map usually none), ends the branch at the walking boundary (the cycle grazes the
+stall). It is located by bisection on the step length s ∈ (0, Δs) from the last point (each
+trial the corrector on the hyperplane t_kᵀ(u − u_k) = s) to s within ``locate_tol``; the last
+walking trial becomes a point of the branch and the bisection is repeated from it (its own
+tangent, over the step it advanced: a tangent predictor that overshoots into the stall before
+the branch does would otherwise stop it short, by the curvature times Δs²), until no trial
+from the last point walks: that point, within ``locate_tol`` of the stall, is reported as a
+bifurcation of type ``walking_boundary``: an end of the branch, not a solver failure (where the
+last failing trial did not stall but only failed to converge, the end is "step_too_small").
+Before a trial is accepted the tangent's turn is checked as for any step (a fold just before
+the stall is taken with shorter steps and located first), and a boundary beyond the range's
+end is not reported: the branch ends at the range's end.
+
+Branch switching at a period doubling onto the period-2 branch (fixed points of P∘P) is in
+:mod:`rimless_jax.continuation.switching`; the engine here continues the fixed points of any
+iterate P^k (``Branch.period``).
 """
 
 from __future__ import annotations
@@ -54,20 +71,26 @@ from jaxtyping import Array, Float
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.types import Flag, Scalar, SectionState, StatusCode
-from rimless_jax.status import Status, status_name
+from rimless_jax.status import Status, first_failure, status_name
 
-__all__ = ["Bifurcation", "BifurcationType", "Branch", "continue_branch"]
+__all__ = ["GAIT_ENDS", "Bifurcation", "BifurcationType", "Branch", "Iterated", "continue_branch"]
 
 BranchVector = Float[Array, "k"]
 """u = (y, λ): a flattened section state y (n entries) and the parameter λ (k = n + 1)."""
 BranchJacobian = Float[Array, "n k"]
 """F_u = [F_y | F_λ] = ∂(P(y; λ) − y)/∂(y, λ) (n × (n + 1))."""
+CycleStates = Float[Array, "k *state"]
+"""The k section states of a k-cycle, y, P(y), …, P^{k−1}(y), stacked."""
 
 RESIDUAL_TOL = 1e-9
 """Largest max |P(y; λ) − y| of a point accepted on a branch (as ``poincare.solve_limit_cycle``)."""
+GAIT_ENDS = frozenset({Status.STALL, Status.BACKWARD, Status.ROLLBACK})
+"""Step statuses that end the gait (the wheel stops or rolls back): the walking boundary. Any
+other non-walking status (MAX_STEPS, TIMEOUT, NONFINITE, ...) is a failed trial (a shorter step)."""
 _GROW, _SHRINK, _FAST = 1.5, 0.5, 3  # Δs ×1.5 after ≤ 3 Newton iterations, ×0.5 after a failure
 _MIN_TURN_COS = 0.95  # largest turn of the tangent per step, cos ≈ 18°: no jumping between branches
 _LOCATE_MAX = 200  # bisections of one location (a bracket of 1 reaches 1e-9 in 30)
+_NOISE_RATIO = 0.9  # at max |F| ≤ ftol, a Newton step that lowers the residual by < 10 %: the noise floor
 _DET_FY = "det_fy"  # the tangent-free test det F_y = Π (μ_i − 1) that locates a branch point
 
 
@@ -91,21 +114,25 @@ class Bifurcation:
     section_state: np.ndarray
     """y at the point, flattened (n,)."""
     multipliers: np.ndarray
-    """Floquet multipliers there (complex). At a walking boundary: those of the last walking point."""
+    """Floquet multipliers there (complex), of P^period. At a walking boundary: those of the last
+    walking point."""
+    period: int = 1
+    """The period (in steps) of the branch the point lies on (a period doubling of a period-p
+    branch starts a period-2p branch)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class Branch:
-    """A continued branch of fixed points (host data, one row per accepted point)."""
+    """A continued branch of fixed points of P^period (host data, one row per accepted point)."""
 
     param: str
     """The name of λ."""
     values: np.ndarray
     """λ at every point, (N,)."""
     section_states: np.ndarray
-    """y at every point, flattened: (N, n)."""
+    """y at every point, flattened: (N, n) (for period p > 1, the first point of the p-cycle)."""
     multipliers: np.ndarray
-    """Floquet multipliers eig(∂P/∂y), (N, n) complex."""
+    """Floquet multipliers eig(∂P^p/∂y) of the p-cycle, (N, n) complex."""
     stable: np.ndarray
     """Every |μ| < 1, (N,) bool."""
     tangents: np.ndarray
@@ -115,6 +142,15 @@ class Branch:
     end: str
     """Why the branch ended: "range" (λ reached the end of its range), "walking_boundary",
     "max_points", or "step_too_small" (the corrector failed at Δs = ds_min)."""
+    newton_iterations: np.ndarray
+    """Newton iterations of each point's corrector, (N,) int."""
+    noise_floor: np.ndarray
+    """Each point's Newton stopped at the noise floor of P (the residual ≤ ftol no longer fell),
+    not by the step test, (N,) bool."""
+    orbits: np.ndarray
+    """The p points of the cycle at every branch point, y, P(y), …, P^{p−1}(y): (N, p, n)."""
+    period: int = 1
+    """The cycle's period in steps p: the branch holds fixed points of P^p."""
     theta_dot_index: int = 0
     """Where θ̇ is in the flattened section state (0 for the reduced model's y = θ̇)."""
 
@@ -123,27 +159,37 @@ class Branch:
         return float(np.ravel(y)[self.theta_dot_index])
 
     def report(self) -> dict:
-        """The JSON view: ``param``, ``branch`` (rows of ``value``, ``theta_dot``, ``multipliers``
-        as [re, im] pairs, ``stable``), ``bifurcations`` (``type``, ``value``, ``theta_dot``), ``end``."""
-        rows = [{"value": float(v), "theta_dot": self.theta_dot(y), "multipliers": m, "stable": bool(s)}
-                for v, y, m, s in zip(self.values, self.section_states, self.multipliers, self.stable)]
+        """The JSON view: ``param``, ``period_steps`` (p), ``branch`` (rows of ``value``,
+        ``theta_dot``, ``multipliers`` as [re, im] pairs, ``stable``, ``newton_iterations``,
+        ``noise_floor``, and for p > 1 ``orbit_theta_dot``: θ̇ at the p points), ``bifurcations``
+        (``type``, ``value``, ``theta_dot``), ``end``."""
+        rows = []
+        for k in range(len(self.values)):
+            row = {"value": float(self.values[k]), "theta_dot": self.theta_dot(self.section_states[k]),
+                   "multipliers": self.multipliers[k], "stable": bool(self.stable[k]),
+                   "newton_iterations": int(self.newton_iterations[k]), "noise_floor": bool(self.noise_floor[k])}
+            if self.period > 1:
+                row["orbit_theta_dot"] = [self.theta_dot(y) for y in self.orbits[k]]
+            rows.append(row)
         bifs = [{"type": b.type, "value": b.value, "theta_dot": self.theta_dot(b.section_state)}
                 for b in self.bifurcations]
-        return {"param": self.param, "branch": rows, "bifurcations": bifs, "end": self.end}
+        return {"param": self.param, "period_steps": self.period, "branch": rows, "bifurcations": bifs,
+                "end": self.end}
 
 
 class Corrected(eqx.Module):
     """One corrector solve (traceable result of the compiled step)."""
 
     u: BranchVector
-    """The last Newton iterate (y, λ)."""
+    """The last Newton iterate (y, λ) (the best one, where Newton stopped at the noise floor)."""
     jacobian: BranchJacobian
     """F_u = [F_y | F_λ] at ``u``."""
     tangent: BranchVector
     """Unit τ with F_u τ = 0, oriented by the corrector's t (t·τ > 0)."""
     converged: Flag
-    """max |F(u)| ≤ ftol, the arclength equation holds and everything is finite (Newton stops
-    earlier when its step falls below xtol (1 + |u|))."""
+    """max |F(u)| ≤ ftol, the arclength equation holds and everything is finite."""
+    noise_floor: Flag
+    """Newton stopped at the noise floor (module docstring), not by its step test."""
     iterations: Array
     """Newton iterations used."""
     status: StatusCode
@@ -158,6 +204,51 @@ def _split(out):
     return out, jnp.asarray(Status.WALKING, jnp.int32)
 
 
+class Iterated(eqx.Module):
+    """P^k = P ∘ … ∘ P: k steps of a section map at one λ, with the first failing step's status.
+
+    Its fixed points are the k-cycles of P (and the fixed points of P itself); its multipliers,
+    eig(∂P^k/∂y) = eig(Π ∂P/∂y along the cycle), are the cycle's Floquet multipliers.
+    """
+
+    map: Callable
+    """The section map (y, λ) ↦ y_next or (y_next, status) (as :func:`continue_branch` takes)."""
+    steps: int = eqx.field(static=True)
+    """k ≥ 1."""
+
+    def __call__(self, y: SectionState, lam: Scalar) -> tuple[SectionState, StatusCode]:
+        """k steps from y.
+
+        Arguments:
+            y: the section state.
+            lam: the parameter λ.
+
+        Returns:
+            (P^k(y; λ), the first non-walking step status, or WALKING).
+        """
+        return self._run(y, lam)[-1]
+
+    def orbit(self, y: SectionState, lam: Scalar) -> CycleStates:
+        """The k points y, P(y), …, P^{k−1}(y) of the orbit, stacked.
+
+        Arguments:
+            y: the section state.
+            lam: the parameter λ.
+
+        Returns:
+            An array of shape (k, *y.shape).
+        """
+        return jnp.stack([y] + [s[0] for s in self._run(y, lam)[:-1]])
+
+    def _run(self, y, lam):
+        out, status = [], jnp.asarray(Status.WALKING, jnp.int32)
+        for _ in range(self.steps):  # k is static: unrolled
+            y, s = _split(self.map(y, lam))
+            status = first_failure(status, s)
+            out.append((y, status))
+        return out
+
+
 def _residual_and_jacobian(P, u, shape, jacobian):
     def F(v):
         y1, status = _split(P(v[:-1].reshape(shape), v[-1]))
@@ -170,24 +261,40 @@ def _residual_and_jacobian(P, u, shape, jacobian):
 
 @eqx.filter_jit
 def _correct(P, u_pred: BranchVector, t: BranchVector, xtol, ftol, shape, jacobian, max_iter) -> Corrected:
-    """Newton on G(u) = (F(u), t·(u − û)) from û = ``u_pred`` (module docstring), then F_u and τ there."""
+    """Newton on G(u) = (F(u), t·(u − û)) from û = ``u_pred`` (module docstring), then F_u and τ there.
+
+    Each loop pass evaluates (F, F_u) at the iterate and then steps, or stops (the last step
+    was below xtol, the noise floor, a non-finite step, max_iter steps): the point returned is
+    one whose F_u is already evaluated, so the program holds one copy of the map's Jacobian
+    (half the compile time of a separate evaluation after the loop).
+    """
     bordered = lambda J: jnp.concatenate([J, t[None]], axis=0)
+    where = lambda c, a, b: jax.tree.map(lambda x, y: jnp.where(c, x, y), a, b)
 
     def body(c):
-        u, k, _ = c
-        r, J, _ = _residual_and_jacobian(P, u, shape, jacobian)
+        u, k, small, _, _, best, _ = c
+        r, J, status = _residual_and_jacobian(P, u, shape, jacobian)
+        rn = jnp.max(jnp.abs(r))
+        # accepted, no longer falling, and the step test did not stop it: the round-off of P
+        floor = ~small & (rn <= ftol) & (rn >= _NOISE_RATIO * best[3])
+        here = (u, J, status, rn)
+        best = where(rn < best[3], here, best)
         du = jnp.linalg.solve(bordered(J), jnp.append(r, t @ (u - u_pred)))
         ok = jnp.all(jnp.isfinite(du))
+        done = small | floor | ~ok | (k >= max_iter)
         small = jnp.max(jnp.abs(du)) <= xtol * (1 + jnp.max(jnp.abs(u)))
-        return jnp.where(ok, u - du, u), k + 1, small | ~ok
+        return jnp.where(done, u, u - du), k + 1, small, done, floor, best, where(floor, best, here)
 
-    u, k, _ = jax.lax.while_loop(lambda c: ~c[2] & (c[1] < max_iter), body, (u_pred, jnp.asarray(0), jnp.asarray(False)))
-    r, J, status = _residual_and_jacobian(P, u, shape, jacobian)
+    n = u_pred.size - 1
+    blank = (u_pred, jnp.zeros((n, n + 1), u_pred.dtype), jnp.asarray(Status.WALKING, jnp.int32),
+             jnp.asarray(jnp.inf, u_pred.dtype))
+    init = (u_pred, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False), jnp.asarray(False), blank, blank)
+    _, k, _, _, floor, _, (u, J, status, rn) = jax.lax.while_loop(lambda c: ~c[3], body, init)
     tau = jnp.linalg.solve(bordered(J), jnp.zeros_like(u).at[-1].set(1.0))
     tau = tau / jnp.linalg.norm(tau)
     fine = jnp.all(jnp.isfinite(u)) & jnp.all(jnp.isfinite(tau)) & jnp.all(jnp.isfinite(J))
-    converged = fine & (jnp.max(jnp.abs(r)) <= ftol) & (jnp.abs(t @ (u - u_pred)) <= ftol * (1 + jnp.max(jnp.abs(u))))
-    return Corrected(u, J, tau, converged, k, status)
+    converged = fine & (rn <= ftol) & (jnp.abs(t @ (u - u_pred)) <= ftol * (1 + jnp.max(jnp.abs(u))))
+    return Corrected(u, J, tau, converged, floor, k - 1, status)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,11 +311,17 @@ class _Point:
     status: int
     """The map's step status at u."""
     iterations: int
+    noise_floor: bool
 
     @property
     def walking(self) -> bool:
         """A converged point whose step walks: a point of the branch."""
         return self.good and self.status == Status.WALKING
+
+    @property
+    def stalled(self) -> bool:
+        """The step at u ends the gait (converged or not): past the walking boundary."""
+        return self.status in GAIT_ENDS
 
     def oriented(self, t: np.ndarray) -> "_Point":
         """This point with its tangent flipped, if need be, to point along t (tests follow)."""
@@ -234,10 +347,13 @@ def _tests(J: np.ndarray, tangent: np.ndarray, mu: np.ndarray) -> dict:
 
 
 class _Engine:
-    """The compiled corrector of one branch and the host decisions around it."""
+    """The compiled corrector of one branch (of the map P^period) and the host decisions around it."""
 
-    def __init__(self, P, shape, jacobian, xtol, ftol, max_iter):
-        self.P = P
+    def __init__(self, P, period, shape, jacobian, xtol, ftol, max_iter):
+        self.base = P
+        self.period = period
+        self.P = P if period == 1 else Iterated(P, period)
+        self.shape = shape
         self.args = (xtol, ftol, shape, jacobian, max_iter)
 
     def correct(self, u_pred, t) -> _Point:
@@ -247,7 +363,7 @@ class _Engine:
         n = u.size - 1
         mu = np.linalg.eigvals(J[:, :n] + np.eye(n)).astype(complex) if good else np.full(n, np.nan + 0j)
         tests = _tests(J, tau, mu) if good else {}
-        return _Point(u, J, tau, mu, tests, good, int(c.status), int(c.iterations))
+        return _Point(u, J, tau, mu, tests, good, int(c.status), int(c.iterations), bool(c.noise_floor))
 
     def step(self, p: _Point, s: float) -> _Point:
         """The corrector from p's predictor at arclength s (tangent oriented by p's)."""
@@ -266,7 +382,7 @@ class _Engine:
         to the chord, and replaces the end on its side; the chord's distance from the branch
         shrinks with the bracket (∝ its length squared), so the corrector cannot jump onto a
         crossing branch near a branch point, and no tangent is needed (at a branch point the
-        tangent is not defined). A trial that does not converge replaces b by the chord's
+        tangent is not defined). A trial that does not walk replaces b by the chord's
         midpoint. Returns the end before the switch once |b − a|∞ ≤ ``tol`` (λ to ``tol``).
         """
         for _ in range(_LOCATE_MAX):
@@ -274,11 +390,52 @@ class _Engine:
                 break
             chord = (b.u - a.u) / np.linalg.norm(b.u - a.u)
             q = self.correct(0.5 * (a.u + b.u), chord).oriented(a.tangent)
-            if q.good and not beyond(q):
+            if q.walking and not beyond(q):
                 a = q
             else:
-                b = q if q.good else dataclasses.replace(b, u=0.5 * (a.u + b.u))
+                b = q if q.walking else dataclasses.replace(b, u=0.5 * (a.u + b.u))
         return a
+
+    def to_stall(self, p: _Point, s: float, tol: float) -> tuple[_Point, float, bool]:
+        """The last walking trial before the stall on the step from p (the step at s stalls).
+
+        Bisection on the step length: the trial at arclength m ∈ (s_a, s_b) from p (the corrector
+        on the hyperplane p.tangentᵀ(u − p.u) = m) replaces s_a if it walks and s_b if not, until
+        s_b − s_a ≤ ``tol``.
+
+        Returns:
+            (the walking trial at s_a, or p when none walks; s_a; whether the trial at s_b
+            stalled, rather than failed to converge while walking).
+        """
+        a, s_a, s_b, stalled = p, 0.0, s, True
+        for _ in range(_LOCATE_MAX):
+            if s_b - s_a <= tol:
+                break
+            m = 0.5 * (s_a + s_b)
+            q = self.step(p, m)
+            if q.walking:
+                a, s_a = q, m
+            else:
+                s_b, stalled = m, q.stalled
+        return a, s_a, stalled
+
+    def orbits(self, U: np.ndarray) -> np.ndarray:
+        """The cycle's points at every row of U = [(y, λ)]: (N, period, n)."""
+        Y = U[:, :-1]
+        if self.period == 1:
+            return Y[:, None, :]
+        return np.stack([self.orbit(u) for u in U])
+
+    def orbit(self, u: np.ndarray) -> np.ndarray:
+        """The cycle's points y, P(y), …, P^{period−1}(y) at u = (y, λ): (period, n) (one
+        compiled program for every point: no recompile per branch length)."""
+        ys = _orbit(Iterated(self.base, self.period), jnp.asarray(u[:-1].reshape(self.shape)), jnp.asarray(u[-1]))
+        return np.asarray(ys).reshape(self.period, -1)
+
+
+@eqx.filter_jit
+def _orbit(P: Iterated, y, lam):
+    return P.orbit(y, lam)
 
 
 def _check_controls(lam_start, lam_stop, ds, ds_min, ds_max, max_points, locate_tol):
@@ -295,6 +452,14 @@ def _check_controls(lam_start, lam_stop, ds, ds_min, ds_max, max_points, locate_
         raise RimlessError(f"continuation: max_points must be an integer >= 2, got {max_points!r}")
     if not locate_tol > 0:
         raise RimlessError(f"continuation: locate_tol must be > 0, got {locate_tol}")
+
+
+def _step_controls(unit: float, ds, ds_min, ds_max) -> tuple[float, float, float]:
+    """(ds, ds_min, ds_max) with the defaults L/100, L·1e-7 and L/20 of the length L = ``unit``."""
+    ds_max = unit / 20 if ds_max is None else ds_max
+    ds = min(unit / 100, ds_max) if ds is None else ds
+    ds_min = min(unit * 1e-7, ds) if ds_min is None else ds_min
+    return ds, ds_min, ds_max
 
 
 def continue_branch(
@@ -335,8 +500,8 @@ def continue_branch(
             range if the branch kept its starting slope).
         max_points: most points on the branch.
         locate_tol: the arclength bracket (hence the λ accuracy) of a located special point.
-        xtol, ftol: Newton stops when its step is below xtol (1 + |u|); a point is accepted when
-            max |P(y) − y| ≤ ftol.
+        xtol, ftol: Newton stops when its step is below xtol (1 + |u|) or at the noise floor; a
+            point is accepted when max |P(y) − y| ≤ ftol.
         max_iter: most Newton iterations per corrector.
         jacobian: "forward" (``jax.jacfwd``: closed-form maps, the θ engine) or "reverse"
             (``jax.jacrev``: the time engine's diffrax events).
@@ -351,50 +516,73 @@ def continue_branch(
             fold, where the tangent does not move λ).
     """
     _check_controls(lam_start, lam_stop, ds, ds_min, ds_max, max_points, locate_tol)
-    if jacobian not in ("forward", "reverse"):
-        raise RimlessError(f"continuation: jacobian must be 'forward' or 'reverse', got {jacobian!r}")
     y0 = jnp.asarray(y0, jnp.float64)
-    eng = _Engine(P, y0.shape, jacobian, xtol, ftol, max_iter)
-    lo, hi = min(lam_start, lam_stop), max(lam_start, lam_stop)
+    eng = _engine(P, 1, y0.shape, jacobian, xtol, ftol, max_iter)
     u0 = np.append(np.ravel(np.asarray(y0)), lam_start)
     orient = np.zeros_like(u0)
     orient[-1] = 1.0 if lam_stop > lam_start else -1.0
     first = eng.at_value(u0, lam_start, orient)
     _check_start(first, u0, lam_start, param)
     # default steps in λ-lengths at the start's slope: Δs moves λ by |t_λ| Δs
-    unit = (hi - lo) / abs(first.tangent[-1])
-    ds_max = unit / 20 if ds_max is None else ds_max
-    ds = min(unit / 100, ds_max) if ds is None else ds
-    ds_min = min(unit * 1e-7, ds) if ds_min is None else ds_min
+    ds, ds_min, ds_max = _step_controls(abs(lam_stop - lam_start) / abs(first.tangent[-1]), ds, ds_min, ds_max)
     _check_controls(lam_start, lam_stop, ds, ds_min, ds_max, max_points, locate_tol)
-    points, bifs, end = [first], [], "max_points"
+    lo, hi = min(lam_start, lam_stop), max(lam_start, lam_stop)
+    points, bifs, end = _continue(eng, first, lo, hi, ds, ds_min, ds_max, max_points, locate_tol)
+    return _branch(eng, points, bifs, end, param, theta_dot_index)
+
+
+def _engine(P, period, shape, jacobian, xtol, ftol, max_iter) -> _Engine:
+    if jacobian not in ("forward", "reverse"):
+        raise RimlessError(f"continuation: jacobian must be 'forward' or 'reverse', got {jacobian!r}")
+    return _Engine(P, period, shape, jacobian, xtol, ftol, max_iter)
+
+
+def _continue(eng: _Engine, first: _Point, lo, hi, ds, ds_min, ds_max, max_points, tol):
+    """The stepping loop from ``first`` (module docstring): (points, bifurcations, end).
+
+    A step onto the stall is bisected (``_Engine.to_stall``) and its last walking trial accepted;
+    the bisection is then repeated from that point with its own tangent and the step it advanced,
+    until no trial from the last point walks (that point is within ``tol`` of the stall: the
+    walking boundary). The repetition matters where a predictor near the boundary overshoots into
+    the stall while the branch still walks (Newton from a stalled predictor is drawn to a
+    spurious fixed point of the stalled map): each round starts closer, and the overshoot, ∝ the
+    curvature times the step squared, vanishes.
+    """
+    points, bifs = [first], []
+
+    def shorter(ds):
+        return None if ds <= ds_min else max(_SHRINK * ds, ds_min)
+
     while len(points) < max_points:
         p = points[-1]
         q = eng.step(p, ds)
-        # any converged trial past the range (walking or stalled) is first brought back to its end
-        at_bound = q.good and not lo <= q.u[-1] <= hi
-        if at_bound:
-            q = _to_bound(eng, p, q, lo, hi)
-        if q.walking and (at_bound or ds <= ds_min or q.tangent @ p.tangent >= _MIN_TURN_COS):
-            bifs += _located(eng, p, q, locate_tol)
-            points.append(q)
-            if at_bound:
-                end = "range"
-                break
-            ds = min(_GROW * ds, ds_max) if q.iterations <= _FAST else ds
-        elif q.good and q.status != Status.WALKING:  # a fixed point past the stall: the branch ends
-            last = eng.locate(p, q, lambda r: not r.walking, locate_tol)
-            points += [last] if last is not p else []
-            bifs.append(_bifurcation(BifurcationType.WALKING_BOUNDARY, last))
-            end = "walking_boundary"
-            break
-        elif ds <= ds_min:  # no step converges; stalled trials there mean the boundary (to ds_min)
-            end = "step_too_small" if q.status == Status.WALKING else "walking_boundary"
-            bifs += [_bifurcation(BifurcationType.WALKING_BOUNDARY, p)] if end == "walking_boundary" else []
-            break
+        stall = q.stalled
+        if stall:  # the step crosses the walking boundary: the last walking trial before it
+            q, advanced, stalled = eng.to_stall(p, ds, tol)
+            if q is p:  # no step from p walks, down to tol: p is the boundary
+                if stalled:
+                    return points, [*bifs, _bifurcation(BifurcationType.WALKING_BOUNDARY, p, eng.period)], \
+                        "walking_boundary"
+                return points, bifs, "step_too_small"
+        turned = q.walking and q.tangent @ p.tangent < _MIN_TURN_COS
+        if not q.walking or (turned and ds > ds_min):  # a failed step, or a turn (a fold first): shorter steps
+            if (ds := shorter(ds)) is None:
+                return points, bifs, "step_too_small"
+            continue
+        if not lo <= q.u[-1] <= hi:  # past the end of the range (walking or at the stall beyond it)
+            r = _to_bound(eng, p, q, lo, hi)
+            if r.walking:
+                return [*points, r], bifs + _located(eng, p, r, tol), "range"
+            if (ds := shorter(ds)) is None:
+                return points, bifs, "step_too_small"
+            continue
+        bifs += _located(eng, p, q, tol)
+        points.append(q)
+        if stall:  # the next round of the boundary's bisection starts here, over the step it advanced
+            ds = max(advanced, tol)
         else:
-            ds = max(_SHRINK * ds, ds_min)
-    return _branch(points, bifs, end, param, theta_dot_index)
+            ds = min(_GROW * ds, ds_max) if q.iterations <= _FAST else ds
+    return points, bifs, "max_points"
 
 
 def _check_start(first: _Point, u0, lam: float, param: str) -> None:
@@ -417,8 +605,8 @@ def _to_bound(eng: _Engine, p: _Point, q: _Point, lo: float, hi: float) -> _Poin
     return eng.at_value(p.u + w * (q.u - p.u), bound, p.tangent)
 
 
-def _bifurcation(kind: BifurcationType, q: _Point) -> Bifurcation:
-    return Bifurcation(kind, float(q.u[-1]), q.u[:-1], q.multipliers)
+def _bifurcation(kind: BifurcationType, q: _Point, period: int = 1) -> Bifurcation:
+    return Bifurcation(kind, float(q.u[-1]), q.u[:-1], q.multipliers, period)
 
 
 def _located(eng: _Engine, p: _Point, q: _Point, tol: float) -> list[Bifurcation]:
@@ -436,7 +624,7 @@ def _located(eng: _Engine, p: _Point, q: _Point, tol: float) -> list[Bifurcation
         at = eng.locate(p, q, lambda r: (r.tests[key] >= 0) != sign, tol)
         if kind == BifurcationType.NEIMARK_SACKER and not _on_circle_pair(at.multipliers):
             continue  # a neutral saddle (μ_i μ_j = 1 with real μ): no bifurcation
-        found.append((float(p.tangent @ (at.u - p.u)), _bifurcation(kind, at)))
+        found.append((float(p.tangent @ (at.u - p.u)), _bifurcation(kind, at, eng.period)))
     return [b for _, b in sorted(found, key=lambda x: x[0])]
 
 
@@ -454,18 +642,21 @@ def _on_circle_pair(mu: np.ndarray) -> bool:
     return d_complex <= d_real
 
 
-def _branch(points, bifs, end, param, theta_dot_index) -> Branch:
+def _branch(eng: _Engine, points, bifs, end, param, theta_dot_index) -> Branch:
     mu = np.stack([p.multipliers for p in points])
+    U = np.stack([p.u for p in points])
     return Branch(
         param=param,
-        values=np.array([p.u[-1] for p in points]),
-        section_states=np.stack([p.u[:-1] for p in points]),
+        values=U[:, -1],
+        section_states=U[:, :-1],
         multipliers=mu,
         stable=np.all(np.abs(mu) < 1, axis=1),
         tangents=np.stack([p.tangent for p in points]),
         bifurcations=tuple(bifs),
         end=end,
+        newton_iterations=np.array([p.iterations for p in points]),
+        noise_floor=np.array([p.noise_floor for p in points]),
+        orbits=eng.orbits(U),
+        period=eng.period,
         theta_dot_index=theta_dot_index,
     )
-
-

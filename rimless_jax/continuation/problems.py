@@ -12,11 +12,16 @@
 
   so the branch is straight and μ crosses +1 at K₊ = (1 − A)/B (a branch point: another branch of
   fixed points crosses there) and −1 at K₋ = (−1 − A)/B (period doubling):
-  :func:`dt_gain_crossings`.
+  :func:`dt_gain_crossings`, with A and B of ``control.exact_linearisation`` (autodiff through
+  the integrated map: an independent computation of the closed-form branch's multiplier).
 
-:func:`continue_gait` is the checked front door (``rimless-jax continuation``): it validates the
-parameter name and range, finds the cycle at the start and continues it with
-:func:`~rimless_jax.continuation.branch.continue_branch`.
+:func:`gait_problem` is the checked front door (``rimless-jax continuation``): it validates the
+parameter name and range (and the torso range at both ends), finds the cycle at the start and
+returns a :class:`GaitProblem`, whose methods continue the branch
+(:func:`~rimless_jax.continuation.branch.continue_branch`), switch onto the period-2 branch at a
+period doubling (:func:`~rimless_jax.continuation.switching.continue_period_doubling`) and draw
+the orbit diagram (:func:`~rimless_jax.continuation.orbit.orbit_diagram`);
+:func:`continue_gait` is its branch in one call.
 """
 
 from __future__ import annotations
@@ -27,9 +32,12 @@ import math
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from rimless_jax.continuation.branch import Branch, continue_branch
-from rimless_jax.control.dt import dt_torso_angle
+from rimless_jax.continuation.branch import Bifurcation, Branch, continue_branch
+from rimless_jax.continuation.orbit import OrbitDiagram, orbit_diagram
+from rimless_jax.continuation.switching import continue_period_doubling
+from rimless_jax.control.dt import dt_torso_angle, exact_linearisation
 from rimless_jax.control.nominal import resolve_phi0
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle, with_fields
@@ -38,7 +46,8 @@ from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_wal
 from rimless_jax.simulate.swing import SolverConfig
 from rimless_jax.simulate.systems import reduced_system
 
-__all__ = ["DTCrossings", "DTGainMap", "PARAMETERS", "ReducedMap", "continue_gait", "dt_gain_crossings"]
+__all__ = ["DTCrossings", "DTGainMap", "GaitProblem", "PARAMETERS", "ReducedMap", "continue_gait", "dt_gain_crossings",
+           "gait_problem"]
 
 WHEEL_FIELDS = tuple(f.name for f in dataclasses.fields(WheelParams) if f.name != "n_spokes")
 """The continuous ``WheelParams`` fields (``n_spokes`` is an integer: not continuable)."""
@@ -98,13 +107,23 @@ class ReducedMap(eqx.Module):
 
 
 class DTGainMap(eqx.Module):
-    """P(θ̇; K): the DT-controlled reduced section map in the gain K (closed form, module docstring)."""
+    """P(θ̇; K): the DT-controlled reduced section map in the gain K (closed form, module docstring).
+
+    One step is the open-loop constant-φ step (:class:`ReducedMap` in φ) at the DT law's torso
+    angle φ = clip(φ0 + K (θ̇ − θ̇*)) (``control.dt_torso_angle``): the closed loop of
+    ``analysis.dt_exact_map`` with the gain as the parameter.
+    """
 
     params: WheelParams
     phi0: jax.Array
     """The nominal torso angle φ0 [rad]."""
     theta_dot_star: jax.Array
     """The open-loop cycle's θ̇* at θ = 0 [rad/s] (the DT law's set point)."""
+
+    @property
+    def open_loop(self) -> ReducedMap:
+        """The constant-φ map in φ (closed form)."""
+        return ReducedMap(self.params, self.phi0, "phi")
 
     def __call__(self, y: ReducedSection, K: Gain) -> tuple[ReducedSection, StatusCode]:
         """One DT step: φ = clip(φ0 + K (θ̇ − θ̇*)) held over a closed-form constant-φ step.
@@ -116,8 +135,8 @@ class DTGainMap(eqx.Module):
         Returns:
             (θ̇ at the next section less :meth:`defect` [rad/s], the step's ``Status``).
         """
-        e = exact_poincare_map(y, dt_torso_angle(y, K, self.phi0, self.theta_dot_star, self.params), self.params)
-        return e.theta_dot_next - self.defect(), e.status
+        y1, status = self.open_loop(y, dt_torso_angle(y, K, self.phi0, self.theta_dot_star, self.params))
+        return y1 - self.defect(), status
 
     def defect(self) -> Scalar:
         """ε = P(θ̇*; φ0) − θ̇*: the open-loop map's round-off residual at the closed-form θ̇* (~1e-15).
@@ -130,7 +149,7 @@ class DTGainMap(eqx.Module):
         Returns:
             ε [rad/s].
         """
-        return exact_poincare_map(self.theta_dot_star, self.phi0, self.params).theta_dot_next - self.theta_dot_star
+        return self.open_loop(self.theta_dot_star, self.phi0)[0] - self.theta_dot_star
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,31 +166,27 @@ class DTCrossings:
     """(−1 − A)/B [s]: the multiplier crosses −1 (period doubling)."""
 
 
-@eqx.filter_jit
-def _open_loop_derivatives(phi0, params):
-    cyc = exact_limit_cycle(phi0, params)
-    f = lambda v, ph: exact_poincare_map(v, ph, params).theta_dot_next
-    A, B = jax.grad(f, argnums=(0, 1))(cyc.theta_dot, phi0)
-    return cyc, A, B
-
-
-def dt_gain_crossings(phi0: float, params: WheelParams = WheelParams()) -> DTCrossings:
+def dt_gain_crossings(phi0: float, params: WheelParams = WheelParams(),
+                      config: SolverConfig = SolverConfig()) -> DTCrossings:
     """The DT gains at which the closed loop's multiplier A + B K crosses ±1 (module docstring).
 
     Arguments:
         phi0: the nominal torso angle φ0 [rad].
         params: the wheel.
+        config: solver settings of the integrated map that ``control.exact_linearisation``
+            differentiates.
 
     Returns:
-        :class:`DTCrossings` with A = ∂P/∂θ̇ and B = ∂P/∂φ of the closed-form map at the
-        open-loop cycle (autodiff), K₊ = (1 − A)/B and K₋ = (−1 − A)/B [s].
+        :class:`DTCrossings` with A = ∂P/∂θ̇ and B = ∂P/∂φ at the open-loop cycle θ̇* (the
+        closed form's) by autodiff through the integrated map (``control.exact_linearisation``),
+        K₊ = (1 − A)/B and K₋ = (−1 − A)/B [s].
 
     Raises:
         RimlessError: no gait at φ0, or B = 0 (the torso angle does not act on the map).
     """
-    cyc, A, B = _open_loop_derivatives(jnp.asarray(phi0, jnp.float64), params)
+    cyc = exact_limit_cycle(jnp.asarray(phi0, jnp.float64), params)
     _require_gait(cyc, "phi0", float(phi0), phi0, params)
-    A, B = float(A), float(B)
+    _, A, B = exact_linearisation(params, float(phi0), float(cyc.theta_dot), config)
     if B == 0:
         raise RimlessError(f"dP/dphi = 0 at phi0 = {phi0}: the DT gain does not act on the map")
     return DTCrossings(A, B, (1 - A) / B, (-1 - A) / B)
@@ -210,6 +225,140 @@ def _check_range(param: str, start: float, stop: float, params: WheelParams, con
             raise RimlessError(f"continuation: the range {start} to {stop} of {param} leaves its domain: {e}") from None
 
 
+def _torso_angle(param: str, start: float, stop: float, params: WheelParams, phi: float | None) -> float:
+    """φ0 of a problem in a wheel field or K: ``phi`` or the nominal gait's, on the start's wheel,
+    in the torso range γ < φ0 < π/2 + γ at both ends of a slope range (the range moves with γ)."""
+    if param == "phi":
+        if phi is not None:
+            raise RimlessError("continuation: with parameter 'phi' the range (--from/--to) is the torso angle; "
+                               f"a separate torso angle ({phi!r}, --phi-deg) has no meaning: drop it")
+        return start
+    wheel = with_fields(params, **{param: start}) if param in WHEEL_FIELDS else params
+    phi0 = resolve_phi0(wheel, phi)
+    if param == "slope":
+        try:
+            check_torso_angle(phi0, with_fields(params, slope=stop))
+        except RimlessError as e:
+            raise RimlessError(f"continuation: the range {start} to {stop} of slope leaves its domain at the "
+                               f"torso angle phi = {phi0:.6f} rad: {e}") from None
+    return phi0
+
+
+@dataclasses.dataclass(frozen=True)
+class GaitProblem:
+    """A checked continuation problem of the reduced gait (host data; :func:`gait_problem`)."""
+
+    map: ReducedMap | DTGainMap
+    """P(θ̇; λ)."""
+    param: str
+    """The name of λ."""
+    start: float
+    """λ at the start of the range (a gait exists there)."""
+    stop: float
+    """λ at the end of the range."""
+    theta_dot: float
+    """The closed-form cycle's θ̇ at the start [rad/s] (the continuation's first guess)."""
+    jacobian: str
+    """The map's autodiff mode ("forward" or "reverse")."""
+
+    def branch(self, **controls) -> Branch:
+        """The branch from the start's cycle over the range.
+
+        Arguments:
+            controls: step controls of :func:`~rimless_jax.continuation.branch.continue_branch`.
+
+        Returns:
+            The continued :class:`~rimless_jax.continuation.branch.Branch`.
+        """
+        return continue_branch(self.map, self.theta_dot, self.start, self.stop, param=self.param,
+                               jacobian=self.jacobian, **controls)
+
+    def period_two(self, bifurcation: Bifurcation, **controls) -> Branch:
+        """The period-2p branch born at a period doubling of one of this problem's branches.
+
+        Arguments:
+            bifurcation: a located ``period_doubling``.
+            controls: of :func:`~rimless_jax.continuation.switching.continue_period_doubling`.
+
+        Returns:
+            The branch of 2p-cycles, within this problem's range.
+        """
+        return continue_period_doubling(self.map, bifurcation, (self.start, self.stop), param=self.param,
+                                        jacobian=self.jacobian, shape=(), **controls)
+
+    def orbit_diagram(self, branch: Branch, n_values: int = 200, offsets=(-0.05, -0.01, 0.01, 0.05),
+                      **kwargs) -> OrbitDiagram:
+        """The orbit diagram over the range, started near the branch.
+
+        Arguments:
+            branch: a branch of this problem; at each λ of the grid the runs start at the
+                nearest (in λ) branch point's θ̇ times (1 + offset), one per offset.
+            n_values: λ values of the grid (evenly spaced, both ends included).
+            offsets: relative offsets of the initial conditions (none zero: a run started on an
+                unstable fixed point would stay there).
+            kwargs: ``n_transient``, ``n_keep`` of :func:`~rimless_jax.continuation.orbit.orbit_diagram`.
+
+        Returns:
+            The :class:`~rimless_jax.continuation.orbit.OrbitDiagram`.
+        """
+        values = np.linspace(self.start, self.stop, n_values)
+        near = np.argmin(np.abs(values[:, None] - branch.values[None, :]), axis=1)
+        thd = branch.section_states[near, 0]
+        y0 = thd[:, None] * (1 + np.asarray(offsets, float))[None, :]
+        return orbit_diagram(self.map, values, y0, **kwargs)
+
+
+def gait_problem(
+    param: str,
+    start: float,
+    stop: float,
+    *,
+    params: WheelParams = WheelParams(),
+    phi: float | None = None,
+    controller: str = "none",
+    integrated: bool = False,
+    config: SolverConfig = SolverConfig(),
+) -> GaitProblem:
+    """The checked continuation problem of the reduced-model gait in ``param`` from ``start`` to ``stop``.
+
+    Arguments:
+        param: "phi" (the constant torso angle [rad]), a ``WheelParams`` field (slope [rad], l1,
+            l2 [m], m1, m2 [kg], I1, I2 [kg m²], g [m/s²]), or "K" (the DT gain [s], controller "dt").
+        start, stop: the range of λ, in its unit; the branch starts at ``start``.
+        params: the wheel (λ replaces its field).
+        phi: the constant torso angle (controller "none", λ a field) or the DT design's φ0
+            [rad]; None: the nominal gait's φ0 (``control.resolve_phi0``) on the start's wheel.
+            Not allowed with param "phi" (the range is the torso angle).
+        controller: "none" (open loop, constant φ) or "dt" (the DT law in the gain K).
+        integrated: continue the integrated map under ``config`` (controller "none") instead of
+            the closed form.
+        config: solver settings of the integrated map.
+
+    Returns:
+        The :class:`GaitProblem`.
+
+    Raises:
+        RimlessError: an unknown parameter, a parameter that does not belong to the controller,
+            a range leaving the parameter's domain (the torso range γ < φ < π/2 + γ, at both
+            ends of a slope range too; the ``WheelParams`` rules), ``phi`` given with param
+            "phi", no gait at the start.
+    """
+    start, stop = float(start), float(stop)
+    _check_range(param, start, stop, params, controller)
+    if integrated and controller != "none":
+        raise RimlessError("continuation: the integrated map is available for controller 'none' only")
+    phi0 = jnp.asarray(_torso_angle(param, start, stop, params, phi), jnp.float64)
+    if controller == "dt":
+        cyc = exact_limit_cycle(phi0, params)
+        _require_gait(cyc, "phi0", float(phi0), phi0, params)
+        return GaitProblem(DTGainMap(params, phi0, cyc.theta_dot), param, start, stop, float(cyc.theta_dot), "forward")
+    P = ReducedMap(params, phi0, param, integrated, config)
+    ph, p = P.at(jnp.asarray(start, jnp.float64))
+    cyc = exact_limit_cycle(ph, p)
+    _require_gait(cyc, param, start, ph, p)
+    return GaitProblem(P, param, start, stop, float(cyc.theta_dot), P.jacobian)
+
+
 def continue_gait(
     param: str,
     start: float,
@@ -224,17 +373,11 @@ def continue_gait(
 ) -> Branch:
     """Continue the reduced-model gait in ``param`` from ``start`` to ``stop`` (checked).
 
+    ``gait_problem(param, start, stop, ...).branch(**controls)``: the arguments and errors are
+    :func:`gait_problem`'s.
+
     Arguments:
-        param: "phi" (the constant torso angle [rad]), a ``WheelParams`` field (slope [rad], l1,
-            l2 [m], m1, m2 [kg], I1, I2 [kg m²], g [m/s²]), or "K" (the DT gain [s], controller "dt").
-        start, stop: the range of λ, in its unit; the branch starts at ``start``.
-        params: the wheel (λ replaces its field).
-        phi: the constant torso angle (controller "none", λ a field) or the DT design's φ0
-            [rad]; None: the nominal gait's φ0 (``control.resolve_phi0``).
-        controller: "none" (open loop, constant φ) or "dt" (the DT law in the gain K).
-        integrated: continue the integrated map under ``config`` (controller "none") instead of
-            the closed form.
-        config: solver settings of the integrated map.
+        param, start, stop, params, phi, controller, integrated, config: as :func:`gait_problem`.
         controls: step controls of :func:`~rimless_jax.continuation.branch.continue_branch`
             (ds, ds_min, ds_max, max_points, locate_tol, ...).
 
@@ -242,21 +385,8 @@ def continue_gait(
         The :class:`~rimless_jax.continuation.branch.Branch` (``param`` named as given).
 
     Raises:
-        RimlessError: an unknown parameter, a parameter that does not belong to the controller,
-            a range leaving the parameter's domain (the torso range γ < φ < π/2 + γ, the
-            ``WheelParams`` rules), no gait at the start, or bad step controls.
+        RimlessError: as :func:`gait_problem`, or bad step controls.
     """
-    _check_range(param, float(start), float(stop), params, controller)
-    if integrated and controller != "none":
-        raise RimlessError("continuation: the integrated map is available for controller 'none' only")
-    phi0 = jnp.asarray(resolve_phi0(params, phi) if param != "phi" else start, jnp.float64)
-    if controller == "dt":
-        cyc = exact_limit_cycle(phi0, params)
-        _require_gait(cyc, "phi0", float(phi0), phi0, params)
-        P = DTGainMap(params, phi0, cyc.theta_dot)
-        return continue_branch(P, cyc.theta_dot, float(start), float(stop), param=param, **controls)
-    P = ReducedMap(params, phi0, param, integrated, config)
-    ph, p = P.at(jnp.asarray(start, jnp.float64))
-    cyc = exact_limit_cycle(ph, p)
-    _require_gait(cyc, param, float(start), ph, p)
-    return continue_branch(P, cyc.theta_dot, float(start), float(stop), param=param, jacobian=P.jacobian, **controls)
+    problem = gait_problem(param, start, stop, params=params, phi=phi, controller=controller, integrated=integrated,
+                           config=config)
+    return problem.branch(**controls)
