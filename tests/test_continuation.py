@@ -126,8 +126,13 @@ def test_dt_gain_crossings_are_those_of_the_linearised_loop(dt):
     assert np.max(np.abs(b.section_states[:, 0] - float(thd))) < 1e-12  # θ̇* is the cycle for every K
     assert np.max(np.abs(b.multipliers[:, 0] - (A + B * b.values))) < 1e-9
     np.testing.assert_array_equal(b.stable, (b.values > k_plus) & (b.values < k_minus))
-    c = dt_gain_crossings(phi0, P0)  # A, B by autodiff through the integrated map (control.exact_linearisation)
-    assert abs(c.K_plus - k_plus) < 1e-10 and abs(c.K_minus - k_minus) < 1e-10
+    # the library's crossings against central differences of the closed form (no autodiff)
+    c = dt_gain_crossings(phi0, P0)
+    h, t = 1e-6, float(thd)
+    A_fd = (float(f(jnp.asarray(t + h), phi0)) - float(f(jnp.asarray(t - h), phi0))) / (2 * h)
+    B_fd = (float(f(thd, jnp.asarray(phi0 + h))) - float(f(thd, jnp.asarray(phi0 - h)))) / (2 * h)
+    assert abs(c.A - A_fd) < 1e-8 and abs(c.B - B_fd) < 1e-8
+    assert abs(c.K_plus - (1 - A_fd) / B_fd) < 1e-7 and abs(c.K_minus - (-1 - A_fd) / B_fd) < 1e-7
 
 
 def test_the_dt_gain_map_is_the_dt_closed_loop_of_the_analysis_layer(dt):

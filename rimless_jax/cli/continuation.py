@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     _print_table(args, branch, period2, failures, orbit)
     if args.controller == "dt":
         c = dt_gain_crossings(phi, params)
-        print(f"Linearised loop A + B K (A = {c.A:.6f}, B = {c.B:.6f}; autodiff of the integrated map): "
+        print(f"Linearised loop A + B K (A = {c.A:.6f}, B = {c.B:.6f}; autodiff of the closed-form map): "
               f"+1 at K = {c.K_plus:.10f}, -1 at K = {c.K_minus:.10f}")
     return 0
 

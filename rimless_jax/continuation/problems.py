@@ -12,8 +12,9 @@
 
   so the branch is straight and μ crosses +1 at K₊ = (1 − A)/B (a branch point: another branch of
   fixed points crosses there) and −1 at K₋ = (−1 − A)/B (period doubling):
-  :func:`dt_gain_crossings`, with A and B of ``control.exact_linearisation`` (autodiff through
-  the integrated map: an independent computation of the closed-form branch's multiplier).
+  :func:`dt_gain_crossings`, with A and B of ``control.closed_form_linearisation`` (autodiff of
+  the closed-form map at the open-loop cycle: the analytic crossing, against which the
+  bisection on the continued branch's multiplier is tested).
 
 :func:`gait_problem` is the checked front door (``rimless-jax continuation``): it validates the
 parameter name and range (and the torso range at both ends), finds the cycle at the start and
@@ -37,7 +38,7 @@ import numpy as np
 from rimless_jax.continuation.branch import Bifurcation, Branch, continue_branch
 from rimless_jax.continuation.orbit import OrbitDiagram, orbit_diagram
 from rimless_jax.continuation.switching import continue_period_doubling
-from rimless_jax.control.dt import dt_torso_angle, exact_linearisation
+from rimless_jax.control.dt import closed_form_linearisation, dt_torso_angle
 from rimless_jax.control.nominal import resolve_phi0
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle, with_fields
@@ -166,27 +167,24 @@ class DTCrossings:
     """(−1 − A)/B [s]: the multiplier crosses −1 (period doubling)."""
 
 
-def dt_gain_crossings(phi0: float, params: WheelParams = WheelParams(),
-                      config: SolverConfig = SolverConfig()) -> DTCrossings:
+def dt_gain_crossings(phi0: float, params: WheelParams = WheelParams()) -> DTCrossings:
     """The DT gains at which the closed loop's multiplier A + B K crosses ±1 (module docstring).
 
     Arguments:
         phi0: the nominal torso angle φ0 [rad].
         params: the wheel.
-        config: solver settings of the integrated map that ``control.exact_linearisation``
-            differentiates.
 
     Returns:
-        :class:`DTCrossings` with A = ∂P/∂θ̇ and B = ∂P/∂φ at the open-loop cycle θ̇* (the
-        closed form's) by autodiff through the integrated map (``control.exact_linearisation``),
-        K₊ = (1 − A)/B and K₋ = (−1 − A)/B [s].
+        :class:`DTCrossings` with A = ∂P/∂θ̇ and B = ∂P/∂φ of the closed-form map at the
+        open-loop cycle θ̇* (``control.closed_form_linearisation``), K₊ = (1 − A)/B and
+        K₋ = (−1 − A)/B [s].
 
     Raises:
         RimlessError: no gait at φ0, or B = 0 (the torso angle does not act on the map).
     """
     cyc = exact_limit_cycle(jnp.asarray(phi0, jnp.float64), params)
     _require_gait(cyc, "phi0", float(phi0), phi0, params)
-    _, A, B = exact_linearisation(params, float(phi0), float(cyc.theta_dot), config)
+    _, A, B = closed_form_linearisation(params, float(phi0))
     if B == 0:
         raise RimlessError(f"dP/dphi = 0 at phi0 = {phi0}: the DT gain does not act on the map")
     return DTCrossings(A, B, (1 - A) / B, (-1 - A) / B)

@@ -31,6 +31,7 @@ from rimless_jax.control.torso_range import clip_phi
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
 from rimless_jax.model.types import Gain, PolyCoefficients, ReducedState, Scalar
+from rimless_jax.poincare.exact import exact_limit_cycle, exact_poincare_map
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import TorsoAnglePolicy
 from rimless_jax.simulate.swing import SolverConfig
@@ -177,6 +178,37 @@ def _map_and_grad(thd, phi, params, config):
     y1, step = poincare_map(reduced_system(phi, params), thd, config)
     gA, gB = jax.grad(f, argnums=(0, 1))(thd, phi)  # reverse mode: diffrax events need it
     return y1, gA, gB, step.status
+
+
+@eqx.filter_jit
+def _closed_form_derivatives(phi0, params):
+    cyc = exact_limit_cycle(phi0, params)
+    f = lambda v, ph: exact_poincare_map(v, ph, params).theta_dot_next
+    A, B = jax.grad(f, argnums=(0, 1))(cyc.theta_dot, phi0)
+    return cyc.theta_dot, cyc.margin, A, B
+
+
+def closed_form_linearisation(params: WheelParams, phi0: float) -> tuple[float, float, float]:
+    """(θ̇*, ∂P/∂θ̇, ∂P/∂φ) of the closed-form constant-φ section map at its cycle (eq. 7's A, B).
+
+    The same quantities as :func:`exact_linearisation`, from ``poincare.exact`` (exact for the
+    reduced model at a constant φ, independent of any integrator, and a ~1 s compile instead
+    of the integrated map's reverse pass).
+
+    Arguments:
+        params: the wheel.
+        phi0: the torso angle φ0 [rad] held over the step.
+
+    Returns:
+        (θ̇* [rad/s], A = ∂P/∂θ̇ (dimensionless), B = ∂P/∂φ [rad/s per rad]) as floats.
+
+    Raises:
+        RimlessError: there is no gait at φ0.
+    """
+    thd, margin, A, B = _closed_form_derivatives(jnp.asarray(phi0, jnp.float64), params)
+    if not float(margin) > 0:
+        raise RimlessError(f"no gait at phi0 = {float(phi0):.6g} rad: the wheel stalls (closed-form map)")
+    return float(thd), float(A), float(B)
 
 
 @eqx.filter_jit
