@@ -27,9 +27,10 @@ from rimless_jax.analysis.dt_certificate import dt_dv, dt_roa, recentre_map
 from rimless_jax.analysis.level_set import certificate_holds, exact_level, roa_level
 from rimless_jax.analysis.taylor import taylor_coefficients
 from rimless_jax.sos import Poly
+from json_units import assert_units_cover
 from rimless_jax.model import WheelParams
 from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map
-from rimless_jax.simulate import ConstantTorso, Status, reduced_system
+from rimless_jax.simulate import ConstantTorso, ReducedSystem, SolverConfig, Status, reduced_system, rollout
 
 PHI = math.radians(18.26)
 
@@ -256,7 +257,13 @@ def test_sharded_two_devices_equals_unsharded(openloop, tmp_path):
         rng = np.random.default_rng(0)
         rows = np.stack([rng.uniform(-0.3, 0.3, 101), rng.uniform(-4, 2, 101)], 1)
         o = evaluate(eng, rows, chunk_size=30)
-        np.savez(r"{tmp_path / 'sharded.npz'}", status=o.status, steps=o.steps, error=o.error)
+        # the integrated engine too (diffrax, events): 13 rows in chunks of 8, padded per device
+        from rimless_jax.analysis.empirical import IntegratedEngine
+        from rimless_jax.simulate import reduced_system
+        ig = IntegratedEngine(reduced_system(phi, p), ts, jnp.asarray(0.05), phi, n_steps=4)
+        g = evaluate(ig, np.asarray({_integrated_rows().tolist()!r}), chunk_size=8)
+        np.savez(r"{tmp_path / 'sharded.npz'}", status=o.status, steps=o.steps, error=o.error,
+                 ig_status=g.status, ig_steps=g.steps, ig_error=g.error)
     """)
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
     subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=900)
@@ -265,6 +272,18 @@ def test_sharded_two_devices_equals_unsharded(openloop, tmp_path):
     np.testing.assert_array_equal(sh["status"], un.status)
     np.testing.assert_array_equal(sh["steps"], un.steps)
     np.testing.assert_allclose(sh["error"], un.error, rtol=0, atol=1e-13)
+    p, phi, ts = openloop[:3]
+    ig = evaluate(IntegratedEngine(reduced_system(phi, p), ts, jnp.asarray(0.05), phi, n_steps=4), _integrated_rows(),
+                  chunk_size=8)
+    np.testing.assert_array_equal(sh["ig_status"], ig.status)
+    np.testing.assert_array_equal(sh["ig_steps"], ig.steps)
+    np.testing.assert_allclose(sh["ig_error"], ig.error, rtol=0, atol=1e-12)
+    assert len(set(ig.status.tolist())) >= 2  # failures in the batch too
+
+
+def _integrated_rows():
+    rng = np.random.default_rng(5)
+    return np.stack([rng.uniform(-0.2, 0.2, 13), rng.uniform(-3.0, 1.0, 13)], 1)
 
 
 @pytest.fixture(scope="module")
@@ -305,6 +324,36 @@ def test_soundness_flags_unsound_estimates(emp):
 
 
 # ------------------------------------------------------------------------------------ CLI
+def test_roa_cli_both_controllers_against_independent_rollouts(capsys):
+    """``roa --controller both``: ε_ROA from the two empirical intervals (one definition), and the
+    CT interval's upper end classified right by separate rollouts on the θ engine (the study
+    uses the time engine; y > −θ̇* starts roll back first, a phase the θ engine hands to the time
+    engine): a start 2e-3 inside recovers, 2e-3 outside does not."""
+    from rimless_jax.cli import main
+    from rimless_jax.control import CTTorso, design_ct
+
+    assert main(["roa", "--controller", "both", "--sections", "1", "--samples", "9", "--steps", "6", "--json",
+                 "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    dt, ct = out["dt"], out["ct"]
+    assert ct["theta"] == [0.0] and dt["theta"] == [0.0]
+    assert out["epsilon_roa_empirical"] == pytest.approx(ct["empirical"][0][1] - dt["empirical"][0][1], abs=1e-15)
+    p = WheelParams()
+    design = design_ct(p, out["phi0"])
+    assert ct["theta_dot_star"][0] == pytest.approx(float(design.theta_dot0), abs=1e-12)
+    hi, conv_tol = ct["empirical"][0][1], 0.05  # the study's default convergence tolerance
+    assert not ct["empirical_open_ends"][0][1]  # a real boundary inside the grid
+
+    def recovers(y):
+        r = rollout(ReducedSystem(p, CTTorso(design)), jnp.asarray([0.0, float(design.theta_dot0) + y]), 6,
+                    SolverConfig(engine="theta", fallback=True))
+        err = abs(float(r.steps.x_end[-1, 1]) - float(design.theta_dot0))
+        return int(r.status) == Status.WALKING and err <= conv_tol
+
+    assert recovers(hi - 2e-3) and not recovers(hi + 2e-3)
+    assert_units_cover(out)
+
+
 def test_cli_json_keys_and_bad_input(capsys):
     from rimless_jax.cli import main
 

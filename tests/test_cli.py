@@ -31,6 +31,10 @@ def test_bad_input_is_one_line_on_stderr_and_nonzero(capsys):
         (["cycle", "--phi-deg", "5"], "no walking gait"),
         (["cycle", "--set", "l1=-1"], "l1 must be > 0"),
         (["cycle", "--set", "l3=1"], "unknown parameter 'l3'"),
+        (["cycle", "--set", "l1"], "--set expects NAME=VALUE"),
+        (["cycle", "--set", "=0.3"], "--set expects NAME=VALUE"),
+        (["cycle", "--set", "l1=abc"], "--set l1"),
+        (["cycle", "--set", "n_spokes=8.5"], "--set n_spokes"),
         (["cycle", "--slope-deg", "30"], "slope must satisfy"),
         (["cycle", "--phi-deg", "100"], "outside (slope, pi/2 + slope)"),
     ]

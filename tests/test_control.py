@@ -9,7 +9,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from rimless_jax.control import CTTorso, DTTorso, design_ct, design_dt, nominal_theta_dot, transverse_ab
+from rimless_jax.control import (
+    CTTorso, DTTorso, design_ct, design_dt, nominal_theta_dot, nominal_theta_dot0, transverse_ab,
+)
 from rimless_jax.control.closed_loop import (
     full_closed_loop, make_reference, paper_initial_state, summarize,
 )
@@ -170,8 +172,45 @@ def test_cli_simulate_json_and_bad_input(capsys):
     for key in ("status", "converged", "final_theta_dot", "nominal_theta_dot", "steps", "motor_work_per_step"):
         assert key in out
     assert out["status"] == "walking" and out["steps"] == 20
+    # the values are the API's: the same closed loop built and run by hand
+    p, phi0 = WheelParams(), math.radians(18.26)
+    ct = design_ct(p, phi0)
+    system = full_closed_loop(make_reference("ct", phi0, ct=ct), p)
+    x0 = paper_initial_state(p)  # simulate's default start
+    api = summarize(rollout(system, x0, 20), system, float(nominal_theta_dot0(p, phi0)))
+    np.testing.assert_allclose(out["final_section_state"], api.final_section_state, rtol=0, atol=1e-12)
+    assert out["motor_work_per_step"] == pytest.approx(api.motor_work_per_step, abs=1e-12)
+    assert out["gain"] == pytest.approx(float(ct.k_at(0.0)), abs=1e-12)
     assert main(["simulate", "--controller", "dt", "--phi-deg", "5", "--json"]) == 2
     assert "no nominal gait" in capsys.readouterr().err
+
+
+def test_cli_simulate_start_saturation_plot_and_table(capsys, tmp_path):
+    """``--controller none --x0 --u-max --plot``: the API's run from that start with that
+    saturation (and it binds: the unsaturated run differs), a PNG, and the table's numbers."""
+    from rimless_jax.cli import main
+
+    x0, u_max = [0.05, 0.4, -1.2, 0.3], 0.5
+    plot = tmp_path / "portrait.png"
+    argv = ["simulate", "--controller", "none", "--steps", "3", "--x0", ",".join(map(str, x0)), "--u-max", str(u_max)]
+    assert main([*argv, "--plot", str(plot), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    p, phi0 = WheelParams(), math.radians(18.26)
+    ref = make_reference("none", phi0)
+    runs = {u: rollout(full_closed_loop(ref, p, u_max=u), jnp.asarray(x0), 3) for u in (u_max, float("inf"))}
+    sat = summarize(runs[u_max], full_closed_loop(ref, p, u_max=u_max), float(nominal_theta_dot0(p, phi0)))
+    assert out["status"] == sat.status and out["steps"] == sat.steps
+    np.testing.assert_allclose(out["final_section_state"], sat.final_section_state, rtol=0, atol=1e-12)
+    free = np.asarray(runs[float("inf")].steps.x_end[-1])
+    assert np.max(np.abs(np.asarray(runs[u_max].steps.x_end[-1]) - free)) > 1e-3  # the saturation binds
+    assert out["gain"] == 0.0 and out["controller"] == "none"
+    # the table prints the same run
+    assert main(argv) == 0
+    table = capsys.readouterr().out
+    line = next(r for r in table.splitlines() if r.strip().startswith("final theta_dot at theta = 0"))
+    assert float(line.split()[-2]) == pytest.approx(out["final_theta_dot"], abs=1e-6)
+    assert f"steps completed" in table and out["status"] in table
 
 
 def test_ct_interpolants_extend_linearly_beyond_alpha(ct, p):

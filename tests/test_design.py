@@ -119,3 +119,20 @@ def test_cli_design_json_and_bad_input(capsys):
     assert out["verified"]
     assert main(["design", "--names", "l1,zz"]) == 2
     assert "zz" in capsys.readouterr().err
+
+
+def test_cli_design_box_and_torso_range_are_the_apis(capsys):
+    """``--lower/--upper/--phi-range-deg`` reach ``design_for_impact``: the CLI's optimum is the
+    API's for that box and range, lies in the box, and the range is echoed in radians."""
+    from rimless_jax.cli import main
+
+    assert main(["design", "--objective", "impact", "--lower", "0.2,0.02", "--upper", "0.3,0.05",
+                 "--phi-range-deg", "15,25", "--json", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    api = design_for_impact(lower=(0.2, 0.02), upper=(0.3, 0.05), phi_range=(math.radians(15), math.radians(25)))
+    np.testing.assert_allclose(out["phi_range"], [math.radians(15), math.radians(25)], rtol=0, atol=1e-15)
+    for i, name in enumerate(("l1", "l2")):
+        assert out["optimum"][name] == pytest.approx(float(api.x[i]), abs=1e-12)
+        assert (0.2, 0.02)[i] <= out["optimum"][name] <= (0.3, 0.05)[i]
+    assert out["value_after"] == pytest.approx(api.value, abs=1e-14)
+    assert out["value_after"] <= out["value_before"] and out["verified"]

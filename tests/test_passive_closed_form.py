@@ -72,3 +72,28 @@ def test_rollout_transient_matches_closed_form(params):
             w_post = math.cos(2 * A) * w_pre
             w_pre = math.sqrt(w_post**2 + 4 * K * math.sin(A) * math.sin(GAM))
             t += stance_time(GAM - A, w_post, GAM + A)
+
+
+def test_cli_cycle_of_the_passive_wheel_is_the_textbook_gait(capsys):
+    """``rimless-jax cycle`` on Drake's passive wheel (the gait API's Newton on the θ engine):
+    speed, period, multiplier cos²(2α), energy lost, step length and speed from the closed form."""
+    import json
+
+    from rimless_jax.cli import main
+
+    sets = [f"{k}={v}" for k, v in dict(l1=L, l2=0, m1=1, m2=0, I1=0, I2=0, g=G, n_spokes=N, slope=GAM).items()]
+    assert main(["cycle", *sum((["--set", s] for s in sets), []), "--json", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    w_post = math.sqrt(4 * K * math.sin(A) * math.sin(GAM)) / math.tan(2 * A)
+    w_pre = w_post / math.cos(2 * A)
+    w_sec = math.sqrt(w_post**2 + 2 * K * (math.cos(GAM - A) - math.cos(GAM)))
+    period = stance_time(GAM - A, w_post, GAM + A)
+    assert abs(out["theta_dot"] + w_sec) < 1e-9
+    assert abs(out["period"] - period) < 1e-8
+    # Newton's Jacobian is the θ engine's (forward mode); this slow gait passes close to the apex
+    # (near stall), where the derivative of its 4-step map is good to ~1e-8
+    assert abs(out["multiplier"] - math.cos(2 * A) ** 2) < 1e-7
+    assert abs(out["energy_lost_per_impact"] - 0.5 * (w_pre**2 - w_post**2)) < 1e-9  # m = 1, l = 1
+    assert abs(out["step_length"] - 2 * L * math.sin(A)) < 1e-12
+    assert abs(out["speed"] - 2 * L * math.sin(A) / period) < 1e-8
+    assert out["phi_min"] == pytest.approx(GAM)  # no torso: every angle in the range walks

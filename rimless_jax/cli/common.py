@@ -152,14 +152,14 @@ def parse_sets(items: list[str] | None) -> dict:
     """``--set NAME=VALUE`` items → {NAME: float} (``n_spokes``: int).
 
     Raises:
-        RimlessError: an item without ``=``, or a value that is not a number.
+        RimlessError: an item without ``=`` or without a name, or a value that is not a number.
     """
     out = {}
     for item in items or []:
-        if "=" not in item:
-            raise RimlessError(f"--set expects NAME=VALUE, got {item!r}")
-        name, value = item.split("=", 1)
+        name, eq, value = item.partition("=")
         name = name.strip()
+        if not eq or not name:
+            raise RimlessError(f"--set expects NAME=VALUE, got {item!r}")
         try:
             out[name] = int(value) if name == "n_spokes" else float(value)
         except ValueError:
