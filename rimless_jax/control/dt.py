@@ -176,7 +176,10 @@ def _map_and_grad(thd, phi, params, config):
         return poincare_map(reduced_system(ph, params), v, config)[0]
 
     y1, step = poincare_map(reduced_system(phi, params), thd, config)
-    gA, gB = jax.grad(f, argnums=(0, 1))(thd, phi)  # reverse mode: diffrax events need it
+    # forward mode on the θ engine (two tangents: half the compile of a reverse pass through its
+    # scan); the time engine's diffrax events need reverse mode
+    theta = config.engine_for(reduced_system(phi, params)) == "theta"
+    gA, gB = (jax.jacfwd if theta else jax.grad)(f, argnums=(0, 1))(thd, phi)
     return y1, gA, gB, step.status
 
 
