@@ -2,7 +2,7 @@
 
 Modules, one concept each::
 
-    level_set       the largest certified level set of V = p y² on one section: one SDP, checked
+    level_set       the largest SOS level set of V = p y² on one section: one SDP, checked
                     against the exact real roots of dV (LevelSet, roa_level, exact_level)
     taylor          Taylor coefficients of scalar JAX functions (jet; nested-grad fallback)
     dt_certificate  SOS ROA of the DT loop on θ = 0 (dt_roa, dt_exact_map, DTEstimate)

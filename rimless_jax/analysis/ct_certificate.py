@@ -6,7 +6,7 @@ section θ_i ∈ [−α, α] is the Lie derivative along the closed-loop reduced
 
     dV(y) = d/dt V = p'(θ) θ̇ y² + 2 p(θ) y ẏ,
 
-Taylor-expanded in y to a stated degree (``analysis.taylor``); each section's largest certified
+Taylor-expanded in y to a stated degree (``analysis.taylor``); each section's largest SOS
 level set is ``analysis.level_set.roa_level``.
 
 What is proven, and for what: per section θ_i only, V̇ < 0 on |y| < √(ρ_i/p(θ_i)) for the
@@ -131,16 +131,16 @@ class CTFamily:
     theta: AngleGrid
     """The sections θ_i [rad]."""
     levels: list[LevelSet]
-    """The certified level set of each section."""
+    """The SOS level set of each section."""
     coefficients: np.ndarray
     """(N, degree + 1) Taylor coefficients of dV in y per section."""
     degree: int
     truncation_error: np.ndarray
-    """max |dV_true − dV_Taylor| over the certified interval, per section (0 if empty)."""
+    """max |dV_true − dV_Taylor| over the SOS interval, per section (0 if empty)."""
     relative_truncation_error: np.ndarray
     """truncation_error / max |dV_true| on the same interval."""
     true_dv_negative: np.ndarray
-    """Is the true (untruncated) dV < 0 on the certified open interval? A heuristic, not a
+    """Is the true (untruncated) dV < 0 on the SOS open interval? A heuristic, not a
     proof: ``n_check`` grid points with 0 < |y| < half-width (the two ends are excluded: the set
     is open and the model dV vanishes there); nothing is checked between grid points."""
     seconds: float = 0.0
@@ -149,7 +149,7 @@ class CTFamily:
 
     @property
     def intervals(self) -> np.ndarray:
-        """(N, 2): the certified interval of y = x⊥ [rad/s] on each section."""
+        """(N, 2): the SOS interval of y = x⊥ [rad/s] on each section."""
         return np.array([lv.interval for lv in self.levels])
 
     @property
@@ -176,7 +176,7 @@ def ct_roa(design: AbstractTransverseLaw, thetas: AngleGrid, *, degree: int = 6,
 
     The expansion is Taylor-mode AD in y at each section with θ̇*(θ), θ̇*'(θ), p, p', k frozen
     (first derivatives by ``jax.grad``). The truncation error of the Taylor polynomial is
-    measured against the true V̇ on ``n_check`` points of each certified interval, where the
+    measured against the true V̇ on ``n_check`` points of each SOS interval, where the
     true V̇ must also be negative (``true_dv_negative``, a grid heuristic).
 
     Arguments:
@@ -184,7 +184,7 @@ def ct_roa(design: AbstractTransverseLaw, thetas: AngleGrid, *, degree: int = 6,
             φ = φ0 + k(θ) y.
         thetas: the sections θ_i [rad] (in [−α, α]).
         degree: the Taylor degree in y.
-        n_check: grid points per certified interval for the truncation check.
+        n_check: grid points per SOS interval for the truncation check.
 
     Returns:
         The :class:`CTFamily`.

@@ -6,7 +6,7 @@ exact map, ``analysis.taylor``), the decrease is
 
     dV(y) = V(P_cl(y)) − V(y) = p (P_cl(y)² − y²),
 
-and its largest certified level set is ``analysis.level_set.roa_level``.
+and its largest SOS level set is ``analysis.level_set.roa_level``.
 
 What is proven, and for what: {V < ρ} on θ = 0 is forward invariant for the polynomial map
 y ↦ P_cl(y) and every start in it converges to y_f (V decreases from step to step) — for the
@@ -95,7 +95,7 @@ class DTEstimate:
 
     @property
     def interval(self) -> tuple[float, float]:
-        """The certified interval of y = θ̇ − θ̇* [rad/s]: y_f + level.interval."""
+        """The SOS interval of y = θ̇ − θ̇* [rad/s]: y_f + level.interval."""
         lo, hi = self.level.interval
         return (self.fixed_point + lo, self.fixed_point + hi)
 

@@ -341,11 +341,11 @@ def soundness(emp: EmpiricalROA, sos_intervals, *, warn: bool = True, label: str
     """Check the SOS intervals (S, 2) against every sample of ``emp`` (grid and bisection).
 
     Violations are reported loudly: ``sound=False``, the offending states, and a
-    ``RuntimeWarning``. Infinite SOS intervals (unbounded certificates) are checked too.
+    ``RuntimeWarning``. Infinite SOS intervals (unbounded SOS estimates) are checked too.
 
     Arguments:
         emp: the empirical ROA on the same sections.
-        sos_intervals: (S, 2) certified intervals of y [rad/s] (eq. 12 estimates), NaN rows
+        sos_intervals: (S, 2) SOS intervals of y [rad/s] (eq. 12 estimates), NaN rows
             skipped.
         warn: issue the ``RuntimeWarning`` on a violation.
         label: names the estimate in the warning.
@@ -370,7 +370,7 @@ def soundness(emp: EmpiricalROA, sos_intervals, *, warn: bool = True, label: str
     if viol and warn:
         warnings.warn(
             f"UNSOUND SOS estimate{(' (' + label + ')') if label else ''}: {len(viol)} sampled states inside "
-            f"the certified set did not recover, e.g. (theta, y) = {viol[0]}",
+            f"the SOS estimate did not recover, e.g. (theta, y) = {viol[0]}",
             RuntimeWarning,
             stacklevel=2,
         )

@@ -1,4 +1,4 @@
-"""The largest certified level set of a quadratic V on one section: one SDP, checked against the roots
+"""The largest SOS level set of a quadratic V on one section: one SDP, checked against the roots
 (paper §3.4, eq. 12; thesis §2.3.3).
 
 For V(y) = p y² and a polynomial decrease dV(y) = y² q(y) (DT map or CT Lie derivative) the
@@ -19,6 +19,11 @@ the flags built on it (``DTEstimate.sdp_verified``, ``CTFamily.sdp_verified``,
 degrees for an accurate solve. An inaccurate infeasible/unbounded outcome is ``UNVERIFIED``
 (ρ* from the roots). The sampled soundness checks (``analysis.empirical.soundness``) stay what
 they are — a comparison with simulations, whatever the solver's accuracy.
+
+Decision (words). "SOS level", "SOS interval" and "SOS estimate" mean: proven by the SDP for
+the *polynomial model* (a fit or a truncated Taylor polynomial of the map or of V̇), not for
+the true system — the model has no remainder bound here. Only a bound that holds for the true
+map with a rigorous remainder is called certified in this project (issue 12).
 
 Derivation: docs/derivations.md#level-set-certificate
 """
@@ -47,10 +52,10 @@ _SDP_VERIFIED = (LevelStatus.OPTIMAL, LevelStatus.UNBOUNDED)
 
 @dataclass(frozen=True)
 class LevelSet:
-    """Largest certified level set {p y² < ρ} on one section."""
+    """Largest SOS level set {p y² < ρ} on one section."""
 
     rho: float
-    """Certified ρ = min(ρ_SOS, ρ*): ρ* alone when the SDP failed (status ``UNVERIFIED``), inf when
+    """SOS level ρ = min(ρ_SOS, ρ*): ρ* alone when the SDP failed (status ``UNVERIFIED``), inf when
     unbounded, 0 when unstable, nan only for invalid data."""
     p: float
     """The weight of V = p y²."""
@@ -67,14 +72,14 @@ class LevelSet:
 
     @property
     def half_width(self) -> float:
-        """√(ρ/p): the certified interval is |y| < half_width."""
+        """√(ρ/p): the SOS interval is |y| < half_width."""
         if not (self.rho >= 0) or not (self.p > 0):
             return float("nan")
         return math.sqrt(self.rho / self.p) if math.isfinite(self.rho) else float("inf")
 
     @property
     def interval(self) -> tuple[float, float]:
-        """(−half_width, half_width): the certified interval of y."""
+        """(−half_width, half_width): the SOS interval of y."""
         h = self.half_width
         return (-h, h)
 
@@ -213,7 +218,7 @@ def _default_multiplier_degree(deg_dv: int) -> int:
 
 
 def _root_scale(p: float, dv: np.ndarray, exact: float) -> float:
-    """A length s with the certified interval near |y| ≤ s, used to condition the SDP.
+    """A length s with the SOS interval near |y| ≤ s, used to condition the SDP.
 
     s = √(ρ*/p) (the smallest real root of q) when it is finite; otherwise the geometric
     balance (|q_0| / |q_d|)^(1/d) of q's end coefficients, a standard root-size estimate.
@@ -232,7 +237,7 @@ def _solve_scaled_program(dv: np.ndarray, s: float, m: int):
 
     y = s z turns y²(y² − ρ_n) + λ(y) dV(y) into s⁴ [z²(z² − ρ_z) + λ̃(z) dṼ(z)] with
     ρ_z = ρ_n / s² and dṼ(z) = dV(s z) / max|coef|: the same certificate (SOS is invariant
-    under scaling), but with the certified interval near |z| ≤ 1 the monomials 1, z, …, z^k
+    under scaling), but with the SOS interval near |z| ≤ 1 the monomials 1, z, …, z^k
     stay O(1) there and a long Gram basis is well-posed (issue 16: unscaled, deg λ = 8 made
     Clarabel fail on some CPUs). Returns (solve result, ρ_z or nan, solved F or None).
     """

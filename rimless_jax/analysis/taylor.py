@@ -1,4 +1,4 @@
-"""Taylor coefficients of scalar JAX functions, the polynomial models the SOS programs certify (eq. 12).
+"""Taylor coefficients of scalar JAX functions, the polynomial models the SOS programs reason about (eq. 12).
 
 Taylor-mode AD (``jax.experimental.jet``): one pass, cost linear in the degree. Nested
 ``jax.grad`` gives the same numbers (tested) but its compile time grows exponentially with the
