@@ -56,6 +56,11 @@ UNITS: dict[str, str] = {
     "sos": "rad/s", "sos_in_domain": "rad/s", "sos_taylor": "rad/s", "sos_tube": "rad/s", "domain": "rad/s",
     "empirical": "rad/s", "fit_fixed_point": "rad/s", "epsilon_roa": "rad/s", "paper_epsilon_roa": "rad/s",
     "epsilon_roa_in_domain": "rad/s", "epsilon_roa_empirical": "rad/s", "truncation_error": "1/s",
+    # validated certificates (analysis.validated)
+    "certified": "rad/s", "certified_excluded": "rad/s", "certified_core": "rad/s", "exact": "rad/s",
+    "certified_fixed_point_bound": "rad/s", "epsilon_roa_certified": "rad/s", "certified_lipschitz": "1",
+    "certified_fraction_of_true_upper": "1", "certified_seconds": "s",
+    "certified_violations": "rad, rad/s (theta, y)",
     # time, length, speed, energy
     "period": "s", "seconds": "s", "sos_seconds": "s", "step_length": "m", "speed": "m/s", "l1": "m", "l2": "m",
     "energy_lost_per_impact": "J", "motor_work_per_step": "J", "motor_positive_work": "J",
@@ -68,7 +73,7 @@ UNITS: dict[str, str] = {
     "closed_loop_multiplier_autodiff_integrated": "1", "closed_loop_multiplier_fit": "1", "GII": "1", "GDI": "1",
     "value_before": "objective's unit", "value_after": "objective's unit", "worst_case": "objective's unit",
     "grid_best": "objective's unit", "best_perturbation_gain": "objective's unit", "projected_gradient": "objective's unit per field unit",
-    "sos_tube_caps": "1 (levels of V)", "dphi": "rad", "clip": "1 (level of V)", "impact": "1 (level of V)", "sections": "1 (level of V)", "rolling": "1 (level of V)",  # caps on ρ_tube
+    "sos_tube_caps": "1 (levels of V)", "dphi": "rad", "clip": "rad ([lo, hi] torso-angle clip of a controller; in sos_tube_caps: 1, the level cap from it)", "impact": "1 (level of V)", "sections": "1 (level of V)", "rolling": "1 (level of V)",  # caps on ρ_tube
     "fit_map": "(rad/s)^(1-k) for the power y^k", "taylor_map": "(rad/s)^(1-k) for the power y^k",
     "violations": "rad, rad/s (theta, y)", "violations_taylor": "rad, rad/s (theta, y)",
     "violations_tube": "rad, rad/s (theta, y)", "gap_GII": "1", "gap_GDI": "1", "pareto": "1 (GII, GDI)",

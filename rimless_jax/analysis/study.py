@@ -6,9 +6,15 @@ result is a :class:`StudySummary` (one :class:`DTSummary`, :class:`CTSummary`,
 :mod:`rimless_jax.results`. Intervals are of y = θ̇ − θ̇*(θ) [rad/s], one ``[lo, hi]`` per
 section, ``None`` (JSON ``null``) for an unbounded or failed end.
 
-* DT: section θ = 0. SOS from the paper's degree-2 fit of the map (``sos``) and from the
-  degree-``dt_degree`` Taylor expansion of the exact closed-loop map (``sos_taylor``); the
-  empirical interval from exact closed-form runs (a DT step is a constant-φ step).
+* DT: section θ = 0. ``certified``: the validated interval of ``analysis.validated`` — proven
+  by ball arithmetic on the true closed-loop section map (lower end ``None``: the unbounded tail
+  is proven too; ``certified_excluded``: the rest state θ̇ = 0), compared with ``exact``, the
+  exact ROA (closed-form runs of ``TRUTH_STEPS`` steps, ends bisected ``TRUTH_HALVINGS`` times):
+  ``sound`` per section, ``certified_fraction_of_true_upper`` = certified / exact upper end.
+  Not certified (diagnostics, ``sos_kind``): SOS from the paper's degree-2 fit of the map (``sos``)
+  and from the degree-``dt_degree`` Taylor expansion of the exact closed-loop map
+  (``sos_taylor``), which prove decrease only for those polynomials; the empirical interval from
+  exact closed-form runs of ``n_steps`` steps (a DT step is a constant-φ step).
 * CT: ``sections`` sections in [−α, α] (θ = 0 always included); empirical from integrated runs
   (diffrax). ``sos``: per-section slice estimates — each proves only V̇ < 0 on
   |y| < √(ρ_i/p(θ_i)) for the degree-``ct_degree`` Taylor model of V̇ at that θ_i with the
@@ -23,7 +29,8 @@ section, ``None`` (JSON ``null``) for an unbounded or failed end.
 * Open loop (φ ≡ φ0) for contrast: closed-form empirical intervals on the CT sections.
 * Full model (``full_model=True``): PFL (eq. 11) tracking each reference, θ = 0, δφ ∈ {0, 0.05}.
 * ε_ROA: CT minus DT upper SOS bound at θ = 0 [rad/s], beside the paper's
-  :data:`~rimless_jax.model.paper.EPSILON_ROA`.
+  :data:`~rimless_jax.model.paper.EPSILON_ROA`; ``epsilon_roa_certified`` from the two
+  ``certified`` intervals, only where both loops have one and both are ``sound``.
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ from rimless_jax.analysis.ct_certificate import OpenLoopCT, ct_roa
 from rimless_jax.analysis.ct_tube import ct_tube
 from rimless_jax.analysis.dt_certificate import dt_exact_map, dt_roa
 from rimless_jax.analysis.taylor import taylor_coefficients
+from rimless_jax.analysis.validated import certify_dt
 from rimless_jax.control import CTTorso, DTTorso, design_ct, design_dt
 from rimless_jax.control.pfl import PFLTorque
 from rimless_jax.errors import RimlessError
@@ -68,13 +76,46 @@ def _without_absent(module: eqx.Module, optional: tuple[str, ...]) -> dict:
 
 
 class DTSummary(eqx.Module):
-    """The DT loop on the section θ = 0: SOS from the paper's degree-2 fit and
-    from a Taylor expansion of the exact map, the empirical interval, and their comparison."""
+    """The DT loop on the section θ = 0: the validated interval against the exact ROA, SOS from
+    the paper's degree-2 fit and from a Taylor expansion of the exact map (not certified), the
+    empirical interval, and their comparison."""
 
     theta: list[float]
     """Section angles θ [rad]: ``[0.0]``."""
     theta_dot_star: list[float]
     """θ̇* of the nominal cycle at each section [rad/s]."""
+    phi0: float
+    """The nominal torso angle φ0 of the DT law [rad]."""
+    clip: list[float]
+    """[γ + ε, π/2 + γ − ε]: the range the DT torso angle is clipped into [rad]."""
+    certified: Intervals
+    """Proven inside the ROA (``analysis.validated``), ``certified_excluded`` aside: ball arithmetic
+    on the true closed-loop map; ``None`` lower end: the unbounded tail is proven."""
+    certified_excluded: list[list[float]]
+    """Per section: points of ``certified`` left out, the rest state y = −θ̇* (θ̇ = 0 is a STALL of
+    the closed form's strict test, every neighbour walks) [rad/s]."""
+    sound: list[bool]
+    """Per section: ``certified`` has no failing start of ``exact`` (grid and bisection ends) inside it."""
+    certified_fraction_of_true_upper: list[float]
+    """Per section: certified upper end / ``exact`` upper end (NaN where ``exact`` is open there)."""
+    certified_core: Intervals
+    """The proven contraction core [−r, r] (``analysis.validated``)."""
+    certified_lipschitz: list[float]
+    """Proven bound λ < 1 on |P'| over the core."""
+    certified_fixed_point_bound: list[float]
+    """Proven bound on |y_f|, the closed-loop fixed point's offset from θ̇* [rad/s]."""
+    certified_stopped: list[str]
+    """Why each end of the search stopped (the condition not proven at the last box)."""
+    certified_seconds: float
+    """Wall time of the validated certificate [s]."""
+    exact: Intervals
+    """The exact ROA: closed-form runs of ``TRUTH_STEPS`` steps, ends bisected to float64 resolution."""
+    exact_open_ends: list[list[bool]]
+    """Per end of ``exact``: no failure on the grid on that side (the end is the grid's)."""
+    certified_violations: list[tuple[float, float]]
+    """(θ [rad], y [rad/s]) of up to 20 failing starts of ``exact`` inside ``certified``."""
+    sos_kind: str
+    """What ``sos`` and ``sos_taylor`` are: not certified for the true map."""
     sos: Intervals
     """SOS interval from the paper's degree-2 least-squares fit of the closed-loop map (eq. 12)."""
     sos_status: list[LevelStatus]
@@ -108,7 +149,7 @@ class DTSummary(eqx.Module):
     """SOS width / empirical width of the fit (≤ 1 for a sound, informative estimate)."""
     conservativeness_taylor: list[float]
     """SOS width / empirical width of the Taylor estimate."""
-    sound: bool
+    sos_sound: bool
     """Did every sampled state inside ``sos`` recover?"""
     sound_taylor: bool
     """Did every sampled state inside ``sos_taylor`` recover?"""
@@ -278,6 +319,9 @@ class StudySummary(eqx.Module):
     """The same from ``sos_in_domain`` [rad/s]."""
     epsilon_roa_empirical: float | None
     """The same from the empirical intervals [rad/s]."""
+    epsilon_roa_certified: float | None
+    """The same from the validated ``certified`` intervals [rad/s]; ``None`` unless both loops have one
+    and both are ``sound`` (an UNSOUND certificate is not used)."""
     seconds: float
     """Wall time of the study [s]."""
 
@@ -338,6 +382,25 @@ def check_study_sizes(n_sections: int, n_samples: int, n_steps: int) -> None:
 
 
 
+TRUTH_STEPS = 200
+"""Steps of the exact-ROA runs the DT certificate is checked against: a start in the ROA from the
+far tail needs many steps to come within the convergence tolerance."""
+
+TRUTH_HALVINGS = 48
+"""Bisection halvings of each end of the exact ROA: a grid spacing of ~0.1 rad/s bisected to ~1e-15."""
+
+
+def _dt_certified(design, ref, y, *, conv_tol, batch_kw):
+    """The validated interval (``analysis.validated.certify_dt``) against the exact ROA."""
+    cert = certify_dt(design)
+    eng = ClosedFormEngine(design.params, DTTorso(design), design.theta_dot_star, jnp.asarray(conv_tol), TRUTH_STEPS)
+    truth = empirical_roa(eng, np.zeros(1), ref.nominal_theta_dot, y, n_bisect=TRUTH_HALVINGS, **batch_kw)
+    snd = soundness(truth, [cert.interval], label="DT, validated certificate") if cert.proven else None
+    bracketed = cert.proven and not truth.open_ends[0, 1]  # an open end is the grid's, not the truth's
+    frac = cert.interval[1] / truth.interval[0, 1] if bracketed else float("nan")
+    return cert, truth, snd, frac
+
+
 def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_kw):
     design = design_dt(params, phi0, n_check=0)
     p = float(design.p)
@@ -354,9 +417,25 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
     dom = empirical_roa(one, np.zeros(1), ref.nominal_theta_dot, y, n_bisect=30, **batch_kw).interval[0]
     fit_in = fit.level.within(dom[0] - fit.fixed_point, dom[1] - fit.fixed_point)
     s_in = soundness(emp, [np.add(fit.fixed_point, fit_in.interval)], label="DT, degree-2 fit within the domain")
+    cert, truth, s_cert, frac = _dt_certified(design, ref, y, conv_tol=conv_tol, batch_kw=batch_kw)
     return DTSummary(
         theta=[0.0],
         theta_dot_star=[float(design.theta_dot_star)],
+        phi0=float(design.phi0),
+        clip=list(cert.clip),
+        certified=_interval_list([cert.interval]),
+        certified_excluded=[list(cert.excluded)],
+        sound=[bool(s_cert is not None and s_cert.sound)],
+        certified_fraction_of_true_upper=[float(frac)],
+        certified_core=_interval_list([cert.core]),
+        certified_lipschitz=[cert.core_lipschitz],
+        certified_fixed_point_bound=[cert.fixed_point_bound],
+        certified_stopped=[cert.failure],
+        certified_seconds=cert.seconds,
+        exact=_interval_list(truth.interval),
+        exact_open_ends=truth.open_ends.tolist(),
+        certified_violations=s_cert.violations[:20] if s_cert is not None else [],
+        sos_kind="not certified: SOS decrease of V = p y^2 for a polynomial model of the map (fit, Taylor)",
         sos=_interval_list([fit.interval]),
         sos_status=[fit.level.status],
         sos_sdp_verified=[fit.sdp_verified],
@@ -373,7 +452,7 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
         empirical_open_ends=emp.open_ends.tolist(),
         conservativeness=[float(s_fit.conservativeness[0])],
         conservativeness_taylor=[float(s_tay.conservativeness[0])],
-        sound=bool(s_fit.sound),
+        sos_sound=bool(s_fit.sound),
         sound_taylor=bool(s_tay.sound),
         violations=s_fit.violations[:20],
         violations_taylor=s_tay.violations[:20],
@@ -547,20 +626,26 @@ def study(
         phi0=phi0, slope=float(params.slope), n_steps=int(n_steps), y_grid=[float(y[0]), float(y[-1]), len(y)],
         paper_epsilon_roa=paper.EPSILON_ROA, dt=dt, ct=ct, open_loop=ol, full_model=full, warnings=unsound,
         epsilon_roa=eps[0], epsilon_roa_in_domain=eps[1], epsilon_roa_empirical=eps[2],
+        epsilon_roa_certified=eps[3],
         seconds=time.perf_counter() - t0,
     )
     return ROAStudy(summary=summary, designs=designs, empirical=empirical)
 
 
-def _epsilons(dt: DTSummary | None, ct: CTSummary | None) -> tuple[float | None, float | None, float | None]:
-    """CT minus DT upper end at θ = 0 of ``sos``, ``sos_in_domain`` and ``empirical`` [rad/s]
-    (``None`` unless both loops ran and both ends are finite)."""
+def _epsilons(dt: DTSummary | None, ct: CTSummary | None) -> tuple[float | None, ...]:
+    """CT minus DT upper end at θ = 0 of ``sos``, ``sos_in_domain``, ``empirical`` and ``certified``
+    [rad/s] (``None`` unless both loops ran and both ends are finite; for ``certified``, also unless
+    both loops have a certificate and both are sound there)."""
     if dt is None or ct is None:
-        return None, None, None
+        return None, None, None, None
     i0 = ct.theta.index(0.0)
 
     def diff(c: Intervals, d: Intervals) -> float | None:
         hi_ct, hi_dt = c[i0][1], d[0][1]
         return (hi_ct - hi_dt) if (hi_ct is not None and hi_dt is not None) else None
 
-    return diff(ct.sos, dt.sos), diff(ct.sos_in_domain, dt.sos_in_domain), diff(ct.empirical, dt.empirical)
+    ct_cert, ct_sound = getattr(ct, "certified", None), getattr(ct, "sound", None)
+    both_sound = isinstance(ct_sound, list) and bool(ct_sound[i0]) and bool(dt.sound[0])
+    cert = diff(ct_cert, dt.certified) if (ct_cert is not None and both_sound) else None
+    return (diff(ct.sos, dt.sos), diff(ct.sos_in_domain, dt.sos_in_domain), diff(ct.empirical, dt.empirical),
+            cert)

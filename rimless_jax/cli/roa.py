@@ -1,7 +1,10 @@
 """``roa`` subcommand: ``rimless-jax roa [--controller dt|ct|both] [--sections N] [--samples N] [--json]``.
 
 A thin caller of :func:`rimless_jax.analysis.study.study`; ``--json`` prints its
-:class:`~rimless_jax.analysis.study.StudySummary` (see there for the keys).
+:class:`~rimless_jax.analysis.study.StudySummary` (see there for the keys). The ``dt`` entry
+holds, beside ``theta`` and ``empirical``, the validated interval ``certified`` (one ``[lo, hi]``
+of y = θ̇ − θ̇*(θ) per θ; ``lo`` null: unbounded), ``sound`` (per θ, against the exact ROA
+``exact``), ``K`` [s], ``phi0`` [rad], ``clip`` ([lo, hi] rad) and ``theta_dot_star``.
 """
 
 from __future__ import annotations
@@ -59,11 +62,18 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"Regions of attraction (phi0 = {math.degrees(out.phi0):.3f} deg, slope {out.slope:.4f} rad), "
           f"intervals of y = theta_dot - theta_dot*(theta) [rad/s]")
-    fmt = lambda iv: "[" + ", ".join("inf" if v is None else f"{v:+.4f}" for v in iv) + "]"
+    fmt = lambda iv: "[" + ", ".join(("-inf", "inf")[i] if v is None else f"{v:+.4f}" for i, v in enumerate(iv)) + "]"
+    if out.dt is not None:
+        d = out.dt
+        print(f"DT  certified (proven, ball arithmetic) {fmt(d.certified[0])}, sound against the exact ROA "
+              f"{fmt(d.exact[0])}: {d.sound[0]}; upper end {100 * d.certified_fraction_of_true_upper[0]:.4f} % "
+              f"of the exact one" + (f"; rest state y = {d.certified_excluded[0][0]:+.4f} excluded"
+                                     if d.certified_excluded[0] else ""))
     for key, r in (("dt", out.dt), ("ct", out.ct)):
         if r is None:
             continue
-        print(f"{key.upper()}  (sound: {r.sound})")
+        sound = r.sos_sound if key == "dt" else r.sound
+        print(f"{key.upper()}  SOS{' (not certified)' if key == 'dt' else ''}  (sound: {sound})")
         print(f"  {'theta':>8s}  {'SOS':>20s}  {'empirical':>20s}  {'SOS/emp':>7s}  status")
         for i, th in enumerate(r.theta):
             c = r.conservativeness[i]
