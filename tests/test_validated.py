@@ -111,14 +111,12 @@ def test_certificate_lies_inside_the_exact_roa_and_reaches_its_upper_end(law, ce
     assert hi / exact_hi > 1 - 1e-6
     rest = -float(law.theta_dot_star)
     assert cert.excluded == [rest]
-    ys = np.concatenate([np.linspace(-40.0, -3.0, 100), np.linspace(-3.0, hi, 900)])
-    ys = ys[ys != rest]
+    ys = np.concatenate([np.linspace(-40.0, -3.0, 100), np.linspace(-3.0, hi, 897)])
+    ys = np.concatenate([ys[ys != rest], [np.nextafter(rest, -9), rest, np.nextafter(rest, 9)]])
     ts = float(law.theta_dot_star)
     out = evaluate(_engine(law, tol=1e-9), np.stack([np.zeros_like(ys), ts + ys], 1))
-    assert out.recovered.all(), ys[~out.recovered][:5]
-    near = evaluate(_engine(law), np.array([[0.0, ts + v] for v in (np.nextafter(rest, -9), rest, np.nextafter(rest, 9))]))
-    assert out.recovered.all() and near.recovered.tolist() == [True, False, True]
-    assert int(near.status[1]) == Status.STALL
+    assert out.recovered[:-2].all() and out.recovered[-1], ys[~out.recovered][:5]
+    assert not out.recovered[-2] and int(out.status[-2]) == Status.STALL
 
 
 def test_a_too_large_interval_is_refused(law, truth):

@@ -138,7 +138,7 @@ class DTSummary(eqx.Module):
     sos_exact_rho: list[float]
     """ρ* of the fit from the real roots of dV."""
     sos_rho: list[float]
-    """Certified level ρ = min(ρ_SDP, ρ*) of the fit (inf when unbounded)."""
+    """SOS level ρ = min(ρ_SDP, ρ*) of the fit (a polynomial model: not certified) (inf when unbounded)."""
     sos_rho_sdp: list[float]
     """The SDP's own optimum ρ_SOS for the fit (nan if not solved)."""
     empirical: Intervals

@@ -246,6 +246,19 @@ class ArbStep:
         return (bool(self.apex > 0) and bool(self.w_drop < 0) and bool(self.mass0 > 0) and bool(self.back < 0)
                 and bool(self.completes > 0))
 
+    def unproven(self) -> list[str]:
+        """The walking conditions not proven on the box (empty iff :attr:`walks`)."""
+        if self.walks:
+            return []
+        if self.contains_rest:
+            checks = {"apex > 0": self.apex > 0, "W(-alpha) < W(0)": self.w_drop < 0, "m(0) > 0": self.mass0 > 0,
+                      "back < 0": self.back < 0, "completes > 0": self.completes > 0}
+        else:
+            checks = {"reaches > 0": self.reaches > 0, "completes > 0": self.completes > 0}
+            if bool(self.theta_dot0 > 0):
+                checks["back < 0 (not rolling over the rear spoke)"] = self.back < 0
+        return [k for k, v in checks.items() if not bool(v)]
+
     @property
     def contains_rest(self) -> bool:
         """Does the box contain the rest state θ̇0 = 0?"""
@@ -413,7 +426,7 @@ def _check_box(u: float, v: float, w: ArbWheel, cover: _Cover, target=None) -> s
     cover.evaluations += 1
     st = arb_step(_box(u, v), w)
     if not st.walks:
-        return "the step is not proven to walk (a stall/backward margin is not proven)"
+        return "the step is not proven to walk: " + ", ".join(st.unproven()) + " not proven"
     if not (cover.holds(st.y_next) if target is None else target(st.y_next)):
         return f"P(y) = {st.y_next.str(5, radius=False)} is not proven inside the proven set"
     if st.contains_rest:
