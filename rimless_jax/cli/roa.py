@@ -65,10 +65,12 @@ def run(args: argparse.Namespace) -> int:
     fmt = lambda iv: "[" + ", ".join(("-inf", "inf")[i] if v is None else f"{v:+.4f}" for i, v in enumerate(iv)) + "]"
     if out.dt is not None:
         d = out.dt
+        grid_end = " (grid end)" if d.exact_open_ends[0][0] else ""
+        frac = d.certified_fraction_of_true_upper[0]
         print(f"DT  certified (proven, ball arithmetic) {fmt(d.certified[0])}, sound against the exact ROA "
-              f"{fmt(d.exact[0])}: {d.sound[0]}; upper end {100 * d.certified_fraction_of_true_upper[0]:.4f} % "
-              f"of the exact one" + (f"; rest state y = {d.certified_excluded[0][0]:+.4f} excluded"
-                                     if d.certified_excluded[0] else ""))
+              f"{fmt(d.exact[0])}{grid_end}: {d.sound[0]}; upper end "
+              f"{(frac if frac is not None else float('nan')):.9f} of the exact one"
+              + (f"; rest state y = {d.certified_excluded[0][0]:+.4f} excluded" if d.certified_excluded[0] else ""))
     for key, r in (("dt", out.dt), ("ct", out.ct)):
         if r is None:
             continue
