@@ -73,7 +73,7 @@ UNITS: dict[str, str] = {
     "closed_loop_multiplier_autodiff_integrated": "1", "closed_loop_multiplier_fit": "1", "GII": "1", "GDI": "1",
     "value_before": "objective's unit", "value_after": "objective's unit", "worst_case": "objective's unit",
     "grid_best": "objective's unit", "best_perturbation_gain": "objective's unit", "projected_gradient": "objective's unit per field unit",
-    "sos_tube_caps": "1 (levels of V)", "dphi": "rad", "clip": "rad ([lo, hi] torso-angle clip of a controller; in sos_tube_caps: 1, the level cap from it)", "impact": "1 (level of V)", "sections": "1 (level of V)", "rolling": "1 (level of V)",  # caps on ρ_tube
+    "sos_tube_caps": "1 (levels of V)", "dphi": "rad", "clip": "rad ([lo, hi] torso-angle clip of a controller)", "clip_cap": "1 (level of V)", "impact": "1 (level of V)", "sections": "1 (level of V)", "rolling": "1 (level of V)",  # caps on ρ_tube
     "fit_map": "(rad/s)^(1-k) for the power y^k", "taylor_map": "(rad/s)^(1-k) for the power y^k",
     "violations": "rad, rad/s (theta, y)", "violations_taylor": "rad, rad/s (theta, y)",
     "violations_tube": "rad, rad/s (theta, y)", "gap_GII": "1", "gap_GDI": "1", "pareto": "1 (GII, GDI)",

@@ -36,7 +36,7 @@ class CTTube:
     p: np.ndarray
     """p(θ_i) per section."""
     caps: dict
-    """The individual bounds on ρ (``sections``, ``clip``, ``rolling``, ``impact``)."""
+    """The individual bounds on ρ (``sections``, ``clip_cap``, ``rolling``, ``impact``)."""
     impact_ok: bool
     """Does the impact check hold at ρ_tube (dense grid)?"""
     n_impact_grid: int
@@ -86,7 +86,7 @@ def ct_tube(design: AbstractTransverseLaw, family: CTFamily, *, n_grid: int = 40
     ρ_tube is the minimum of
 
     * ``sections``: min_i ρ_i of the per-section slices (V̇ < 0 on every slice of D);
-    * ``clip``: min_i p(θ_i) (d/|k(θ_i)|)², d = distance of φ0 to the nearer clip bound of
+    * ``clip_cap``: min_i p(θ_i) (d/|k(θ_i)|)², d = distance of φ0 to the nearer clip bound of
       ``CTTorso`` (γ + ε, π/2 + γ − ε; ``control.torso_range.clip_distance``): inside D the
       clipped and unclipped laws agree, so the slices' V̇ (computed with the unclipped law) is
       the running law's;
@@ -114,7 +114,7 @@ def ct_tube(design: AbstractTransverseLaw, family: CTFamily, *, n_grid: int = 40
     d = clip_distance(float(design.phi0), float(design.params.slope))
     with np.errstate(divide="ignore"):
         caps = {"sections": float(np.min(rhos)) if not np.any(np.isnan(rhos)) else float("nan"),
-                "clip": float(np.min(pv * (d / k) ** 2)),
+                "clip_cap": float(np.min(pv * (d / k) ** 2)),
                 "rolling": float(np.min(pv * star**2))}
     rho0 = min(caps.values()) if not math.isnan(caps["sections"]) else float("nan")
     if not (rho0 > 0 and math.isfinite(rho0)):

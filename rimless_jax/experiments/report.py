@@ -175,8 +175,12 @@ def _comparison_table(st: dict) -> str:
           f"different nominal gait (θ̇* = −1.07 vs {_THD}); the DT SOS uses the degree-2 fit, whose "
           "level set misses the stall edge (flagged unsound)")
     t.add("ε_ROA (rad/s), SOS capped to the model's domain", paper.EPSILON_ROA, get(r, "epsilon_roa_in_domain"), "")
-    t.add("DT SOS interval of y at θ = 0 (degree-2 fit, paper's method)", None, get(r, "dt_sos_theta0"),
-          f"empirical {fmt(get(r, 'dt_empirical_theta0'))}; sound: {fmt(get(r, 'dt_sound'))}")
+    t.add("DT certified interval of y at θ = 0 (ball arithmetic on the true map)", None,
+          get(r, "dt_certified_theta0"), f"exact ROA {fmt(get(r, 'dt_exact_theta0'))}; upper end "
+          f"{fmt(get(r, 'dt_certified_fraction_of_true_upper'))} of the exact one; sound: "
+          f"{fmt(get(r, 'dt_certified_sound'))} (analysis.validated; the papers have no proven ROA)")
+    t.add("DT SOS interval of y at θ = 0 (degree-2 fit, paper's method; not certified)", None, get(r, "dt_sos_theta0"),
+          f"empirical {fmt(get(r, 'dt_empirical_theta0'))}; sound: {fmt(get(r, 'dt_sos_sound'))}")
     t.add("CT SOS slice interval of y at θ = 0", None, get(r, "ct_sos_theta0"),
           f"empirical {fmt(get(r, 'ct_empirical_theta0'))}; per-section slice estimate, sound: {fmt(get(r, 'ct_sound'))}")
     t.add("CT SOS tube interval of y at θ = 0 (one level set, impact and clip checked)", None,
