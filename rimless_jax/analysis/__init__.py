@@ -5,9 +5,11 @@ Modules, one concept each::
     level_set       the largest SOS level set of V = p y² on one section: one SDP, checked
                     against the exact real roots of dV (LevelSet, roa_level, exact_level)
     taylor          Taylor coefficients of scalar JAX functions (jet; nested-grad fallback)
-    dt_certificate  SOS ROA of the DT loop on θ = 0 (dt_roa, dt_exact_map, DTEstimate)
-    ct_certificate  SOS ROA slices of the CT loop per section (ct_roa, CTFamily, OpenLoopCT)
+    dt_certificate  SOS ROA estimate (not certified) of the DT loop on θ = 0 (dt_roa, dt_exact_map, DTEstimate)
+    ct_certificate  SOS ROA slices (not certified) of the CT loop per section (ct_roa, CTFamily, OpenLoopCT)
     ct_tube         one level over all CT sections with the impact and clip checked (ct_tube)
+    validated       the certified DT region of attraction: ball arithmetic (python-flint) on the
+                    true closed-loop map (certify_dt, prove_interval)
     batch           sharded (jax.sharding Mesh + shard_map), chunked batch evaluation
     empirical       empirical ROA: sample grids, batched bisection of the boundary, 2-D maps
     study           the ROA study behind ``rimless-jax roa`` and Fig. 4
