@@ -75,6 +75,12 @@ UNITS: dict[str, str] = {
     # counts
     "steps": "count", "n_steps": "count", "n_samples": "count", "newton_iterations": "count", "iterations": "count",
     "n_violations": "count", "n_violations_tube": "count", "taylor_degree": "count",
+    # controller tuning (analysis.controller_tuning; measure_* carry their unit per objective)
+    "parameters_before": "s", "parameters_after": "s", "parameter_history": "s", "learning_rate": "s",
+    "surrogate_before": "1", "surrogate_after": "1", "surrogate_history": "1", "tau": "1", "tau_conv": "1",
+    "interval_before": "rad/s", "interval_after": "rad/s", "multiplier_before": "1", "multiplier_after": "1",
+    "conv_tol": "rad/s", "start_window": "rad/s", "y_range": "rad/s", "phi_width": "rad",
+    "n_starts": "count", "n_bisect": "count", "n_coefficients": "count",
 }
 """The unit of every number a JSON output of the package holds, by key name: one rule
 everywhere (a key means the same quantity wherever it appears). SI units; angles in rad; "1"

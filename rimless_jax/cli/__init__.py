@@ -19,11 +19,12 @@ import sys
 import traceback
 
 from rimless_jax.cli import continuation, cycle, design, manipulator, optimal_torso, reproduce, roa, simulate
+from rimless_jax.cli import tune
 import rimless_jax
 from rimless_jax.cli.common import HelpFormatter, Parser, UsageError, note, set_quiet
 from rimless_jax.errors import RimlessError
 
-COMMANDS = (cycle, manipulator, roa, optimal_torso, design, simulate, continuation, reproduce)
+COMMANDS = (cycle, manipulator, roa, optimal_torso, design, simulate, continuation, tune, reproduce)
 """The command modules, in the order ``--help`` lists them."""
 
 

@@ -61,10 +61,17 @@ def clenshaw(c: SeriesCoefficients, x: Scalar) -> Scalar:
     Returns:
         Σ c_k T_k(x), shaped like ``x``.
     """
-    b1 = jnp.zeros_like(x)
-    b2 = jnp.zeros_like(x)
-    for ck in c[:0:-1]:
-        b1, b2 = 2 * x * b1 - b2 + ck, b1
+    # A lax.scan over the coefficients, not a Python loop: the same arithmetic in the same
+    # order, but one recurrence body in the graph instead of n (a degree-64 CT gain unrolled
+    # into every Runge–Kutta stage made a reverse-mode θ-engine rollout compile for ~6 min).
+    c = jnp.asarray(c)
+    x = jnp.asarray(x)
+
+    def body(carry, ck):
+        b1, b2 = carry
+        return (2 * x * b1 - b2 + ck, b1), None
+
+    (b1, b2), _ = jax.lax.scan(body, (jnp.zeros_like(x), jnp.zeros_like(x)), c[:0:-1])
     return x * b1 - b2 + c[0]
 
 

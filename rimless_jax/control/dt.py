@@ -254,13 +254,16 @@ def design_dt(
     seed: int = 0,
     n_check: int = 8,
     config: SolverConfig = SolverConfig(),
+    linearisation: str = "integrated",
 ) -> DTDesign:
     """Algorithm 1, DT branch (lines 2–6): fit eq. (6) (degrees 1 and 2), DLQR on eq. (7).
 
     Fit samples use the closed-form map (exact at constant φ); ``n_check`` of them are re-run
     on the integrated map and the largest disagreement is stored in ``integrated_vs_exact``.
     (A_true, B_true) are the derivatives of the integrated map under ``config``
-    (``exact_linearisation``).
+    (``exact_linearisation``), or with ``linearisation="closed_form"`` of the closed-form
+    constant-φ map (``closed_form_linearisation``: the same numbers to ~1e-15 for the reduced
+    model, without the integrated map's reverse-pass compile).
 
     Arguments:
         params: the wheel.
@@ -273,15 +276,18 @@ def design_dt(
         seed: PRNG seed of the samples.
         n_check: samples re-run on the integrated map (0: none).
         config: solver settings of the integrated map.
+        linearisation: "integrated" (default) or "closed_form": where (A_true, B_true) come from.
 
     Returns:
         The :class:`DTDesign` (fits, A, B, A_true, B_true, K [s], p).
 
     Raises:
-        RimlessError: φ0 outside the torso range or without a gait, too few walking samples
-            for a fit, a failed DLQR, or a fit or true closed-loop multiplier (A + B K,
-            A_true + B_true K) of magnitude ≥ 1.
+        RimlessError: an unknown ``linearisation``, φ0 outside the torso range or without a
+            gait, too few walking samples for a fit, a failed DLQR, or a fit or true
+            closed-loop multiplier (A + B K, A_true + B_true K) of magnitude ≥ 1.
     """
+    if linearisation not in ("integrated", "closed_form"):
+        raise RimlessError(f"linearisation must be 'integrated' or 'closed_form', got {linearisation!r}")
     phi0 = resolve_phi0(params, phi0)
     thd_star = nominal_theta_dot0(params, phi0)
     g = float(params.slope)
@@ -292,7 +298,10 @@ def design_dt(
     fit2 = fit_poincare_map(thd, phi, nxt, status, 2, thd_star, phi0)
     A, B = fit1.coefficient(1, 0), fit1.coefficient(0, 1)
     K, p = dlqr_scalar(A, B, Q, R)
-    _, A_true, B_true = exact_linearisation(params, phi0, thd_star, config)
+    if linearisation == "integrated":
+        _, A_true, B_true = exact_linearisation(params, phi0, thd_star, config)
+    else:
+        _, A_true, B_true = closed_form_linearisation(params, phi0)
     check_true_closed_loop(A, B, A_true, B_true, K)
     err = float("nan")
     if n_check > 0:

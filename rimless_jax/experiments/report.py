@@ -112,6 +112,8 @@ CAPTIONS = {
     "roa.png": "Fig. 4 analogue: SOS and empirical regions of attraction against θ (left), DT steps-to-failure map (right)",
     "pareto.png": "thesis Fig. 3.2: certified Pareto front of GII vs GDI with three designs drawn",
     "mechanism_design.png": "cost of transport against φ, and the objective landscapes of the two mechanism designs",
+    "tuning.png": "controllers tuned by gradient: DT surrogate and exact ROA upper end against K, the surrogate over "
+                  "the Adam iterations, exact recovered intervals at θ = 0 before and after",
 }
 
 
@@ -199,7 +201,30 @@ def _comparison_table(st: dict) -> str:
         if get(md, key):
             t.add(f"{label}: objective before → after", get(md, f"{key}.value_before"), get(md, f"{key}.value_after"),
                   f"optimum {fmt(get(md, f'{key}.optimum'))}, verified {fmt(get(md, f'{key}.verified'))}")
+    _tuning_rows(t, get(st, "tuning.result", {}))
     return t.markdown()
+
+
+def _tuning_rows(t: _Table, tu: dict) -> None:
+    """The ``tuning`` stage: LQR against gradient-tuned gains by the exact ROA upper end at θ = 0."""
+    for key, what in (("dt", "DT gain K"), ("ct", "CT gain k(θ), first Chebyshev coefficients")):
+        r = get(tu, key)
+        if not r:
+            if key == "ct" and tu:
+                t.add("CT exact ROA upper end y_hi at θ = 0 (rad/s), tuned", None, None, "full run only")
+            continue
+        t.add(f"{key.upper()} exact ROA upper end y_hi at θ = 0 (rad/s), {what} tuned by gradient", None,
+              r.get("measure_after"),
+              f"LQR design {fmt(r.get('measure_before'))} → tuned: {r.get('verdict')} (parameters "
+              f"{fmt(r.get('parameters_before'))} → {fmt(r.get('parameters_after'))} s; local multiplier "
+              f"{fmt(r.get('multiplier_before'), 3)} → {fmt(r.get('multiplier_after'), 3)})")
+    if tu:
+        t.add("DT roll-back bound on y_hi at θ = 0, any gain (rad/s)", None, get(tu, "dt_bound.y_hi"),
+              f"the paper's K = {seed_number(paper.DT_GAIN_K)} used literally recovers only "
+              f"{fmt(get(tu, 'paper_K.interval'))}")
+    if get(tu, "epsilon_roa_tuned") is not None:
+        t.add("ε_ROA (rad/s), empirical, both loops tuned", paper.EPSILON_ROA, get(tu, "epsilon_roa_tuned"),
+              f"LQR designs: {fmt(get(tu, 'epsilon_roa_lqr'))}; upper ends of the tuning stage's exact measure")
 
 
 def _checks(st: dict) -> str:

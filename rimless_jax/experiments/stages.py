@@ -37,6 +37,8 @@ STAGES: tuple[Stage, ...] = (
           "rimless_jax.experiments.manipulator"),
     Stage("mechanism", "mechanism design (Remark 1): impact proxy and cost of transport",
           "rimless_jax.experiments.mechanism_design"),
+    Stage("tuning", "controllers tuned by gradient for a wider ROA (DT gain K; CT k(theta), full run)",
+          "rimless_jax.experiments.tuning"),
     Stage("checks", "independent checks and their residuals",
           "rimless_jax.experiments.checks"),
 )

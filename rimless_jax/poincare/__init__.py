@@ -11,10 +11,12 @@ from rimless_jax.poincare.cycles import LimitCycle, find_gait, find_limit_cycle,
 from rimless_jax.poincare.exact import (
     ExactCycle,
     ExactStep,
+    StepMargins,
     apex_angle,
     exact_limit_cycle,
     exact_poincare_map,
     exact_step_from_state,
+    exact_step_margins,
     max_potential,
     walking_boundary,
 )
@@ -22,6 +24,6 @@ from rimless_jax.poincare.maps import poincare_map
 
 __all__ = [
     "ExactCycle", "ExactStep", "LimitCycle", "apex_angle", "exact_limit_cycle",
-    "exact_poincare_map", "exact_step_from_state", "find_gait", "find_limit_cycle", "max_potential", "poincare_map", "solve_limit_cycle",
+    "exact_poincare_map", "exact_step_from_state", "exact_step_margins", "StepMargins", "find_gait", "find_limit_cycle", "max_potential", "poincare_map", "solve_limit_cycle",
     "find_walking_boundary", "walking_boundary",
 ]

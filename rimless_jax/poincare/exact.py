@@ -97,48 +97,80 @@ class ExactStep(eqx.Module):
 def _to_next_section(pi0_2, w0, theta0, phi, p: WheelParams):
     """Forward from θ0 (π0², W(θ0) = w0) to heel-strike at −α, impact (eq. 4), on to θ = 0.
 
-    Returns (θ̇⁻, θ̇⁺, π⁺², θ̇1, reaches −α, post-impact half completes): each half completes iff
-    π² stays > 0 on it; the velocities are those of the first integral with π² clipped at 0
-    (``safe_sqrt``) where a half stalls.
+    Returns (θ̇⁻, θ̇⁺, π⁺², θ̇1, reach margin, complete margin): each half completes iff π² stays
+    > 0 on it, i.e. iff its margin (the least π² on it, from the peak of W) is > 0; the
+    velocities are those of the first integral with π² clipped at 0 (``safe_sqrt``) where a
+    half stalls.
     """
     a = p.alpha
-    reaches = pi0_2 - 2 * (max_potential(-a, theta0, phi, p) - w0) > 0
+    reach = pi0_2 - 2 * (max_potential(-a, theta0, phi, p) - w0)
     pim_2 = pi0_2 - 2 * (W(-a, phi, p) - w0)
     thd_pre = -safe_sqrt(pim_2) / reduced_mass(-a, phi, p)
     thd_post = xi_reduced(phi, p) * thd_pre
     pip_2 = (reduced_mass(a, phi, p) * thd_post) ** 2
     Wa = W(a, phi, p)
-    completes = pip_2 - 2 * (max_potential(0.0, a, phi, p) - Wa) > 0
+    complete = pip_2 - 2 * (max_potential(0.0, a, phi, p) - Wa)
     pi1_2 = pip_2 - 2 * (W(0.0, phi, p) - Wa)
     thd1 = -safe_sqrt(pi1_2) / reduced_mass(0.0, phi, p)
-    return thd_pre, thd_post, pip_2, thd1, reaches, completes
+    return thd_pre, thd_post, pip_2, thd1, reach, complete
 
 
 def exact_poincare_map(theta_dot, phi, p: WheelParams) -> ExactStep:
     """The reduced Poincaré map θ̇0 ↦ θ̇1 at θ = 0 for constant φ, in closed form."""
     a = p.alpha
     pi0_2 = (reduced_mass(0.0, phi, p) * theta_dot) ** 2
-    thd_pre, thd_post, pip_2, thd1, reaches, completes = _to_next_section(pi0_2, W(0.0, phi, p), 0.0, phi, p)
+    thd_pre, thd_post, pip_2, thd1, reach, complete = _to_next_section(pi0_2, W(0.0, phi, p), 0.0, phi, p)
     t_pre = swing_time(pi0_2, 0.0, -a, 0.0, phi, p)
     t_post = swing_time(pip_2, a, 0.0, a, phi, p)
-    status = jnp.where((theta_dot < 0) & reaches & completes, Status.WALKING, Status.STALL).astype(jnp.int32)
+    status = jnp.where((theta_dot < 0) & (reach > 0) & (complete > 0), Status.WALKING, Status.STALL).astype(jnp.int32)
     return ExactStep(thd1, thd_pre, thd_post, t_pre + t_post, status)
+
+
+class StepMargins(eqx.Module):
+    """The closed-form step from (θ0, θ̇0) at constant φ with the margins that decide its status.
+
+    Each margin is a difference of π² = (m̃ θ̇)² values (the units of 2 W); the step walks iff
+    ``back > 0``, ``reach > 0`` and ``complete > 0`` (a zero margin is the boundary itself).
+    """
+
+    theta_dot_next: jax.Array
+    """θ̇ at the next θ = 0 crossing [rad/s] (``safe_sqrt`` values where a half stalls)."""
+    back: jax.Array
+    """θ̇0 > 0: 2 (max W on [θ0, α] − W(θ0)) − π0² (> 0: the roll-back turns before +α);
+    +inf for θ̇0 ≤ 0 (no roll-back)."""
+    reach: jax.Array
+    """π0² − 2 (max W on [−α, θ0] − W(θ0)) (> 0: the forward swing clears the apex to heel-strike)."""
+    complete: jax.Array
+    """π⁺² − 2 (max W on [0, α] − W(α)) (> 0: the post-impact swing reaches θ = 0)."""
+    status: jax.Array
+    """BACKWARD (back < 0), else WALKING (reach > 0 and complete > 0) or STALL."""
+
+
+def exact_step_margins(theta, theta_dot, phi, p: WheelParams) -> StepMargins:
+    """Closed-form step from any (θ0, θ̇0), θ0 ∈ [−α, α], at constant φ, with its margins.
+
+    θ̇0 > 0: the wheel rolls back; with E = ½π0² + W(θ0) it reaches +α (BACKWARD) iff
+    max W on [θ0, α] < E, otherwise it turns and comes forward through θ0 with π = −|π0|.
+    Forward it must clear max W on [−α, θ0] (else STALL), then impact (eq. 4) and the
+    post-impact half exactly as in ``exact_poincare_map``. The margins are the slack of each of
+    these inequalities (:class:`StepMargins`): smooth in (θ0, θ̇0, φ, p) away from the apex
+    clip, so a soft survival σ(margin/τ) is differentiable (``analysis.controller_tuning``).
+    """
+    pi0_2 = (reduced_mass(theta, phi, p) * theta_dot) ** 2
+    w0 = W(theta, phi, p)
+    back = jnp.where(theta_dot > 0, 2 * (max_potential(theta, p.alpha, phi, p) - w0) - pi0_2, jnp.inf)
+    _, _, _, thd1, reach, complete = _to_next_section(pi0_2, w0, theta, phi, p)
+    status = jnp.where(back < 0, Status.BACKWARD, jnp.where((reach > 0) & (complete > 0), Status.WALKING, Status.STALL))
+    return StepMargins(thd1, back, reach, complete, status.astype(jnp.int32))
 
 
 def exact_step_from_state(theta, theta_dot, phi, p: WheelParams):
     """Closed-form step from any (θ0, θ̇0), θ0 ∈ [−α, α], at constant φ: (θ̇ at the next θ = 0, status).
 
-    θ̇0 > 0: the wheel rolls back; with E = ½π0² + W(θ0) it reaches +α (BACKWARD) iff
-    max W on [θ0, α] < E, otherwise it turns and comes forward through θ0 with π = −|π0|.
-    Forward it must clear max W on [−α, θ0] (else STALL), then impact (eq. 4) and the
-    post-impact half exactly as in ``exact_poincare_map``.
+    The step and status of :func:`exact_step_margins` (which see).
     """
-    pi0_2 = (reduced_mass(theta, phi, p) * theta_dot) ** 2
-    w0 = W(theta, phi, p)
-    back = (theta_dot > 0) & (pi0_2 - 2 * (max_potential(theta, p.alpha, phi, p) - w0) > 0)
-    _, _, _, thd1, reaches, completes = _to_next_section(pi0_2, w0, theta, phi, p)
-    status = jnp.where(back, Status.BACKWARD, jnp.where(reaches & completes, Status.WALKING, Status.STALL))
-    return thd1, status.astype(jnp.int32)
+    m = exact_step_margins(theta, theta_dot, phi, p)
+    return m.theta_dot_next, m.status
 
 
 class ExactCycle(eqx.Module):
