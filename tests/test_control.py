@@ -210,7 +210,7 @@ def test_cli_simulate_start_saturation_plot_and_table(capsys, tmp_path):
     table = capsys.readouterr().out
     line = next(r for r in table.splitlines() if r.strip().startswith("final theta_dot at theta = 0"))
     assert float(line.split()[-2]) == pytest.approx(out["final_theta_dot"], abs=1e-6)
-    assert f"steps completed" in table and out["status"] in table
+    assert "steps completed" in table and out["status"] in table
 
 
 def test_ct_interpolants_extend_linearly_beyond_alpha(ct, p):
