@@ -245,6 +245,12 @@ def exact_linearisation(params: WheelParams, phi0: float, theta_dot_star: float,
     return float(y1), float(gA), float(gB)
 
 
+DT_FIT_SAMPLES = 4000
+"""Samples of the eq. (6) fits of the one DT design (``design_dt``'s default, used by every caller)."""
+DT_FIT_SEED = 0
+"""Their PRNG seed."""
+
+
 def design_dt(
     params: WheelParams = WheelParams(),
     phi0: float | None = None,
@@ -253,8 +259,8 @@ def design_dt(
     R: float = 1.0,
     theta_dot_range: tuple[float, float] = (-math.pi, 0.0),
     phi_range: tuple[float, float] | None = None,
-    n_samples: int = 4000,
-    seed: int = 0,
+    n_samples: int = DT_FIT_SAMPLES,
+    seed: int = DT_FIT_SEED,
     n_check: int = 8,
     config: SolverConfig = SolverConfig(),
     linearisation: str = "integrated",

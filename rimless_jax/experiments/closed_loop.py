@@ -57,7 +57,7 @@ def run(out_dir, quick: bool = False) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     p = WheelParams()
     phi0 = paper.PHI0
-    dt = design_dt(p, phi0, n_samples=4000, n_check=0)
+    dt = design_dt(p, phi0, n_check=0)  # the one DT design (its defaults), as roa and simulate use
     ct = design_ct(p, phi0)
     thd_star = float(dt.theta_dot_star)
     x0 = paper_initial_state(p)

@@ -22,7 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from rimless_jax.control.ct import CTTorso, design_ct, linear_multiplier  # noqa: E402
-from rimless_jax.control.dt import design_dt, dlqr_scalar  # noqa: E402
+from rimless_jax.control.dt import DT_FIT_SAMPLES, DT_FIT_SEED, design_dt, dlqr_scalar  # noqa: E402
 from rimless_jax.control.fit import fit_poincare_map, sample_section  # noqa: E402
 from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
 from rimless_jax.model import WheelParams, paper  # noqa: E402
@@ -40,8 +40,9 @@ def run(out_dir, quick: bool = False) -> dict:
     out_dir = Path(out_dir)
     p = WheelParams()
     phi0 = paper.PHI0
-    n = 2000 if quick else 8000
-    dt = design_dt(p, phi0, n_samples=n, n_check=0 if quick else 16)
+    n = 2000 if quick else 8000  # samples of the range-dependence fits below
+    # the one DT design every caller uses (roa, simulate, closed-loop stage): its defaults
+    dt = design_dt(p, phi0, n_check=0 if quick else 16)
     thd = float(dt.theta_dot_star)
     # range dependence: boxes around the fixed point, shrinking to the paper's full box
     pa = p
@@ -77,7 +78,7 @@ def run(out_dir, quick: bool = False) -> dict:
         "phi0": phi0, "theta_dot_star": thd,
         "table2": {"fit1": _fit_summary(dt.fit1), "fit2": _fit_summary(dt.fit2), "paper": paper.TABLE_2},
         "A_fit": float(dt.A), "B_fit": float(dt.B), "A_true": float(dt.A_true), "B_true": float(dt.B_true),
-        "linearisation": "closed_form" if quick else "integrated",
+        "linearisation": "integrated", "n_samples": DT_FIT_SAMPLES, "seed": DT_FIT_SEED,
         "integrated_vs_exact_map": dt.integrated_vs_exact,
         "K": float(dt.K), "p": float(dt.p), "dt_closed_loop_multiplier_model": float(dt.closed_loop_multiplier_fit),
         "dt_closed_loop_multiplier_true": float(dt.closed_loop_multiplier_true),
