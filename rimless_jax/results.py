@@ -86,6 +86,13 @@ UNITS: dict[str, str] = {
     "interval_before": "rad/s", "interval_after": "rad/s", "multiplier_before": "1", "multiplier_after": "1",
     "conv_tol": "rad/s", "start_window": "rad/s", "y_range": "rad/s", "phi_width": "rad",
     "n_starts": "count", "n_bisect": "count", "n_coefficients": "count",
+    # metastability (rough terrain): first passage times are step counts
+    "sigma": "rad", "mean_slope": "rad", "mfpt_steps": "steps", "mfpt_eigen_steps": "steps", "stderr": "steps",
+    "lambda2": "1", "mesh_size": "count", "n_theta_dot": "count", "n_slopes": "count",
+    "slope_bin_width": "1 (in units of sigma)", "mesh_change": "1", "mesh_changes": "1", "exit_probability": "1",
+    "theta_dot_range": "rad/s", "qsd_theta_dot": "rad/s", "qsd_density": "1/(rad/s)", "walkers": "count",
+    "max_steps": "count", "censored": "count", "failures": "count (walkers per final status)",
+    "seed": "1 (PRNG seed)", "z_score": "1",
 }
 """The unit of every number a JSON output of the package holds, by key name: one rule
 everywhere (a key means the same quantity wherever it appears). SI units; angles in rad; "1"

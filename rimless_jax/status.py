@@ -56,6 +56,10 @@ class Status(enum.IntEnum):
         "Newton's last point walks but is not a fixed point (residual above ``residual_tol``): no "
         "limit cycle near the guess, or too few iterations (``solve_limit_cycle``)."
     )
+    OFF_TERRAIN = 8, (
+        "The terrain left the walking model (``control.terrain.terrain_ok``): a slope |γ| ≥ α, or a kink "
+        "γ_{k+1} − γ_k ≤ −α that puts the new stance leg at or past the section θ = 0 at heel-strike."
+    )
 
 
 def status_name(code: int) -> str:

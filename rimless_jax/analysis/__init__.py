@@ -13,6 +13,8 @@ Modules, one concept each::
     batch           sharded (jax.sharding Mesh + shard_map), chunked batch evaluation
     empirical       empirical ROA: sample grids, batched bisection of the boundary, 2-D maps
     study           the ROA study behind ``rimless-jax roa`` and Fig. 4
+    markov          absorbing Markov chains: mean absorption time, Perron root, quasi-stationary law
+    metastability   rough terrain: mean first passage time to a fall (Markov chain, Monte Carlo)
 
 The SOS modules import cvxpy; import them directly (nothing is imported here, so the empirical
 and batch modules load without it). Their statuses are ``rimless_jax.status.LevelStatus``.

@@ -149,6 +149,7 @@ def batch_apply(
     mesh: Mesh | None = None,
     progress: bool | None = None,
     desc: str = "",
+    pad_to_chunk: bool = False,
 ) -> Any:
     """``fn(x, *args)`` for every row of ``xs``, vmapped, sharded over the devices and chunked.
 
@@ -167,6 +168,9 @@ def batch_apply(
         mesh: the device mesh (default :func:`batch_mesh` over all devices).
         progress: draw a progress bar; None: when there are more than 4 chunks.
         desc: the bar's prefix.
+        pad_to_chunk: run chunks of ``chunk_size`` rows (rounded up to the device count) even when
+            N is smaller, so that calls with different N share one compiled program (a refinement
+            loop, a sweep); the padding rows repeat the last row and are dropped.
 
     Returns:
         ``fn``'s output pytree with a leading axis of length N, as host numpy arrays.
@@ -182,7 +186,7 @@ def batch_apply(
     mesh = mesh if mesh is not None else batch_mesh()
     n_dev = mesh.devices.size
     n = xs.shape[0]
-    chunk = min(int(chunk_size), n)
+    chunk = int(chunk_size) if pad_to_chunk else min(int(chunk_size), n)
     chunk = n_dev * math.ceil(chunk / n_dev)  # global devices: a multiple of the process count
     n_chunks = math.ceil(n / chunk)
     pad = n_chunks * chunk - n

@@ -18,13 +18,14 @@ import argparse
 import sys
 import traceback
 
-from rimless_jax.cli import continuation, cycle, design, manipulator, optimal_torso, reproduce, roa, simulate
-from rimless_jax.cli import tune
+from rimless_jax.cli import (
+    continuation, cycle, design, manipulator, metastability, optimal_torso, reproduce, roa, simulate, tune,
+)
 import rimless_jax
 from rimless_jax.cli.common import HelpFormatter, Parser, UsageError, note, set_quiet
 from rimless_jax.errors import RimlessError
 
-COMMANDS = (cycle, manipulator, roa, optimal_torso, design, simulate, continuation, tune, reproduce)
+COMMANDS = (cycle, manipulator, roa, optimal_torso, design, simulate, continuation, metastability, tune, reproduce)
 """The command modules, in the order ``--help`` lists them."""
 
 

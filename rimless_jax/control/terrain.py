@@ -96,6 +96,25 @@ def terrain_rollout(system, x0: State, slopes: AngleGrid, config: SolverConfig =
     return segment_rollout(eqx.filter_vmap(lambda g: with_slope(system, g))(slopes), x0, config)
 
 
+def terrain_ok(slope, next_slope, alpha):
+    """Is the step from segment slope γ_k to γ_{k+1} inside the walking model?
+
+    Every segment must be walkable terrain, |γ| < α (``WheelParams``'s slope rule), and the kink
+    must leave the new stance leg behind the section: after the rotation θ⁺ = α + (γ_{k+1} − γ_k)
+    (module docstring) the post-impact half runs from θ⁺ down to θ = 0, so θ⁺ > 0. numpy or JAX
+    (traceable, elementwise).
+
+    Arguments:
+        slope: γ_k [rad].
+        next_slope: γ_{k+1} [rad].
+        alpha: half the inter-spoke angle α [rad].
+
+    Returns:
+        |γ_k| < α, |γ_{k+1}| < α and γ_{k+1} − γ_k > −α (a boolean array).
+    """
+    return (abs(slope) < alpha) & (abs(next_slope) < alpha) & (next_slope - slope > -alpha)
+
+
 def check_slopes(slopes: AngleGrid, alpha: float) -> None:
     """Check a slope sequence for :func:`terrain_rollout`.
 
@@ -104,8 +123,10 @@ def check_slopes(slopes: AngleGrid, alpha: float) -> None:
         alpha: half the inter-spoke angle α [rad].
 
     Raises:
-        RimlessError: not a finite 1-D sequence of at least 2 values with every |γ_k| < α.
+        RimlessError: not a finite 1-D sequence of at least 2 values every step of which is inside
+            the model (:func:`terrain_ok`: |γ_k| < α and γ_{k+1} − γ_k > −α).
     """
     s = np.asarray(slopes, dtype=float)
-    if s.ndim != 1 or s.size < 2 or not np.all(np.isfinite(s)) or not np.all(np.abs(s) < alpha):
-        raise RimlessError(f"slopes must be a 1-D sequence (>= 2 values) with |slope| < alpha = {alpha:.4f} rad")
+    if s.ndim != 1 or s.size < 2 or not np.all(np.isfinite(s)) or not np.all(terrain_ok(s[:-1], s[1:], alpha)):
+        raise RimlessError(f"slopes must be a 1-D sequence (>= 2 values) with |slope| < alpha = {alpha:.4f} rad "
+                           "and every change of slope slope[k+1] - slope[k] > -alpha")

@@ -114,6 +114,8 @@ CAPTIONS = {
     "mechanism_design.png": "cost of transport against φ, and the objective landscapes of the two mechanism designs",
     "tuning.png": "controllers tuned by gradient: DT surrogate and exact ROA upper end against K, the surrogate over "
                   "the Adam iterations, exact recovered intervals at θ = 0 before and after",
+    "metastability.png": "rough terrain (issue 13): mean first passage time against the slope σ (log axis), Markov chain and "
+                         "Monte Carlo, with the chain's quasi-stationary distributions",
 }
 
 
@@ -188,6 +190,8 @@ def _comparison_table(st: dict) -> str:
     t.add("CT SOS tube interval of y at θ = 0 (one level set, impact and clip checked)", None,
           get(r, "ct_sos_tube_theta0"), f"sound: {fmt(get(r, 'ct_tube_sound'))}; caps on ρ: "
           f"{fmt(get(r, 'ct_tube_caps'))}")
+    for row in get(st, "metastability.result.runs", []) or []:
+        _metastability_row(t, row)
     m = get(st, "manipulator.result.table_3_3", {})
     for kind in ("kinematic", "dynamic"):
         for key in ("GII", "GDI", "l1", "l2"):
@@ -229,6 +233,32 @@ def _tuning_rows(t: _Table, tu: dict) -> None:
     if get(tu, "epsilon_roa_tuned") is not None:
         t.add("ε_ROA (rad/s), empirical, both loops tuned", paper.EPSILON_ROA, get(tu, "epsilon_roa_tuned"),
               f"LQR designs: {fmt(get(tu, 'epsilon_roa_lqr'))}; upper ends of the tuning stage's exact measure")
+
+
+_CONTROLLER = {"none": "open loop", "dt": "DT", "ct": "CT"}
+
+
+def _metastability_row(t: _Table, row: dict) -> None:
+    """One rough-terrain run: the chain's MFPT (or the walkers' for the full model) with the other beside it."""
+    mfpt = row.get("mfpt_steps") or {}
+    sigma = _deg(row.get("sigma"))
+    name = _CONTROLLER.get(row.get("controller"), row.get("controller"))
+    full = row.get("model") == "full"
+    mc = (f"Monte Carlo {fmt(mfpt['montecarlo'])} ± {fmt(row.get('stderr'), 2)} ({row.get('walkers')} walkers"
+          f"{', ' + str(row['censored']) + ' censored' if row.get('censored') else ''})") if "montecarlo" in mfpt else ""
+    if full:
+        ends = ", ".join(f"{n} {k}" for k, n in row.get("failures") or [])
+        t.add(f"MFPT (steps), σ = {fmt(sigma, 3)}°, {name}, full model under PFL (Monte Carlo)", None,
+              mfpt.get("montecarlo"), mc + f"; walks ended: {ends}; compare the reduced model's row at this σ"
+              + ("; solver failures (max_steps) end walks early: a lower bound (see notes)" if "max_steps" in ends else ""))
+        return
+    changes = ", ".join(f"{fmt(100 * c, 2)} %" for c in row.get("mesh_changes") or [])
+    chain = (f"λ₂ = {fmt(row.get('lambda2'), 8)}, 1/(1 − λ₂) − 1 = {fmt(mfpt.get('markov_eigen'))}; mesh "
+             f"{row.get('mesh_size')} states, refinement changes {changes or '—'}"
+             f"{'' if row.get('mesh_converged') else ' (NOT converged)'}")
+    agree = "" if row.get("agree") is None else f"; {'agree' if row['agree'] else 'DISAGREE'} (z = {fmt(row['z_score'], 3)})"
+    t.add(f"MFPT (steps), σ = {fmt(sigma, 3)}°, {name}, reduced model (Markov chain)", None, mfpt.get("markov"),
+          "; ".join(x for x in (mc, chain) if x) + agree)
 
 
 def _checks(st: dict) -> str:

@@ -33,6 +33,8 @@ STAGES: tuple[Stage, ...] = (
           "rimless_jax.experiments.closed_loop"),
     Stage("roa", "regions of attraction: SOS and empirical (Fig. 4, epsilon_ROA)",
           "rimless_jax.experiments.roa"),
+    Stage("metastability", "rough terrain: mean first passage time vs slope sigma (Markov chain, Monte Carlo)",
+          "rimless_jax.experiments.metastability"),
     Stage("manipulator", "thesis ch. 3: Table 3.3 and the Pareto front (Fig. 3.2)",
           "rimless_jax.experiments.manipulator"),
     Stage("mechanism", "mechanism design (Remark 1): impact proxy and cost of transport",

@@ -19,6 +19,10 @@ boundary, where the integrand is nearly singular. The walking boundary φ_min (s
 with a gait) is a bisection on the stall margin (``walking_boundary``). This module is
 the reference that the numerical integrator is tested against.
 
+Across a terrain kink (``exact_terrain_step``, slope γ_k before heel-strike and γ_{k+1} after it)
+the post-impact half starts from θ⁺ = α + γ_{k+1} − γ_k with the new slope's W; the map is
+still a pair of first integrals.
+
 Square roots of π² are ``numerics.safe_sqrt``: where there is no gait (π² ≤ 0) values are 0
 and gradients are 0, never NaN.
 """
@@ -94,8 +98,11 @@ class ExactStep(eqx.Module):
     status: jax.Array
 
 
-def _to_next_section(pi0_2, w0, theta0, phi, p: WheelParams):
+def _to_next_section(pi0_2, w0, theta0, phi, p: WheelParams, q: WheelParams | None = None, d=0.0):
     """Forward from θ0 (π0², W(θ0) = w0) to heel-strike at −α, impact (eq. 4), on to θ = 0.
+
+    The post-impact half runs on the plant ``q`` (default ``p``) from θ⁺ = α + d: a terrain kink
+    (``exact_terrain_step``) rotates the frame by d = γ_{k+1} − γ_k and changes the slope.
 
     Returns (θ̇⁻, θ̇⁺, π⁺², θ̇1, reach margin, complete margin): each half completes iff π² stays
     > 0 on it, i.e. iff its margin (the least π² on it, from the peak of W) is > 0; the
@@ -103,15 +110,17 @@ def _to_next_section(pi0_2, w0, theta0, phi, p: WheelParams):
     half stalls.
     """
     a = p.alpha
+    q = p if q is None else q
     reach = pi0_2 - 2 * (max_potential(-a, theta0, phi, p) - w0)
     pim_2 = pi0_2 - 2 * (W(-a, phi, p) - w0)
     thd_pre = -safe_sqrt(pim_2) / reduced_mass(-a, phi, p)
     thd_post = xi_reduced(phi, p) * thd_pre
-    pip_2 = (reduced_mass(a, phi, p) * thd_post) ** 2
-    Wa = W(a, phi, p)
-    complete = pip_2 - 2 * (max_potential(0.0, a, phi, p) - Wa)
-    pi1_2 = pip_2 - 2 * (W(0.0, phi, p) - Wa)
-    thd1 = -safe_sqrt(pi1_2) / reduced_mass(0.0, phi, p)
+    th_post = a + d
+    pip_2 = (reduced_mass(th_post, phi, q) * thd_post) ** 2
+    Wa = W(th_post, phi, q)
+    complete = pip_2 - 2 * (max_potential(0.0, th_post, phi, q) - Wa)
+    pi1_2 = pip_2 - 2 * (W(0.0, phi, q) - Wa)
+    thd1 = -safe_sqrt(pi1_2) / reduced_mass(0.0, phi, q)
     return thd_pre, thd_post, pip_2, thd1, reach, complete
 
 
@@ -171,6 +180,34 @@ def exact_step_from_state(theta, theta_dot, phi, p: WheelParams):
     """
     m = exact_step_margins(theta, theta_dot, phi, p)
     return m.theta_dot_next, m.status
+
+
+def exact_terrain_step(theta_dot, phi, p: WheelParams, next_slope):
+    """Closed-form constant-φ step across a terrain kink: section on slope γ_k = ``p.slope`` to the
+    section on slope γ_{k+1} = ``next_slope`` (``control.terrain``'s step, reduced model).
+
+    The pre-impact half and the impact (eq. 4, θ̇⁺ = ξ_r(φ) θ̇⁻) are those of the old segment; the
+    post-impact state is rotated into the new frame, θ⁺ = α + (γ_{k+1} − γ_k) (``simulate.rotate_frame``),
+    and flows on the new slope to θ = 0, both halves by the first integral ½π² + W of their own
+    plant. φ is measured from the current terrain normal (as the reduced model's policies do).
+    With ``next_slope = p.slope`` this is :func:`exact_poincare_map`'s step. Valid while the new
+    stance leg starts behind the section, α + γ_{k+1} − γ_k > 0 (the caller's check).
+
+    Arguments:
+        theta_dot: θ̇0 at θ = 0 on the old segment [rad/s] (< 0 walks).
+        phi: the torso angle held over the step [rad].
+        p: the wheel on the old segment (slope γ_k).
+        next_slope: γ_{k+1} [rad].
+
+    Returns:
+        (θ̇ at the next section [rad/s], status): WALKING iff θ̇0 < 0 and both halves clear their
+        potential maximum, STALL otherwise.
+    """
+    q = eqx.tree_at(lambda w: w.slope, p, jnp.asarray(next_slope, jnp.float64))
+    pi0_2 = (reduced_mass(0.0, phi, p) * theta_dot) ** 2
+    *_, thd1, reach, complete = _to_next_section(pi0_2, W(0.0, phi, p), 0.0, phi, p, q, next_slope - p.slope)
+    status = jnp.where((theta_dot < 0) & (reach > 0) & (complete > 0), Status.WALKING, Status.STALL)
+    return thd1, status.astype(jnp.int32)
 
 
 class ExactCycle(eqx.Module):
