@@ -247,7 +247,8 @@ def _metastability_row(t: _Table, row: dict) -> None:
     mc = (f"Monte Carlo {fmt(mfpt['montecarlo'])} ± {fmt(row.get('stderr'), 2)} ({row.get('walkers')} walkers"
           f"{', ' + str(row['censored']) + ' censored' if row.get('censored') else ''})") if "montecarlo" in mfpt else ""
     if full:
-        ends = ", ".join(f"{n} {k}" for k, n in row.get("failures") or [])
+        ends = ", ".join(f"{n} {'max_steps (the solver step budget)' if k == 'max_steps' else k}"
+                         for k, n in row.get("failures") or [])
         t.add(f"MFPT (steps), σ = {fmt(sigma, 3)}°, {name}, full model under PFL (Monte Carlo)", None,
               mfpt.get("montecarlo"), mc + f"; walks ended: {ends}; compare the reduced model's row at this σ"
               + ("; solver failures (max_steps) end walks early: a lower bound (see notes)" if "max_steps" in ends else ""))

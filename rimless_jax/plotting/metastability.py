@@ -77,8 +77,9 @@ def mfpt_sweep_figure(results: Sequence[MetastabilityResult]):
     """MFPT against σ (log axis) per controller and model, with the QSDs of the chain.
 
     Left: the chain's MFPT from the nominal start (line), 1/(1 − λ₂) − 1 (dashed), Monte Carlo ±2
-    standard errors (markers; hollow where walkers were censored). Right: the QSDs of every σ of
-    each controller (lighter for larger σ).
+    standard errors (filled markers for the reduced model, hollow squares for the full model under
+    PFL). Right, one panel per controller with a chain: the QSDs at its smallest, middle and
+    largest σ (lighter for larger σ).
 
     Arguments:
         results: the runs (any mix of controllers, models and σ).
@@ -86,40 +87,48 @@ def mfpt_sweep_figure(results: Sequence[MetastabilityResult]):
     Returns:
         The matplotlib figure.
     """
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.6))
     groups: dict[tuple[str, str], list[MetastabilityResult]] = {}
     for r in results:
         groups.setdefault((r.controller, r.model), []).append(r)
+    chains = [c for (c, model), rs in groups.items() if any(r.markov is not None for r in rs)]
+    fig = plt.figure(figsize=(12, 5))
+    grid = fig.add_gridspec(max(len(chains), 1), 2, width_ratios=(1.3, 1))
+    ax = fig.add_subplot(grid[:, 0])
+    panels = {c: fig.add_subplot(grid[i, 1]) for i, c in enumerate(chains)}
     for (ctrl, model), rs in groups.items():
         rs = sorted(rs, key=lambda r: r.sigma)
         st = STYLE[ctrl]
-        label = st["label"] + (" (full model, PFL)" if model == "full" else "")
-        ls = "-" if model == "reduced" else "none"
+        full = model == "full"
+        label = st["label"] + (" (full model, PFL)" if full else "")
         mk = [r for r in rs if r.markov is not None]
         if mk:
             s = [math.degrees(r.sigma) for r in mk]
-            ax.plot(s, [r.markov.mfpt_steps for r in mk], ls=ls, marker=".", color=st["color"], label=f"{label}: Markov chain")
+            ax.plot(s, [r.markov.mfpt_steps for r in mk], "-", marker=".", color=st["color"], label=f"{label}: Markov chain")
             ax.plot(s, [r.markov.mfpt_eigen_steps for r in mk], ls="--", lw=0.8, color=st["color"])
-            for i, r in enumerate(mk):
-                draw_qsd(bx, r, color=st["color"], alpha=1.0 - 0.7 * i / max(len(mk) - 1, 1),
-                         label=f"{st['label']}, σ = {math.degrees(r.sigma):.3g}°")
+            show = sorted({0, len(mk) // 2, len(mk) - 1})
+            for n, i in enumerate(show):
+                draw_qsd(panels[ctrl], mk[i], color=st["color"], alpha=1.0 - 0.6 * n / max(len(show) - 1, 1),
+                         label=f"σ = {math.degrees(mk[i].sigma):.3g}°")
         mc = [r for r in rs if r.montecarlo is not None]
+        marker = "s" if full else st["marker"]
         for r in mc:
             c = r.montecarlo
-            ax.errorbar(math.degrees(r.sigma), c.mfpt_steps, yerr=2 * c.stderr, color=st["color"], marker=st["marker"],
-                        mfc="none" if c.censored else st["color"], ls="none", capsize=3)
+            ax.errorbar(math.degrees(r.sigma), c.mfpt_steps, yerr=2 * c.stderr, color=st["color"], marker=marker,
+                        mfc="none" if (full or c.censored) else st["color"], ms=8 if full else 6, ls="none", capsize=3)
         if mc:
-            ax.plot([], [], color=st["color"], marker=st["marker"], ls="none",
+            ax.plot([], [], color=st["color"], marker=marker, mfc="none" if full else st["color"], ls="none",
                     label=f"{label}: Monte Carlo ({mc[0].montecarlo.walkers} walkers, ±2 s.e.)")
     ax.set_yscale("log")
     ax.set_xlabel(r"slope standard deviation $\sigma$ [deg]")
     ax.set_ylabel("mean first passage time [steps]")
     ax.set_title("Metastable walking on i.i.d. Gaussian slopes (dashed: 1/(1 − λ₂) − 1)", fontsize=10)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    bx.set_title("quasi-stationary distributions (Markov chain)", fontsize=10)
-    if bx.lines:
-        bx.set_xlim(min(r.theta_dot_star for r in results) - 0.6, min(0.0, max(r.theta_dot_star for r in results) + 0.6))
-        bx.legend(fontsize=6, ncol=2)
+    ax.legend(fontsize=7, loc="lower left")
+    lo = min(r.theta_dot_star for r in results) - 0.6
+    for i, (ctrl, bx) in enumerate(panels.items()):
+        bx.set_xlim(lo, min(0.0, lo + 1.2))
+        bx.legend(fontsize=6, title=f"{STYLE[ctrl]['label']}: QSD", title_fontsize=7, loc="upper left")
+        if i < len(panels) - 1:
+            bx.set_xlabel("")
     fig.tight_layout()
     return fig
