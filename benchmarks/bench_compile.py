@@ -8,8 +8,11 @@ engine, reverse on the time engine).
 
     python benchmarks/bench_compile.py
 """
-import time, math, sys
-import jax, jax.numpy as jnp, numpy as np, equinox as eqx
+import math
+import time
+import equinox as eqx
+import jax
+import jax.numpy as jnp
 from rimless_jax.control import CTTorso, design_ct
 from rimless_jax.control.pfl import PFLTorque
 from rimless_jax.model import WheelParams
