@@ -21,6 +21,7 @@ import pytest
 from rimless_jax.control import design_dt
 from rimless_jax.control.closed_loop import actual_cycle, full_closed_loop
 from rimless_jax.control.dt import DTTorso
+from rimless_jax.gait import cycle_speed
 from rimless_jax.model import WheelParams
 from rimless_jax.poincare import exact_limit_cycle, poincare_map, solve_limit_cycle
 from rimless_jax.simulate import SolverConfig, reduced_system, rollout
@@ -89,7 +90,7 @@ def test_batched_ift_gradient_with_a_failed_member():
     """vmap(grad(solve_limit_cycle)) over torso angles, one below the walking boundary: that member
     is a failed status with an exact zero gradient, the others equal their unbatched gradients."""
     p = WheelParams()
-    phis = jnp.array([0.25, PHI0, 0.40, 0.05])  # 0.05 rad < φ_min ≈ 0.24: no gait
+    phis = jnp.array([0.28, PHI0, 0.40, 0.05])  # 0.05 rad < φ_min ≈ 0.24: no gait; 0.28: not near stall
 
     def speed(phi):
         guess = jax.lax.stop_gradient(jnp.where(exact_limit_cycle(phi, p).theta_dot < 0,
@@ -102,6 +103,8 @@ def test_batched_ift_gradient_with_a_failed_member():
     grads, status = np.asarray(grads), np.asarray(status)
     assert status[-1] != Status.WALKING and np.all(status[:-1] == Status.WALKING)
     assert np.all(np.isfinite(grads)) and grads[-1] == 0.0
-    one = jax.jit(jax.grad(lambda ph: speed(ph)[0]))  # (IFT vs finite differences: test_poincare)
-    for k in range(3):
-        assert grads[k] == pytest.approx(float(one(phis[k])), rel=1e-10)
+    # each walking member's gradient is that of the closed-form cycle's speed (d/T at the exact
+    # fixed point: an independent truth, cheap to compile; IFT vs finite differences: test_poincare)
+    exact = jax.jit(jax.vmap(jax.grad(lambda ph: cycle_speed(ph, p))))(phis[:3])
+    # (rtol: the θ engine's 4-step period is ~5e-8 off at φ = 0.28, closer to the walking boundary)
+    np.testing.assert_allclose(grads[:3], np.asarray(exact), rtol=2e-7)

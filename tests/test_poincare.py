@@ -131,12 +131,15 @@ def test_jacobian_matches_saltation_formula_and_central_differences():
     sys = reduced_system(jnp.asarray(PHI))
     y = -1.3
     f = jax.jit(lambda y: poincare_map(sys, y)[0])
-    dP = float(jax.grad(lambda y: poincare_map(sys, y)[0])(y))
-    _, step = poincare_map(sys, jnp.asarray(y))
-    t_a, t_b = float(step.t_impact), float(step.t_end - step.t_impact)
+    # everything jitted (an eager grad through the engines dispatches op by op); one flow
+    # Jacobian program serves both phases (the duration is an argument)
+    dP = float(jax.jit(jax.grad(lambda y: poincare_map(sys, y)[0]))(y))
+    _, step = jax.jit(lambda y: poincare_map(sys, y))(jnp.asarray(y))
+    t_a, t_b = step.t_impact, step.t_end - step.t_impact
     x0 = sys.from_section(jnp.asarray(y))
-    PhiA = jax.jacrev(lambda x: _fixed_time_flow(sys, x, t_a))(x0)
-    PhiB = jax.jacrev(lambda x: _fixed_time_flow(sys, x, t_b))(step.x_post)
+    flow_jacobian = jax.jit(jax.jacrev(lambda x, t: _fixed_time_flow(sys, x, t)))
+    PhiA = flow_jacobian(x0, t_a)
+    PhiB = flow_jacobian(step.x_post, t_b)
     f_minus = sys.vector_field(step.x_pre, 0.0)
     f_plus = sys.vector_field(step.x_post, 0.0)
     f_end = sys.vector_field(step.x_end, 0.0)

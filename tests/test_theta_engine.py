@@ -187,10 +187,10 @@ def test_bad_members_are_finite_data_and_do_not_poison_gradients():
         return jnp.sum(jnp.where(ok, y, 0.0)) / jnp.sum(ok)
 
     g = jax.jit(jax.grad(masked_mean))(jnp.asarray(0.26))
-    good = lambda l1: (poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set_l1(WheelParams(), l1)),
-                                    jnp.asarray(-1.1), THETA)[0] + poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set_l1(
-                                        WheelParams(), l1)), jnp.asarray(-1.0), THETA)[0]) / 2
-    assert np.isfinite(float(g)) and float(g) == pytest.approx(float(jax.jit(jax.grad(good))(jnp.asarray(0.26))), rel=1e-12)
+    # truth: the mean of the two walking members' closed-form map derivatives in l1
+    exact = lambda l1: sum(exact_poincare_map(v, PHI0, eqx_set_l1(WheelParams(), l1)).theta_dot_next
+                           for v in (-1.1, -1.0)) / 2
+    assert np.isfinite(float(g)) and float(g) == pytest.approx(float(jax.grad(exact)(jnp.asarray(0.26))), rel=1e-9)
 
 
 def eqx_set_l1(p, l1):
@@ -247,7 +247,8 @@ def test_compilation_cache_location_and_opt_out(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("bad", [dict(engine="bogus"), dict(engine=None), dict(theta_steps=0),
-                                 dict(theta_steps=2.5), dict(theta_steps=True), dict(theta_steps=-3)])
+                                 dict(theta_steps=2.5), dict(theta_steps=True), dict(theta_steps=-3),
+                                 dict(stage_loop="yes"), dict(stage_loop=1.0)])
 def test_solver_config_rejects_bad_values_by_name(bad):
     from rimless_jax.errors import RimlessError
 

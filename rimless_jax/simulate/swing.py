@@ -52,6 +52,12 @@ class SolverConfig(eqx.Module):
     steps for the explicit tableau's stability)."""
     fallback: bool = eqx.field(static=True, default=False)
     """θ engine: integrate ROLLBACK, STALL and near-stall phases with the time engine."""
+    stage_loop: bool | None = eqx.field(static=True, default=None)
+    """θ engine: evaluate the 13 Dopri8 stages of a step in a ``lax.scan`` (True: the vector
+    field appears once in the program, a 2.5–3× shorter compile, ~15–20 % slower batched) or
+    unrolled (False: fastest run). None: unrolled for the reduced model (its field is cheap and
+    its map is the throughput benchmark), a loop for the full model (its compile dominates a
+    Newton solve or a study: benchmarks/bench_compile.py)."""
     rtol: float = eqx.field(static=True, default=1e-12)
     atol: float = eqx.field(static=True, default=1e-12)
     event_tol: float = eqx.field(static=True, default=1e-13)
@@ -71,12 +77,18 @@ class SolverConfig(eqx.Module):
             return self.theta_steps
         return 4 if system.theta_dot_index == 1 else 32
 
+    def stage_loop_for(self, system) -> bool:
+        """Whether the θ engine loops over the RK stages for ``system`` (``stage_loop`` resolved)."""
+        return (system.theta_dot_index != 1) if self.stage_loop is None else self.stage_loop
+
     def __check_init__(self):
         if self.engine not in ("auto", "theta", "time"):
             raise RimlessError(f"SolverConfig.engine must be 'auto', 'theta' or 'time', got {self.engine!r}")
         steps = self.theta_steps
         if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):
             raise RimlessError(f"SolverConfig.theta_steps must be None or an integer >= 1, got {self.theta_steps!r}")
+        if self.stage_loop is not None and not isinstance(self.stage_loop, bool):
+            raise RimlessError(f"SolverConfig.stage_loop must be None, True or False, got {self.stage_loop!r}")
 
 
 class PhaseResult(eqx.Module):
@@ -92,6 +104,23 @@ class PhaseResult(eqx.Module):
     """θ engine: E = θ̇² fell below ``NEAR_STALL`` × its largest value in the phase, where the
     phase's duration (and the full model's φ, φ̇) carry more than the usual error; always False
     for the time engine."""
+
+
+class _GivenFirstStepController(diffrax.PIDController):
+    """diffrax's PID controller whose first step is ``first_step``, given as data.
+
+    The first step comes from diffrax's own heuristic evaluated outside the differentiated path:
+    its derivative is 0 in exact arithmetic but NaN for fast starts (|θ̇0| ≳ 1e4 rad/s), which
+    would poison a batch's gradient. It enters through the controller rather than as
+    ``diffeqsolve(dt0=...)``: a traced ``dt0`` argument makes diffrax insert a runtime sign check
+    (an ``eqx.error_if`` host callback), and an executable with a host callback is never written
+    to the persistent compilation cache.
+    """
+
+    first_step: jax.Array = 0.0
+
+    def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
+        return super().init(terms, t0, t1, y0, jax.lax.stop_gradient(self.first_step), args, func, error_order)
 
 
 def _theta(x):
@@ -138,18 +167,17 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
     # controller reject every step until max_steps: they are NONFINITE too.
     finite_in = finite_in & jnp.all(jnp.isfinite(jax.lax.stop_gradient(vf(0.0, x0, (system, ctx)))))
     term, solver = diffrax.ODETerm(vf), diffrax.Dopri8()
-    controller = diffrax.PIDController(rtol=config.rtol, atol=config.atol)
-    # diffrax's initial step heuristic, outside the differentiated path: its derivative is 0
-    # in exact arithmetic but NaN for fast starts (|θ̇0| ≳ 1e4 rad/s), which poisons a batch.
+    heuristic = diffrax.PIDController(rtol=config.rtol, atol=config.atol)
     sg = lambda tree: jax.tree_util.tree_map(lambda a: jax.lax.stop_gradient(a) if eqx.is_array(a) else a, tree)
-    dt0, _ = controller.init(term, 0.0, config.t_max, sg(x0), None, sg((system, ctx)), solver.func,
-                             solver.error_order(term))
+    first, _ = heuristic.init(term, 0.0, config.t_max, sg(x0), None, sg((system, ctx)), solver.func,
+                              solver.error_order(term))
+    controller = _GivenFirstStepController(rtol=config.rtol, atol=config.atol, first_step=first)
     sol = diffrax.diffeqsolve(
         term,
         solver,
         t0=0.0,
         t1=config.t_max,
-        dt0=jax.lax.stop_gradient(dt0),
+        dt0=None,
         y0=x0,
         args=(system, ctx),
         event=event,

@@ -65,8 +65,27 @@ def theta_field(system, theta, z: jax.Array, ctx) -> jax.Array:
     return jnp.concatenate([jnp.reshape(inv, (1,)), (f[1:] * inv).at[i - 1].set(2.0 * f[i])])
 
 
-def _rk_step(system, theta, z, k1, h, ctx):
-    """One explicit RK step of the tableau from (θ, z) with dz/dθ = k1 there."""
+_A_FULL = np.zeros((len(_C) + 1, len(_C) + 1))
+for _r, _row in enumerate(_A):
+    _A_FULL[_r + 1, : len(_row)] = _row
+_C_FULL = np.asarray((0.0,) + _C)
+
+
+def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False):
+    """One explicit RK step of the tableau from (θ, z) with dz/dθ = k1 there.
+
+    ``loop``: the stages k₂…k₁₃ in a ``lax.scan`` over the rows of the tableau (kᵢ = f(θ + cᵢh,
+    z + h Σⱼ aᵢⱼ kⱼ) with the stage matrix carried), so the field is traced once; else unrolled.
+    """
+    if loop:
+        stages = jnp.zeros((_A_FULL.shape[0],) + z.shape, z.dtype).at[0].set(k1)
+
+        def stage(ks, i):
+            zi = z + h * (jnp.asarray(_A_FULL)[i] @ ks)
+            return ks.at[i].set(theta_field(system, theta + jnp.asarray(_C_FULL)[i] * h, zi, ctx)), None
+
+        stages, _ = jax.lax.scan(stage, stages, jnp.arange(1, _A_FULL.shape[0]))
+        return z + h * (jnp.asarray(_B) @ stages)
     ks = [k1]
     for c, row in zip(_C, _A):
         zi = z + h * sum(a * k for a, k in zip(row, ks) if a != 0.0)
@@ -123,6 +142,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         ``t_max`` keeps its (E-based, exact) WALKING status rather than TIMEOUT.
     """
     n = config.steps_for(system)
+    loop = config.stage_loop_for(system)
     i = system.theta_dot_index
     goal = jnp.asarray(goal, x0.dtype)
     # Non-finite or absurd (|x| ≥ 1e100: E = θ̇² would overflow) starts are NONFINITE data.
@@ -147,7 +167,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         z_in = jnp.where(grid, c["z"], c["best_z"])
         dz_in = jnp.where(grid, c["dz"], c["best_dz"])
         h_in = jnp.where(grid, h, c["best_s"] * h)
-        z1 = _rk_step(system, th_in, z_in, dz_in, h_in, ctx)
+        z1 = _rk_step(system, th_in, z_in, dz_in, h_in, ctx, loop)
         dz1 = field(th_in + h_in, z1)
         # Everything below only decides the status: no tangents (a much smaller reverse pass).
         sg = jax.lax.stop_gradient
