@@ -46,14 +46,17 @@ def write_json(path: str | os.PathLike, obj: Any) -> Path:
     return atomic_write_bytes(path, text.encode())
 
 
-def save_figure(fig, path: str | os.PathLike, dpi: int = 150) -> Path:
-    """Save a matplotlib figure (format from the suffix), atomically, and close it."""
+def save_figure(fig, path: str | os.PathLike, dpi: int = 150, bbox_inches: str | None = None) -> Path:
+    """Save a matplotlib figure (format from the suffix), atomically, and close it.
+
+    ``bbox_inches="tight"`` grows or crops the canvas to every artist, so a legend placed outside
+    the axes is kept (``None``: the figure's own size)."""
     import io
 
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.savefig(buf, format=Path(path).suffix.lstrip(".") or "png", dpi=dpi)
+    fig.savefig(buf, format=Path(path).suffix.lstrip(".") or "png", dpi=dpi, bbox_inches=bbox_inches)
     plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())
 

@@ -1,8 +1,18 @@
 """Paper Fig. 4 / thesis Fig. 4.4: regions of attraction of the DT and CT controllers.
 
-``run(out_dir, quick) -> dict`` (a stage of ``rimless-jax reproduce``) writes ``roa.png``
-(left: ROA against θ, SOS and empirical overlaid, in absolute θ̇; right: steps to failure of
-the DT loop over (θ, θ̇)) and ``roa.json``, both atomically (tmp + ``os.replace``).
+``run(out_dir, quick) -> dict`` (a stage of ``rimless-jax reproduce``) runs the study
+(``analysis.study``) and the DT loop's (θ, θ̇) map, and writes ``roa.png`` and ``roa.json``, both
+atomically (tmp + ``os.replace``). The figure (drawn by :func:`rimless_jax.plotting.roa.roa_figure`,
+all in absolute θ̇, legends outside the axes):
+
+* DT at θ = 0: the exact ROA (closed form), the validated interval (the only certified set: ball
+  arithmetic on the true map), the empirical interval; the SOS estimates of the degree-2 fit and
+  of the Taylor map faint, labelled unsound diagnostics.
+* CT per section θ: the empirical band, the single-level SOS tube (sampled-sound, NOT certified),
+  the per-section SOS slices faint as an unsound diagnostic, the open loop for contrast.
+* the DT loop over (θ, θ̇): two colours, recovered (walked every step and converged) against
+  failed, with the certified interval at θ = 0 on top.
+
 ``python experiments/roa.py [--quick] [--out DIR]`` is the command-line caller.
 
 ε_ROA is CT minus DT of the upper SOS bound at θ = 0 (the direction the paper discusses:
@@ -12,22 +22,20 @@ starting with too large a wheel velocity against the walking direction); the pap
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
-import matplotlib
+import jax.numpy as jnp
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
-
-from rimless_jax.analysis.empirical import ClosedFormEngine, steps_map  # noqa: E402
-from rimless_jax.analysis.study import CTSummary, StudySummary, study  # noqa: E402
-from rimless_jax.results import to_jsonable  # noqa: E402
-from rimless_jax.control import DTTorso  # noqa: E402
-from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
-from rimless_jax.model import WheelParams, paper  # noqa: E402
+from rimless_jax.analysis.empirical import ClosedFormEngine, steps_map
+from rimless_jax.analysis.study import study
+from rimless_jax.control import DTTorso
+from rimless_jax.experiments.io import save_figure, write_json
+from rimless_jax.model import WheelParams, paper
+from rimless_jax.plotting.roa import StepsMap, roa_figure
+from rimless_jax.results import to_jsonable
 
 NOTES = [
     f"Our nominal gait at phi0 = {paper.PHI0_DEG} deg on level ground has theta_dot* = -1.074 rad/s "
@@ -55,68 +63,18 @@ NOTES = [
 ]
 
 
-def _array(intervals) -> np.ndarray:
-    """(S, 2) float array of a summary's intervals, NaN for an open (``None``) end."""
-    return np.array([[np.nan if v is None else v for v in iv] for iv in intervals], float)
+DT_MAP_CONV_TOL = 0.05
+"""Convergence tolerance of a recovered run of the DT map [rad/s] (as the study's ``conv_tol``)."""
 
 
-def _figure(res: StudySummary, dmap: dict, path: Path) -> None:
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.8))
-    ol = res.open_loop
-    for r, colour, label in ((res.ct, "tab:blue", "CT"), (res.dt, "tab:red", "DT")):
-        if r is None:
-            continue
-        th, star = np.asarray(r.theta), np.asarray(r.theta_dot_star)
-        sos = _array(r.sos)
-        emp = _array(r.empirical)
-        if len(th) > 1:
-            ax.fill_between(th, star + sos[:, 0], star + sos[:, 1], color=colour, alpha=0.2,
-                            label=f"{label} SOS (per-section slices)")
-            if isinstance(r, CTSummary):
-                tb = _array(r.sos_tube)
-                ax.plot(th, star + tb[:, 1], "-.", color=colour, lw=1.2, label=f"{label} SOS tube (one rho)")
-                ax.plot(th, star + tb[:, 0], "-.", color=colour, lw=1.2)
-            ax.plot(th, star + emp[:, 1], "-", color=colour, lw=1.5, label=f"{label} empirical")
-            ax.plot(th, star + emp[:, 0], "--", color=colour, lw=1.0,
-                    label=f"{label} empirical lower end (dashed: grid edge, still recovering)")
-        else:
-            ax.errorbar(th, star + sos.mean(1), yerr=np.abs(np.diff(sos, axis=1)).ravel() / 2, fmt="D",
-                        color=colour, capsize=6, label=f"{label} SOS (degree-2 fit)")
-            ax.plot(np.repeat(th, 2), star + emp[0], "s", mfc="none", color=colour, ms=9,
-                    label=f"{label} empirical ends")
-    if ol is not None:
-        th, star = np.asarray(ol.theta), np.asarray(ol.theta_dot_star)
-        e = _array(ol.empirical)
-        ax.plot(th, star + e[:, 1], "k:", lw=1, label="open loop empirical")
-        ax.plot(th, star + e[:, 0], "k:", lw=1)
-        ax.plot(th, star, "k-", lw=0.8, label=r"$\dot\theta^*(\theta)$")
-    ax.axhline(0, color="grey", lw=0.5)
-    eps = res.epsilon_roa
-    ax.set_title(r"ROA vs section; $\varepsilon_{ROA}$ = " + (f"{eps:.3f}" if eps is not None else "n/a")
-                 + f" rad/s (paper {paper.EPSILON_ROA})", fontsize=10)
-    ax.set_xlabel(r"$\theta$ [rad]")
-    ax.set_ylabel(r"$\dot\theta$ [rad/s]")
-    lo = min(np.nanmin(np.asarray(r.theta_dot_star)) for r in (res.dt, res.ct) if r is not None) - 3.5
-    ax.set_ylim(lo, 3.5)  # the DT fit's SOS bar (about ±7.8 rad/s) runs off the axes: see the JSON
-    ax.legend(fontsize=6.5, loc="lower left", framealpha=0.6)
-    im = bx.pcolormesh(dmap["theta"], dmap["theta_dot"], np.asarray(dmap["steps"]).T, shading="nearest", cmap="viridis")
-    fig.colorbar(im, ax=bx, label="steps to failure")
-    bx.contour(dmap["theta"], dmap["theta_dot"], np.asarray(dmap["recovered"]).T.astype(float), [0.5], colors="w")
-    bx.set_title(f"DT closed loop (reduced, exact): steps to failure / {dmap['n_steps']}; white: recovered", fontsize=10)
-    bx.set_xlabel(r"$\theta$ [rad]")
-    bx.set_ylabel(r"$\dot\theta$ [rad/s]")
-    fig.tight_layout()
-    save_figure(fig, path)
-
-
-def _dt_map(design, quick: bool, n_steps: int) -> dict:
-    """Steps to failure of the DT loop on a (θ, θ̇) grid (closed-form engine: exact, cheap)."""
-    eng = ClosedFormEngine(design.params, DTTorso(design), design.theta_dot_star, jnp.asarray(0.05), n_steps)
+def _dt_map(design, quick: bool, n_steps: int) -> StepsMap:
+    """Runs of the DT loop from a (θ, θ̇) grid (closed-form engine: exact, cheap)."""
+    eng = ClosedFormEngine(design.params, DTTorso(design), design.theta_dot_star, jnp.asarray(DT_MAP_CONV_TOL), n_steps)
     a = float(design.params.alpha)
     th = np.linspace(-a, a, 41 if quick else 161)
     thd = np.linspace(-5.0, 2.5, 61 if quick else 301)
     steps, rec = steps_map(eng, th, thd, progress=False)
-    return {"theta": th, "theta_dot": thd, "steps": steps, "recovered": rec, "n_steps": n_steps}
+    return StepsMap(theta=th, theta_dot=thd, steps=steps, recovered=rec, n_steps=n_steps, conv_tol=DT_MAP_CONV_TOL)
 
 
 def run(out_dir, quick: bool = False) -> dict:
@@ -129,11 +87,12 @@ def run(out_dir, quick: bool = False) -> dict:
     raw = study(WheelParams(), paper.PHI0, progress=False, full_model=not quick, **kw)
     s, dt, ct = raw.summary, raw.summary.dt, raw.summary.ct
     dmap = _dt_map(raw.designs["dt"], quick, kw["n_steps"])
-    _figure(s, dmap, out / "roa.png")
+    # the legends lie outside the axes: "tight" keeps them on the canvas
+    save_figure(roa_figure(s, dmap), out / "roa.png", bbox_inches="tight")
     seconds = time.perf_counter() - t0
     write_json(out / "roa.json", {
         **s.report(), "seconds": seconds,
-        "dt_map": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in dmap.items()},
+        "dt_map": {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in dataclasses.asdict(dmap).items()},
         "notes": NOTES, "quick": bool(quick),
     })
     i0 = ct.theta.index(0.0)
