@@ -131,8 +131,9 @@ def _dt_panel(ax, summary: StudySummary, ylim) -> None:
     handles = []
     for i, (name, label, style) in enumerate(rows):
         lo, hi = absolute_intervals(getattr(dt, name), dt.theta_dot_star)[0]
-        handles.append(_bar(ax, i, lo, hi, ylim, width=0.6, gid=f"dt-{name}", arrow="k" if name == "exact" else DT_COLOUR,
-                            note_clip=name.startswith("sos"), label=label, **style))
+        handles.append(_bar(ax, i, lo, hi, ylim, width=0.6, gid=f"dt-{name}",
+                            arrow="k" if name == "exact" else DT_COLOUR, note_clip=name.startswith("sos"),
+                            label=label, **style))
     for i, name in ((0, "exact"), (2, "empirical")):
         ends = absolute_intervals(getattr(dt, name), dt.theta_dot_star)[0]
         for end, is_open in zip(ends, getattr(dt, name + "_open_ends")[0]):
@@ -185,7 +186,8 @@ def _ct_panel(ax, summary: StudySummary, ylim) -> None:
     ax.set_xlabel(r"section $\theta$ [rad]")
     ax.set_ylabel(r"$\dot\theta$ at the section [rad/s]")
     ax.set_title(f"CT, {len(th)} sections: no certified set yet (the tube is sampled-sound only)", fontsize=9)
-    ax.set_xticks(th, [f"{t:.3f}" for t in th], fontsize=7.5)
+    if len(th) <= 9:  # one tick per section while they fit; beyond, the θ̇* dots mark the sections
+        ax.set_xticks(th, [f"{t:.3f}" for t in th], fontsize=7.5)
     ax.legend(**LEGEND)
 
 
