@@ -1,4 +1,5 @@
-"""Controllers tuned by gradient (issue 13, part 3, objective (a)): a wider region of attraction.
+"""Controllers tuned by gradient (issue 13, part 3): a wider region of attraction (objective (a))
+and a longer mean first passage time on rough terrain (objective (b), DT).
 
 The paper's designs are LQR designs (eq. 7's DLQR gain K, §3.2's transverse LQR k(θ)); they
 optimise a local quadratic cost, not the region of attraction. Here the controller's
@@ -44,8 +45,22 @@ parameters, and a forward pass through the θ engine compiles in half the time o
 
 Objectives are pluggable: a :class:`TuningProblem` holds the surrogate (an ``eqx.Module``
 x ↦ scalar, to maximise), the start x0 and the exact measure (a host function x ↦
-:class:`Measure`); :func:`tune` runs any of them. Objective (b), the mean first-passage time at
-a noise level σ, is another surrogate/measure pair on the same driver.
+:class:`Measure`); :func:`tune` runs any of them.
+
+**Objective (b), DT** (:func:`dt_mfpt_problem`): the mean first passage time (MFPT: steps
+completed before the first failing step) on terrain with i.i.d. slopes γ_k ~ N(γ̄, σ²)
+(``analysis.metastability``). Surrogate: M walkers from the nominal state θ̇*(0), each on its
+own fixed slope sequence γ_ik = γ̄ + σ z_ik (z drawn once from the seed: common random numbers,
+so S is a deterministic smooth function of K), stepping by the closed-form terrain step
+(``poincare.exact_terrain_margins``) with the smooth φ clip,
+
+    S(K) = (1/M) Σ_i Σ_{k=1}^{N} Π_{j≤k} σ(reach_ij/(π*² τ)) σ(complete_ij/(π*² τ)) · 1[terrain_ok],
+
+which tends to the sample mean of min(T_i, N) as τ → 0, and to the MFPT as M, N → ∞ (N is a
+few MFPTs: the censored part is e^{−N/MFPT}). Exact measure: the MFPT of the Markov chain on
+(θ̇, slope) (``analysis.metastability.markov_mfpt``, mesh refined until the MFPT changes by
+< 2 %: its last change is the resolution). The closed-form surrogate is exact up to σ and the
+smooth clip, so its gradient (forward mode) is that of the sampled MFPT.
 
 Derivation: docs/derivations.md#controllers-tuned-by-gradient
 """
@@ -66,6 +81,7 @@ import numpy as np
 from rimless_jax.analysis.empirical import BATCH_CONFIG, ClosedFormEngine, IntegratedEngine, empirical_roa
 from rimless_jax.control.ct import CTDesign, CTTorso, design_ct
 from rimless_jax.control.dt import DTDesign, DTTorso, design_dt
+from rimless_jax.control.terrain import terrain_ok
 from rimless_jax.control.torso_range import PHI_EPS
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.dynamics import reduced_dynamics, reduced_mass
@@ -73,16 +89,16 @@ from rimless_jax.model.dynamics import reduced_first_integral_potential as W
 from rimless_jax.model.params import WheelParams
 from rimless_jax.model.types import Scalar
 from rimless_jax.numerics import safe_sqrt
-from rimless_jax.poincare.exact import exact_step_margins, max_potential
+from rimless_jax.poincare.exact import exact_step_margins, exact_terrain_margins, max_potential
 from rimless_jax.simulate.rollout import rollout
 from rimless_jax.simulate.swing import SolverConfig
 from rimless_jax.simulate.systems import ReducedSystem
 from rimless_jax.status import Status
 
 __all__ = [
-    "CTSoftRecovery", "DTSoftRecovery", "Measure", "TuningProblem", "TuningResult", "ct_problem", "dt_problem",
-    "dt_roll_back_bound", "exact_upper_end", "gradient_check", "smooth_clip_phi", "surrogate_gradient", "tune",
-    "tune_ct", "tune_dt",
+    "CTSoftRecovery", "DTSoftFirstPassage", "DTSoftRecovery", "Measure", "TuningProblem", "TuningResult", "ct_problem",
+    "dt_mfpt_problem", "dt_problem", "dt_roll_back_bound", "exact_upper_end", "gradient_check", "smooth_clip_phi",
+    "surrogate_gradient", "tune", "tune_ct", "tune_dt", "tune_dt_mfpt",
 ]
 
 CT_TUNED_COEFFICIENTS = 3
@@ -91,6 +107,12 @@ DT_ITERATIONS, DT_LEARNING_RATE = 40, 0.03
 """Adam iterations and step size [s] of :func:`tune_dt` by default."""
 CT_ITERATIONS, CT_LEARNING_RATE = 15, 0.05
 """Adam iterations and step size [s] of :func:`tune_ct` by default (each CT iteration integrates)."""
+MFPT_SIGMA = math.radians(1.0)
+"""σ of the slopes of :func:`dt_mfpt_problem` by default [rad] (the metastability study's middle)."""
+MFPT_MAX_MULTIPLIER = 0.95
+"""|A + B K| bound that keeps the nominal cycle stable while tuning for the MFPT (:func:`dt_mfpt_problem`)."""
+MFPT_ITERATIONS, MFPT_LEARNING_RATE = 30, 0.05
+"""Adam iterations and step size [s] of :func:`tune_dt_mfpt` by default."""
 
 
 def smooth_clip_phi(phi: Scalar, params: WheelParams, width: Scalar) -> Scalar:
@@ -318,6 +340,70 @@ class CTSoftRecovery(eqx.Module):
         return jnp.mean(self.survival(x))
 
 
+
+class DTSoftFirstPassage(eqx.Module):
+    """Objective (b)'s DT surrogate S(K): the soft mean of min(T, N) over M fixed terrains
+    (module docstring). Called with x = [K] [s]; closed-form terrain steps."""
+
+    params: WheelParams
+    """The wheel on the mean slope γ̄ (the design's; its slope is replaced per step)."""
+    phi0: jax.Array
+    """φ0 [rad]."""
+    theta_dot_star: jax.Array
+    """θ̇* at θ = 0 [rad/s]: the DT law's target and every walker's start."""
+    slopes: jax.Array
+    """(M, N + 1) slopes γ_ik [rad] of the walkers' segments."""
+    scale: jax.Array
+    """π*² = (m̃(0) θ̇*)²: the margins' unit."""
+    tau: jax.Array
+    """Temperature τ of σ(margin/(π*² τ)) (dimensionless)."""
+    phi_width: jax.Array
+    """Corner width of the smooth φ clip [rad]."""
+
+    def steps(self, x) -> jax.Array:
+        """Soft min(T_i, N) of every walker: Σ_k Π_{j≤k} (soft step j walks) (shape (M,)).
+
+        Arguments:
+            x: [K] [s].
+
+        Returns:
+            (M,) values in (0, N).
+        """
+        K = jnp.asarray(x)[0]
+        p, s, t = self.params, self.scale, self.tau
+
+        def one(gammas):
+            def body(c, g):
+                v, log_alive, total = c
+                phi = smooth_clip_phi(self.phi0 + K * (v - self.theta_dot_star), p, self.phi_width)
+                here = eqx.tree_at(lambda w: w.slope, p, g[0])
+                v1, reach, complete = exact_terrain_margins(v, phi, here, g[1])
+                # a segment outside the model ends the walk, as OFF_TERRAIN does (no gradient:
+                # exp(−750) underflows to 0)
+                log_step = jnp.where(terrain_ok(g[0], g[1], p.alpha),
+                                     _log_survival(reach, s, t) + _log_survival(complete, s, t), -750.0)
+                log_alive = log_alive + log_step
+                return (v1, log_alive, total + jnp.exp(log_alive)), None
+
+            pairs = jnp.stack([gammas[:-1], gammas[1:]], axis=1)
+            zero = jnp.zeros((), jnp.float64)
+            (_, _, total), _ = jax.lax.scan(body, (self.theta_dot_star + zero, zero, zero), pairs)
+            return total
+
+        return jax.vmap(one)(self.slopes)
+
+    def __call__(self, x) -> jax.Array:
+        """S(x): the soft mean first passage time over the walkers [steps], at most N.
+
+        Arguments:
+            x: [K] [s].
+
+        Returns:
+            The surrogate (a scalar).
+        """
+        return jnp.mean(self.steps(x))
+
+
 # --- the exact measure ---------------------------------------------------------------------------
 
 
@@ -326,15 +412,16 @@ class Measure:
     """An exact measure of a controller: its value and what it was computed from (host numbers)."""
 
     value: float
-    """The number the tuning maximises (objective (a): y_hi [rad/s])."""
+    """The number the tuning maximises (objective (a): y_hi [rad/s]; (b): the MFPT [steps])."""
     resolution: float
-    """How far the exact value may lie above ``value`` (bisection bracket width) [its unit]."""
-    interval: tuple[float, float]
-    """The recovered interval [y_lo, y_hi] of y at θ = 0 [rad/s]."""
-    open_ends: tuple[bool, bool]
-    """No failure found on the grid on that side (the end is the grid's edge)."""
-    n_samples: int
-    """Closed-loop runs behind it."""
+    """How far the exact value may lie from ``value`` [its unit]: (a) the bisection bracket width;
+    (b) the MFPT's change at the chain's last mesh refinement."""
+    interval: tuple[float, float] | None = None
+    """(a): the recovered interval [y_lo, y_hi] of y at θ = 0 [rad/s]; (b): None."""
+    open_ends: tuple[bool, bool] | None = None
+    """(a): no failure found on the grid on that side (the end is the grid's edge); (b): None."""
+    n_samples: int = 0
+    """(a): closed-loop runs behind it; (b): the chain's mesh size (θ̇ nodes × slope bins)."""
 
 
 def exact_upper_end(engine, theta_dot_star: float, *, y_range: tuple[float, float] = (-3.0, 3.0),
@@ -421,6 +508,9 @@ class TuningProblem:
     """x ↦ the loop's local closed-loop multiplier (linear, at the cycle), for the report."""
     settings: dict = field(default_factory=dict)
     """The surrogate's and the measure's settings (reported)."""
+    bounds: tuple[np.ndarray, np.ndarray] | None = None
+    """Box [lower, upper] that every iterate is projected onto (``optax.projections.projection_box``),
+    or None (unconstrained)."""
 
 
 @eqx.filter_jit
@@ -474,7 +564,8 @@ class TuningResult:
     controller: str
     """"dt" or "ct"."""
     objective: str
-    """The objective maximised ("roa_upper_end": y_hi of the recovered interval at θ = 0)."""
+    """The objective maximised ("roa_upper_end": y_hi of the recovered interval at θ = 0;
+    "mfpt": the mean first passage time at the problem's σ)."""
     parameter_names: tuple[str, ...]
     """The tuned parameters (DT: K; CT: dc0… the additions to k(θ)'s Chebyshev coefficients)."""
     parameters_before: np.ndarray
@@ -490,17 +581,18 @@ class TuningResult:
     measure_after: float
     """The exact measure of the tuned design."""
     measure_unit: str
-    """The unit of the measure ("rad/s" for y_hi)."""
+    """The unit of the measure ("rad/s" for y_hi, "steps" for the MFPT)."""
     measure_resolution: float
-    """The larger bisection bracket of the two measures: a change below it is no change."""
-    interval_before: tuple[float, float]
-    """The LQR design's recovered interval of y at θ = 0 [rad/s]."""
-    interval_after: tuple[float, float]
-    """The tuned design's [rad/s]."""
-    open_ends_before: tuple[bool, bool]
-    """Ends of ``interval_before`` that are the grid's edge."""
-    open_ends_after: tuple[bool, bool]
-    """Ends of ``interval_after`` that are the grid's edge."""
+    """The larger resolution of the two measures (:attr:`Measure.resolution`): a change below it is
+    no change."""
+    interval_before: tuple[float, float] | None
+    """Objective (a): the LQR design's recovered interval of y at θ = 0 [rad/s] (None for (b))."""
+    interval_after: tuple[float, float] | None
+    """Objective (a): the tuned design's [rad/s] (None for (b))."""
+    open_ends_before: tuple[bool, bool] | None
+    """Ends of ``interval_before`` that are the grid's edge (None for (b))."""
+    open_ends_after: tuple[bool, bool] | None
+    """Ends of ``interval_after`` that are the grid's edge (None for (b))."""
     multiplier_before: float
     """Local closed-loop multiplier of the LQR design (dimensionless; DT: A_true + B_true K,
     CT: the transverse monodromy; nan if the problem gives none)."""
@@ -548,7 +640,8 @@ def _check_positive(name, v):
 def tune(problem: TuningProblem, *, iterations: int = DT_ITERATIONS, learning_rate: float = DT_LEARNING_RATE) -> TuningResult:
     """Maximise ``problem.surrogate`` by Adam from ``problem.x0``; verify by the exact measure.
 
-    Each iteration is one optax Adam step on −S (a compiled value-and-gradient); the iterate
+    Each iteration is one optax Adam step on −S (a compiled value-and-gradient), projected onto
+    ``problem.bounds`` when the problem has them; the iterate
     with the largest S is the result (Adam does not decrease monotonically, and beyond the
     stable range of a gain S is flat, so a run that overshoots keeps its best point). Both the
     start and the result are then measured exactly, with the same settings.
@@ -587,6 +680,8 @@ def tune(problem: TuningProblem, *, iterations: int = DT_ITERATIONS, learning_ra
             break
         u, state = opt.update(jnp.asarray(-g), state, x)
         x = optax.apply_updates(x, u)
+        if problem.bounds is not None:
+            x = optax.projections.projection_box(x, *(jnp.asarray(b, jnp.float64) for b in problem.bounds))
     best = int(np.argmax(vs))
     x_best = xs[best]
     before, after = problem.measure(np.asarray(problem.x0)), problem.measure(x_best)
@@ -793,3 +888,102 @@ def tune_ct(params: WheelParams = WheelParams(), phi0: float | None = None, *, i
     _check_positive_int("iterations", iterations)
     _check_positive("learning_rate", learning_rate)
     return tune(ct_problem(params, phi0, **problem_kw), iterations=iterations, learning_rate=learning_rate)
+
+
+def dt_mfpt_problem(params: WheelParams = WheelParams(), phi0: float | None = None, *, sigma: float = MFPT_SIGMA,
+                    design: DTDesign | None = None, n_walkers: int = 1000, n_steps: int = 300, tau: float = 0.02,
+                    phi_width: float = 0.01, seed: int = 0, n_theta_dot: int = 60, dz: float = 1.0,
+                    max_levels: int = 4, max_multiplier: float | None = MFPT_MAX_MULTIPLIER) -> TuningProblem:
+    """Objective (b) for the DT gain K: the MFPT at slope noise σ (module docstring).
+
+    Arguments:
+        params: the wheel on the mean slope γ̄.
+        phi0: the nominal torso angle φ0 [rad]; None: the nominal gait's.
+        sigma: the slopes' standard deviation σ [rad] (> 0).
+        design: the DT design to start from (default ``design_dt(params, phi0, n_check=0)``, the
+            one the ``metastability`` command runs); when given, its own ``params`` and φ0 are used.
+        n_walkers: M, the surrogate's walkers.
+        n_steps: N, the surrogate's steps per walker (a few MFPTs).
+        tau: margin temperature τ.
+        phi_width: the smooth φ clip's corner width [rad].
+        seed: the seed of the walkers' slopes.
+        n_theta_dot: the exact measure's coarsest chain mesh (θ̇ nodes).
+        dz: its slope bin width [σ].
+        max_levels: its most meshes.
+        max_multiplier: keep the nominal cycle stable: K is projected onto the gains whose true
+            closed-loop multiplier A + B K (``DTDesign.A_true``, ``B_true``) lies in
+            [−max_multiplier, max_multiplier]; None: unconstrained. Why: on rough terrain a gain
+            that destabilises the nominal cycle can walk far longer by running away to the torso
+            clip, a faster gait of its own (σ = 2°: K → −0.71 s, multiplier 2.2, chain MFPT ~5e7
+            steps against 5.2 for the LQR gain); that is a different gait, not a tuned controller
+            of this one, so it is opt-in.
+
+    Returns:
+        The :class:`TuningProblem` (x = [K] [s], objective "mfpt", measure in steps).
+
+    Raises:
+        RimlessError: σ not a finite number > 0, a size below its minimum, a non-positive or
+            non-finite setting, or a failed DT design.
+    """
+    from rimless_jax.analysis.metastability import ClosedFormTerrain, markov_mfpt
+
+    _check_positive("sigma", sigma)
+    _check_positive_int("n_walkers", n_walkers)
+    _check_positive_int("n_steps", n_steps, 2)
+    _check_positive_int("n_theta_dot", n_theta_dot, 3)
+    _check_positive_int("max_levels", max_levels)
+    for name, v in (("tau", tau), ("phi_width", phi_width), ("dz", dz)):
+        _check_positive(name, v)
+    if max_multiplier is not None:
+        _check_positive("max_multiplier", max_multiplier)
+    d = design if design is not None else design_dt(params, phi0, n_check=0)
+    p, ts = d.params, float(d.theta_dot_star)
+    f = lambda v: jnp.asarray(v, jnp.float64)
+    z = np.random.default_rng(int(seed)).standard_normal((int(n_walkers), int(n_steps) + 1))
+    scale = float(reduced_mass(0.0, d.phi0, p) * ts) ** 2
+    sur = DTSoftFirstPassage(p, d.phi0, d.theta_dot_star, f(float(p.slope) + float(sigma) * z), f(scale), f(tau),
+                             f(phi_width))
+
+    def measure(x):
+        eng = ClosedFormTerrain(p, DTTorso(_with_gain(d, float(x[0]))))
+        est = markov_mfpt(eng, float(sigma), float(p.slope), ts, float(p.alpha), n_theta_dot=int(n_theta_dot),
+                          dz=float(dz), max_levels=int(max_levels))
+        return Measure(value=est.mfpt_steps, resolution=est.mesh_change * est.mfpt_steps, n_samples=est.mesh_size)
+
+    bounds = None
+    if max_multiplier is not None:
+        a, b = float(d.A_true), float(d.B_true)
+        ends = sorted(((-max_multiplier - a) / b, (max_multiplier - a) / b))
+        bounds = (np.array([ends[0]]), np.array([ends[1]]))
+    settings = dict(sigma=float(sigma), n_walkers=int(n_walkers), n_steps=int(n_steps), tau=float(tau),
+                    phi_width=float(phi_width), seed=int(seed), n_theta_dot=int(n_theta_dot), dz=float(dz),
+                    max_levels=int(max_levels), phi0=float(d.phi0), theta_dot_star=ts,
+                    max_multiplier=None if max_multiplier is None else float(max_multiplier),
+                    K_bounds=None if bounds is None else [float(bounds[0][0]), float(bounds[1][0])])
+    return TuningProblem(
+        controller="dt", objective="mfpt", parameter_names=("K",), x0=np.array([float(d.K)]), surrogate=sur,
+        measure=measure, measure_unit="steps", multiplier=lambda x: float(d.A_true + d.B_true * x[0]),
+        settings=settings, bounds=bounds,
+    )
+
+
+def tune_dt_mfpt(params: WheelParams = WheelParams(), phi0: float | None = None, *, iterations: int = MFPT_ITERATIONS,
+                 learning_rate: float = MFPT_LEARNING_RATE, **problem_kw) -> TuningResult:
+    """Tune the DT gain K for objective (b) (:func:`dt_mfpt_problem`, then :func:`tune`).
+
+    Arguments:
+        params: the wheel on the mean slope γ̄.
+        phi0: the nominal torso angle φ0 [rad]; None: the nominal gait's.
+        iterations: Adam steps.
+        learning_rate: Adam's step size [s].
+        problem_kw: passed to :func:`dt_mfpt_problem` (``sigma`` among them).
+
+    Returns:
+        The :class:`TuningResult` (measure: the chain's MFPT [steps]).
+
+    Raises:
+        RimlessError: as :func:`dt_mfpt_problem` and :func:`tune`.
+    """
+    _check_positive_int("iterations", iterations)
+    _check_positive("learning_rate", learning_rate)
+    return tune(dt_mfpt_problem(params, phi0, **problem_kw), iterations=iterations, learning_rate=learning_rate)

@@ -1,9 +1,11 @@
-"""``tune`` subcommand: ``rimless-jax tune --controller dt|ct [--steps N] [--iterations N] [--json]``.
+"""``tune`` subcommand: ``rimless-jax tune --controller dt|ct [--objective roa|mfpt] [--sigma-deg S]
+[--steps N] [--iterations N] [--json]``.
 
 Tunes the DT gain K or the CT gain k(θ) (its first Chebyshev coefficients) by gradient ascent
-(optax Adam) on a smooth surrogate of the region of attraction at θ = 0, starting from the
-paper's LQR design, and checks the result by the exact measure: the upper end y_hi of the
-recovered interval of y = θ̇ − θ̇* at θ = 0 (:mod:`rimless_jax.analysis.controller_tuning`).
+(optax Adam) on a smooth surrogate, starting from the paper's LQR design, and checks the result
+by the exact measure (:mod:`rimless_jax.analysis.controller_tuning`): objective ``roa`` (default)
+the upper end y_hi of the recovered interval of y = θ̇ − θ̇* at θ = 0; objective ``mfpt`` (DT
+only) the mean first passage time on terrain with slopes N(γ, σ²) by the Markov chain.
 JSON keys (``TuningResult.report``): ``controller``, ``objective``, ``parameter_names``,
 ``parameters_before``/``_after`` [s], ``surrogate_before``/``_after``, ``measure_before``/``_after``
 and ``measure_resolution`` [rad/s], ``better``, ``verdict``, ``interval_before``/``_after``,
@@ -43,7 +45,16 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=("dt", "ct"), required=True,
                    help="dt: the gain K (closed-form steps); ct: k(theta)'s first Chebyshev coefficients "
                         "(integrated steps: compiles for about a minute)")
-    p.add_argument("--steps", type=int, default=25, metavar="N", help="closed-loop steps per run (default 25)")
+    p.add_argument("--objective", choices=("roa", "mfpt"), default="roa",
+                   help="roa (default): the recovered interval's upper end at theta = 0; mfpt (dt only): the "
+                        "mean first passage time on rough terrain at --sigma-deg")
+    p.add_argument("--sigma-deg", type=positive_float, default=None, metavar="S",
+                   help="mfpt: the slopes' standard deviation [deg] (default 1)")
+    p.add_argument("--unconstrained", action="store_true",
+                   help="mfpt: let K leave the gains that keep the nominal cycle stable (|A + B K| <= 0.95); "
+                        "a destabilising gain may walk longer on another, faster gait at the torso clip")
+    p.add_argument("--steps", type=int, default=None, metavar="N",
+                   help="steps per run (default 25 for roa; 300 per walker for mfpt)")
     p.add_argument("--iterations", type=int, default=None, metavar="N",
                    help="Adam iterations (" + _DEFAULTS_HELP.format(dt=40, ct=15) + ")")
     p.add_argument("--learning-rate", type=positive_float, default=None, metavar="LR",
@@ -59,13 +70,25 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Tune the controller; print a table or JSON; return the exit status."""
-    from rimless_jax.analysis.controller_tuning import tune_ct, tune_dt
+    from rimless_jax.analysis.controller_tuning import tune_ct, tune_dt, tune_dt_mfpt
+    from rimless_jax.errors import RimlessError
 
+    if args.objective == "mfpt" and args.controller != "dt":
+        raise RimlessError("--objective mfpt tunes the DT gain only (--controller dt); the CT chain needs integrated "
+                           "transitions (rimless-jax metastability --controller ct measures it)")
+    if (args.sigma_deg is not None or args.unconstrained) and args.objective != "mfpt":
+        raise RimlessError("--sigma-deg and --unconstrained belong to --objective mfpt")
     params = wheel_params(args)
     phi0 = math.radians(paper.PHI0_DEG if args.phi_deg is None else args.phi_deg)
-    given = {k: v for k, v in (("iterations", args.iterations), ("learning_rate", args.learning_rate)) if v is not None}
-    fn = tune_dt if args.controller == "dt" else tune_ct
-    res = fn(params, phi0, n_steps=args.steps, **given)
+    given = {k: v for k, v in (("iterations", args.iterations), ("learning_rate", args.learning_rate),
+                               ("n_steps", args.steps)) if v is not None}
+    if args.objective == "mfpt":
+        sigma = math.radians(1.0 if args.sigma_deg is None else args.sigma_deg)
+        if args.unconstrained:
+            given["max_multiplier"] = None
+        res = tune_dt_mfpt(params, phi0, sigma=sigma, **given)
+    else:
+        res = (tune_dt if args.controller == "dt" else tune_ct)(params, phi0, **given)
     if args.json:
         unit = res.measure_unit
         print_json(res, units={"measure_before": unit, "measure_after": unit, "measure_resolution": unit})
@@ -75,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _interval(iv, open_ends) -> str:
+    if iv is None:
+        return "n/a"
     ends = [f"{v:.6f}{' (grid edge)' if o else ''}" for v, o in zip(iv, open_ends)]
     return f"[{ends[0]}, {ends[1]}]"
 
@@ -82,17 +107,23 @@ def _interval(iv, open_ends) -> str:
 def _print_table(res) -> None:
     names = ", ".join(res.parameter_names)
     fmt = lambda xs: "[" + ", ".join(f"{v:.6f}" for v in xs) + "]"
-    print_rows(
-        f"Tuned {res.controller.upper()} controller: objective {res.objective} "
-        f"(N = {res.settings['n_steps']} steps, conv_tol = {res.settings['conv_tol']:g} rad/s)",
-        [
-            (f"parameters ({names}) [s]", f"{fmt(res.parameters_before)} (LQR) -> {fmt(res.parameters_after)} (tuned)"),
-            ("surrogate S", f"{res.surrogate_before:.6f} -> {res.surrogate_after:.6f} ({res.iterations} Adam iterations)"),
-            (f"exact y_hi [{res.measure_unit}]", f"{res.measure_before:.6f} -> {res.measure_after:.6f} "
-                                                 f"(resolution {res.measure_resolution:.1e}): {res.verdict.upper()}"),
-            ("recovered interval [rad/s]", f"{_interval(res.interval_before, res.open_ends_before)} -> "
-                                           f"{_interval(res.interval_after, res.open_ends_after)}"),
-            ("local closed-loop multiplier", f"{res.multiplier_before:.6f} -> {res.multiplier_after:.6f}"),
-            ("wall time [s]", f"{res.seconds:.1f}"),
-        ],
-    )
+    if res.objective == "mfpt":
+        setting = (f"sigma = {math.degrees(res.settings['sigma']):g} deg, {res.settings['n_walkers']} walkers "
+                   f"of N = {res.settings['n_steps']} steps")
+        exact = "exact MFPT (Markov chain)"
+    else:
+        setting = f"N = {res.settings['n_steps']} steps, conv_tol = {res.settings['conv_tol']:g} rad/s"
+        exact = "exact y_hi"
+    rows = [
+        (f"parameters ({names}) [s]", f"{fmt(res.parameters_before)} (LQR) -> {fmt(res.parameters_after)} (tuned)"),
+        ("surrogate S", f"{res.surrogate_before:.6f} -> {res.surrogate_after:.6f} ({res.iterations} Adam iterations)"),
+        (f"{exact} [{res.measure_unit}]", f"{res.measure_before:.6f} -> {res.measure_after:.6f} "
+                                             f"(resolution {res.measure_resolution:.1e}): {res.verdict.upper()}"),
+        ("recovered interval [rad/s]", f"{_interval(res.interval_before, res.open_ends_before)} -> "
+                                       f"{_interval(res.interval_after, res.open_ends_after)}"),
+        ("local closed-loop multiplier", f"{res.multiplier_before:.6f} -> {res.multiplier_after:.6f}"),
+        ("wall time [s]", f"{res.seconds:.1f}"),
+    ]
+    if res.objective == "mfpt":
+        rows = [r for r in rows if not r[0].startswith("recovered interval")]
+    print_rows(f"Tuned {res.controller.upper()} controller: objective {res.objective} ({setting})", rows)

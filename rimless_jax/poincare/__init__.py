@@ -17,6 +17,7 @@ from rimless_jax.poincare.exact import (
     exact_poincare_map,
     exact_step_from_state,
     exact_step_margins,
+    exact_terrain_margins,
     exact_terrain_step,
     max_potential,
     walking_boundary,
@@ -25,7 +26,7 @@ from rimless_jax.poincare.maps import poincare_map
 
 __all__ = [
     "ExactCycle", "ExactStep", "LimitCycle", "apex_angle", "exact_limit_cycle",
-    "exact_poincare_map", "exact_step_from_state", "exact_step_margins", "exact_terrain_step", "StepMargins", "find_gait",
+    "exact_poincare_map", "exact_step_from_state", "exact_step_margins", "exact_terrain_margins", "exact_terrain_step", "StepMargins", "find_gait",
     "find_limit_cycle", "max_potential", "poincare_map", "solve_limit_cycle",
     "find_walking_boundary", "walking_boundary",
 ]

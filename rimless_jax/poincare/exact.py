@@ -182,6 +182,26 @@ def exact_step_from_state(theta, theta_dot, phi, p: WheelParams):
     return m.theta_dot_next, m.status
 
 
+def exact_terrain_margins(theta_dot, phi, p: WheelParams, next_slope):
+    """:func:`exact_terrain_step` with the margins that decide its status.
+
+    Arguments:
+        theta_dot: θ̇0 at θ = 0 on the old segment [rad/s].
+        phi: the torso angle held over the step [rad].
+        p: the wheel on the old segment (slope γ_k).
+        next_slope: γ_{k+1} [rad].
+
+    Returns:
+        (θ̇ at the next section [rad/s], reach, complete): the margins as in
+        :class:`StepMargins` (units of π², > 0: that half clears its potential maximum), the
+        post-impact one on the new segment's plant from θ⁺ = α + γ_{k+1} − γ_k.
+    """
+    q = eqx.tree_at(lambda w: w.slope, p, jnp.asarray(next_slope, jnp.float64))
+    pi0_2 = (reduced_mass(0.0, phi, p) * theta_dot) ** 2
+    *_, thd1, reach, complete = _to_next_section(pi0_2, W(0.0, phi, p), 0.0, phi, p, q, next_slope - p.slope)
+    return thd1, reach, complete
+
+
 def exact_terrain_step(theta_dot, phi, p: WheelParams, next_slope):
     """Closed-form constant-φ step across a terrain kink: section on slope γ_k = ``p.slope`` to the
     section on slope γ_{k+1} = ``next_slope`` (``control.terrain``'s step, reduced model).
@@ -203,9 +223,7 @@ def exact_terrain_step(theta_dot, phi, p: WheelParams, next_slope):
         (θ̇ at the next section [rad/s], status): WALKING iff θ̇0 < 0 and both halves clear their
         potential maximum, STALL otherwise.
     """
-    q = eqx.tree_at(lambda w: w.slope, p, jnp.asarray(next_slope, jnp.float64))
-    pi0_2 = (reduced_mass(0.0, phi, p) * theta_dot) ** 2
-    *_, thd1, reach, complete = _to_next_section(pi0_2, W(0.0, phi, p), 0.0, phi, p, q, next_slope - p.slope)
+    thd1, reach, complete = exact_terrain_margins(theta_dot, phi, p, next_slope)
     status = jnp.where((theta_dot < 0) & (reach > 0) & (complete > 0), Status.WALKING, Status.STALL)
     return thd1, status.astype(jnp.int32)
 
