@@ -375,3 +375,12 @@ def test_cli_json_keys_and_bad_input(capsys):
     assert main(["roa", "--sections", "0", "--json"]) == 2
     assert "--sections" in capsys.readouterr().err
     assert main(["roa", "--samples", "2"]) == 2
+
+
+def test_taylor_coefficients_by_jet_and_by_the_nested_grad_fallback_are_the_series():
+    """e^x sin x (jet: every primitive has a rule) and asin(x/2) (no jet rule for asin: the
+    nested-grad fallback) against their textbook series."""
+    c = taylor_coefficients(lambda x: jnp.exp(x) * jnp.sin(x), 6)
+    np.testing.assert_allclose(c, [0.0, 1.0, 1.0, 1 / 3, 0.0, -1 / 30, -1 / 90], atol=1e-15)
+    c = taylor_coefficients(lambda x: jnp.arcsin(x / 2), 5, at=0.0)
+    np.testing.assert_allclose(c, [0.0, 0.5, 0.0, 1 / 48, 0.0, 3 / 1280], atol=1e-15)

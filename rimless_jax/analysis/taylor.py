@@ -2,8 +2,9 @@
 
 Taylor-mode AD (``jax.experimental.jet``): one pass, cost linear in the degree. Nested
 ``jax.grad`` gives the same numbers (tested) but its compile time grows exponentially with the
-degree; it is the fallback for primitives jet has no rule for (``asin`` in the closed-form
-map's stall test).
+degree (75 s at degree 6 for the closed-form DT map, against 4 s for jet); it is the fallback
+for primitives jet has no rule for (e.g. ``asin``, which ``poincare.exact.apex_angle`` therefore
+writes as ``atan2``).
 Neither goes through the integrated ``poincare_map``: its diffrax while loop is
 reverse-differentiable once (checkpointed adjoint), a second reverse pass raises
 "Reverse-mode differentiation does not work for lax.while_loop", and forward/Taylor mode fails

@@ -230,6 +230,14 @@ def _tuning_rows(t: _Table, tu: dict) -> None:
         t.add("DT roll-back bound on y_hi at θ = 0, any gain (rad/s)", None, get(tu, "dt_bound.y_hi"),
               f"the paper's K = {seed_number(paper.DT_GAIN_K)} used literally recovers only "
               f"{fmt(get(tu, 'paper_K.interval'))}")
+    mf = get(tu, "dt_mfpt")
+    if mf:
+        sd = get(mf, "settings.sigma")
+        t.add(f"DT mean first passage time (steps) at σ = {fmt(None if sd is None else math.degrees(sd), 3)}°, "
+              "gain tuned for it (objective (b), |A + B K| ≤ 0.95)", None, mf.get("measure_after"),
+              f"LQR gain {fmt(mf.get('measure_before'))} → tuned: {mf.get('verdict')} (K "
+              f"{fmt(mf.get('parameters_before'))} → {fmt(mf.get('parameters_after'))} s, on the box "
+              f"{fmt(get(mf, 'settings.K_bounds'))}; Markov-chain MFPT, resolution {fmt(mf.get('measure_resolution'))})")
     if get(tu, "epsilon_roa_tuned") is not None:
         t.add("ε_ROA (rad/s), empirical, both loops tuned", paper.EPSILON_ROA, get(tu, "epsilon_roa_tuned"),
               f"LQR designs: {fmt(get(tu, 'epsilon_roa_lqr'))}; upper ends of the tuning stage's exact measure")

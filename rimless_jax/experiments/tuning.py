@@ -1,4 +1,5 @@
-"""Controllers tuned by gradient for a wider region of attraction (issue 13, part 3, objective (a)).
+"""Controllers tuned by gradient (issue 13, part 3): a wider region of attraction (objective (a))
+and, for DT, a longer mean first passage time on rough terrain (objective (b)).
 
 ``run(out_dir, quick) -> dict`` (a stage of ``rimless-jax reproduce``) writes ``tuning.json`` and
 ``tuning.png``; ``python experiments/tuning.py [--quick] [--out DIR]`` is the command-line caller.
@@ -11,6 +12,9 @@
   time-engine exact measure takes over a minute on 2 cores): the first three Chebyshev
   coefficients of k(θ) tuned from the transverse LQR design (§3.2).
 * The surrogate's gradient against central differences, at the start and at the optimum.
+* Objective (b), DT: K tuned for the MFPT at σ = 2° (rough: the LQR gain walks ~5 steps), kept
+  within the gains that keep the nominal cycle stable (|A + B K| ≤ 0.95); the chain's MFPT
+  before and after (quick: fewer walkers and a coarser chain).
 
 Settings follow the ``roa`` stage: N = 15 steps (quick) or 25, conv_tol = 0.05 rad/s; the exact
 measure's grid is 41 points over y ∈ [−3, 3] with 14 halvings per end (resolution ~1e-5 rad/s).
@@ -18,6 +22,7 @@ measure's grid is 41 points over y ∈ [−3, 3] with 14 halvings per end (resol
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -28,12 +33,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from rimless_jax.analysis.controller_tuning import (  # noqa: E402
-    CT_ITERATIONS, CT_LEARNING_RATE, DT_ITERATIONS, DT_LEARNING_RATE, ct_problem, dt_problem, dt_roll_back_bound,
-    gradient_check, surrogate_gradient, tune,
+    CT_ITERATIONS, CT_LEARNING_RATE, DT_ITERATIONS, DT_LEARNING_RATE, MFPT_ITERATIONS, MFPT_LEARNING_RATE, ct_problem,
+    dt_mfpt_problem, dt_problem, dt_roll_back_bound, gradient_check, surrogate_gradient, tune,
 )
 from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
 from rimless_jax.model import WheelParams, paper  # noqa: E402
 from rimless_jax.results import to_jsonable  # noqa: E402
+
+MFPT_SIGMA_STAGE = math.radians(2.0)
+"""σ of objective (b) in this stage [rad]: rough enough that the gain matters (the MFPT of the LQR
+gain is ~5 steps; at σ = 1° the DLQR gain is already at the surrogate's optimum)."""
 
 NOTES = [
     "Objective (a) is the upper end y_hi of the recovered interval of y = theta_dot - theta_dot* at theta = 0: "
@@ -111,6 +120,9 @@ def run(out_dir, quick: bool = False) -> dict:
     paper_measure = dtp.measure(np.array([paper.DT_GAIN_K]))
     scan = _scan(dtp, np.linspace(-0.3, 0.85, 24 if quick else 47))
     checks = {"dt_lqr": gradient_check(dtp, dt.parameters_before), "dt_tuned": gradient_check(dtp, dt.parameters_after)}
+    mfp = dt_mfpt_problem(p, paper.PHI0, sigma=MFPT_SIGMA_STAGE, **(dict(n_walkers=300, n_steps=100, n_theta_dot=40,
+                                                                           max_levels=3) if quick else {}))
+    mfpt = tune(mfp, iterations=MFPT_ITERATIONS, learning_rate=MFPT_LEARNING_RATE)
     ct = None
     if not quick:
         ctp = ct_problem(p, paper.PHI0, n_steps=n_steps)
@@ -118,7 +130,7 @@ def run(out_dir, quick: bool = False) -> dict:
         checks["ct_lqr"] = gradient_check(ctp, ct.parameters_before)
     _figure(dt, ct, scan, bound, paper_measure, out / "tuning.png")
     res = {
-        "dt": dt, "ct": ct,
+        "dt": dt, "ct": ct, "dt_mfpt": mfpt,
         "dt_bound": {"y_hi": bound[0], "phi": bound[1]},
         "paper_K": {"K": paper.DT_GAIN_K, "interval": list(paper_measure.interval), "y_hi": paper_measure.value},
         "dt_scan": scan,
@@ -130,6 +142,13 @@ def run(out_dir, quick: bool = False) -> dict:
             f"rad/s): the tuned K = {dt.parameters_after[0]:.4f} s reaches {dt.measure_after:.6f} rad/s. It trades "
             f"local convergence for it (closed-loop multiplier {dt.multiplier_after:.3f} instead of the DLQR's "
             f"{dt.multiplier_before:.3f}); beyond it a start is no longer recovered within N = {n_steps} steps.",
+            f"Objective (b): at sigma = {math.degrees(MFPT_SIGMA_STAGE):g} deg the chain's MFPT of the DT loop grows as K "
+            f"falls towards the edge of stability of the nominal cycle (A + B K -> +1), so the tuned gain "
+            f"K = {mfpt.parameters_after[0]:.4f} s sits on the box |A + B K| <= 0.95 (MFPT {mfpt.measure_before:.3f} -> "
+            f"{mfpt.measure_after:.3f} steps, {mfpt.verdict}). Without the box (tune --objective mfpt --unconstrained) "
+            "the gain runs away to a destabilising value whose walks leave the nominal gait for a faster one at the "
+            "torso clip (chain MFPT ~5e7 steps at K = -0.71 s): a different gait, so the box is the default. At "
+            "sigma = 1 deg the DLQR gain is already at the surrogate's optimum (not better).",
         ] + ([] if ct is not None else ["quick run: the CT tuning runs in the full stage only."]),
         "quick": bool(quick),
         "figures": ["tuning.png"],

@@ -50,7 +50,10 @@ _DELTA_FLOOR = 1e-30  # π²(θ_c) floor in the sinh scale δ: keeps δ, 1/δ an
 def apex_angle(phi, p: WheelParams):
     """θ_a: the wheel angle at which g̃ = 0 (potential maximum of the locked robot)."""
     s = p.m2 * p.l2 * jnp.sin(phi - p.slope) / (p.m_total * p.l1)
-    return p.slope + jnp.arcsin(jnp.clip(s, -1.0, 1.0))
+    # arcsin as atan2(s, √(1 − s²)) (equal on [−1, 1]): jax.experimental.jet has a rule for atan2
+    # and none for asin, so Taylor-mode series of the closed-form map go through (analysis.taylor)
+    s = jnp.clip(s, -1.0, 1.0)
+    return p.slope + jnp.arctan2(s, jnp.sqrt(1.0 - s * s))
 
 
 def max_potential(lo, hi, phi, p: WheelParams):
