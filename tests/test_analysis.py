@@ -28,7 +28,9 @@ from rimless_jax.analysis.level_set import certificate_holds, exact_level, roa_l
 from rimless_jax.analysis.taylor import taylor_coefficients
 from rimless_jax.sos import Poly
 from json_units import assert_units_cover
-from rimless_jax.model import WheelParams
+from rimless_jax.analysis.study import study
+from rimless_jax.model import WheelParams, paper
+import equinox as eqx
 from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map
 from rimless_jax.simulate import ConstantTorso, ReducedSystem, SolverConfig, Status, reduced_system, rollout
 
@@ -384,3 +386,36 @@ def test_taylor_coefficients_by_jet_and_by_the_nested_grad_fallback_are_the_seri
     np.testing.assert_allclose(c, [0.0, 1.0, 1.0, 1 / 3, 0.0, -1 / 30, -1 / 90], atol=1e-15)
     c = taylor_coefficients(lambda x: jnp.arcsin(x / 2), 5, at=0.0)
     np.testing.assert_allclose(c, [0.0, 0.5, 0.0, 1 / 48, 0.0, 3 / 1280], atol=1e-15)
+
+
+@pytest.mark.filterwarnings("ignore:UNSOUND SOS estimate")  # the DT SOS diagnostics are unsound, as reported
+def test_full_model_roa_ends_are_classified_alike_by_the_theta_engine():
+    """The full model under PFL tracking the DT reference (``study(full_model=True)``, time engine):
+    each end of the recovered interval at θ = 0, and the first start past it (its bisection
+    bracket), are classified alike by separate rollouts on the θ engine (a different integrator:
+    fixed steps in θ, fallback to the time engine only for roll-back starts)."""
+    from rimless_jax.control import DTTorso
+    from rimless_jax.control.pfl import PFLTorque
+    from rimless_jax.simulate import FullSystem
+
+    n_samples, n_steps, n_bisect, conv_tol = 7, 5, 5, 0.05
+    raw = study(WheelParams(), paper.PHI0, controllers=("dt",), n_sections=1, n_samples=n_samples, n_steps=n_steps,
+                n_bisect=n_bisect, full_model=True, progress=False)
+    d = raw.designs["dt"]
+    full = raw.summary.full_model.dt
+    assert full.dphi == [0.0, 0.05] and len(full.empirical) == 2
+    system = FullSystem(d.params, PFLTorque(DTTorso(d), d.params))
+    cfg = SolverConfig(engine="theta", theta_steps=64, fallback=True)
+    run = eqx.filter_jit(lambda x: rollout(system, x, n_steps, cfg))
+    bracket = 6.0 / (n_samples - 1) / 2**n_bisect  # grid step over [-3, 3], halved n_bisect times
+
+    def recovers(y, dphi):
+        r = run(jnp.asarray([0.0, d.phi0 + dphi, float(d.theta_dot_star) + y, 0.0]))
+        err = abs(float(r.steps.x_end[-1, 2]) - float(r.steps.x_end[-2, 2]))
+        return int(r.status) == Status.WALKING and err <= conv_tol
+
+    for dphi, (lo, hi) in zip(full.dphi, full.empirical):
+        assert lo < 0 < hi  # the cycle itself recovers
+        assert recovers(hi, dphi) and not recovers(hi + bracket, dphi), dphi
+        if lo > -3.0:  # a real lower end inside the grid
+            assert recovers(lo, dphi) and not recovers(lo - bracket, dphi), dphi
