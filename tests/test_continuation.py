@@ -385,3 +385,63 @@ def test_a_range_ending_just_above_the_walking_boundary_ends_at_the_range():
     pm = find_walking_boundary(P0)
     b = continue_gait("phi", 0.40, pm + 1e-4)
     assert b.end == "range" and b.values[-1] == pytest.approx(pm + 1e-4, abs=1e-12) and not b.bifurcations
+
+
+def test_full_model_pfl_damping_branch_matches_newton_and_its_neimark_sacker_point_is_a_real_crossing():
+    """The full model under PFL tracking φ0 (eq. 11), continued in k_d from 2 down to 0.001 1/s:
+    at sampled points the branch is Newton's fixed point of the full map with its multipliers; the
+    torso error's complex pair leaves the unit circle at a Neimark–Sacker point (the impacts pump
+    the torso oscillation unless k_d damps it), confirmed on both sides by central-difference
+    Jacobians of the map (no autodiff)."""
+    import equinox as eqx
+
+    from rimless_jax.continuation import continue_pfl_gain
+    from rimless_jax.continuation.problems import PFL_CONFIG
+    from rimless_jax.poincare import poincare_map, solve_limit_cycle
+
+    br = continue_pfl_gain("kd", 2.0, 0.001, phi0=paper.PHI0, max_points=120)
+    ns = [b for b in br.bifurcations if b.type == "neimark_sacker"]
+    assert len(ns) == 1 and br.end == "range"
+    kd_ns = float(ns[0].value)
+    assert 0.001 < kd_ns < 0.2
+    from rimless_jax.control.closed_loop import full_closed_loop, make_reference
+
+    base = full_closed_loop(make_reference("none", paper.PHI0), WheelParams(), kp=100.0, kd=2.0)
+    with_kd = lambda kd: eqx.tree_at(lambda s: s.policy.kd, base, jnp.asarray(kd, jnp.float64))
+    newton = eqx.filter_jit(lambda s, y: solve_limit_cycle(s, y, PFL_CONFIG))
+    by_size = lambda z: np.asarray(sorted(np.asarray(z), key=lambda v: (-abs(v), v.imag)))
+    for k in (0, len(br.values) // 2, len(br.values) - 1):
+        kd, y = float(br.values[k]), br.section_states[k]
+        cyc = newton(with_kd(kd), jnp.asarray(y) + jnp.asarray([1e-3, 1e-3, 1e-3]))
+        assert int(cyc.status) == Status.WALKING
+        np.testing.assert_allclose(np.asarray(cyc.section_state), y, atol=1e-9)
+        np.testing.assert_allclose(by_size(cyc.multipliers), by_size(br.multipliers[k]), atol=1e-8)
+    # central differences of the map: the complex pair is outside the unit circle below k_ns, inside above
+    fd_map = eqx.filter_jit(lambda s, ys: jax.vmap(lambda v: poincare_map(s, v, PFL_CONFIG)[0])(ys))
+    h = 1e-6
+    steps = h * jnp.concatenate([jnp.eye(3), -jnp.eye(3)])
+    for kd, outside in ((0.5 * kd_ns, True), (2.0 * kd_ns, False)):
+        s = with_kd(kd)
+        y = newton(s, jnp.asarray(br.section_states[-1] if outside else ns[0].section_state)).section_state
+        Pv = fd_map(s, y + steps)
+        J = np.asarray((Pv[:3] - Pv[3:]) / (2 * h)).T
+        pair = by_size(np.linalg.eigvals(J))[:2]
+        assert np.all(np.abs(pair.imag) > 1e-3)  # a complex pair, the torso error's oscillation
+        assert (np.abs(pair[0]) > 1) == outside, (kd, np.abs(pair))
+
+
+def test_cli_continues_the_full_model_in_a_pfl_gain(capsys):
+    from rimless_jax.continuation import continue_pfl_gain
+
+    assert cli.main(["continuation", "--param", "kd", "--from", "2", "--to", "0.001", "--json", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    api = continue_pfl_gain("kd", 2.0, 0.001, phi0=paper.PHI0)
+    assert out["param"] == "kd" and out["units"]["value"] == "1/s"
+    assert [b["type"] for b in out["bifurcations"]] == ["neimark_sacker"]
+    assert out["bifurcations"][0]["value"] == pytest.approx(float(api.bifurcations[0].value), rel=1e-12)
+    for argv in (["continuation", "--param", "kd", "--from", "2", "--to", "0.1", "--orbit"],
+                 ["continuation", "--param", "kp", "--from", "-1", "--to", "5"],
+                 ["continuation", "--param", "kp", "--from", "100", "--to", "10", "--controller", "ct"]):
+        assert cli.main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("rimless-jax continuation: error:") and "\n" not in err, argv

@@ -48,7 +48,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                     "with the period-2 branch at every period doubling and an optional orbit diagram.",
     )
     p.add_argument("--param", required=True, metavar="NAME",
-                   help="phi, a wheel parameter (slope, l1, l2, m1, m2, I1, I2, g) or K (the DT gain, --controller dt)")
+                   help="phi, a wheel parameter (slope, l1, l2, m1, m2, I1, I2, g), K (the DT gain, --controller dt), "
+                        "or kp / kd: a PFL gain of the FULL model (eq. 11) tracking phi0 (--controller none) or the "
+                        "DT law (--controller dt), the other gain at 100 1/s^2 / 20 1/s; theta engine, no period-2 "
+                        "switching or orbit diagram")
     p.add_argument("--from", dest="start", type=float, required=True, metavar="A",
                    help="start of the range, in the parameter's unit (rad for phi and slope, s for K)")
     p.add_argument("--to", dest="stop", type=float, required=True, metavar="B", help="end of the range")
@@ -72,7 +75,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return p
 
 
-PARAMETER_UNITS = {"phi": "rad", "K": "s", "slope": "rad", "l1": "m", "l2": "m", "m1": "kg", "m2": "kg",
+PARAMETER_UNITS = {"phi": "rad", "K": "s", "kp": "1/s^2", "kd": "1/s", "slope": "rad", "l1": "m", "l2": "m", "m1": "kg", "m2": "kg",
                    "I1": "kg m^2", "I2": "kg m^2", "g": "m/s^2"}
 """The unit of the continuation parameter λ (the JSON's ``value``)."""
 
@@ -89,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
     params = wheel_params(args)
     phi = None if args.param == "phi" and args.phi_deg is None else math.radians(
         paper.PHI0_DEG if args.phi_deg is None else args.phi_deg)
+    if args.param in ("kp", "kd"):
+        return _run_pfl(args, params, phi)
     problem = gait_problem(args.param, args.start, args.stop, params=params, phi=phi, controller=args.controller,
                            integrated=args.integrated)
     branch = problem.branch(max_points=args.max_points)
@@ -121,6 +126,34 @@ def run(args: argparse.Namespace) -> int:
         c = dt_gain_crossings(phi, params)
         print(f"Linearised loop A + B K (A = {c.A:.6f}, B = {c.B:.6f}; autodiff of the closed-form map): "
               f"+1 at K = {c.K_plus:.10f}, -1 at K = {c.K_minus:.10f}")
+    return 0
+
+
+def _run_pfl(args, params, phi0) -> int:
+    """The full model under PFL, continued in a gain (``continuation.continue_pfl_gain``)."""
+    from rimless_jax.continuation import continue_pfl_gain
+    from rimless_jax.errors import RimlessError
+
+    if args.orbit or args.integrated:
+        raise RimlessError(f"--param {args.param} continues the full model on the theta engine: "
+                           "--orbit and --integrated are for the reduced model")
+    branch = continue_pfl_gain(args.param, args.start, args.stop, params=params, phi0=phi0,
+                               controller=args.controller, max_points=args.max_points)
+    if args.plot is not None:
+        from rimless_jax.plotting import save_bifurcation_diagram
+
+        save_bifurcation_diagram(args.plot, branch)
+        note(f"wrote {args.plot}")
+    if args.json:
+        out = {**branch.report(), "period2_branches": [], "period2_failures": []}
+        print_json(out, units={"value": PARAMETER_UNITS[args.param], "period_steps": "count"})
+        return 0
+    print(f"Continuation of the FULL-model gait under PFL in {args.param} from {args.start:g} to {args.stop:g} "
+          f"(reference {args.controller}, {len(branch.values)} points, ended: {branch.end})")
+    print(f"  {args.param:>12s}  {'theta_dot*':>13s}  {'max |mu|':>10s}  stable")
+    for v, y, mu, s in zip(branch.values, branch.section_states, branch.multipliers, branch.stable):
+        print(f"  {v:12.6f}  {branch.theta_dot(y):13.8f}  {max(abs(mu)):10.6f}  {'yes' if s else 'no'}")
+    _print_special(args.param, branch)
     return 0
 
 

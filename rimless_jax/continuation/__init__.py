@@ -28,8 +28,10 @@ from rimless_jax.continuation.problems import (
     DTCrossings,
     DTGainMap,
     GaitProblem,
+    PFLGainMap,
     ReducedMap,
     continue_gait,
+    continue_pfl_gain,
     dt_gain_crossings,
     gait_problem,
 )
@@ -37,6 +39,7 @@ from rimless_jax.continuation.switching import continue_period_doubling, period_
 
 __all__ = [
     "GAIT_ENDS", "PARAMETERS", "Bifurcation", "BifurcationType", "Branch", "DTCrossings", "DTGainMap", "GaitProblem",
-    "Iterated", "OrbitDiagram", "ReducedMap", "continue_branch", "continue_gait", "continue_period_doubling",
+    "Iterated", "OrbitDiagram", "PFLGainMap", "ReducedMap", "continue_branch", "continue_gait", "continue_pfl_gain",
+    "continue_period_doubling",
     "dt_gain_crossings", "gait_problem", "orbit_diagram", "period_doubling_direction",
 ]

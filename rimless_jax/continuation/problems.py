@@ -47,8 +47,8 @@ from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_wal
 from rimless_jax.simulate.swing import SolverConfig
 from rimless_jax.simulate.systems import reduced_system
 
-__all__ = ["DTCrossings", "DTGainMap", "GaitProblem", "PARAMETERS", "ReducedMap", "continue_gait", "dt_gain_crossings",
-           "gait_problem"]
+__all__ = ["DTCrossings", "DTGainMap", "GaitProblem", "PARAMETERS", "PFLGainMap", "PFL_GAINS", "ReducedMap",
+           "continue_gait", "continue_pfl_gain", "dt_gain_crossings", "gait_problem"]
 
 WHEEL_FIELDS = tuple(f.name for f in dataclasses.fields(WheelParams) if f.name != "n_spokes")
 """The continuous ``WheelParams`` fields (``n_spokes`` is an integer: not continuable)."""
@@ -388,3 +388,100 @@ def continue_gait(
     problem = gait_problem(param, start, stop, params=params, phi=phi, controller=controller, integrated=integrated,
                            config=config)
     return problem.branch(**controls)
+
+
+PFL_GAINS = ("kp", "kd")
+"""λ of :func:`continue_pfl_gain`: the PFL gains of eq. (11) [1/s², 1/s]."""
+PFL_CONFIG = SolverConfig(engine="theta")
+"""The full map's engine for continuation: the θ engine (forward-mode Jacobians; the full model's
+default, the time engine, is reverse-mode only). PFL makes the torso error obey φ̈ = −k_p e − k_d ė,
+not stiff for moderate gains (k_d = 20: a double root at −10 1/s), so 32 θ steps per phase suffice."""
+
+
+class PFLGainMap(eqx.Module):
+    """P(y; λ): the full model (eq. 1, impact eq. 3) under PFL (eq. 11) tracking a reduced
+    reference, y = (φ, θ̇, φ̇) at θ = 0, λ = k_p or k_d."""
+
+    system: eqx.Module
+    """The closed loop (``control.closed_loop.full_closed_loop``); λ replaces its gain."""
+    param: str = eqx.field(static=True)
+    """"kp" or "kd"."""
+    config: SolverConfig = PFL_CONFIG
+
+    def __call__(self, y, lam: Scalar):
+        """One step of the closed loop from the section state ``y`` with the gain λ.
+
+        Arguments:
+            y: (φ, θ̇, φ̇) at θ = 0 [rad, rad/s, rad/s].
+            lam: k_p [1/s²] or k_d [1/s].
+
+        Returns:
+            (the next section state, the step's ``Status``).
+        """
+        sysm = eqx.tree_at(lambda s: getattr(s.policy, self.param), self.system, jnp.asarray(lam, jnp.float64))
+        y1, step = poincare_map(sysm, y, self.config)
+        return y1, step.status
+
+
+def continue_pfl_gain(
+    param: str,
+    start: float,
+    stop: float,
+    *,
+    params: WheelParams = WheelParams(),
+    phi0: float | None = None,
+    controller: str = "none",
+    kp: float = 100.0,
+    kd: float = 20.0,
+    config: SolverConfig = PFL_CONFIG,
+    **controls,
+) -> Branch:
+    """Continue the full-model gait under PFL (eq. 11) in one of its gains (issue 13, part 1).
+
+    The reference is the constant torso angle φ0 (controller "none") or the DT law designed at
+    φ0 (controller "dt", ``control.design_dt``). The first point is Newton's fixed point of the
+    full closed loop at λ = ``start`` (``poincare.find_limit_cycle``, started at (φ0, θ̇*(0), 0)
+    of the reduced gait); the branch, its Floquet multipliers (three: the reduced gait's and the
+    torso error's pair) and its bifurcations follow from
+    :func:`~rimless_jax.continuation.branch.continue_branch` with forward-mode Jacobians.
+
+    Arguments:
+        param: "kp" or "kd" (the other gain stays at its value below).
+        start, stop: the range of λ [1/s² or 1/s], both > 0.
+        params: the wheel.
+        phi0: the reference's torso angle [rad]; None: the nominal gait's (``control.resolve_phi0``).
+        controller: "none" or "dt".
+        kp, kd: the PFL gains [1/s², 1/s] (the continued one is replaced by λ).
+        config: the full map's solver settings (the θ engine: forward mode).
+        controls: step controls of :func:`~rimless_jax.continuation.branch.continue_branch`.
+
+    Returns:
+        The :class:`~rimless_jax.continuation.branch.Branch` (y = (φ, θ̇, φ̇); ``theta_dot_index`` 1).
+
+    Raises:
+        RimlessError: an unknown gain or controller, a range not finite and > 0, no cycle at the
+            start, or bad step controls.
+    """
+    from rimless_jax.control.closed_loop import full_closed_loop, make_reference
+    from rimless_jax.control.dt import design_dt
+    from rimless_jax.control.nominal import nominal_theta_dot0
+
+    if param not in PFL_GAINS:
+        raise RimlessError(f"continuation: the PFL gain must be one of {', '.join(PFL_GAINS)}, got {param!r}")
+    if controller not in ("none", "dt"):
+        raise RimlessError(f"continuation: the PFL reference must be 'none' or 'dt', got {controller!r}")
+    start, stop = float(start), float(stop)
+    if not (math.isfinite(start) and math.isfinite(stop) and start > 0 and stop > 0 and start != stop):
+        raise RimlessError(f"continuation: the {param} range must be finite, > 0 and not empty, got [{start}, {stop}]")
+    if config.engine != "theta" or config.fallback:
+        raise RimlessError("continuation: the PFL map needs SolverConfig(engine='theta') without fallback "
+                           "(forward-mode Jacobians)")
+    phi0 = resolve_phi0(params, phi0)
+    dt = design_dt(params, phi0, n_check=0) if controller == "dt" else None
+    gains = {"kp": kp, "kd": kd, param: start}
+    system = full_closed_loop(make_reference(controller, phi0, dt=dt), params, kp=gains["kp"], kd=gains["kd"])
+    # the reduced gait's section state: PFL holds φ near φ0, so the full cycle is close to it
+    # (the continuation's own corrector converges from it, or says there is no cycle)
+    guess = jnp.asarray([phi0, nominal_theta_dot0(params, phi0), 0.0])
+    P = PFLGainMap(system, param, config)
+    return continue_branch(P, guess, start, stop, param=param, jacobian="forward", theta_dot_index=1, **controls)
