@@ -148,12 +148,8 @@ def _run_pfl(args, params, phi0) -> int:
         out = {**branch.report(), "period2_branches": [], "period2_failures": []}
         print_json(out, units={"value": PARAMETER_UNITS[args.param], "period_steps": "count"})
         return 0
-    print(f"Continuation of the FULL-model gait under PFL in {args.param} from {args.start:g} to {args.stop:g} "
-          f"(reference {args.controller}, {len(branch.values)} points, ended: {branch.end})")
-    print(f"  {args.param:>12s}  {'theta_dot*':>13s}  {'max |mu|':>10s}  stable")
-    for v, y, mu, s in zip(branch.values, branch.section_states, branch.multipliers, branch.stable):
-        print(f"  {v:12.6f}  {branch.theta_dot(y):13.8f}  {max(abs(mu)):10.6f}  {'yes' if s else 'no'}")
-    _print_special(args.param, branch)
+    _print_branch(f"Continuation of the FULL-model gait under PFL in {args.param} from {args.start:g} to "
+                  f"{args.stop:g} (reference {args.controller}", args.param, branch)
     return 0
 
 
@@ -169,12 +165,8 @@ def _orbit_json(orbit) -> dict:
 
 
 def _print_table(args, branch, period2, failures, orbit) -> None:
-    print(f"Continuation of the reduced-model gait in {args.param} from {args.start:g} to {args.stop:g} "
-          f"(controller {args.controller}, {len(branch.values)} points, ended: {branch.end})")
-    print(f"  {args.param:>12s}  {'theta_dot*':>13s}  {'max |mu|':>10s}  stable")
-    for v, y, mu, s in zip(branch.values, branch.section_states, branch.multipliers, branch.stable):
-        print(f"  {v:12.6f}  {branch.theta_dot(y):13.8f}  {max(abs(mu)):10.6f}  {'yes' if s else 'no'}")
-    _print_special(args.param, branch)
+    _print_branch(f"Continuation of the reduced-model gait in {args.param} from {args.start:g} to {args.stop:g} "
+                  f"(controller {args.controller}", args.param, branch)
     for b in period2:
         print(f"Period-2 branch (fixed points of P∘P) from the period doubling: {len(b.values)} points, ended: {b.end}")
         print(f"  {args.param:>12s}  {'theta_dot (2-cycle)':>27s}  {'max |mu|':>10s}  stable")
@@ -190,6 +182,15 @@ def _print_table(args, branch, period2, failures, orbit) -> None:
         w = np.asarray(orbit.walking)
         print(f"Orbit diagram: {w.shape[0]} values x {w.shape[1]} starts, {w.mean():.0%} of the runs walk "
               f"(plotted with --plot, listed with --json)")
+
+
+def _print_branch(head: str, param: str, branch) -> None:
+    """The branch as a table: ``head`` + its size and end, one row per point, then its special points."""
+    print(f"{head}, {len(branch.values)} points, ended: {branch.end})")
+    print(f"  {param:>12s}  {'theta_dot*':>13s}  {'max |mu|':>10s}  stable")
+    for v, y, mu, s in zip(branch.values, branch.section_states, branch.multipliers, branch.stable):
+        print(f"  {v:12.6f}  {branch.theta_dot(y):13.8f}  {max(abs(mu)):10.6f}  {'yes' if s else 'no'}")
+    _print_special(param, branch)
 
 
 def _print_special(param: str, branch) -> None:
