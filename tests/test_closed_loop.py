@@ -5,8 +5,8 @@ Independent truths: the per-step contraction of a simulated closed-loop run must
 dominant Floquet multiplier of the closed-loop fixed point that Newton finds on the 3-D section
 map; a saturated PFL torque never exceeds ``u_max`` (recomputed from the dense trajectory); a
 phase longer than ``t_max`` is TIMEOUT in both engines; and a failed member of a vmapped IFT
-gradient contributes an exact zero while the others equal their unbatched gradients (which
-``test_poincare`` checks against finite differences).
+gradient contributes an exact zero while the others equal the gradient of the closed-form
+cycle's speed.
 """
 
 from __future__ import annotations
@@ -88,7 +88,8 @@ def test_a_phase_longer_than_t_max_is_timeout(engine):
 
 def test_batched_ift_gradient_with_a_failed_member():
     """vmap(grad(solve_limit_cycle)) over torso angles, one below the walking boundary: that member
-    is a failed status with an exact zero gradient, the others equal their unbatched gradients."""
+    is a failed status with an exact zero gradient, the others equal the gradient of the
+    closed-form cycle's speed (an independent truth)."""
     p = WheelParams()
     phis = jnp.array([0.28, PHI0, 0.40, 0.05])  # 0.05 rad < φ_min ≈ 0.24: no gait; 0.28: not near stall
 

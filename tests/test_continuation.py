@@ -398,6 +398,7 @@ def test_full_model_pfl_damping_branch_matches_newton_and_its_neimark_sacker_poi
     from rimless_jax.continuation import continue_pfl_gain
     from rimless_jax.continuation.problems import PFL_CONFIG
     from rimless_jax.poincare import poincare_map, solve_limit_cycle
+    from rimless_jax.simulate import SolverConfig
 
     br = continue_pfl_gain("kd", 2.0, 0.001, phi0=paper.PHI0, max_points=120)
     ns = [b for b in br.bifurcations if b.type == "neimark_sacker"]
@@ -416,8 +417,11 @@ def test_full_model_pfl_damping_branch_matches_newton_and_its_neimark_sacker_poi
         assert int(cyc.status) == Status.WALKING
         np.testing.assert_allclose(np.asarray(cyc.section_state), y, atol=1e-9)
         np.testing.assert_allclose(by_size(cyc.multipliers), by_size(br.multipliers[k]), atol=1e-8)
-    # central differences of the map: the complex pair is outside the unit circle below k_ns, inside above
-    fd_map = eqx.filter_jit(lambda s, ys: jax.vmap(lambda v: poincare_map(s, v, PFL_CONFIG)[0])(ys))
+    # central differences of the TIME-engine map (adaptive steps in t with event location: an
+    # integrator independent of the θ engine the branch used): the complex pair is outside the
+    # unit circle below k_ns and inside above
+    time_cfg = SolverConfig(engine="time")
+    fd_map = eqx.filter_jit(lambda s, ys: jax.vmap(lambda v: poincare_map(s, v, time_cfg)[0])(ys))
     h = 1e-6
     steps = h * jnp.concatenate([jnp.eye(3), -jnp.eye(3)])
     for kd, outside in ((0.5 * kd_ns, True), (2.0 * kd_ns, False)):
@@ -441,7 +445,13 @@ def test_cli_continues_the_full_model_in_a_pfl_gain(capsys):
     assert out["bifurcations"][0]["value"] == pytest.approx(float(api.bifurcations[0].value), rel=1e-12)
     for argv in (["continuation", "--param", "kd", "--from", "2", "--to", "0.1", "--orbit"],
                  ["continuation", "--param", "kp", "--from", "-1", "--to", "5"],
-                 ["continuation", "--param", "kp", "--from", "100", "--to", "10", "--controller", "ct"]):
+                 ["continuation", "--param", "kp", "--from", "100", "--to", "10", "--controller", "ct"],
+                 ["continuation", "--param", "kd", "--from", "20", "--to", "600"]):
         assert cli.main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("rimless-jax continuation: error:") and "\n" not in err, argv
+    for kw, words in ((dict(controller="ct"), "reference"), (dict(param="m2"), "PFL gain"),
+                      (dict(start=float("nan")), "range"), (dict(stop=600.0), "theta_steps")):
+        args = dict(param="kd", start=20.0, stop=1.0, phi0=paper.PHI0) | kw
+        with pytest.raises(RimlessError, match=words):
+            continue_pfl_gain(args.pop("param"), args.pop("start"), args.pop("stop"), **args)

@@ -255,3 +255,18 @@ def test_solver_config_rejects_bad_values_by_name(bad):
     name = next(iter(bad))
     with pytest.raises(RimlessError, match=f"SolverConfig.{name}"):
         SolverConfig(**bad)
+
+
+def test_stage_loop_is_the_unrolled_step():
+    """``SolverConfig.stage_loop``: the RK stages in a scan are the same method as unrolled (full
+    model, where the loop is the default; map and forward-mode Jacobian)."""
+    sysf = full_system(PDTorsoHold(phi_ref=PHI0, kp=20.0, kd=2.0))
+    y = jnp.asarray([PHI0 + 0.01, -1.1, 0.1])
+    out = {}
+    for loop in (False, True):
+        cfg = SolverConfig(engine="theta", theta_steps=6, stage_loop=loop)
+        g = lambda v, c=cfg: poincare_map(sysf, v, c)[0]
+        out[loop] = (jax.jit(g)(y), jax.jit(jax.jacfwd(g))(y))
+    for a, b in zip(out[False], out[True]):
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-13, atol=1e-15)
+    assert SolverConfig().stage_loop_for(sysf) and not SolverConfig().stage_loop_for(reduced_system(PHI0))

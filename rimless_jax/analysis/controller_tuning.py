@@ -56,7 +56,7 @@ so S is a deterministic smooth function of K), stepping by the closed-form terra
 
     S(K) = (1/M) Σ_i Σ_{k=1}^{N} Π_{j≤k} σ(reach_ij/(π*² τ)) σ(complete_ij/(π*² τ)) · 1[terrain_ok],
 
-which tends to the sample mean of min(T_i, N) as τ → 0, and to the MFPT as M, N → ∞ (N is a
+which tends to the sample mean of min(T_i, N) as τ → 0 and the clip's corner width → 0, and to the MFPT as M, N → ∞ (N is a
 few MFPTs: the censored part is e^{−N/MFPT}). Exact measure: the MFPT of the Markov chain on
 (θ̇, slope) (``analysis.metastability.markov_mfpt``, mesh refined until the MFPT changes by
 < 2 %: its last change is the resolution). The closed-form surrogate is exact up to σ and the
@@ -422,6 +422,9 @@ class Measure:
     """(a): no failure found on the grid on that side (the end is the grid's edge); (b): None."""
     n_samples: int = 0
     """(a): closed-loop runs behind it; (b): the chain's mesh size (θ̇ nodes × slope bins)."""
+    converged: bool = True
+    """(b): the chain's mesh refinement met its 2 % rule (False: ``resolution`` is only the last
+    refinement's change, not a converged error)."""
 
 
 def exact_upper_end(engine, theta_dot_star: float, *, y_range: tuple[float, float] = (-3.0, 3.0),
@@ -585,6 +588,8 @@ class TuningResult:
     measure_resolution: float
     """The larger resolution of the two measures (:attr:`Measure.resolution`): a change below it is
     no change."""
+    measure_converged: bool
+    """Both exact measures converged (objective (b): the chain's mesh refinement met its rule)."""
     interval_before: tuple[float, float] | None
     """Objective (a): the LQR design's recovered interval of y at θ = 0 [rad/s] (None for (b))."""
     interval_after: tuple[float, float] | None
@@ -664,7 +669,9 @@ def tune(problem: TuningProblem, *, iterations: int = DT_ITERATIONS, learning_ra
     _check_positive("learning_rate", learning_rate)
     t0 = time.perf_counter()
     opt = optax.adam(learning_rate)
-    x = jnp.asarray(problem.x0, jnp.float64)
+    project = (lambda v: v) if problem.bounds is None else (
+        lambda v: optax.projections.projection_box(v, *(jnp.asarray(b, jnp.float64) for b in problem.bounds)))
+    x = project(jnp.asarray(problem.x0, jnp.float64))  # a start outside the box starts on its edge
     state = opt.init(x)
     xs, vs = [], []
     for k in range(int(iterations) + 1):
@@ -679,9 +686,7 @@ def tune(problem: TuningProblem, *, iterations: int = DT_ITERATIONS, learning_ra
         if k == iterations:
             break
         u, state = opt.update(jnp.asarray(-g), state, x)
-        x = optax.apply_updates(x, u)
-        if problem.bounds is not None:
-            x = optax.projections.projection_box(x, *(jnp.asarray(b, jnp.float64) for b in problem.bounds))
+        x = project(optax.apply_updates(x, u))
     best = int(np.argmax(vs))
     x_best = xs[best]
     before, after = problem.measure(np.asarray(problem.x0)), problem.measure(x_best)
@@ -691,6 +696,7 @@ def tune(problem: TuningProblem, *, iterations: int = DT_ITERATIONS, learning_ra
         parameters_before=np.asarray(problem.x0, float), parameters_after=np.asarray(x_best, float),
         surrogate_before=vs[0], surrogate_after=vs[best], measure_before=before.value, measure_after=after.value,
         measure_unit=problem.measure_unit, measure_resolution=max(before.resolution, after.resolution),
+        measure_converged=bool(before.converged and after.converged),
         interval_before=before.interval, interval_after=after.interval,
         open_ends_before=before.open_ends, open_ends_after=after.open_ends,
         multiplier_before=float(mult(np.asarray(problem.x0))), multiplier_after=float(mult(x_best)),
@@ -948,7 +954,8 @@ def dt_mfpt_problem(params: WheelParams = WheelParams(), phi0: float | None = No
         eng = ClosedFormTerrain(p, DTTorso(_with_gain(d, float(x[0]))))
         est = markov_mfpt(eng, float(sigma), float(p.slope), ts, float(p.alpha), n_theta_dot=int(n_theta_dot),
                           dz=float(dz), max_levels=int(max_levels))
-        return Measure(value=est.mfpt_steps, resolution=est.mesh_change * est.mfpt_steps, n_samples=est.mesh_size)
+        change = est.mesh_change * est.mfpt_steps if math.isfinite(est.mesh_change) else math.inf
+        return Measure(value=est.mfpt_steps, resolution=change, n_samples=est.mesh_size, converged=est.converged)
 
     bounds = None
     if max_multiplier is not None:

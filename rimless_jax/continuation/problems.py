@@ -398,6 +398,25 @@ default, the time engine, is reverse-mode only). PFL makes the torso error obey 
 not stiff for moderate gains (k_d = 20: a double root at −10 1/s), so 32 θ steps per phase suffice."""
 
 
+PFL_MAX_RATE = 200.0
+"""Largest |λ| of the torso error φ̈ = −k_p e − k_d ė [1/s] that 32 Dopri8 θ steps per phase
+integrate stably (a step lasts ~0.01 s: |hλ| ≈ 2, inside Dopri8's stability region); scaled with
+``theta_steps``."""
+
+
+def _torso_rate(g: dict) -> float:
+    """max |λ| of s² + k_d s + k_p = 0 [1/s]."""
+    disc = g["kd"] ** 2 - 4 * g["kp"]
+    return (g["kd"] + math.sqrt(disc)) / 2 if disc >= 0 else math.sqrt(g["kp"])
+
+
+class _Full:
+    theta_dot_index = 2
+
+
+_FULL = _Full()  # ``SolverConfig.steps_for`` reads only the model's θ̇ index
+
+
 class PFLGainMap(eqx.Module):
     """P(y; λ): the full model (eq. 1, impact eq. 3) under PFL (eq. 11) tracking a reduced
     reference, y = (φ, θ̇, φ̇) at θ = 0, λ = k_p or k_d."""
@@ -459,8 +478,9 @@ def continue_pfl_gain(
         The :class:`~rimless_jax.continuation.branch.Branch` (y = (φ, θ̇, φ̇); ``theta_dot_index`` 1).
 
     Raises:
-        RimlessError: an unknown gain or controller, a range not finite and > 0, no cycle at the
-            start, or bad step controls.
+        RimlessError: an unknown gain or controller, a range not finite and > 0, gains whose torso
+            error is too fast for the θ steps (:data:`PFL_MAX_RATE`), no cycle at the start, or
+            bad step controls.
     """
     from rimless_jax.control.closed_loop import full_closed_loop, make_reference
     from rimless_jax.control.dt import design_dt
@@ -476,6 +496,12 @@ def continue_pfl_gain(
     if config.engine != "theta" or config.fallback:
         raise RimlessError("continuation: the PFL map needs SolverConfig(engine='theta') without fallback "
                            "(forward-mode Jacobians)")
+    fastest = max(_torso_rate({"kp": kp, "kd": kd, param: v}) for v in (start, stop))
+    allowed = PFL_MAX_RATE * config.steps_for(_FULL) / 32
+    if fastest > allowed:
+        raise RimlessError(f"continuation: the torso error's fastest rate {fastest:.4g} 1/s exceeds what "
+                           f"{config.steps_for(_FULL)} explicit theta steps per phase integrate stably "
+                           f"({allowed:.4g} 1/s); lower the gains or raise SolverConfig.theta_steps")
     phi0 = resolve_phi0(params, phi0)
     dt = design_dt(params, phi0, n_check=0) if controller == "dt" else None
     gains = {"kp": kp, "kd": kd, param: start}

@@ -53,7 +53,7 @@ def apex_angle(phi, p: WheelParams):
     # arcsin as atan2(s, √(1 − s²)) (equal on [−1, 1]): jax.experimental.jet has a rule for atan2
     # and none for asin, so Taylor-mode series of the closed-form map go through (analysis.taylor)
     s = jnp.clip(s, -1.0, 1.0)
-    return p.slope + jnp.arctan2(s, jnp.sqrt(1.0 - s * s))
+    return p.slope + jnp.arctan2(s, jnp.sqrt((1.0 - s) * (1.0 + s)))  # (1 − s)(1 + s): accurate near |s| = 1
 
 
 def max_potential(lo, hi, phi, p: WheelParams):

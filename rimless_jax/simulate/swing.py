@@ -53,7 +53,7 @@ class SolverConfig(eqx.Module):
     fallback: bool = eqx.field(static=True, default=False)
     """θ engine: integrate ROLLBACK, STALL and near-stall phases with the time engine."""
     stage_loop: bool | None = eqx.field(static=True, default=None)
-    """θ engine: evaluate the 13 Dopri8 stages of a step in a ``lax.scan`` (True: the vector
+    """θ engine: evaluate the Dopri8 stages of a step in a ``lax.scan`` (True: the vector
     field appears once in the program) or unrolled (False: fastest run). Measured by
     ``benchmarks/bench_stage_loop.py`` (quiet 2-core AMD EPYC, 2026-12-18): the loop compiles the
     full map 1.9×, its ``jacfwd`` 3.1× and its ``jacrev`` 2.4× faster, and runs the batched full
@@ -119,7 +119,8 @@ class _GivenFirstStepController(diffrax.PIDController):
     to the persistent compilation cache.
     """
 
-    first_step: jax.Array = 0.0
+    first_step: jax.Array = eqx.field(kw_only=True)
+    """The first step [s] (> 0; diffrax's heuristic for this start, computed by the caller)."""
 
     def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
         return super().init(terms, t0, t1, y0, jax.lax.stop_gradient(self.first_step), args, func, error_order)

@@ -65,10 +65,14 @@ def theta_field(system, theta, z: jax.Array, ctx) -> jax.Array:
     return jnp.concatenate([jnp.reshape(inv, (1,)), (f[1:] * inv).at[i - 1].set(2.0 * f[i])])
 
 
-_A_FULL = np.zeros((len(_C) + 1, len(_C) + 1))
-for _r, _row in enumerate(_A):
-    _A_FULL[_r + 1, : len(_row)] = _row
-_C_FULL = np.asarray((0.0,) + _C)
+_N_USED = max(i for i, b in enumerate(_B) if b != 0.0) + 1
+"""Stages the step's sum uses: Dopri8's 14th (FSAL) stage has b = 0, so the loop stops before it
+(the unrolled step's unused stage is dead code XLA drops; a scan would evaluate it)."""
+_A_FULL = np.zeros((_N_USED, _N_USED))
+for _r, _row in enumerate(_A[: _N_USED - 1]):
+    _A_FULL[_r + 1, : len(_row)] = _row[:_N_USED]
+_C_FULL = np.asarray((0.0,) + _C[: _N_USED - 1])
+_B_USED = np.asarray(_B[:_N_USED])
 
 
 def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False):
@@ -76,6 +80,7 @@ def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False):
 
     ``loop``: the stages k₂…k₁₃ in a ``lax.scan`` over the rows of the tableau (kᵢ = f(θ + cᵢh,
     z + h Σⱼ aᵢⱼ kⱼ) with the stage matrix carried), so the field is traced once; else unrolled.
+    Both evaluate the 12 new stages the solution uses (not the FSAL stage k₁₄, whose b is 0).
     """
     if loop:
         stages = jnp.zeros((_A_FULL.shape[0],) + z.shape, z.dtype).at[0].set(k1)
@@ -85,7 +90,7 @@ def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False):
             return ks.at[i].set(theta_field(system, theta + jnp.asarray(_C_FULL)[i] * h, zi, ctx)), None
 
         stages, _ = jax.lax.scan(stage, stages, jnp.arange(1, _A_FULL.shape[0]))
-        return z + h * (jnp.asarray(_B) @ stages)
+        return z + h * (jnp.asarray(_B_USED) @ stages)
     ks = [k1]
     for c, row in zip(_C, _A):
         zi = z + h * sum(a * k for a, k in zip(row, ks) if a != 0.0)
