@@ -267,6 +267,13 @@ def design_dt(
 ) -> DTDesign:
     """Algorithm 1, DT branch (lines 2–6): fit eq. (6) (degrees 1 and 2), DLQR on eq. (7).
 
+    Note (the paper's method, kept): the degree-1 fit is a least-squares plane over the whole
+    sample range, and the slopes of a least-squares plane do not depend on where y and u are
+    centred, so with the default ranges (A, B) — hence K — are the same for every φ0 (K =
+    0.28981 s for Table 1 at φ0 = 16.5°, 18.26° and 28.6°), while the true linearisation
+    (A_true, B_true) at the cycle does change with φ0. Narrow ``theta_dot_range``/``phi_range``
+    around (θ̇*, φ0) for a local design; :func:`closed_form_linearisation` gives the exact one.
+
     Fit samples use the closed-form map (exact at constant φ); ``n_check`` of them are re-run
     on the integrated map and the largest disagreement is stored in ``integrated_vs_exact``.
     (A_true, B_true) are the derivatives of the integrated map under ``config``
