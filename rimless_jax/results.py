@@ -93,6 +93,14 @@ UNITS: dict[str, str] = {
     "theta_dot_range": "rad/s", "qsd_theta_dot": "rad/s", "qsd_density": "1/(rad/s)", "walkers": "count",
     "max_steps": "count", "censored": "count", "failures": "count (walkers per final status)",
     "seed": "1 (PRNG seed)", "z_score": "1",
+    # the full model's empirical 3-D ROA (analysis.full_roa): y = (phi, theta_dot, phi_dot) at theta = 0
+    "empirical_volume": "rad (rad/s)^2", "empirical_volume_standard_error": "rad (rad/s)^2",
+    "box_volume": "rad (rad/s)^2", "certified_volume": "rad (rad/s)^2", "volume_fraction": "1",
+    "box": "rad, rad/s, rad/s ([lo, hi] of phi, theta_dot, phi_dot)",
+    "fixed_point": "rad, rad/s, rad/s (phi, theta_dot, phi_dot)",
+    "conv_tol_max_norm": "rad, rad/s (max norm over phi, theta_dot, phi_dot)",
+    "n_slow_starts": "count", "failed_by_status": "count (samples per final status)",
+    "kp": "1/s^2", "kd": "1/s", "theta_steps": "count", "slice_recovered_fraction": "1",
 }
 """The unit of every number a JSON output of the package holds, by key name: one rule
 everywhere (a key means the same quantity wherever it appears). SI units; angles in rad; "1"

@@ -5,6 +5,12 @@ A thin caller of :func:`rimless_jax.analysis.study.study`; ``--json`` prints its
 holds, beside ``theta`` and ``empirical``, the validated interval ``certified`` (one ``[lo, hi]``
 of y = θ̇ − θ̇*(θ) per θ; ``lo`` null: unbounded), ``sound`` (per θ, against the exact ROA
 ``exact``), ``K`` [s], ``phi0`` [rad], ``clip`` ([lo, hi] rad) and ``theta_dot_star``.
+
+``--full`` adds a ``full`` object: per controller, the full model's empirical 3-D region of
+attraction under PFL (``analysis.full_roa``: ``--full-samples`` uniform samples of (φ, θ̇, φ̇) at
+θ = 0 in a box around the full loop's cycle) with ``empirical_volume``, ``volume_fraction``,
+``box``, ``n_samples``, ``fixed_point``, ``seconds``, and ``certified_volume`` null with
+``certified_reason`` (no certified inner estimate yet). The other keys are unchanged.
 """
 
 from __future__ import annotations
@@ -22,7 +28,9 @@ from rimless_jax.cli.common import (
     print_json,
     wheel_params,
 )
+from rimless_jax.errors import RimlessError
 from rimless_jax.model import paper
+from rimless_jax.results import to_jsonable
 
 __all__ = ["register", "run"]
 
@@ -40,6 +48,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=25, metavar="N", help="steps per run (default 25)")
     p.add_argument("--phi-deg", type=finite_float, default=None,
                    help=f"nominal torso angle phi0 [deg] (default {paper.PHI0_DEG})")
+    p.add_argument("--full", action="store_true",
+                   help="also the full model's empirical 3-D ROA under PFL (DT/CT reference): a 'full' JSON entry")
+    p.add_argument("--full-samples", type=int, default=100_000, metavar="N",
+                   help="samples of the full model's 3-D ROA (default 100000; with --full)")
     add_slope_argument(p)
     add_set_argument(p, "override a parameter (see `cycle`)")
     add_json_argument(p)
@@ -52,13 +64,26 @@ def run(args: argparse.Namespace) -> int:
     from rimless_jax.analysis.study import check_study_sizes, study
 
     check_study_sizes(args.sections, args.samples, args.steps)
+    if args.full and args.full_samples < 1:
+        raise RimlessError(f"--full-samples must be >= 1, got {args.full_samples}")
     params = wheel_params(args)
     ctrl = ("dt", "ct") if args.controller == "both" else (args.controller,)
     phi0 = math.radians(args.phi_deg) if args.phi_deg is not None else None
-    out = study(params, phi0, controllers=ctrl, n_sections=args.sections, n_samples=args.samples,
-                n_steps=args.steps, progress=False if (args.json or is_quiet()) else None).summary
+    progress = False if (args.json or is_quiet()) else None
+    raw = study(params, phi0, controllers=ctrl, n_sections=args.sections, n_samples=args.samples,
+                n_steps=args.steps, progress=progress)
+    out = raw.summary
+    full = None
+    if args.full:
+        from rimless_jax.analysis.full_roa import full_loop, full_model_roa
+
+        full = {}
+        for c in ctrl:
+            loop = full_loop(params, out.phi0, c, design=raw.designs[c])
+            full[c] = full_model_roa(params, out.phi0, c, n_samples=args.full_samples, loop=loop,
+                                     progress=progress).report()
     if args.json:
-        print_json(out)
+        print_json(out if full is None else {**to_jsonable(out), "full": full})
         return 0
     print(f"Regions of attraction (phi0 = {math.degrees(out.phi0):.3f} deg, slope {out.slope:.4f} rad), "
           f"intervals of y = theta_dot - theta_dot*(theta) [rad/s]")
@@ -86,5 +111,10 @@ def run(args: argparse.Namespace) -> int:
               f"(paper: {paper.EPSILON_ROA})")
     for w in out.warnings:
         print(f"WARNING: {w}", file=sys.stderr)
+    for c, r in (full or {}).items():
+        print(f"{c.upper()}  full model + PFL, empirical 3-D ROA of (phi, theta_dot, phi_dot) at theta = 0: "
+              f"{r['volume_fraction']:.4f} of the box ({r['n_samples']} samples), volume "
+              f"{r['empirical_volume']:.4f} +- {r['empirical_volume_standard_error']:.4f} rad (rad/s)^2; "
+              f"certified: none ({r['certified_reason'].split(':')[0]})")
     print(f"total {out.seconds:.1f} s")
     return 0
