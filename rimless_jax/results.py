@@ -99,7 +99,7 @@ UNITS: dict[str, str] = {
     "box": "rad, rad/s, rad/s ([lo, hi] of phi, theta_dot, phi_dot)",
     "fixed_point": "rad, rad/s, rad/s (phi, theta_dot, phi_dot)",
     "conv_tol_max_norm": "rad, rad/s (max norm over phi, theta_dot, phi_dot)",
-    "n_slow_starts": "count", "failed_by_status": "count (samples per final status)",
+    "n_slow_starts": "count", "failed_by_status": "count (samples per final status)", "count": "count",
     "kp": "1/s^2", "kd": "1/s", "theta_steps": "count", "slice_recovered_fraction": "1",
 }
 """The unit of every number a JSON output of the package holds, by key name: one rule

@@ -311,7 +311,7 @@ class FullROA:
             "box_axes": list(NAMES),
             "n_samples": self.n_samples,
             "n_slow_starts": int(self.slow_start.sum()),
-            "failed_by_status": self.failures(),
+            "failed_by_status": [{"status": k, "count": v} for k, v in self.failures().items()],
             "certified_volume": self.certified_volume,
             "certified_reason": self.certified_reason,
             "fixed_point": self.fixed_point.tolist(),
