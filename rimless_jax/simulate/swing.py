@@ -55,11 +55,11 @@ class SolverConfig(eqx.Module):
     stage_loop: bool | None = eqx.field(static=True, default=None)
     """θ engine: evaluate the Dopri8 stages of a step in a ``lax.scan`` (True: the vector
     field appears once in the program) or unrolled (False: fastest run). Measured by
-    ``benchmarks/bench_stage_loop.py`` (quiet 2-core AMD EPYC, 2026-12-18): the loop compiles the
-    full map 1.9×, its ``jacfwd`` 3.1× and its ``jacrev`` 2.4× faster, and runs the batched full
-    map 1.4× and the reduced one 3.4× slower. None: unrolled for the reduced model (the
-    throughput benchmark), a loop for the full model (whose θ engine is chosen for Newton,
-    continuation and forward mode, where the compile dominates)."""
+    ``benchmarks/bench_stage_loop.py`` (2-core AMD EPYC, 2026-12-18): the loop compiles the full
+    map 1.9×, its ``jacfwd`` 2.7× and its ``jacrev`` 2.4× faster, and runs the batched full map
+    1.2× and the reduced one 2× slower. None: unrolled for the reduced model (the throughput
+    benchmark), a loop for the full model (whose θ engine is chosen for Newton, continuation and
+    forward mode, where the compile dominates)."""
     rtol: float = eqx.field(static=True, default=1e-12)
     atol: float = eqx.field(static=True, default=1e-12)
     event_tol: float = eqx.field(static=True, default=1e-13)
