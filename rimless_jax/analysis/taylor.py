@@ -2,7 +2,7 @@
 
 Taylor-mode AD (``jax.experimental.jet``): one pass, cost linear in the degree. Nested
 ``jax.grad`` gives the same numbers (tested) but its compile time grows exponentially with the
-degree (75 s at degree 6 for the closed-form DT map, against 4 s for jet); it is the fallback
+degree (64 s at degree 6 for the closed-form DT map, against 3.6 s for jet: benchmarks/bench_taylor.py); it is the fallback
 for primitives jet has no rule for (e.g. ``asin``, which ``poincare.exact.apex_angle`` therefore
 writes as ``atan2``).
 Neither goes through the integrated ``poincare_map``: its diffrax while loop is
