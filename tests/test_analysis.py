@@ -267,7 +267,8 @@ def test_sharded_two_devices_equals_unsharded(openloop, tmp_path):
         np.savez(r"{tmp_path / 'sharded.npz'}", status=o.status, steps=o.steps, error=o.error,
                  ig_status=g.status, ig_steps=g.steps, ig_error=g.error)
     """)
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    env = dict(os.environ, XLA_FLAGS=os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2",
+               JAX_PLATFORMS="cpu")  # the parent's XLA flags too (conftest): same code generation
     subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=900)
     sh = np.load(tmp_path / "sharded.npz")
     un = evaluate(openloop[3], _rows(), chunk_size=30)

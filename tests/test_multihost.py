@@ -57,7 +57,7 @@ def _free_port() -> int:
 
 def _start(port: int, n_proc: int, proc: int, out: Path) -> subprocess.Popen:
     env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_CPU_COLLECTIVES_IMPLEMENTATION="gloo",
-               XLA_FLAGS=f"--xla_force_host_platform_device_count={2 // n_proc}")
+               XLA_FLAGS=os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={2 // n_proc}")
     return subprocess.Popen([sys.executable, "-c", CHILD, str(port), str(n_proc), str(proc), str(out)],
                             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
