@@ -1,4 +1,4 @@
-"""A persistent XLA compilation cache, so a repeated command does not compile again.
+"""A persistent XLA compilation cache, so a repeated command does not compile again; faster CPU compiles.
 
 Compiling the jitted maps and Newton solves is most of a cold command's time on a small CPU
 machine; JAX can keep the compiled executables on disk. The CLI and ``reproduce`` switch it on.
@@ -52,4 +52,28 @@ def enable_compilation_cache(path: str | Path | None = None) -> Path | None:
     return folder
 
 
-__all__ = ["default_cache_dir", "enable_compilation_cache"]
+CLASSIC_CPU_EMITTERS = "--xla_cpu_use_fusion_emitters=false"
+"""XLA flag: the CPU backend's classic emitters instead of its fusion emitters (jaxlib's default)."""
+
+
+def prefer_fast_cpu_compiles() -> bool:
+    """Ask XLA's CPU backend for its classic emitters (:data:`CLASSIC_CPU_EMITTERS`), which compile faster.
+
+    On this project's programs the classic emitters compile 15-35% faster (a cold ``rimless-jax
+    cycle`` 7.2 -> 6.0 s, the test suite's XLA compile time 755 -> 439 s) at equal run time
+    within the noise and the same IEEE arithmetic (no fast-math either way): benchmarks/README.md,
+    "Compile time and XLA's CPU emitters". The CLI and the test suite call this; a library user may.
+    It only sets ``XLA_FLAGS``, so it acts only if called before JAX's CPU backend starts (the
+    first computation), and an explicit ``xla_cpu_use_fusion_emitters`` in ``XLA_FLAGS`` wins.
+
+    Returns:
+        True if the flag was added to ``XLA_FLAGS``, False if ``XLA_FLAGS`` already chose.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_use_fusion_emitters" in flags:
+        return False
+    os.environ["XLA_FLAGS"] = f"{flags} {CLASSIC_CPU_EMITTERS}".strip()
+    return True
+
+
+__all__ = ["CLASSIC_CPU_EMITTERS", "default_cache_dir", "enable_compilation_cache", "prefer_fast_cpu_compiles"]

@@ -4,16 +4,13 @@ import tempfile
 import pytest
 from hypothesis import settings
 
-# XLA's CPU fusion emitters (the default since jaxlib 0.5) compile this project's programs 15-35%
-# slower than the classic emitters, at the same arithmetic (IEEE, no fast-math either way), and
-# compiling is most of the suite's time (benchmarks/README.md, "Compile time and XLA's CPU
-# emitters"). Set before JAX's CPU backend starts; an explicit choice in XLA_FLAGS wins.
-if "xla_cpu_use_fusion_emitters" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_use_fusion_emitters=false").strip()
-
 import rimless_jax  # noqa: F401  (enables float64)
-from rimless_jax.compilation_cache import enable_compilation_cache
+from rimless_jax.compilation_cache import enable_compilation_cache, prefer_fast_cpu_compiles
 from rimless_jax.model import WheelParams
+
+# XLA's classic CPU emitters: compiling is most of the suite's time (set before JAX's CPU backend
+# starts; the sharding subprocesses inherit XLA_FLAGS).
+prefer_fast_cpu_compiles()
 
 # One persistent XLA cache for the whole run, shared by the xdist workers (pyproject: -n auto):
 # a program that one test compiled is loaded, not compiled again, by the next test (or worker)

@@ -5,6 +5,7 @@ event engine (diffrax, the reference), central finite differences, and reverse-m
 """
 
 import math
+import os
 
 import equinox as eqx
 import jax
@@ -244,6 +245,19 @@ def test_compilation_cache_location_and_opt_out(tmp_path, monkeypatch):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert cc.enable_compilation_cache(blocker / "sub") is None  # unwritable: off, logged, no raise
+
+
+def test_classic_cpu_emitters_are_requested_unless_xla_flags_chose(monkeypatch):
+    from rimless_jax import compilation_cache as cc
+
+    monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+    assert cc.prefer_fast_cpu_compiles()
+    assert os.environ["XLA_FLAGS"].split() == ["--xla_force_host_platform_device_count=2", cc.CLASSIC_CPU_EMITTERS]
+    assert not cc.prefer_fast_cpu_compiles()  # idempotent: the flag is not added twice
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=true")
+    assert not cc.prefer_fast_cpu_compiles() and os.environ["XLA_FLAGS"] == "--xla_cpu_use_fusion_emitters=true"
+    monkeypatch.delenv("XLA_FLAGS")
+    assert cc.prefer_fast_cpu_compiles() and os.environ["XLA_FLAGS"] == cc.CLASSIC_CPU_EMITTERS
 
 
 @pytest.mark.parametrize("bad", [dict(engine="bogus"), dict(engine=None), dict(theta_steps=0),

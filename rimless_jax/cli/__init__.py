@@ -69,6 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     # A repeated command reuses compiled executables (rimless_jax.compilation_cache; opt out
     # with RIMLESS_JAX_NO_CACHE=1). reproduce keeps its own cache beside its results.
     set_quiet(args.quiet)
+    from rimless_jax.compilation_cache import prefer_fast_cpu_compiles
+
+    prefer_fast_cpu_compiles()  # ~20% less compile time; before JAX's CPU backend starts
     if args.command != "reproduce":
         from rimless_jax.compilation_cache import enable_compilation_cache
 
