@@ -3,6 +3,7 @@ located bifurcations against analytic values, the walking boundary (located, and
 it), the Newton noise floor, period-2 branches against closed-form 2-cycles and the map itself,
 the orbit diagram against the continued branches, bad input."""
 
+import dataclasses
 import json
 import math
 from types import SimpleNamespace
@@ -17,6 +18,8 @@ from rimless_jax.analysis.dt_certificate import dt_exact_map
 from rimless_jax.cli import continuation as continuation_cli
 from rimless_jax.continuation import (
     BifurcationType,
+    branch_point_tangents,
+    continue_branch_point,
     continue_branch,
     continue_gait,
     continue_period_doubling,
@@ -74,7 +77,9 @@ def dt():
     problem = gait_problem("K", -0.5, 1.5, phi=paper.PHI0, controller="dt")
     branch = problem.branch()
     pd = [b for b in branch.bifurcations if b.type == BifurcationType.PERIOD_DOUBLING]
-    return SimpleNamespace(problem=problem, branch=branch, period2=problem.period_two(pd[0]))
+    (bp,) = [b for b in branch.bifurcations if b.type == BifurcationType.BRANCH_POINT]
+    return SimpleNamespace(problem=problem, branch=branch, period2=problem.period_two(pd[0]),
+                           crossing={side: problem.crossing(bp, side) for side in (1, -1)})
 
 
 @pytest.fixture(scope="module")
@@ -362,6 +367,15 @@ def test_cli_json_table_plot_and_errors(with_command, dt, capsys, tmp_path):
     (p2,) = out["period2_branches"]
     assert p2["period_steps"] == 2 and not out["period2_failures"]
     assert [r["orbit_theta_dot"] for r in p2["branch"]] == dt.period2.orbits[:, :, 0].tolist()
+    assert [c["side"] for c in out["crossing_branches"]] == [1, -1] and not out["crossing_failures"]
+    for c in out["crossing_branches"]:
+        api = dt.crossing[c["side"]]
+        assert [r["value"] for r in c["branch"]] == api.values.tolist() and c["end"] == api.end
+        assert [r["theta_dot"] for r in c["branch"]] == api.section_states[:, 0].tolist()
+    assert cli.main(["continuation", "--param", "K", "--from", "-0.5", "--to", "1.5", "--controller", "dt",
+                     "--json", "--no-switch", "--quiet"]) == 0
+    off = json.loads(capsys.readouterr().out)
+    assert off["crossing_branches"] == off["period2_branches"] == [] and off["branch"] == out["branch"]
     od = out["orbit_diagram"]
     assert len(od["value"]) == continuation_cli.ORBIT_VALUES and len(od["theta_dot"][0][0]) == continuation_cli.ORBIT_KEEP
     assert {s for row in od["status"] for s in row} <= {"walking", "stall"}
@@ -455,3 +469,71 @@ def test_cli_continues_the_full_model_in_a_pfl_gain(capsys):
         args = dict(param="kd", start=20.0, stop=1.0, phi0=paper.PHI0) | kw
         with pytest.raises(RimlessError, match=words):
             continue_pfl_gain(args.pop("param"), args.pop("start"), args.pop("stop"), **args)
+
+
+def test_branch_point_switching_onto_the_crossing_branch_of_closed_form_maps():
+    # logistic map: the branch 1 − 1/λ meets y = 0 at the transcritical point λ = 1 (μ = λ on y = 0)
+    (bp,) = continue_branch(logistic, 0.5, 2.0, 0.5).bifurcations
+    for side, end in ((1, 2.0), (-1, 0.5)):
+        b = continue_branch_point(logistic, bp, (0.5, 2.0), side=side)
+        assert b.end == "range" and b.values[-1] == pytest.approx(end) and abs(b.values[0] - 1.0) < 1e-2
+        assert np.max(np.abs(b.section_states)) < 1e-12
+        np.testing.assert_allclose(b.multipliers[:, 0].real, b.values, atol=1e-9)
+        np.testing.assert_array_equal(b.stable, b.values < 1)
+    # pitchfork y ↦ y + λ y − y³: from y = 0 onto λ = y² (a crossing branch with no λ part in its tangent)
+    pitch = lambda y, lam: y + lam * y - y**3
+    (bp,) = continue_branch(pitch, 0.0, -0.5, 0.5).bifurcations
+    assert bp.type == BifurcationType.BRANCH_POINT and abs(bp.value) < 1e-8
+    t1, t2 = branch_point_tangents(np.array([[bp.value, 0.0]]), lambda psi, a, b: float(psi[0] * (a[0] * b[1] + a[1] * b[0])))
+    assert sorted(np.round(np.abs([t1, t2]), 12).tolist()) == [[0.0, 1.0], [1.0, 0.0]]
+    for side in (1, -1):
+        b = continue_branch_point(pitch, bp, (-0.5, 0.5), side=side)
+        y = b.section_states[:, 0]
+        assert b.end == "range" and b.values[-1] == pytest.approx(0.5) and np.all(side * y > 0)
+        np.testing.assert_allclose(y**2, b.values, atol=1e-10)
+        np.testing.assert_allclose(b.multipliers[:, 0].real, 1 - 2 * b.values, atol=1e-8)  # 1 + λ − 3y²
+
+
+def test_dt_gain_branch_point_switches_onto_the_constant_phi_cycles(dt):
+    """At K₊ the DT loop's trivial branch y = θ̇* crosses the family of constant-φ cycles: each is a
+    fixed point of the loop at K = (φ − φ0)/(θ̇*(φ) − θ̇*(φ0)), its multiplier A(φ) + B(φ) K."""
+    (bp,) = [b for b in dt.branch.bifurcations if b.type == BifurcationType.BRANCH_POINT]
+    m = dt.problem.map
+    thd0 = float(m.theta_dot_star)
+    open_loop = lambda v, ph: exact_poincare_map(v, ph, P0).theta_dot_next
+    AB = jax.jit(jax.vmap(jax.grad(open_loop, argnums=(0, 1))))
+    cycle = jax.jit(jax.vmap(lambda ph: exact_limit_cycle(ph, P0).theta_dot))
+    halves = dt.crossing
+    for side, b in halves.items():
+        K, y = b.values, b.section_states[:, 0]
+        phi = float(m.phi0) + K * (y - thd0)  # unclipped on these branches: checked against the closed form
+        assert len(K) >= 10 and np.max(np.abs(y - thd0)) > 0.5
+        np.testing.assert_allclose(y, np.asarray(cycle(jnp.asarray(phi))), atol=1e-11)
+        A, B = (np.asarray(g) for g in AB(jnp.asarray(y), jnp.asarray(phi)))
+        np.testing.assert_allclose(b.multipliers[:, 0].real, A + B * K, atol=1e-8)
+        np.testing.assert_array_equal(b.stable, np.abs(A + B * K) < 1)
+    # towards larger K the cycles slow down to the walking boundary φ_min; towards smaller K they
+    # are the faster, stable cycles of larger φ (exchange of stability at the transcritical point)
+    up, down = halves[1], halves[-1]
+    assert up.end == "walking_boundary" and up.bifurcations[-1].type == BifurcationType.WALKING_BOUNDARY
+    phi_end = float(m.phi0) + up.values[-1] * (up.section_states[-1, 0] - thd0)
+    assert abs(phi_end - find_walking_boundary(P0)) < 1e-6
+    assert not up.stable.any() and down.stable.all() and down.end == "range" and down.values[-1] == -0.5
+
+
+def test_branch_point_switching_refuses_what_it_cannot_do(dt):
+    (bp,) = [b for b in dt.branch.bifurcations if b.type == BifurcationType.BRANCH_POINT]
+    (pd,) = [b for b in dt.branch.bifurcations if b.type == BifurcationType.PERIOD_DOUBLING]
+    with pytest.raises(RimlessError, match="needs a branch_point"):
+        dt.problem.crossing(pd)
+    with pytest.raises(RimlessError, match="side must be"):
+        dt.problem.crossing(bp, side=0)
+    with pytest.raises(RimlessError, match="no tangent"):
+        dt.problem.crossing(dataclasses.replace(bp, tangent=None))
+    with pytest.raises(RimlessError, match="outside the range"):
+        continue_branch_point(dt.problem.map, bp, (0.0, 1.5))
+    with pytest.raises(RimlessError, match="not a branch point"):  # a period doubling relabelled: F_u has full rank
+        dt.problem.crossing(dataclasses.replace(pd, type=BifurcationType.BRANCH_POINT, tangent=bp.tangent))
+    with pytest.raises(RimlessError, match="not a simple branch point"):  # y ↦ y + λ² + y²: an isolated point
+        continue_branch_point(lambda y, lam: y + lam**2 + y**2, dataclasses.replace(bp, value=0.0,
+                              section_state=np.zeros(1), tangent=np.array([0.0, 1.0])), (-1.0, 1.0))

@@ -1,6 +1,7 @@
 """``rimless-jax reproduce``'s runner: atomic stage records, resume, failures kept apart."""
 
 import json
+import math
 import sys
 
 import pytest
@@ -164,3 +165,27 @@ def test_a_record_from_another_commit_is_recomputed(fake_stages, monkeypatch):
     monkeypatch.setattr(rep, "git_commit", lambda: "b" * 40)
     res = rep.reproduce(out, quick=True, only=["ok"])
     assert _calls(fake_stages) == 2 and res["stages"]["ok"]["commit"] == "b" * 40
+
+
+def test_continuation_rows_are_the_stage_record(fake_stages):
+    """The continuation stage's located points and their truths go into report.md as recorded."""
+    from rimless_jax.experiments.report import build_report
+
+    out = fake_stages / "res"
+    res = rep.reproduce(out, quick=True, only=["ok"])
+    res["stages"]["continuation"] = {"result": {
+        "dt_gain": {"K_plus": {"continuation": -0.1495800696, "linearised": -0.1495800691, "difference": -5e-10},
+                    "K_minus": {"continuation": 0.7769669347, "linearised": 0.7769669348, "difference": -1e-10},
+                    "crossing": [{"side": 1, "end": "walking_boundary", "points": 14, "K_range": [-0.1494, -0.0864],
+                                  "max_theta_dot_error": 1.77e-13, "stability": "all unstable"}]},
+        "phi_branch": {"walking_boundary": {"continuation": 0.2412006328, "closed_form": 0.2412006327,
+                                            "difference": 8e-12}}}}
+    rows = {r.split("|")[1].strip(): [c.strip() for c in r.strip("|").split("|")]
+            for r in build_report(res, out).splitlines() if r.startswith("| ")}
+    kp = rows["DT gain (s) at the branch point K₊ (multiplier +1), by continuation"]
+    assert float(kp[2]) == -0.1495800696 and "-0.1495800691" in kp[5]
+    cross = rows["crossing branch at K₊ towards larger K: largest θ̇ error against θ̇*(φ) (rad/s)"]
+    assert float(cross[2]) == 1.77e-13 and "walking_boundary" in cross[5] and "all unstable" in cross[5]
+    wb = rows["walking boundary φ_min (deg), end of the open-loop branch in φ"]
+    assert float(wb[2]) == pytest.approx(math.degrees(0.2412006328), abs=1e-8)
+    assert rows["full model under PFL: Neimark–Sacker k_d (1/s), continued from 2 to 0.001"][5] == "full run only"

@@ -4,14 +4,16 @@
 Continues the reduced-model gait in NAME (``phi``, a ``WheelParams`` field, or ``K`` for the DT
 gain with ``--controller dt``) by pseudo-arclength continuation
 (:func:`rimless_jax.continuation.gait_problem`), continues the period-2 branch born at every
-period doubling (unless ``--no-switch``), and with ``--orbit`` iterates the map over a grid of the
-range (the orbit diagram). JSON keys (``Branch.report``): ``param``, ``period_steps`` (1),
+period doubling and both halves of the branch crossing at every branch point (unless
+``--no-switch``), and with ``--orbit`` iterates the map over a grid of the range (the orbit diagram). JSON keys (``Branch.report``): ``param``, ``period_steps`` (1),
 ``branch`` (list of {``value``, ``theta_dot``, ``multipliers`` as [re, im] pairs, ``stable``,
 ``newton_iterations``, ``noise_floor``}), ``bifurcations`` (list of {``type`` in
 fold|branch_point|period_doubling|neimark_sacker|walking_boundary, ``value``, ``theta_dot``}),
 ``end`` (why the branch ended), ``period2_branches`` (the same for each period-2 branch, rows
 with ``orbit_theta_dot``: θ̇ at both points of the 2-cycle), ``period2_failures`` ({``value``,
-``error``} of a period doubling where no period-2 branch was found) and, with ``--orbit``,
+``error``} of a period doubling where no period-2 branch was found), ``crossing_branches`` (the
+same for each half of a branch switched onto at a branch point, with ``side``: +1 towards larger
+λ, −1 towards smaller), ``crossing_failures`` ({``value``, ``side``, ``error``}) and, with ``--orbit``,
 ``orbit_diagram`` ({``value``: the grid, ``theta_dot``: kept iterates per value and initial
 condition, null for a run that stopped walking, ``status``: each run's status name}).
 """
@@ -63,7 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--integrated", action="store_true", help="integrate the swing instead of the closed-form map")
     p.add_argument("--max-points", type=int, default=500, metavar="N", help="most points on the branch (default 500)")
     p.add_argument("--no-switch", action="store_true",
-                   help="do not continue the period-2 branch at period doublings")
+                   help="do not switch branches: no period-2 branch at period doublings, no crossing branch "
+                        "at branch points (reduced model; kp/kd never switch)")
     p.add_argument("--orbit", action="store_true",
                    help=f"orbit diagram: iterate the map at {ORBIT_VALUES} values of the range from 4 starts near "
                         f"the branch ({ORBIT_TRANSIENT} steps discarded, {ORBIT_KEEP} kept); in --plot and --json")
@@ -105,23 +108,33 @@ def run(args: argparse.Namespace) -> int:
             except RimlessError as e:  # the primary branch stands; the failure is reported
                 failures.append({"value": b.value, "error": str(e)})
                 note(f"no period-2 branch at {args.param} = {b.value:.10f}: {e}")
+    crossing, crossing_failures = _crossings(args, problem, branch)
     orbit = problem.orbit_diagram(branch, ORBIT_VALUES, n_transient=ORBIT_TRANSIENT, n_keep=ORBIT_KEEP) \
         if args.orbit else None
     if args.plot is not None:
         from rimless_jax.plotting import save_bifurcation_diagram
 
-        save_bifurcation_diagram(args.plot, branch, period2=period2, orbit=orbit)
+        save_bifurcation_diagram(args.plot, branch, period2=period2, orbit=orbit, crossing=[b for _, b in crossing])
         note(f"wrote {args.plot}")
     if args.json:
-        out = {**branch.report(), "period2_branches": [b.report() for b in period2], "period2_failures": failures}
+        out = {**branch.report(), "period2_branches": [b.report() for b in period2], "period2_failures": failures,
+               "crossing_branches": [{**b.report(), "side": side} for side, b in crossing],
+               "crossing_failures": crossing_failures}
         units = {"value": PARAMETER_UNITS.get(args.param, "?"), "period_steps": "count"}
         if period2:
             units["orbit_theta_dot"] = "rad/s"
+        if crossing or crossing_failures:
+            units["side"] = "1"  # +1 or -1: which half of the crossing branch
         if orbit is not None:
             out["orbit_diagram"] = _orbit_json(orbit)
         print_json(out, units=units)
         return 0
     _print_table(args, branch, period2, failures, orbit)
+    for side, b in crossing:
+        _print_branch(f"Crossing branch from the branch point, towards {'larger' if side > 0 else 'smaller'} "
+                      f"{args.param} (side {side:+d}", args.param, b)
+    for f in crossing_failures:
+        print(f"No crossing branch (side {f['side']:+d}) at {args.param} = {f['value']:.10f}: {f['error']}")
     if args.controller == "dt":
         c = dt_gain_crossings(phi, params)
         print(f"Linearised loop A + B K (A = {c.A:.6f}, B = {c.B:.6f}; autodiff of the closed-form map): "
@@ -145,12 +158,31 @@ def _run_pfl(args, params, phi0) -> int:
         save_bifurcation_diagram(args.plot, branch)
         note(f"wrote {args.plot}")
     if args.json:
-        out = {**branch.report(), "period2_branches": [], "period2_failures": []}
+        out = {**branch.report(), "period2_branches": [], "period2_failures": [], "crossing_branches": [],
+               "crossing_failures": []}
         print_json(out, units={"value": PARAMETER_UNITS[args.param], "period_steps": "count"})
         return 0
     _print_branch(f"Continuation of the FULL-model gait under PFL in {args.param} from {args.start:g} to "
                   f"{args.stop:g} (reference {args.controller}", args.param, branch)
     return 0
+
+
+def _crossings(args, problem, branch) -> tuple[list, list]:
+    """Both halves of the crossing branch at every branch point (unless ``--no-switch``), and the failures."""
+    from rimless_jax.continuation import BifurcationType
+    from rimless_jax.errors import RimlessError
+
+    found, failures = [], []
+    for b in (() if args.no_switch else branch.bifurcations):
+        if b.type != BifurcationType.BRANCH_POINT:
+            continue
+        for side in (1, -1):
+            try:
+                found.append((side, problem.crossing(b, side, max_points=args.max_points)))
+            except RimlessError as e:  # the primary branch stands; the failure is reported
+                failures.append({"value": b.value, "side": side, "error": str(e)})
+                note(f"no crossing branch (side {side:+d}) at {args.param} = {b.value:.10f}: {e}")
+    return found, failures
 
 
 def _orbit_json(orbit) -> dict:

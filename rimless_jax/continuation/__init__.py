@@ -3,22 +3,21 @@
 Pseudo-arclength continuation of the fixed points of a section map P(y; λ) in one scalar λ,
 with Floquet multipliers, stability and the located special points (fold, branch point,
 period doubling, Neimark–Sacker, and the walking boundary where the cycle grazes the stall),
-branch switching at a period doubling onto the period-2 branch (fixed points of P∘P), and the
-orbit diagram by batched iteration, beside the analysis and design layers.
+branch switching at a period doubling onto the period-2 branch (fixed points of P∘P) and at a
+branch point onto the crossing branch, and the orbit diagram by batched iteration, beside the analysis and design layers.
 
 Modules::
 
     branch     continue_branch (any traceable map, or an iterate P^k: Iterated), Branch,
                Bifurcation, BifurcationType
-    switching  continue_period_doubling: the period-2p branch born at a period doubling
+    switching  continue_period_doubling: the period-2p branch born at a period doubling;
+               continue_branch_point: the branch crossing at a branch point (algebraic
+               bifurcation equation, branch_point_tangents)
     orbit      orbit_diagram: the attractors over a λ grid (vmap × lax.scan), OrbitDiagram
     problems   the reduced model's maps in φ or a WheelParams field (closed form or integrated),
                the DT-controlled map in the gain K, dt_gain_crossings, and the checked front
-               door gait_problem / continue_gait
-
-Out of scope for now: branch switching at a branch point (onto the crossing branch) and the full
-model's cycles (a 3-D section map, e.g. under PFL in kp/kd: the engine is generic, the built-in
-problems are the reduced model's).
+               door gait_problem / continue_gait; the full model under PFL in kp or kd
+               (PFLGainMap, continue_pfl_gain)
 """
 
 from rimless_jax.continuation.branch import GAIT_ENDS, Bifurcation, BifurcationType, Branch, Iterated, continue_branch
@@ -35,11 +34,16 @@ from rimless_jax.continuation.problems import (
     dt_gain_crossings,
     gait_problem,
 )
-from rimless_jax.continuation.switching import continue_period_doubling, period_doubling_direction
+from rimless_jax.continuation.switching import (
+    branch_point_tangents,
+    continue_branch_point,
+    continue_period_doubling,
+    period_doubling_direction,
+)
 
 __all__ = [
     "GAIT_ENDS", "PARAMETERS", "Bifurcation", "BifurcationType", "Branch", "DTCrossings", "DTGainMap", "GaitProblem",
-    "Iterated", "OrbitDiagram", "PFLGainMap", "ReducedMap", "continue_branch", "continue_gait", "continue_pfl_gain",
-    "continue_period_doubling",
+    "Iterated", "OrbitDiagram", "PFLGainMap", "ReducedMap", "branch_point_tangents", "continue_branch",
+    "continue_branch_point", "continue_gait", "continue_pfl_gain", "continue_period_doubling",
     "dt_gain_crossings", "gait_problem", "orbit_diagram", "period_doubling_direction",
 ]

@@ -119,6 +119,10 @@ class Bifurcation:
     period: int = 1
     """The period (in steps) of the branch the point lies on (a period doubling of a period-p
     branch starts a period-2p branch)."""
+    tangent: np.ndarray | None = None
+    """The branch's unit tangent (y, λ) at its last accepted point before this one (where the
+    tangent is defined: at a branch point it is not); branch switching tells the branch it
+    arrived on from the crossing one by it. None where not recorded."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -605,8 +609,8 @@ def _to_bound(eng: _Engine, p: _Point, q: _Point, lo: float, hi: float) -> _Poin
     return eng.at_value(p.u + w * (q.u - p.u), bound, p.tangent)
 
 
-def _bifurcation(kind: BifurcationType, q: _Point, period: int = 1) -> Bifurcation:
-    return Bifurcation(kind, float(q.u[-1]), q.u[:-1], q.multipliers, period)
+def _bifurcation(kind: BifurcationType, q: _Point, period: int = 1, tangent: np.ndarray | None = None) -> Bifurcation:
+    return Bifurcation(kind, float(q.u[-1]), q.u[:-1], q.multipliers, period, tangent)
 
 
 def _located(eng: _Engine, p: _Point, q: _Point, tol: float) -> list[Bifurcation]:
@@ -624,7 +628,7 @@ def _located(eng: _Engine, p: _Point, q: _Point, tol: float) -> list[Bifurcation
         at = eng.locate(p, q, lambda r: (r.tests[key] >= 0) != sign, tol)
         if kind == BifurcationType.NEIMARK_SACKER and not _on_circle_pair(at.multipliers):
             continue  # a neutral saddle (μ_i μ_j = 1 with real μ): no bifurcation
-        found.append((float(p.tangent @ (at.u - p.u)), _bifurcation(kind, at, eng.period)))
+        found.append((float(p.tangent @ (at.u - p.u)), _bifurcation(kind, at, eng.period, p.tangent)))
     return [b for _, b in sorted(found, key=lambda x: x[0])]
 
 

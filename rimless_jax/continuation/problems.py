@@ -37,7 +37,7 @@ import numpy as np
 
 from rimless_jax.continuation.branch import Bifurcation, Branch, continue_branch
 from rimless_jax.continuation.orbit import OrbitDiagram, orbit_diagram
-from rimless_jax.continuation.switching import continue_period_doubling
+from rimless_jax.continuation.switching import continue_branch_point, continue_period_doubling
 from rimless_jax.control.dt import closed_form_linearisation, dt_torso_angle
 from rimless_jax.control.nominal import resolve_phi0
 from rimless_jax.errors import RimlessError
@@ -283,6 +283,24 @@ class GaitProblem:
         """
         return continue_period_doubling(self.map, bifurcation, (self.start, self.stop), param=self.param,
                                         jacobian=self.jacobian, shape=(), **controls)
+
+    def crossing(self, bifurcation: Bifurcation, side: int = 1, **controls) -> Branch:
+        """One half of the branch crossing at a branch point of one of this problem's branches.
+
+        For the DT gain map at K₊ the crossing branch is the family of constant-φ cycles, each
+        a fixed point of the DT loop at the one gain K = (φ − φ0)/(θ̇*(φ) − θ̇*(φ0)) that makes
+        the law hold φ there (tests/test_continuation.py).
+
+        Arguments:
+            bifurcation: a located ``branch_point``.
+            side: +1 (towards larger λ) or −1.
+            controls: of :func:`~rimless_jax.continuation.switching.continue_branch_point`.
+
+        Returns:
+            The crossing branch, within this problem's range.
+        """
+        return continue_branch_point(self.map, bifurcation, (self.start, self.stop), side=side, param=self.param,
+                                     jacobian=self.jacobian, shape=(), **controls)
 
     def orbit_diagram(self, branch: Branch, n_values: int = 200, offsets=(-0.05, -0.01, 0.01, 0.05),
                       **kwargs) -> OrbitDiagram:

@@ -114,6 +114,9 @@ CAPTIONS = {
     "mechanism_design.png": "cost of transport against φ, and the objective landscapes of the two mechanism designs",
     "tuning.png": "controllers tuned by gradient: DT surrogate and exact ROA upper end against K, the surrogate over "
                   "the Adam iterations, exact recovered intervals at θ = 0 before and after",
+    "continuation.png": "continuation (issue 13): the DT-controlled wheel in its gain K, θ̇ at θ = 0 and max |μ| "
+                        "(stable solid, unstable dashed), with the period-2 branch born at K₋ and the crossing branch "
+                        "of constant-φ cycles at the branch point K₊",
     "metastability.png": "rough terrain (issue 13): mean first passage time against the slope σ (log axis), Markov chain and "
                          "Monte Carlo, with the chain's quasi-stationary distributions",
 }
@@ -190,6 +193,7 @@ def _comparison_table(st: dict) -> str:
     t.add("CT SOS tube interval of y at θ = 0 (one level set, impact and clip checked)", None,
           get(r, "ct_sos_tube_theta0"), f"sound: {fmt(get(r, 'ct_tube_sound'))}; caps on ρ: "
           f"{fmt(get(r, 'ct_tube_caps'))}")
+    _continuation_rows(t, get(st, "continuation.result", {}))
     for row in get(st, "metastability.result.runs", []) or []:
         _metastability_row(t, row)
     m = get(st, "manipulator.result.table_3_3", {})
@@ -211,6 +215,29 @@ def _comparison_table(st: dict) -> str:
                   f"optimum {fmt(get(md, f'{key}.optimum'))}, verified {fmt(get(md, f'{key}.verified'))}")
     _tuning_rows(t, get(st, "tuning.result", {}))
     return t.markdown()
+
+
+def _continuation_rows(t: _Table, c: dict) -> None:
+    """The ``continuation`` stage: located points beside their independent truths (no seed numbers)."""
+    if not c:
+        return
+    for key, what, mu in (("K_plus", "branch point K₊ (multiplier +1)", "(1 − A)/B"),
+                          ("K_minus", "period doubling K₋ (multiplier −1)", "(−1 − A)/B")):
+        t.add(f"DT gain (s) at the {what}, by continuation", None, get(c, f"dt_gain.{key}.continuation"),
+              f"linearised loop {mu} = {fmt(get(c, f'dt_gain.{key}.linearised'), 10)} (A, B autodiff of the closed "
+              f"form); difference {fmt(get(c, f'dt_gain.{key}.difference'), 2)}", digits=10)
+    for half in get(c, "dt_gain.crossing", []) or []:
+        side = "larger" if half.get("side", 0) > 0 else "smaller"
+        t.add(f"crossing branch at K₊ towards {side} K: largest θ̇ error against θ̇*(φ) (rad/s)", None, half.get("max_theta_dot_error"),
+              f"{half.get('points')} points, K in {fmt(half.get('K_range'))}, {half.get('stability')}, ended: "
+              f"{half.get('end')}; θ̇*(φ) the closed-form cycle at φ = φ0 + K (θ̇ − θ̇*)", digits=2)
+    t.add("walking boundary φ_min (deg), end of the open-loop branch in φ", None,
+          _deg(get(c, "phi_branch.walking_boundary.continuation")),
+          f"closed form {fmt(_deg(get(c, 'phi_branch.walking_boundary.closed_form')), 10)}°; difference "
+          f"{fmt(get(c, 'phi_branch.walking_boundary.difference'), 2)} rad", digits=10)
+    ns = get(c, "pfl_kd.neimark_sacker")
+    t.add("full model under PFL: Neimark–Sacker k_d (1/s), continued from 2 to 0.001", None,
+          ns[0] if ns else None, "the impacts pump the torso oscillation below it" if ns else "full run only", digits=8)
 
 
 def _tuning_rows(t: _Table, tu: dict) -> None:

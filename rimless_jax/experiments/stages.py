@@ -33,6 +33,8 @@ STAGES: tuple[Stage, ...] = (
           "rimless_jax.experiments.closed_loop"),
     Stage("roa", "regions of attraction: SOS and empirical (Fig. 4, epsilon_ROA)",
           "rimless_jax.experiments.roa"),
+    Stage("continuation", "gait continuation in the DT gain K: branch point, period doubling, branch switching",
+          "rimless_jax.experiments.continuation"),
     Stage("metastability", "rough terrain: mean first passage time vs slope sigma (Markov chain, Monte Carlo)",
           "rimless_jax.experiments.metastability"),
     Stage("manipulator", "thesis ch. 3: Table 3.3 and the Pareto front (Fig. 3.2)",

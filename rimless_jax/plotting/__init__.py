@@ -13,7 +13,7 @@ Modules::
 """
 
 from rimless_jax.plotting.animate import animate_walk, world_frames
-from rimless_jax.plotting.bifurcation import save_bifurcation_diagram
+from rimless_jax.plotting.bifurcation import bifurcation_figure, save_bifurcation_diagram
 from rimless_jax.plotting.full_roa import full_roa_figure, save_full_roa_figure
 from rimless_jax.plotting.metastability import mfpt_sweep_figure, save_qsd_plot
 from rimless_jax.plotting.portrait import save_phase_portrait
@@ -21,4 +21,4 @@ from rimless_jax.plotting.roa import StepsMap, roa_figure
 from rimless_jax.plotting.trajectory import dense_trajectory, phase_breaks
 
 __all__ = ["StepsMap", "animate_walk", "dense_trajectory", "full_roa_figure", "mfpt_sweep_figure", "phase_breaks", "roa_figure",
-           "save_bifurcation_diagram", "save_full_roa_figure", "save_phase_portrait", "save_qsd_plot", "world_frames"]
+           "bifurcation_figure", "save_bifurcation_diagram", "save_full_roa_figure", "save_phase_portrait", "save_qsd_plot", "world_frames"]

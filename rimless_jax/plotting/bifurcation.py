@@ -24,16 +24,30 @@ def _dashed_where_unstable(ax, lam, v, stable, colour, label):
 
 
 def save_bifurcation_diagram(path, branch: Branch, period2: tuple[Branch, ...] | list[Branch] = (),
-                             orbit: OrbitDiagram | None = None) -> None:
-    """Save θ̇* against λ (stable solid, unstable dashed) over max |μ| against λ, special points marked.
+                             orbit: OrbitDiagram | None = None,
+                             crossing: tuple[Branch, ...] | list[Branch] = ()) -> None:
+    """Save :func:`bifurcation_figure` to the PNG ``path`` (arguments as there)."""
+    fig = bifurcation_figure(branch, period2, orbit, crossing)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def bifurcation_figure(branch: Branch, period2: tuple[Branch, ...] | list[Branch] = (),
+                       orbit: OrbitDiagram | None = None,
+                       crossing: tuple[Branch, ...] | list[Branch] = ()):
+    """θ̇* against λ (stable solid, unstable dashed) over max |μ| against λ, special points marked.
 
     Arguments:
-        path: the PNG file to write.
         branch: the continued branch (``continuation.continue_branch`` / ``continue_gait``).
         period2: branches of higher period (``continuation.continue_period_doubling``): every
             point of the cycle is drawn (a 2-cycle as two curves), and their max |μ| below.
         orbit: an orbit diagram (``continuation.orbit_diagram``), drawn as grey dots behind the
             branches (the runs that walked).
+        crossing: branches switched onto at a branch point (``continuation.continue_branch_point``),
+            drawn in one colour as "crossing branch".
+
+    Returns:
+        The matplotlib figure (two axes sharing λ).
     """
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(5.5, 5.5), height_ratios=(2, 1))
     if orbit is not None:
@@ -54,8 +68,11 @@ def save_bifurcation_diagram(path, branch: Branch, period2: tuple[Branch, ...] |
             label = f"period {b.period}" if j == 0 else "_nolegend_"
             _dashed_where_unstable(top, b.values, b.orbits[:, j, b.theta_dot_index], b.stable, colour, label)
         _dashed_where_unstable(bottom, b.values, np.max(np.abs(b.multipliers), axis=1), b.stable, colour, "_nolegend_")
+    for b in crossing:  # one legend entry per line style (the legend drops repeated labels)
+        _dashed_where_unstable(top, b.values, b.section_states[:, b.theta_dot_index], b.stable, "C3", "crossing branch")
+        _dashed_where_unstable(bottom, b.values, np.max(np.abs(b.multipliers), axis=1), b.stable, "C3", "_nolegend_")
     bottom.axhline(1.0, color="0.6", lw=0.8)
-    for b in (branch, *period2):
+    for b in (branch, *period2, *crossing):
         for x in b.bifurcations:
             m = _MARKERS[x.type]
             top.plot(x.value, b.theta_dot(x.section_state), m, ms=7, mfc="none", color="k", label=x.type)
@@ -67,5 +84,4 @@ def save_bifurcation_diagram(path, branch: Branch, period2: tuple[Branch, ...] |
     unique = {lb: h for h, lb in zip(handles, labels) if not lb.startswith("_")}
     top.legend(unique.values(), unique.keys(), fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
