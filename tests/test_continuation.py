@@ -494,6 +494,25 @@ def test_branch_point_switching_onto_the_crossing_branch_of_closed_form_maps():
         np.testing.assert_allclose(b.multipliers[:, 0].real, 1 - 2 * b.values, atol=1e-8)  # 1 + λ − 3y²
 
 
+def test_branch_point_switching_in_two_dimensions_and_in_reverse_mode():
+    """y₁ ↦ y₁ + λ y₁ − y₁² (transcritical at λ = 0 onto y₁ = λ) beside y₂ ↦ y₂/2 + λ/10 (y₂ = λ/5 on both
+    branches): the null space mixes y and λ, so the SVD's rows and columns matter (n = 2); the same
+    with reverse-over-reverse second derivatives (the time engine's mode)."""
+    P = lambda y, lam: jnp.stack([y[0] + lam * y[0] - y[0] ** 2, 0.5 * y[1] + 0.1 * lam])
+    for mode in ("forward", "reverse"):
+        parent = continue_branch(P, jnp.array([0.0, -0.1]), -0.5, 0.5, jacobian=mode)
+        (bp,) = parent.bifurcations
+        assert bp.type == BifurcationType.BRANCH_POINT and abs(bp.value) < 1e-8
+        for side in (1, -1):
+            b = continue_branch_point(P, bp, (-0.5, 0.5), side=side, jacobian=mode)
+            lam, y = b.values, b.section_states
+            assert b.end == "range" and b.values[-1] == pytest.approx(0.5 if side > 0 else -0.5)
+            np.testing.assert_allclose(y[:, 0], lam, atol=1e-10)
+            np.testing.assert_allclose(y[:, 1], lam / 5, atol=1e-10)
+            np.testing.assert_allclose(np.sort(b.multipliers.real, axis=1),
+                                       np.sort(np.stack([1 - lam, np.full_like(lam, 0.5)], 1), axis=1), atol=1e-9)
+
+
 def test_dt_gain_branch_point_switches_onto_the_constant_phi_cycles(dt):
     """At K₊ the DT loop's trivial branch y = θ̇* crosses the family of constant-φ cycles: each is a
     fixed point of the loop at K = (φ − φ0)/(θ̇*(φ) − θ̇*(φ0)), its multiplier A(φ) + B(φ) K."""
@@ -508,6 +527,7 @@ def test_dt_gain_branch_point_switches_onto_the_constant_phi_cycles(dt):
         K, y = b.values, b.section_states[:, 0]
         phi = float(m.phi0) + K * (y - thd0)  # unclipped on these branches: checked against the closed form
         assert len(K) >= 10 and np.max(np.abs(y - thd0)) > 0.5
+        assert np.all(np.abs(y[1:] - thd0) > 1e-4)  # off the parent branch θ̇ = θ̇*, which also passes the checks below
         np.testing.assert_allclose(y, np.asarray(cycle(jnp.asarray(phi))), atol=1e-11)
         A, B = (np.asarray(g) for g in AB(jnp.asarray(y), jnp.asarray(phi)))
         np.testing.assert_allclose(b.multipliers[:, 0].real, A + B * K, atol=1e-8)

@@ -13,7 +13,8 @@ fold|branch_point|period_doubling|neimark_sacker|walking_boundary, ``value``, ``
 with ``orbit_theta_dot``: θ̇ at both points of the 2-cycle), ``period2_failures`` ({``value``,
 ``error``} of a period doubling where no period-2 branch was found), ``crossing_branches`` (the
 same for each half of a branch switched onto at a branch point, with ``side``: +1 towards larger
-λ, −1 towards smaller), ``crossing_failures`` ({``value``, ``side``, ``error``}) and, with ``--orbit``,
+λ, −1 towards smaller; at a pitchfork, whose crossing branch has no λ part, towards growing and
+falling θ̇), ``crossing_failures`` ({``value``, ``side``, ``error``}) and, with ``--orbit``,
 ``orbit_diagram`` ({``value``: the grid, ``theta_dot``: kept iterates per value and initial
 condition, null for a run that stopped walking, ``status``: each run's status name}).
 """
@@ -131,8 +132,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     _print_table(args, branch, period2, failures, orbit)
     for side, b in crossing:
-        _print_branch(f"Crossing branch from the branch point, towards {'larger' if side > 0 else 'smaller'} "
-                      f"{args.param} (side {side:+d}", args.param, b)
+        _print_branch(f"Crossing branch from the branch point, side {side:+d} (+1: towards larger {args.param}, "
+                      "or growing theta_dot at a pitchfork", args.param, b)
     for f in crossing_failures:
         print(f"No crossing branch (side {f['side']:+d}) at {args.param} = {f['value']:.10f}: {f['error']}")
     if args.controller == "dt":

@@ -51,8 +51,8 @@ Before a trial is accepted the tangent's turn is checked as for any step (a fold
 the stall is taken with shorter steps and located first), and a boundary beyond the range's
 end is not reported: the branch ends at the range's end.
 
-Branch switching at a period doubling onto the period-2 branch (fixed points of P∘P) is in
-:mod:`rimless_jax.continuation.switching`; the engine here continues the fixed points of any
+Branch switching at a period doubling onto the period-2 branch (fixed points of P∘P) and at a
+branch point onto the crossing branch is in :mod:`rimless_jax.continuation.switching`; the engine here continues the fixed points of any
 iterate P^k (``Branch.period``).
 """
 

@@ -293,7 +293,7 @@ class GaitProblem:
 
         Arguments:
             bifurcation: a located ``branch_point``.
-            side: +1 (towards larger λ) or −1.
+            side: +1 (towards larger λ, or growing θ̇ where the crossing branch has no λ part) or −1.
             controls: of :func:`~rimless_jax.continuation.switching.continue_branch_point`.
 
         Returns:

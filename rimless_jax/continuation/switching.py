@@ -23,7 +23,9 @@ the second derivative by autodiff (forward over forward, or reverse over reverse
 engine). With C = [[c₁₁, c₁₂], [c₁₂, c₂₂]] = λ₋ e₋e₋ᵀ + λ₊ e₊e₊ᵀ, λ₋ < 0 < λ₊ (det C < 0: two distinct
 branches cross; det C ≥ 0 is not a simple branch point and is refused), the two roots are
 (a, b) ∝ √λ₊ e₋ ± √(−λ₋) e₊. The root closer to the arriving branch's tangent (recorded with the
-located point, ``Bifurcation.tangent``) is that branch; the other is the crossing branch. Its
+located point, ``Bifurcation.tangent``: the tangent at the last accepted point before it, so
+within O(curvature · Δs) of the true one; branches that cross at less than ~8° are refused) is
+that branch; the other is the crossing branch. Its
 first point is the corrector from u* + h τ on the hyperplane τᵀ(u − u* − h τ) = 0, then it is
 continued like any branch, on one side of u* (``side`` = +1: λ increasing along τ, or growing
 y where τ has no λ part, as at a pitchfork; −1: the other half).
@@ -166,7 +168,8 @@ def branch_point_tangents(jacobian: np.ndarray, second: Callable[[np.ndarray, np
     Arguments:
         jacobian: F_u = [F_y | F_λ] at the point, (n, n + 1).
         second: (ψ, a, b) ↦ ψᵀ D²F[a, b], the second derivative of F at the point along a and b.
-        rank_tol: the n-th singular value of F_u must be at most this (a rank n − 1 Jacobian).
+        rank_tol: the n-th singular value of F_u must be at most this times max(1, σ₁), and the
+            (n − 1)-th above it (a Jacobian of rank exactly n − 1).
 
     Returns:
         (τ₁, τ₂), unit vectors in (y, λ) space, (n + 1,) each, in no particular order.
@@ -178,9 +181,13 @@ def branch_point_tangents(jacobian: np.ndarray, second: Callable[[np.ndarray, np
     J = np.asarray(jacobian, float)
     n = J.shape[0]
     U, sv, Vh = np.linalg.svd(J)
-    if not sv[n - 1] <= rank_tol:
+    tol = rank_tol * max(1.0, float(sv[0]))  # relative to the Jacobian's scale
+    if not sv[n - 1] <= tol:
         raise RimlessError(f"continuation: not a branch point: F_u has full rank (smallest singular value "
-                           f"{sv[n - 1]:.3e} > {rank_tol:g}); locate it to a tighter locate_tol")
+                           f"{sv[n - 1]:.3e} > {tol:g}); locate it to a tighter locate_tol")
+    if n >= 2 and not sv[n - 2] > tol:
+        raise RimlessError("continuation: not a simple branch point: F_u has rank below n - 1 (a null space of "
+                           f"dimension > 2; singular values {sv[n - 2]:.3e}, {sv[n - 1]:.3e})")
     q1, q2, psi = Vh[n - 1], Vh[n], U[:, n - 1]
     c11, c12, c22 = second(psi, q1, q1), second(psi, q1, q2), second(psi, q2, q2)
     lam, E = np.linalg.eigh(np.array([[c11, c12], [c12, c22]]))
@@ -239,7 +246,9 @@ def continue_branch_point(
         P: the section map of the branch the point was found on (as :func:`continue_branch` takes).
         bifurcation: a ``branch_point`` of a branch of P (with its recorded ``tangent``).
         lam_range: the (lower, upper) λ the new branch must stay in.
-        side: +1 or −1, which half of the crossing branch (module docstring).
+        side: +1 or −1, which half of the crossing branch: +1 towards larger λ, or towards
+            growing y (its largest entry) where the crossing branch has no λ part (|τ_λ| ≤ 1e-6,
+            a pitchfork).
         param: the name of λ (reported).
         amplitude: h, the first point's distance from the branch point along the new tangent;
             default 1e-3 (1 + max |u*|).
@@ -285,7 +294,9 @@ def continue_branch_point(
     if abs(t_new @ t_parent) > 0.99:
         raise RimlessError(f"continuation: at the branch point {param} = {lam:.10g} the two branches are nearly "
                            "tangent; cannot tell them apart")
-    lead = -1 if abs(t_new[-1]) > 1e-9 else int(np.argmax(np.abs(t_new[:-1])))
+    # orient by λ, or by the largest y entry where τ has (to round-off and location error) no λ
+    # part: a pitchfork, whose t_λ is noise of the order of locate_tol
+    lead = -1 if abs(t_new[-1]) > 1e-6 else int(np.argmax(np.abs(t_new[:-1])))
     t0 = side * np.sign(t_new[lead]) * t_new
     h = 1e-3 * (1 + np.max(np.abs(np.asarray(u)))) if amplitude is None else float(amplitude)
     first = eng.correct(np.asarray(u) + h * t0, t0).oriented(t0)

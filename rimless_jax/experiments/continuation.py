@@ -82,7 +82,9 @@ def _dt_gain(params: WheelParams) -> tuple[dict, list, tuple]:
         "crossing": [{"side": side, "end": b.end, "points": len(b.values),
                       "K_range": [float(b.values.min()), float(b.values.max())],
                       "theta_dot_range": [float(b.section_states[:, 0].min()), float(b.section_states[:, 0].max())],
-                      "max_theta_dot_error": _crossing_error(problem, b), "stability": _stability(b)}
+                      "max_theta_dot_error": _crossing_error(problem, b), "stability": _stability(b),
+                      # off the parent branch θ̇ = θ̇*: the error above would be ~0 there too
+                      "min_departure": float(np.min(np.abs(b.section_states[1:, 0] - float(problem.map.theta_dot_star))))}
                      for side, b in crossing],
     }
     reports = [branch.report(), period2.report(), *({**b.report(), "side": side} for side, b in crossing)]

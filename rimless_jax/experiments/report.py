@@ -230,7 +230,8 @@ def _continuation_rows(t: _Table, c: dict) -> None:
         side = "larger" if half.get("side", 0) > 0 else "smaller"
         t.add(f"crossing branch at K₊ towards {side} K: largest θ̇ error against θ̇*(φ) (rad/s)", None, half.get("max_theta_dot_error"),
               f"{half.get('points')} points, K in {fmt(half.get('K_range'))}, {half.get('stability')}, ended: "
-              f"{half.get('end')}; θ̇*(φ) the closed-form cycle at φ = φ0 + K (θ̇ − θ̇*)", digits=2)
+              f"{half.get('end')}; θ̇*(φ) the closed-form cycle at φ = φ0 + K (θ̇ − θ̇*); off the DT branch θ̇ = θ̇* "
+              f"by ≥ {fmt(half.get('min_departure'), 2)} rad/s after its first point", digits=2)
     t.add("walking boundary φ_min (deg), end of the open-loop branch in φ", None,
           _deg(get(c, "phi_branch.walking_boundary.continuation")),
           f"closed form {fmt(_deg(get(c, 'phi_branch.walking_boundary.closed_form')), 10)}°; difference "
