@@ -1,6 +1,6 @@
 """Controllers tuned by gradient (``analysis.controller_tuning``): each claim against an independent truth.
 
-* the DT surrogate's reverse-mode gradient against central differences of its value;
+* the DT and CT surrogates' forward-mode gradients against central differences of their values;
 * the surrogate's τ → 0 limit against the exact engine's classification of the same starts;
 * the exact DT measure against a bisection written here on a host loop of the closed-form steps;
 * the tuning result against those numbers (its verdict is the numbers' verdict), and against the
@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from rimless_jax.analysis.controller_tuning import (
-    CTSoftRecovery, ct_problem, dt_problem, dt_roll_back_bound, surrogate_gradient, tune,
+    CTSoftRecovery, ct_problem, dt_problem, dt_roll_back_bound, gradient_check, surrogate_gradient, tune,
 )
 from rimless_jax.control.torso_range import PHI_EPS
 from rimless_jax.errors import RimlessError
@@ -92,6 +92,16 @@ def test_dt_surrogate_gradient_matches_central_differences(dtp):
         _, g = surrogate_gradient(dtp, [K])
         fd = (surrogate_gradient(dtp, [K + h])[0] - surrogate_gradient(dtp, [K - h])[0]) / (2 * h)
         assert abs(float(g[0]) - fd) <= 1e-6 * max(abs(fd), 1e-3), (K, float(g[0]), fd)
+
+
+def test_ct_surrogate_gradient_matches_central_differences():
+    """The CT surrogate's forward-mode gradient (through the θ-domain roll-back and the θ engine's
+    rollout) against central differences of its value, at the LQR design and off it."""
+    ctp = ct_problem(WheelParams(), paper.PHI0, n_steps=6, n_starts=4, n_coefficients=2)
+    for x in (np.zeros(2), np.array([0.05, -0.03])):
+        r = gradient_check(ctp, x, step=1e-5)
+        assert np.max(np.abs(r["gradient"])) > 1e-4  # the coefficients act on the surrogate here
+        assert r["relative_error"] <= 1e-6, (x, r)
 
 
 def test_sharp_surrogate_is_the_exact_recovered_fraction(dtp):
