@@ -548,6 +548,11 @@ def test_branch_point_switching_refuses_what_it_cannot_do(dt):
         dt.problem.crossing(pd)
     with pytest.raises(RimlessError, match="side must be"):
         dt.problem.crossing(bp, side=0)
+    for bad in (float("nan"), float("inf"), -1e300, 0.0, "1e-3"):
+        with pytest.raises(RimlessError, match="amplitude must be"):
+            dt.problem.crossing(bp, amplitude=bad)
+    with pytest.raises(RimlessError, match="rank_tol must be"):
+        dt.problem.crossing(bp, rank_tol=float("nan"))
     with pytest.raises(RimlessError, match="no tangent"):
         dt.problem.crossing(dataclasses.replace(bp, tangent=None))
     with pytest.raises(RimlessError, match="outside the range"):

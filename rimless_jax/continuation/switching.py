@@ -33,13 +33,13 @@ y where τ has no λ part, as at a pitchfork; −1: the other half).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-
-import numpy as np
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from rimless_jax.continuation.branch import (
     RESIDUAL_TOL,
@@ -275,6 +275,9 @@ def continue_branch_point(
                            "use one located by continue_branch")
     if side not in (1, -1):
         raise RimlessError(f"continuation: side must be +1 or -1, got {side!r}")
+    for name, v in (("amplitude", amplitude), ("rank_tol", rank_tol)):
+        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise RimlessError(f"continuation: {name} must be a finite number > 0, got {v!r}")
     lo, hi = (float(x) for x in lam_range)
     lam = bifurcation.value
     _check_controls(lo, hi, ds, ds_min, ds_max, max_points, locate_tol)
