@@ -1,4 +1,5 @@
-"""A persistent XLA compilation cache, so a repeated command does not compile again; faster CPU compiles.
+"""A persistent XLA compilation cache, so a repeated command does not compile again; traced programs
+kept on disk (``jax.export``), so it does not trace again either; faster CPU compiles.
 
 Compiling the jitted maps and Newton solves is most of a cold command's time on a small CPU
 machine; JAX can keep the compiled executables on disk. The CLI and ``reproduce`` switch it on.
@@ -9,8 +10,10 @@ when XDG_CACHE_HOME is unset). Opt out with ``RIMLESS_JAX_NO_CACHE=1``.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
+import pickle
 from pathlib import Path
 
 _log = logging.getLogger(__name__)
@@ -76,4 +79,148 @@ def prefer_fast_cpu_compiles() -> bool:
     return True
 
 
-__all__ = ["CLASSIC_CPU_EMITTERS", "default_cache_dir", "enable_compilation_cache", "prefer_fast_cpu_compiles"]
+_EXPORT_DIR: Path | None = None
+
+
+def enable_exported_programs(path: str | Path | None = None) -> Path | None:
+    """Keep the programs of :class:`ExportedJit` functions on disk in ``path`` (default
+    :func:`default_cache_dir`/exported): a repeated command skips tracing and lowering them.
+
+    JAX's compilation cache keeps executables, not traces: a warm ``rimless-jax cycle`` still
+    spent ~1.2 s of its ~2.3 s tracing and lowering Newton's program. With this on, the first call
+    of each program exports it (``jax.export``: serialized StableHLO, plus a pickled skeleton of
+    its output pytree) and later processes deserialize it (~2 ms) and call it; XLA's cache then
+    supplies the executable. The CLI switches it on; a library user may. Off with
+    ``RIMLESS_JAX_NO_CACHE=1``, like the compilation cache.
+
+    Arguments:
+        path: the folder; created if missing.
+
+    Returns:
+        The folder in use, or None when off or not writable (logged; calls then trace as usual).
+    """
+    global _EXPORT_DIR
+    if os.environ.get("RIMLESS_JAX_NO_CACHE", "").strip() not in ("", "0"):
+        _EXPORT_DIR = None
+        return None
+    folder = Path(path) if path is not None else default_cache_dir() / "exported"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        _log.warning("rimless_jax: exported programs off (%s: %s)", type(err).__name__, err)
+        folder = None
+    _EXPORT_DIR = folder
+    return folder
+
+
+def disable_exported_programs() -> None:
+    """Trace :class:`ExportedJit` functions as plain ``eqx.filter_jit`` ones again (the default)."""
+    global _EXPORT_DIR
+    _EXPORT_DIR = None
+
+
+def _fingerprint() -> str:
+    """The package's source, JAX's versions and XLA_FLAGS: any change gives new program keys."""
+    import jax
+    import jaxlib
+
+    h = hashlib.sha256(f"{jax.__version__} {jaxlib.__version__} {os.environ.get('XLA_FLAGS', '')}".encode())
+    root = Path(__file__).resolve().parent
+    for f in sorted(root.rglob("*.py")):
+        h.update(f.relative_to(root).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+_FINGERPRINT: list[str] = []
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+class ExportedJit:
+    """``eqx.filter_jit(fn)`` whose traced program is kept on disk while :func:`enable_exported_programs` is on.
+
+    The key of a program is the function's name, the static (non-array) part of the arguments
+    (its ``repr``), the arrays' tree structure, shapes, dtypes and weak types, and
+    :func:`_fingerprint`. The output must be a pytree of arrays. A program that ``jax.export``
+    refuses (a host callback: the time engine's reverse-mode Newton carries lineax's) runs the
+    jit it was traced for (no second trace) and leaves a ``.refused`` marker, so later processes
+    go straight to the plain jit; a corrupt file falls back to the plain jit too. Only for
+    host-level calls: an exported program is not differentiated.
+    """
+
+    def __init__(self, fn):
+        import equinox as eqx
+
+        self.fn = fn
+        self.jit = eqx.filter_jit(fn)
+        self._programs: dict[str, tuple] = {}
+        self._failed: set[str] = set()
+
+    def __call__(self, *args):
+        if _EXPORT_DIR is None:
+            return self.jit(*args)
+        import equinox as eqx
+        import jax
+
+        dyn, static = eqx.partition(args, eqx.is_array)
+        leaves, tree = jax.tree.flatten(dyn)
+        if not _FINGERPRINT:
+            _FINGERPRINT.append(_fingerprint())
+        spec = [(tuple(x.shape), str(x.dtype), bool(getattr(x, "weak_type", False))) for x in leaves]
+        text = repr((self.fn.__module__, self.fn.__qualname__, static, tree, spec, _FINGERPRINT[0]))
+        key = hashlib.sha256(text.encode()).hexdigest()[:32]
+        if key in self._failed or (_EXPORT_DIR / f"{key}.refused").exists():
+            return self.jit(*args)
+        try:
+            run, out_tree = self._program(key, _EXPORT_DIR, leaves, tree, static)
+        except Exception as err:  # noqa: BLE001 (a corrupt or unreadable file: the plain jit answers)
+            _log.info("rimless_jax: %s not loaded (%s: %s)", self.fn.__qualname__, type(err).__name__, err)
+            self._failed.add(key)
+            return self.jit(*args)
+        return jax.tree.unflatten(out_tree, run(*leaves))
+
+    def _program(self, key, folder: Path, leaves, tree, static):
+        """(a callable of the leaves, the output tree): the exported program, or the traced jit."""
+        import jax
+
+        if key in self._programs:
+            return self._programs[key]
+        prog, skel = folder / f"{key}.jaxexport", folder / f"{key}.out.pkl"
+        if prog.exists() and skel.exists():
+            exp = jax.export.deserialize(bytearray(prog.read_bytes()))
+            self._programs[key] = (exp.call, jax.tree.structure(pickle.loads(skel.read_bytes())))
+            return self._programs[key]
+        import equinox as eqx
+        import numpy as np
+
+        trees = []
+
+        def flat(*lv):
+            out_leaves, out_tree = jax.tree.flatten(self.fn(*eqx.combine(jax.tree.unflatten(tree, lv), static)))
+            trees.append(out_tree)
+            return out_leaves
+
+        traced = jax.jit(flat)
+        try:
+            exp = jax.export.export(traced)(*leaves)
+        except Exception as err:  # noqa: BLE001 (refused, e.g. host callbacks: run the traced jit instead)
+            if not trees:  # the function itself failed to trace: let the plain jit raise its error
+                raise
+            _log.info("rimless_jax: %s not exported (%s: %s)", self.fn.__qualname__, type(err).__name__, err)
+            _atomic_write(folder / f"{key}.refused", f"{type(err).__name__}: {err}".encode())
+            self._programs[key] = (traced, trees[0])
+            return self._programs[key]
+        skeleton = jax.tree.unflatten(trees[0], [np.zeros(a.shape, a.dtype) for a in exp.out_avals])
+        _atomic_write(skel, pickle.dumps(skeleton))
+        _atomic_write(prog, bytes(exp.serialize()))
+        self._programs[key] = (exp.call, trees[0])
+        return self._programs[key]
+
+
+__all__ = ["CLASSIC_CPU_EMITTERS", "ExportedJit", "default_cache_dir", "disable_exported_programs",
+           "enable_compilation_cache", "enable_exported_programs", "prefer_fast_cpu_compiles"]

@@ -42,3 +42,13 @@ def inaccurate_solves(monkeypatch):
         return result_of("optimal_inaccurate", res.value, res.seconds) if res.solved else res
 
     return lambda module: monkeypatch.setattr(module, "solve", inaccurate)
+
+
+@pytest.fixture(autouse=True)
+def _no_exported_programs_after_a_test():
+    """An in-process CLI test switches exported programs on (as the CLI does for users); every
+    other test runs the plain jit, whichever tests ran before it on this worker."""
+    yield
+    from rimless_jax.compilation_cache import disable_exported_programs
+
+    disable_exported_programs()

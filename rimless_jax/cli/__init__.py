@@ -73,9 +73,10 @@ def main(argv: list[str] | None = None) -> int:
 
     prefer_fast_cpu_compiles()  # ~20% less compile time; before JAX's CPU backend starts
     if args.command != "reproduce":
-        from rimless_jax.compilation_cache import enable_compilation_cache
+        from rimless_jax.compilation_cache import enable_compilation_cache, enable_exported_programs
 
         enable_compilation_cache()
+        enable_exported_programs()  # no tracing either on a repeated command (gait programs)
         note(f"rimless-jax {args.command}: compiling on first use (a repeated command loads the compiled "
              "code from the cache) ...", interactive_only=True)
     try:

@@ -22,6 +22,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from rimless_jax.compilation_cache import ExportedJit
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle
 from rimless_jax.numerics import FixedPoint, fixed_point
@@ -181,9 +182,9 @@ def solve_limit_cycle(
     )
 
 
-_solve_limit_cycle_jit = eqx.filter_jit(solve_limit_cycle)
+_solve_limit_cycle_jit = ExportedJit(solve_limit_cycle)  # eqx.filter_jit; kept on disk by the CLI
 # one compile instead of dozens of eager per-op dispatches (each compiled on first use)
-_exact_limit_cycle_jit = eqx.filter_jit(exact_limit_cycle)
+_exact_limit_cycle_jit = ExportedJit(exact_limit_cycle)
 
 
 def find_limit_cycle(
@@ -272,7 +273,7 @@ def _no_gait_message(phi: float, params: WheelParams) -> str:
     return msg
 
 
-_walking_boundary_jit = eqx.filter_jit(walking_boundary)
+_walking_boundary_jit = ExportedJit(walking_boundary)
 
 
 def find_walking_boundary(params: WheelParams = WheelParams()) -> float:
