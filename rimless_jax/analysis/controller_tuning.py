@@ -1,5 +1,5 @@
 """Controllers tuned by gradient (issue 13, part 3): a wider region of attraction (objective (a))
-and a longer mean first passage time on rough terrain (objective (b), DT).
+and a longer mean first passage time on rough terrain (objective (b)), for DT and CT.
 
 The paper's designs are LQR designs (eq. 7's DLQR gain K, §3.2's transverse LQR k(θ)); they
 optimise a local quadratic cost, not the region of attraction. Here the controller's
@@ -62,6 +62,18 @@ few MFPTs: the censored part is e^{−N/MFPT}). Exact measure: the MFPT of the M
 < 2 %: its last change is the resolution). The closed-form surrogate is exact up to σ and the
 smooth clip, so its gradient (forward mode) is that of the sampled MFPT.
 
+**Objective (b), CT** (:func:`ct_mfpt_problem`; x = Δc as for (a)): the same soft mean of min(T, N)
+(:class:`CTSoftFirstPassage`), each terrain step integrated: the pre-impact half from θ = 0 to −α
+on the plant of slope γ_k and, after the impact (eq. 4a) and the rotation θ⁺ = α + γ_{k+1} − γ_k,
+the post-impact half to θ = 0 on the plant of slope γ_{k+1}, both in θ with E = θ̇²
+(:func:`energy_pass`: fixed Dopri5 steps, E continued past a turning point with θ̇ = 0, so a
+stalling half has min E < 0); the margins are min E over each half's nodes (units θ̇*(0)²). A
+hard surrogate (τ → 0) counts the steps of the integrated CT walkers on its slopes (tested).
+Exact measure: Monte Carlo walkers on fresh slopes (``analysis.metastability.monte_carlo_mfpt``,
+the ``metastability`` command's CT engine), better iff the MFPT grew by more than 2√2 standard
+errors; the CT Markov chain (every transition integrated) does not meet its 2 % mesh rule in
+minutes, so it is not the measure here.
+
 Derivation: docs/derivations.md#controllers-tuned-by-gradient
 """
 
@@ -85,6 +97,7 @@ from rimless_jax.control.terrain import terrain_ok
 from rimless_jax.control.torso_range import PHI_EPS
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.dynamics import reduced_dynamics, reduced_mass
+from rimless_jax.model.impact import reduced_impact_map
 from rimless_jax.model.dynamics import reduced_first_integral_potential as W
 from rimless_jax.model.params import WheelParams
 from rimless_jax.model.types import Scalar
@@ -96,9 +109,9 @@ from rimless_jax.simulate.systems import ReducedSystem
 from rimless_jax.status import Status
 
 __all__ = [
-    "CTSoftRecovery", "DTSoftFirstPassage", "DTSoftRecovery", "Measure", "TuningProblem", "TuningResult", "ct_problem",
-    "dt_mfpt_problem", "dt_problem", "dt_roll_back_bound", "exact_upper_end", "gradient_check", "smooth_clip_phi",
-    "surrogate_gradient", "tune", "tune_ct", "tune_dt", "tune_dt_mfpt",
+    "CTSoftFirstPassage", "CTSoftRecovery", "DTSoftFirstPassage", "DTSoftRecovery", "Measure", "TuningProblem", "TuningResult", "ct_problem",
+    "ct_mfpt_problem", "dt_mfpt_problem", "dt_problem", "energy_pass", "dt_roll_back_bound", "exact_upper_end", "gradient_check", "smooth_clip_phi",
+    "surrogate_gradient", "tune", "tune_ct", "tune_ct_mfpt", "tune_dt", "tune_dt_mfpt",
 ]
 
 CT_TUNED_COEFFICIENTS = 3
@@ -113,6 +126,10 @@ MFPT_MAX_MULTIPLIER = 0.95
 """|A + B K| bound that keeps the nominal cycle stable while tuning for the MFPT (:func:`dt_mfpt_problem`)."""
 MFPT_ITERATIONS, MFPT_LEARNING_RATE = 30, 0.05
 """Adam iterations and step size [s] of :func:`tune_dt_mfpt` by default."""
+CT_MFPT_SIGMA = math.radians(3.0)
+"""σ of the slopes of :func:`ct_mfpt_problem` by default [rad]: the CT loop walks ~35 steps there."""
+CT_MFPT_ITERATIONS = 15
+"""Adam iterations of :func:`tune_ct_mfpt` by default (step size ``CT_LEARNING_RATE``)."""
 
 
 def smooth_clip_phi(phi: Scalar, params: WheelParams, width: Scalar) -> Scalar:
@@ -142,6 +159,44 @@ def _log_survival(margin, scale, tau):
 
 def _log_converged(err, tol, tau_c):
     return jax.nn.log_sigmoid((tol * tol - err * err) / (tau_c * tol * tol))
+
+
+def _energy_field(pol, plant: WheelParams, sign):
+    """dE/dθ = 2 θ̈(θ, θ̇ = sign·√E) of the reduced plant under the law ``pol`` (θ̇ = 0 where E ≤ 0:
+    the continuation past a turning point, whose E keeps falling, so a stall has a negative margin)."""
+
+    def f(th, e, args=None):
+        x = jnp.stack([th, sign * safe_sqrt(e)])
+        return 2.0 * reduced_dynamics(x, pol(x, None), plant)[1]
+
+    return f
+
+
+def energy_pass(pol, plant: WheelParams, theta0, theta1, e0, sign, n: int):
+    """E = θ̇² of the reduced model along θ from ``theta0`` to ``theta1`` (Hénon's trick, eq. (2) divided by θ̇).
+
+    dE/dθ = 2 θ̈(θ, θ̇, φ = pol(θ, θ̇)) with θ̇ = sign·√E, by ``n`` fixed Dopri5 steps (diffrax,
+    forward-mode adjoint: the surrogates' gradients are ``jax.jacfwd``).
+
+    Arguments:
+        pol: a reduced-model torso-angle policy (state feedback: called with ctx None).
+        plant: the wheel the flow runs on (its slope: the current terrain segment).
+        theta0: start angle [rad].
+        theta1: end angle [rad].
+        e0: E at theta0 [(rad/s)²].
+        sign: −1 rolling forward (θ decreasing), +1 rolling back.
+        n: Runge–Kutta steps.
+
+    Returns:
+        (the n + 1 nodes θ_j [rad], E at them [(rad/s)²]).
+    """
+    ts = theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, n + 1)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_energy_field(pol, plant, sign)), diffrax.Dopri5(), theta0, theta1, (theta1 - theta0) / n, e0,
+        stepsize_controller=diffrax.ConstantStepSize(), saveat=diffrax.SaveAt(ts=ts),
+        adjoint=diffrax.ForwardMode(), max_steps=n + 1,
+    )
+    return ts, sol.ys
 
 
 class DTSoftRecovery(eqx.Module):
@@ -215,6 +270,12 @@ class DTSoftRecovery(eqx.Module):
         return jnp.mean(self.survival(x))
 
 
+def _with_cheb(design: CTDesign, x) -> CTDesign:
+    """The CT design with k_cheb[:m] += x (m = len(x)): the tuned CT law of both CT objectives."""
+    x = jnp.asarray(x)
+    return eqx.tree_at(lambda d: d.k_cheb, design, design.k_cheb.at[: x.shape[0]].add(x))
+
+
 class CTSoftRecovery(eqx.Module):
     """The CT surrogate S(Δc): soft recovered fraction of the starts (module docstring).
 
@@ -249,29 +310,11 @@ class CTSoftRecovery(eqx.Module):
         Returns:
             The tuned :class:`~rimless_jax.control.ct.CTDesign`.
         """
-        x = jnp.asarray(x)
-        return eqx.tree_at(lambda d: d.k_cheb, self.design, self.design.k_cheb.at[: x.shape[0]].add(x))
-
-    def _field(self, pol, sign):
-        """dE/dθ = 2 θ̈(θ, θ̇ = sign·√E) under the law (θ̇ = 0 where E ≤ 0: the continuation)."""
-        p = self.params
-
-        def f(th, e, args=None):
-            thd = sign * safe_sqrt(e)
-            x = jnp.stack([th, thd])
-            return 2.0 * reduced_dynamics(x, pol(x, None), p)[1]
-
-        return f
+        return _with_cheb(self.design, x)
 
     def _pass(self, pol, theta0, theta1, e0, sign):
-        """E = θ̇² along θ from theta0 to theta1 with θ̇ = sign·√E (fixed Dopri5 steps, forward mode)."""
-        ts = theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, self.n_back + 1)
-        sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(self._field(pol, sign)), diffrax.Dopri5(), theta0, theta1, (theta1 - theta0) / self.n_back, e0,
-            stepsize_controller=diffrax.ConstantStepSize(), saveat=diffrax.SaveAt(ts=ts),
-            adjoint=diffrax.ForwardMode(), max_steps=self.n_back + 1,
-        )
-        return ts, sol.ys
+        """E = θ̇² along θ from theta0 to theta1 on the design's plant (:func:`energy_pass`)."""
+        return energy_pass(pol, self.params, theta0, theta1, e0, sign, self.n_back)
 
     @property
     def params(self) -> WheelParams:
@@ -288,7 +331,7 @@ class CTSoftRecovery(eqx.Module):
         j = jnp.argmax(es <= 0)
         turned = jnp.any(es <= 0)
         j = jnp.where(turned, jnp.maximum(j, 1), es.shape[0] - 1)
-        f = self._field(pol, 1.0)
+        f = _energy_field(pol, self.params, 1.0)
         e_a, e_b, h = es[j - 1], es[j], ts[j] - ts[j - 1]
         d_a, d_b = h * f(ts[j - 1], e_a), h * f(ts[j], e_b)
         s = jnp.where(turned, e_a / jnp.where(e_a - e_b > 0, e_a - e_b, 1.0), 1.0)
@@ -397,6 +440,97 @@ class DTSoftFirstPassage(eqx.Module):
 
         Arguments:
             x: [K] [s].
+
+        Returns:
+            The surrogate (a scalar).
+        """
+        return jnp.mean(self.steps(x))
+
+
+class CTSoftFirstPassage(eqx.Module):
+    """Objective (b)'s CT surrogate S(Δc): the soft mean of min(T, N) over M fixed terrains
+    (module docstring). Called with x = Δc [s]; integrated terrain steps (:func:`energy_pass`)."""
+
+    design: CTDesign
+    """The CT design whose gain is tuned (designed on the mean slope γ̄, not told the terrain)."""
+    slopes: jax.Array
+    """(M, N + 1) slopes γ_ik [rad] of the walkers' segments."""
+    scale: jax.Array
+    """θ̇*(0)²: the margins' unit ((rad/s)²)."""
+    tau: jax.Array
+    """Temperature τ of σ(margin/(θ̇*(0)² τ)) (dimensionless)."""
+    n_pass: int = eqx.field(static=True, default=16)
+    """Fixed Runge–Kutta steps of each half-step (|Δθ| ≤ α + |γ_{k+1} − γ_k|)."""
+
+    def law(self, x) -> CTDesign:
+        """The CT design with k_cheb[:m] += x (as :meth:`CTSoftRecovery.law`)."""
+        return _with_cheb(self.design, x)
+
+    def step(self, pol, v, g0, g1):
+        """One terrain step of the CT loop from (0, v) on slope ``g0`` to the section on ``g1``.
+
+        As ``control.terrain`` walks it: the pre-impact half on the plant of slope γ_k, the
+        impact (eq. 4a, φ = pol at the pre-impact state), θ⁺ = α + γ_{k+1} − γ_k, the post-impact
+        half on the plant of slope γ_{k+1}; the law's design parameters stay those of γ̄.
+
+        Arguments:
+            pol: the CT policy (``CTTorso``).
+            v: θ̇ at θ = 0 [rad/s] (< 0).
+            g0: γ_k [rad].
+            g1: γ_{k+1} [rad].
+
+        Returns:
+            (θ̇ at the next section [rad/s], reach, complete): the margins min E over each half's
+            nodes [(rad/s)²] (> 0: that half walks; E continued past a turning point, so a stall
+            has a negative margin).
+        """
+        p = self.design.params
+        here = eqx.tree_at(lambda w: w.slope, p, g0)
+        there = eqx.tree_at(lambda w: w.slope, p, g1)
+        zero, a = jnp.zeros(()), p.alpha
+        _, e1 = energy_pass(pol, here, zero, -a, v * v, -1.0, self.n_pass)
+        x_minus = jnp.stack([-a, -safe_sqrt(e1[-1])])
+        x_plus = reduced_impact_map(x_minus, pol(x_minus, None), here)
+        _, e2 = energy_pass(pol, there, x_plus[0] + (g1 - g0), zero, x_plus[1] ** 2, -1.0, self.n_pass)
+        return -safe_sqrt(e2[-1]), jnp.min(e1[1:]), jnp.min(e2[1:])
+
+    def steps(self, x) -> jax.Array:
+        """Soft min(T_i, N) of every walker: Σ_k Π_{j≤k} (soft step j walks) (shape (M,)).
+
+        Arguments:
+            x: (m,) Chebyshev coefficient additions [s].
+
+        Returns:
+            (M,) values in (0, N).
+        """
+        d = self.law(x)
+        pol = CTTorso(d)
+        s, t, start = self.scale, self.tau, d.theta_dot0
+
+        def one(gammas):
+            def body(c, g):
+                v, log_alive, total = c
+                v1, reach, complete = self.step(pol, v, g[0], g[1])
+                # a segment outside the model ends the walk, as OFF_TERRAIN does
+                log_step = jnp.where(terrain_ok(g[0], g[1], d.params.alpha),
+                                     _log_survival(reach, s, t) + _log_survival(complete, s, t), -750.0)
+                log_alive = log_alive + log_step
+                # a dead walker's state is a harmless stand-in (its weight is already ~0)
+                v1 = jnp.where(log_alive > -700.0, v1, start)
+                return (v1, log_alive, total + jnp.exp(log_alive)), None
+
+            pairs = jnp.stack([gammas[:-1], gammas[1:]], axis=1)
+            zero = jnp.zeros((), jnp.float64)
+            (_, _, total), _ = jax.lax.scan(body, (start + zero, zero, zero), pairs)
+            return total
+
+        return jax.vmap(one)(self.slopes)
+
+    def __call__(self, x) -> jax.Array:
+        """S(x): the soft mean first passage time over the walkers [steps], at most N.
+
+        Arguments:
+            x: (m,) Chebyshev coefficient additions [s].
 
         Returns:
             The surrogate (a scalar).
@@ -974,6 +1108,94 @@ def dt_mfpt_problem(params: WheelParams = WheelParams(), phi0: float | None = No
     )
 
 
+def _mc_measure(engine, sigma, mean, start, alpha, walkers, max_steps, seed) -> Measure:
+    """The Monte Carlo MFPT as a :class:`Measure`: resolution 2√2 s.e. (two standard errors of the
+    difference of two such independent estimates; the before/after runs share their seed, common
+    random numbers, so the true error of the difference is smaller), converged iff no walker was
+    censored (a censored mean is only a lower bound)."""
+    from rimless_jax.analysis.metastability import monte_carlo_mfpt
+
+    est = monte_carlo_mfpt(engine, float(sigma), float(mean), jnp.array([0.0, float(start)]), float(alpha),
+                           walkers=int(walkers), max_steps=int(max_steps), seed=int(seed))
+    return Measure(value=est.mfpt_steps, resolution=2.0 * math.sqrt(2.0) * est.stderr, n_samples=est.walkers,
+                   converged=est.censored == 0)
+
+
+def ct_mfpt_problem(params: WheelParams = WheelParams(), phi0: float | None = None, *, sigma: float = CT_MFPT_SIGMA,
+                    design: CTDesign | None = None, n_coefficients: int = CT_TUNED_COEFFICIENTS,
+                    n_walkers: int = 128, n_steps: int = 150, tau: float = 0.02, n_pass: int = 8, seed: int = 0,
+                    measure_walkers: int = 4096, measure_max_steps: int = 10_000, measure_seed: int = 1) -> TuningProblem:
+    """Objective (b) for the CT gain k(θ): the MFPT at slope noise σ, integrated surrogate, Monte Carlo measure.
+
+    Surrogate (:class:`CTSoftFirstPassage`): M walkers from θ̇*(0) on fixed slope sequences γ̄ + σ z
+    (z from ``seed``: common random numbers), each CT terrain step integrated in θ (E = θ̇²,
+    ``n_pass`` Dopri5 steps per half-step), soft survival σ(min E/(θ̇*(0)² τ)) of both halves.
+    Exact measure: the MFPT of ``measure_walkers`` Monte Carlo walkers (``analysis.metastability``,
+    the CT engine of the ``metastability`` command: ``IntegratedTerrain`` on the θ engine) on slopes
+    from ``measure_seed`` — terrains the surrogate never saw.
+    Why not the Markov chain, as for DT: the CT chain integrates every mesh transition and its
+    mesh refinement has not met the 2 % rule within minutes (README, metastability).
+
+    Arguments:
+        params: the wheel on the mean slope γ̄.
+        phi0: the nominal torso angle φ0 [rad]; None: the nominal gait's.
+        sigma: the slopes' standard deviation σ [rad] (> 0; default 3°: the CT loop walks for
+            ~35 steps there, for ~10⁴ at 1.5°).
+        design: the CT design to start from (default ``design_ct(params, phi0)``, the paper's
+            transverse LQR); when given, its own ``params`` and φ0 are used.
+        n_coefficients: m, the Chebyshev coefficients of k(θ) tuned (T0 … T_{m−1}).
+        n_walkers: M, the surrogate's walkers.
+        n_steps: N, the surrogate's steps per walker (a few MFPTs; S ≤ N).
+        tau: margin temperature τ.
+        n_pass: Dopri5 steps per half-step of the surrogate.
+        seed: the seed of the surrogate's slopes (numpy).
+        measure_walkers: the exact measure's walkers (≥ 2).
+        measure_max_steps: steps after which a measured walker is censored.
+        measure_seed: the seed of the measure's slopes (``jax.random``).
+
+    Returns:
+        The :class:`TuningProblem` (x = Δc [s], objective "mfpt", measure in steps, forward-mode
+        gradients).
+
+    Raises:
+        RimlessError: σ not a finite number > 0, a size below its minimum, a non-positive or
+            non-finite setting, or a failed CT design.
+    """
+    from rimless_jax.analysis.metastability import IntegratedTerrain
+
+    _check_positive("sigma", sigma)
+    for name, v, least in (("n_coefficients", n_coefficients, 1), ("n_walkers", n_walkers, 1), ("n_steps", n_steps, 2),
+                           ("n_pass", n_pass, 1), ("measure_walkers", measure_walkers, 2),
+                           ("measure_max_steps", measure_max_steps, 1)):
+        _check_positive_int(name, v, least)
+    _check_positive("tau", tau)
+    d = design if design is not None else design_ct(params, phi0)
+    if n_coefficients > d.k_cheb.shape[0]:
+        raise RimlessError(f"n_coefficients must be <= {d.k_cheb.shape[0]} (the design's Chebyshev series), "
+                           f"got {n_coefficients}")
+    p, ts = d.params, float(d.theta_dot0)
+    f = lambda v: jnp.asarray(v, jnp.float64)
+    z = np.random.default_rng(int(seed)).standard_normal((int(n_walkers), int(n_steps) + 1))
+    sur = CTSoftFirstPassage(d, f(float(p.slope) + float(sigma) * z), f(ts * ts), f(tau), int(n_pass))
+
+    def measure(x):
+        eng = IntegratedTerrain(ReducedSystem(p, CTTorso(sur.law(f(x)))))  # the metastability command's
+        return _mc_measure(eng, sigma, p.slope, ts, p.alpha, measure_walkers, measure_max_steps, measure_seed)
+
+    from rimless_jax.control.ct import linear_multiplier
+
+    settings = dict(sigma=float(sigma), n_coefficients=int(n_coefficients), n_walkers=int(n_walkers),
+                    n_steps=int(n_steps), tau=float(tau), n_pass=int(n_pass), seed=int(seed),
+                    measure="montecarlo", measure_walkers=int(measure_walkers),
+                    measure_max_steps=int(measure_max_steps), measure_seed=int(measure_seed), phi0=float(d.phi0),
+                    theta_dot_star=ts)
+    return TuningProblem(
+        controller="ct", objective="mfpt", parameter_names=tuple(f"dc{j}" for j in range(n_coefficients)),
+        x0=np.zeros(n_coefficients), surrogate=sur, measure=measure, measure_unit="steps",
+        multiplier=lambda x: float(linear_multiplier(sur.law(f(x)), True)), settings=settings,
+    )
+
+
 def tune_dt_mfpt(params: WheelParams = WheelParams(), phi0: float | None = None, *, iterations: int = MFPT_ITERATIONS,
                  learning_rate: float = MFPT_LEARNING_RATE, **problem_kw) -> TuningResult:
     """Tune the DT gain K for objective (b) (:func:`dt_mfpt_problem`, then :func:`tune`).
@@ -994,3 +1216,26 @@ def tune_dt_mfpt(params: WheelParams = WheelParams(), phi0: float | None = None,
     _check_positive_int("iterations", iterations)
     _check_positive("learning_rate", learning_rate)
     return tune(dt_mfpt_problem(params, phi0, **problem_kw), iterations=iterations, learning_rate=learning_rate)
+
+
+def tune_ct_mfpt(params: WheelParams = WheelParams(), phi0: float | None = None, *,
+                 iterations: int = CT_MFPT_ITERATIONS, learning_rate: float = CT_LEARNING_RATE,
+                 **problem_kw) -> TuningResult:
+    """Tune the CT gain k(θ) for objective (b) (:func:`ct_mfpt_problem`, then :func:`tune`).
+
+    Arguments:
+        params: the wheel on the mean slope γ̄.
+        phi0: the nominal torso angle φ0 [rad]; None: the nominal gait's.
+        iterations: Adam steps.
+        learning_rate: Adam's step size [s].
+        problem_kw: passed to :func:`ct_mfpt_problem` (``sigma`` among them).
+
+    Returns:
+        The :class:`TuningResult` (measure: the Monte Carlo MFPT [steps]).
+
+    Raises:
+        RimlessError: as :func:`ct_mfpt_problem` and :func:`tune`.
+    """
+    _check_positive_int("iterations", iterations)
+    _check_positive("learning_rate", learning_rate)
+    return tune(ct_mfpt_problem(params, phi0, **problem_kw), iterations=iterations, learning_rate=learning_rate)

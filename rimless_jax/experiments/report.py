@@ -266,6 +266,17 @@ def _tuning_rows(t: _Table, tu: dict) -> None:
               f"LQR gain {fmt(mf.get('measure_before'))} → tuned: {mf.get('verdict')} (K "
               f"{fmt(mf.get('parameters_before'))} → {fmt(mf.get('parameters_after'))} s, on the box "
               f"{fmt(get(mf, 'settings.K_bounds'))}; Markov-chain MFPT, resolution {fmt(mf.get('measure_resolution'))})")
+    cm = get(tu, "ct_mfpt")
+    if cm:
+        sd = get(cm, "settings.sigma")
+        t.add(f"CT mean first passage time (steps) at σ = {fmt(None if sd is None else math.degrees(sd), 3)}°, "
+              "k(θ) tuned for it (objective (b))", None, cm.get("measure_after"),
+              f"LQR law {fmt(cm.get('measure_before'))} → tuned: {cm.get('verdict')} (Δc "
+              f"{fmt(cm.get('parameters_after'))} s; local multiplier {fmt(cm.get('multiplier_before'), 3)} → "
+              f"{fmt(cm.get('multiplier_after'), 3)}; Monte Carlo MFPT of {get(cm, 'settings.measure_walkers')} walkers "
+              f"on fresh slopes, resolution 2√2 s.e. = {fmt(cm.get('measure_resolution'))})")
+    elif tu:
+        t.add("CT mean first passage time (steps), k(θ) tuned for it (objective (b))", None, None, "full run only")
     if get(tu, "epsilon_roa_tuned") is not None:
         t.add("ε_ROA (rad/s), empirical, both loops tuned", paper.EPSILON_ROA, get(tu, "epsilon_roa_tuned"),
               f"LQR designs: {fmt(get(tu, 'epsilon_roa_lqr'))}; upper ends of the tuning stage's exact measure")

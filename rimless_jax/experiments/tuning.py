@@ -1,5 +1,5 @@
 """Controllers tuned by gradient (issue 13, part 3): a wider region of attraction (objective (a))
-and, for DT, a longer mean first passage time on rough terrain (objective (b)).
+and a longer mean first passage time on rough terrain (objective (b)).
 
 ``run(out_dir, quick) -> dict`` (a stage of ``rimless-jax reproduce``) writes ``tuning.json`` and
 ``tuning.png``; ``python experiments/tuning.py [--quick] [--out DIR]`` is the command-line caller.
@@ -15,6 +15,8 @@ and, for DT, a longer mean first passage time on rough terrain (objective (b)).
 * Objective (b), DT: K tuned for the MFPT at σ = 2° (rough: the LQR gain walks ~5 steps), kept
   within the gains that keep the nominal cycle stable (|A + B K| ≤ 0.95); the chain's MFPT
   before and after (quick: fewer walkers and a coarser chain).
+* Objective (b), CT (full run only): k(θ)'s first three Chebyshev coefficients tuned for the MFPT
+  at σ = 3° (the LQR law walks ~35 steps), the Monte Carlo MFPT on fresh slopes before and after.
 
 Settings follow the ``roa`` stage: N = 15 steps (quick) or 25, conv_tol = 0.05 rad/s; the exact
 measure's grid is 41 points over y ∈ [−3, 3] with 14 halvings per end (resolution ~1e-5 rad/s).
@@ -33,8 +35,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from rimless_jax.analysis.controller_tuning import (  # noqa: E402
-    CT_ITERATIONS, CT_LEARNING_RATE, DT_ITERATIONS, DT_LEARNING_RATE, MFPT_ITERATIONS, MFPT_LEARNING_RATE, ct_problem,
-    dt_mfpt_problem, dt_problem, dt_roll_back_bound, gradient_check, surrogate_gradient, tune,
+    CT_ITERATIONS, CT_LEARNING_RATE, CT_MFPT_ITERATIONS, DT_ITERATIONS, DT_LEARNING_RATE, MFPT_ITERATIONS, MFPT_LEARNING_RATE, ct_problem,
+    ct_mfpt_problem, dt_mfpt_problem, dt_problem, dt_roll_back_bound, gradient_check, surrogate_gradient, tune,
 )
 from rimless_jax.experiments.io import save_figure, write_json  # noqa: E402
 from rimless_jax.model import WheelParams, paper  # noqa: E402
@@ -123,14 +125,17 @@ def run(out_dir, quick: bool = False) -> dict:
     mfp = dt_mfpt_problem(p, paper.PHI0, sigma=MFPT_SIGMA_STAGE, **(dict(n_walkers=300, n_steps=100, n_theta_dot=40,
                                                                            max_levels=3) if quick else {}))
     mfpt = tune(mfp, iterations=MFPT_ITERATIONS, learning_rate=MFPT_LEARNING_RATE)
-    ct = None
+    ct = ct_mfpt = None
     if not quick:
         ctp = ct_problem(p, paper.PHI0, n_steps=n_steps)
         ct = tune(ctp, iterations=CT_ITERATIONS, learning_rate=CT_LEARNING_RATE)
         checks["ct_lqr"] = gradient_check(ctp, ct.parameters_before)
+        ctm = ct_mfpt_problem(p, paper.PHI0)
+        ct_mfpt = tune(ctm, iterations=CT_MFPT_ITERATIONS, learning_rate=CT_LEARNING_RATE)
+        checks["ct_mfpt_lqr"] = gradient_check(ctm, ct_mfpt.parameters_before)
     _figure(dt, ct, scan, bound, paper_measure, out / "tuning.png")
     res = {
-        "dt": dt, "ct": ct, "dt_mfpt": mfpt,
+        "dt": dt, "ct": ct, "dt_mfpt": mfpt, "ct_mfpt": ct_mfpt,
         "dt_bound": {"y_hi": bound[0], "phi": bound[1]},
         "paper_K": {"K": paper.DT_GAIN_K, "interval": list(paper_measure.interval), "y_hi": paper_measure.value},
         "dt_scan": scan,
@@ -149,7 +154,7 @@ def run(out_dir, quick: bool = False) -> dict:
             "the gain runs away to a destabilising value whose walks leave the nominal gait for a faster one at the "
             "torso clip (chain MFPT ~5e7 steps at K = -0.71 s): a different gait, so the box is the default. At "
             "sigma = 1 deg the DLQR gain is already at the surrogate's optimum (not better).",
-        ] + ([] if ct is not None else ["quick run: the CT tuning runs in the full stage only."]),
+        ] + ([] if ct is not None else ["quick run: the CT tunings (objectives (a) and (b)) run in the full stage only."]),
         "quick": bool(quick),
         "figures": ["tuning.png"],
     }
