@@ -95,7 +95,13 @@ MIN_LEVELS = 3
 
 REDUCED_CONFIG = SolverConfig()
 """The integrated reduced model (CT): the θ engine. Every step starts on the section rolling
-forward, inside its domain; its stall decision is on the minimum of θ̇² (``simulate.theta``)."""
+forward, inside its domain; its stall decision is on the minimum of θ̇² (``simulate.theta``).
+Accuracy where the CT law saturates (its φ clip puts kinks in θ̈ inside a step, and the fixed
+4 Dopri8 steps lose their order across them): the next section's θ̇ is off by up to 6e-4 rad/s
+(median 1e-6) against the time engine at 1e-12, with no status changed, and the MFPT at
+σ = 3° is 34.756 ± 0.746 against the time engine's 34.776 ± 0.747 on the same terrains, at a
+fifth of the time (``python benchmarks/check_ct_terrain_engine.py``, 2026-12-20): the statistic
+does not see it, so the faster engine stays."""
 
 
 class ClosedFormTerrain(eqx.Module):
