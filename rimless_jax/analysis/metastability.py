@@ -674,8 +674,10 @@ def metastability(
         integrated: integrate the reduced model for ``none``/``dt`` too (a cross-check; slower).
         n_theta_dot: θ̇ nodes of the coarsest mesh.
         dz: slope bin width of the coarsest mesh, in σ (halved per level; :func:`slope_rule`).
-        max_levels: most mesh levels; None: 5 for the closed-form step, 3 for an integrated one
-            (level 3 of the CT chain is 1.9 million integrated steps).
+        max_levels: most mesh levels; None: 5 for the closed-form step, 4 for an integrated one
+            (level 4 of the CT chain at σ = 2.5° has 23206 states, each an integrated step per slope node:
+            the chain meets the 2 % rule there, 1.05 %, in about two minutes on 2 cores; at 3 levels
+            it had not, 2.7 %).
         rtol: mesh refinement tolerance on the MFPT (0.02: 2 %).
         walkers: Monte Carlo walkers.
         max_steps: censoring step count; None: 20 × the chain's MFPT (at least 1000) when the chain
@@ -707,7 +709,7 @@ def metastability(
     batch_kw = {"progress": progress}
     mk = mc = None
     if max_levels is None:
-        max_levels = 5 if isinstance(eng, ClosedFormTerrain) else 3
+        max_levels = 5 if isinstance(eng, ClosedFormTerrain) else 4
     if method in ("markov", "both"):
         mk = markov_mfpt(eng, sigma, mean, start, alpha, n_theta_dot=n_theta_dot, dz=dz,
                          max_levels=max_levels, rtol=rtol, **batch_kw)

@@ -63,7 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--n-theta-dot", type=int, default=100, metavar="N",
                    help="theta_dot nodes of the coarsest mesh (default 100)")
     p.add_argument("--levels", type=int, default=None, metavar="N",
-                   help="most mesh levels (default 5 for none/dt, 3 where every transition is integrated: ct, "
+                   help="most mesh levels (default 5 for none/dt, 4 where every transition is integrated: ct, "
                         "--integrated)")
     p.add_argument("--integrated", action="store_true",
                    help="integrate the reduced model for none/dt too (default: their closed form)")

@@ -10,7 +10,7 @@ slope, the paper's φ0; the controllers are designed on level ground and not tol
   mesh that has not converged by then says so), Monte Carlo with 4096 walkers for the open loop
   at σ = 1°.
 * full: open loop and DT on eight σ (chain, at most 5 levels), Monte Carlo with 10⁵ walkers at
-  two σ each; CT (integrated reduced model, its chain at most 3 levels: each transition is an
+  two σ each; CT (integrated reduced model, its chain at most 4 levels: each transition is an
   integrated step) on four larger σ, with 4096 walkers at one; the full model under PFL (eq. 11)
   tracking DT (1000 walkers) and CT (200: many of its walks end in a solver failure, see NOTES)
   by Monte Carlo at one σ each.
@@ -34,7 +34,7 @@ QUICK = {
 FULL = {
     "none": {"sigma_deg": (0.4, 0.5, 0.6, 0.8, 1.0, 1.25, 1.5, 2.0), "levels": 5, "mc": {0.6: 100_000, 1.0: 100_000}},
     "dt": {"sigma_deg": (0.5, 0.6, 0.8, 1.0, 1.25, 1.5, 2.0), "levels": 5, "mc": {0.8: 100_000, 1.0: 100_000}},
-    "ct": {"sigma_deg": (1.5, 2.0, 2.5, 3.0), "levels": 3, "mc": {2.5: 4096}},
+    "ct": {"sigma_deg": (1.5, 2.0, 2.5, 3.0), "levels": 4, "mc": {2.5: 4096}},
 }
 FULL_MODEL = {"dt": (1.0, 1000), "ct": (2.5, 200)}
 """Full model under PFL: controller → (σ [deg], walkers)."""
@@ -46,7 +46,7 @@ NOTES = [
     "Markov chain on (theta_dot, slope): theta_dot alone is not Markov (consecutive steps share a slope). The slope "
     "is discretised into equal-width bins in (slope - mean)/sigma (variance matched); the mesh is refined until "
     "the MFPT changes by < 2 %, from the third mesh on ('mesh_converged'; the CT chain, whose transitions are "
-    "integrated steps, is capped at 3 levels and may not converge).",
+    "integrated steps, is capped at 4 levels; at sigma = 2.5 deg it converges there, 1.05 %).",
     "markov_eigen = 1/(1 - lambda2) - 1 counts completed steps from the quasi-stationary distribution; the MFPT "
     "from the nominal start differs from it by the O(1) transient.",
     "Monte Carlo walkers censored at max_steps (20 x the chain's MFPT) are counted; the comparison 'agree' "
