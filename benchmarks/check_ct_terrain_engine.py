@@ -1,6 +1,7 @@
 """Accuracy of the CT loop's terrain step on the θ engine (the metastability study's CT engine).
 
     python benchmarks/check_ct_terrain_engine.py [--walkers 2048]
+    python benchmarks/check_ct_terrain_engine.py --full [--walkers 200]
 
 The CT law clips φ into the torso range, so θ̈ has kinks inside a step where the law saturates,
 and a fixed-step Runge–Kutta method loses its order across them. This prints, for 200 random
@@ -8,6 +9,11 @@ section states and slope pairs at σ = 3°, the next-section θ̇ of the θ engi
 Dopri8 steps per phase) and of the tuning surrogate's E-in-θ pass (``energy_pass``, 8 and 64
 Dopri5 steps) against the time engine at 1e-12, and the Monte Carlo MFPT of the θ engine and
 of the time engine (same seed: the same terrains) — does the per-step error move the statistic?
+
+``--full``: the full model under PFL tracking the CT reference at σ = 2.5° (the metastability
+study's full-model row): Monte Carlo walkers on the θ engine (``metastability.FULL_CONFIG``) and
+on the time engine (``analysis.empirical.BATCH_CONFIG``) on the same terrains, with how the walks
+ended and how many walkers end at the same step on both.
 """
 import argparse
 import math
@@ -27,8 +33,28 @@ from rimless_jax.simulate.systems import ReducedSystem
 
 prefer_fast_cpu_compiles()
 ap = argparse.ArgumentParser()
-ap.add_argument("--walkers", type=int, default=2048)
+ap.add_argument("--walkers", type=int, default=None)
+ap.add_argument("--full", action="store_true")
 args = ap.parse_args()
+
+if args.full:
+    from rimless_jax.analysis.empirical import BATCH_CONFIG
+    from rimless_jax.analysis.metastability import FULL_CONFIG, build_engine
+
+    p = WheelParams()
+    eng, x0 = build_engine(p, "ct", paper.PHI0, model="full")
+    runs = {}
+    for name, cfg in (("theta engine (FULL_CONFIG)", FULL_CONFIG), ("time engine (BATCH_CONFIG)", BATCH_CONFIG)):
+        t = time.perf_counter()
+        m = monte_carlo_mfpt(IntegratedTerrain(eng.system, cfg), math.radians(2.5), 0.0, x0, float(p.alpha),
+                             walkers=args.walkers or 200, seed=0)
+        runs[name] = m
+        print(f"MFPT, {name}: {m.mfpt_steps:.3f} +- {m.stderr:.3f} steps, ended {m.failures} "
+              f"({time.perf_counter() - t:.1f} s)")
+    a, b = (m.first_passage for m in runs.values())
+    print(f"walkers ending at the same step on both engines: {int(np.sum(a == b))} of {a.size}")
+    raise SystemExit(0)
+args.walkers = args.walkers or 2048
 
 p, sig = WheelParams(), math.radians(3.0)
 d = design_ct(p, paper.PHI0)

@@ -61,7 +61,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from rimless_jax.analysis.batch import as_rows, batch_apply
-from rimless_jax.analysis.empirical import BATCH_CONFIG
 from rimless_jax.analysis.markov import absorption_solve, check_transient, interpolation_weights, perron_mode
 from rimless_jax.control.closed_loop import full_closed_loop, make_reference
 from rimless_jax.control.nominal import nominal_theta_dot0, resolve_phi0
@@ -102,6 +101,18 @@ Accuracy where the CT law saturates (its φ clip puts kinks in θ̈ inside a ste
 σ = 3° is 34.756 ± 0.746 against the time engine's 34.776 ± 0.747 on the same terrains, at a
 fifth of the time (``python benchmarks/check_ct_terrain_engine.py``, 2026-12-20): the statistic
 does not see it, so the faster engine stays."""
+
+
+FULL_CONFIG = SolverConfig(engine="theta")
+"""The full model under PFL: the θ engine (32 Dopri8 steps per phase, no time-engine fallback:
+every step starts on the section rolling forward). Why not the time engine (``analysis.empirical.BATCH_CONFIG``, used
+here until 2026-12-20): where the CT reference reaches its torso clip its rate φ̇_ref jumps, the PFL
+closed loop's vector field is discontinuous there, and the adaptive solver grinds to its step
+budget in the sliding mode (status MAX_STEPS, a third of the walks at σ = 2.5°); the fixed θ steps
+pass through it. On the same 200 terrains (σ = 2.5°, CT) 180 walkers end at the same step on both
+engines, the MFPT is 24.8 ± 1.7 (196 STALL, 4 NONFINITE) against the time engine's 24.2 ± 1.6
+(137 STALL, 63 MAX_STEPS), in 20 s instead of 105 s
+(``python benchmarks/check_ct_terrain_engine.py --full``, 2026-12-20)."""
 
 
 class ClosedFormTerrain(eqx.Module):
@@ -564,7 +575,7 @@ def build_engine(params: WheelParams, controller: str, phi0: float, *, model: st
     ref = make_reference(controller, phi0, dt=dt, ct=ct)
     thd = nominal_theta_dot0(params, phi0)
     if model == "full":
-        return IntegratedTerrain(full_closed_loop(ref, params, kp=kp, kd=kd), BATCH_CONFIG), jnp.array([0.0, phi0, thd, 0.0])
+        return IntegratedTerrain(full_closed_loop(ref, params, kp=kp, kd=kd), FULL_CONFIG), jnp.array([0.0, phi0, thd, 0.0])
     if controller == "ct" or integrated:
         return IntegratedTerrain(ReducedSystem(params, ref)), jnp.array([0.0, thd])
     return ClosedFormTerrain(params, ref), jnp.array([0.0, thd])

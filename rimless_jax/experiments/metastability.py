@@ -12,8 +12,7 @@ slope, the paper's φ0; the controllers are designed on level ground and not tol
 * full: open loop and DT on eight σ (chain, at most 5 levels), Monte Carlo with 10⁵ walkers at
   two σ each; CT (integrated reduced model, its chain at most 4 levels: each transition is an
   integrated step) on four larger σ, with 4096 walkers at one; the full model under PFL (eq. 11)
-  tracking DT (1000 walkers) and CT (200: many of its walks end in a solver failure, see NOTES)
-  by Monte Carlo at one σ each.
+  tracking DT and CT (1000 walkers each) by Monte Carlo at one σ each (the θ engine, see NOTES).
 """
 
 from __future__ import annotations
@@ -36,7 +35,7 @@ FULL = {
     "dt": {"sigma_deg": (0.5, 0.6, 0.8, 1.0, 1.25, 1.5, 2.0), "levels": 5, "mc": {0.8: 100_000, 1.0: 100_000}},
     "ct": {"sigma_deg": (1.5, 2.0, 2.5, 3.0), "levels": 4, "mc": {2.5: 4096}},
 }
-FULL_MODEL = {"dt": (1.0, 1000), "ct": (2.5, 200)}
+FULL_MODEL = {"dt": (1.0, 1000), "ct": (2.5, 1000)}
 """Full model under PFL: controller → (σ [deg], walkers)."""
 
 NOTES = [
@@ -51,12 +50,12 @@ NOTES = [
     "from the nominal start differs from it by the O(1) transient.",
     "Monte Carlo walkers censored at max_steps (20 x the chain's MFPT) are counted; the comparison 'agree' "
     "(|MC - Markov| <= 3 s.e. + the last mesh change) is made only without censoring.",
-    "Full model, PFL tracking the CT reference at sigma = 2.5 deg: about a third of the walks end with status "
-    "max_steps (the time engine's step budget), not a fall: where the unclipped CT reference reaches the torso "
-    "range's clip pi/2 + slope - 1e-6 the PFL torque switches between tracking its rate and holding, a sliding "
-    "mode the adaptive solver cannot step through (raising the budget 16x stops at the same instant). Those walks "
-    "count as ended, so that MFPT is a lower bound; 'failures' lists the mix. The DT reference (held per step) "
-    "has no such switch: its full-model MFPT matches the reduced model's chain.",
+    "Full model under PFL: integrated on the theta engine (metastability.FULL_CONFIG). Where the CT reference "
+    "reaches the torso range's clip its rate jumps and the PFL torque switches between tracking and holding, a "
+    "sliding mode the adaptive time engine cannot step through (it ended a third of the walks at sigma = 2.5 deg "
+    "with status max_steps); the fixed theta steps pass through it, and on the same terrains 180 of 200 walkers "
+    "end at the same step on both engines, the rest as falls (stall). The DT reference (held per step) has no "
+    "such switch: its full-model MFPT matches the reduced model's chain.",
 ]
 
 
