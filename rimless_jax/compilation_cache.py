@@ -141,6 +141,27 @@ def _atomic_write(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
+def _export(traced, leaves):
+    """``jax.export`` of a jitted function, allowing the custom calls it lowers to (e.g. LAPACK's).
+
+    jax.export refuses custom-call targets without a cross-version compatibility guarantee; a
+    program here is only ever loaded by the same jax and jaxlib (:func:`_fingerprint`), where every
+    target it names is registered, so the check is lifted for exactly the targets the program uses.
+    """
+    import re
+
+    import jax
+
+    try:
+        return jax.export.export(traced)(*leaves)
+    except ValueError as err:
+        if "custom call" not in str(err):
+            raise
+    targets = sorted(set(re.findall(r"stablehlo\.custom_call @([\w.$-]+)", traced.lower(*leaves).as_text())))
+    checks = [jax.export.DisabledSafetyCheck.custom_call(t) for t in targets]
+    return jax.export.export(traced, disabled_checks=checks)(*leaves)
+
+
 class ExportedJit:
     """``eqx.filter_jit(fn)`` whose traced program is kept on disk while :func:`enable_exported_programs` is on.
 
@@ -149,8 +170,9 @@ class ExportedJit:
     :func:`_fingerprint`. The output must be a pytree of arrays. A program that ``jax.export``
     refuses (a host callback: the time engine's reverse-mode Newton carries lineax's) runs the
     jit it was traced for (no second trace) and leaves a ``.refused`` marker, so later processes
-    go straight to the plain jit; a corrupt file falls back to the plain jit too. Only for
-    host-level calls: an exported program is not differentiated.
+    go straight to the plain jit; a corrupt file falls back to the plain jit too. A call under a
+    transformation (any argument a tracer: ``grad``, ``vmap``, an outer ``jit``) is the plain jit's:
+    an exported program is only run at host level, never differentiated or batched.
     """
 
     def __init__(self, fn):
@@ -169,6 +191,8 @@ class ExportedJit:
 
         dyn, static = eqx.partition(args, eqx.is_array)
         leaves, tree = jax.tree.flatten(dyn)
+        if any(isinstance(x, jax.core.Tracer) for x in leaves):
+            return self.jit(*args)  # under a transformation (grad, vmap, jit): the jit composes, an export need not
         if not _FINGERPRINT:
             _FINGERPRINT.append(_fingerprint())
         spec = [(tuple(x.shape), str(x.dtype), bool(getattr(x, "weak_type", False))) for x in leaves]
@@ -207,7 +231,7 @@ class ExportedJit:
 
         traced = jax.jit(flat)
         try:
-            exp = jax.export.export(traced)(*leaves)
+            exp = _export(traced, leaves)
         except Exception as err:  # noqa: BLE001 (refused, e.g. host callbacks: run the traced jit instead)
             if not trees:  # the function itself failed to trace: let the plain jit raise its error
                 raise

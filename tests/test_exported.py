@@ -93,3 +93,22 @@ def test_off_by_default_by_environment_and_for_an_unwritable_folder(tmp_path, mo
     blocker.write_text("x")
     assert cc.enable_exported_programs(blocker / "sub") is None
     cc.disable_exported_programs()
+
+
+def test_a_lapack_program_is_exported_and_transformed_calls_take_the_jit(exported):
+    """A program with LAPACK custom calls (here a linear solve) is exported, not refused, and equals
+    the jit; under grad and vmap the wrapper is the plain (differentiable, batchable) jit."""
+
+    def solve(a, b):
+        return jnp.linalg.solve(a @ a.T + jnp.eye(3), b)
+
+    a = jnp.arange(9.0).reshape(3, 3) / 7.0
+    b = jnp.array([1.0, -2.0, 0.5])
+    assert "stablehlo.custom_call @lapack" in jax.jit(solve).lower(a, b).as_text()  # what export refused before
+    f = cc.ExportedJit(solve)
+    _same(f(a, b), jax.jit(solve)(a, b))
+    assert len(list(exported.glob("*.jaxexport"))) == 1 and not list(exported.glob("*.refused"))
+    g = jax.grad(lambda v: f(a, v).sum())(b)
+    np.testing.assert_allclose(np.asarray(g), np.asarray(jax.grad(lambda v: solve(a, v).sum())(b)), rtol=1e-14)
+    _same(jax.vmap(lambda v: f(a, v))(jnp.stack([b, 2 * b])), jax.vmap(lambda v: solve(a, v))(jnp.stack([b, 2 * b])))
+    assert len(list(exported.glob("*.jaxexport"))) == 1  # the transformed calls exported nothing

@@ -65,17 +65,28 @@ def riccati_period(field: RiccatiField, s_minus: Scalar, grid: AngleGrid) -> tup
         grid: ascending θ nodes [rad] from −α to +α.
 
     Returns:
-        (s on ``grid``, whether the ODE solve succeeded) (Dopri8, rtol = atol = 1e-12).
+        (s on ``grid``, whether every ODE solve succeeded) (Dopri8, rtol = atol = 1e-12).
+
+    One solve per grid cell in a ``lax.scan``, not one solve with ``SaveAt(ts=grid)``: diffrax
+    checks saved times with ``eqx.error_if``, a host callback, and XLA programs with host callbacks
+    are never written to the persistent compilation cache, so every CLI run recompiled this one
+    (~0.8 s compile + 0.6 s trace on 2 cores).
     """
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(lambda t, y, args: field(t, y)),
-        diffrax.Dopri8(),
-        t0=grid[0], t1=grid[-1], dt0=None, y0=s_minus,
-        saveat=diffrax.SaveAt(ts=grid),
-        stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-12),
-        max_steps=4096, throw=False,
-    )
-    return sol.ys, sol.result == diffrax.RESULTS.successful
+
+    def cell(s, ends):
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(lambda t, y, args: field(t, y)),
+            diffrax.Dopri8(),
+            t0=ends[0], t1=ends[1], dt0=None, y0=s,
+            saveat=diffrax.SaveAt(t1=True),
+            stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-12),
+            max_steps=4096, throw=False,
+        )
+        s1 = sol.ys[-1]
+        return s1, (s1, sol.result == diffrax.RESULTS.successful)
+
+    _, (ss, ok) = jax.lax.scan(cell, jnp.asarray(s_minus, jnp.float64), (grid[:-1], grid[1:]))
+    return jnp.concatenate([jnp.reshape(s_minus, (1,)).astype(ss.dtype), ss]), jnp.all(ok)
 
 
 def periodic_riccati(field: RiccatiField, F: Scalar, grid: AngleGrid, *, tol: float = 1e-12,

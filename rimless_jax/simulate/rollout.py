@@ -20,6 +20,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from rimless_jax.compilation_cache import ExportedJit
 from rimless_jax.status import Status, first_failure
 from rimless_jax.simulate.swing import PhaseResult, SolverConfig, integrate_swing
 from rimless_jax.simulate.systems import rotate_frame
@@ -174,9 +175,11 @@ def rollout(system, x0: State, n_steps: int, config: SolverConfig = SolverConfig
     return _rollout(system, jnp.asarray(x0, jnp.float64), n_steps, config)
 
 
-@eqx.filter_jit
-def _rollout(system, x0: jax.Array, n_steps: int, config: SolverConfig) -> Rollout:
+def _rollout_fn(system, x0: jax.Array, n_steps: int, config: SolverConfig) -> Rollout:
     return _walk(lambda x, _: hybrid_step(system, x, config), x0, None, n_steps)
+
+
+_rollout = ExportedJit(_rollout_fn)  # eqx.filter_jit; kept on disk by the CLI (host-level calls only)
 
 
 def segment_rollout(systems, x0: jax.Array, config: SolverConfig = SolverConfig()) -> Rollout:
