@@ -464,11 +464,54 @@ def test_cli_continues_the_full_model_in_a_pfl_gain(capsys):
         assert cli.main(argv) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("rimless-jax continuation: error:") and "\n" not in err, argv
-    for kw, words in ((dict(controller="ct"), "reference"), (dict(param="m2"), "PFL gain"),
-                      (dict(start=float("nan")), "range"), (dict(stop=600.0), "theta_steps")):
+    for kw, words in ((dict(controller="ct"), "reference"), (dict(param="bogus"), "unknown full-model parameter"),
+                      (dict(start=float("nan")), "range"), (dict(stop=600.0), "theta_steps"),
+                      (dict(param="phi", start=0.3, stop=0.2, controller="dt"), "constant reference"),
+                      (dict(param="slope", start=0.0, stop=1.0), "leaves its domain"),
+                      (dict(param="m2", start=2.0, stop=2.0), "empty")):
         args = dict(param="kd", start=20.0, stop=1.0, phi0=paper.PHI0) | kw
         with pytest.raises(RimlessError, match=words):
             continue_pfl_gain(args.pop("param"), args.pop("start"), args.pop("stop"), **args)
+
+
+def test_full_model_branch_in_a_wheel_field_and_in_phi0_is_newtons_cycle_of_a_freshly_built_loop(capsys):
+    """The full model under PFL tracking φ0, continued in the slope (0 → 0.06 rad) and in φ0: at
+    sampled points the branch is Newton's fixed point, with its multipliers, of a closed loop built
+    from scratch at that λ (``with_fields`` + ``full_closed_loop``: not the map's own substitution);
+    the CLI's ``--model full`` prints the API's branch."""
+    import equinox as eqx
+
+    from rimless_jax.continuation import continue_full_gait
+    from rimless_jax.continuation.problems import PFL_CONFIG
+    from rimless_jax.control.closed_loop import full_closed_loop, make_reference
+    from rimless_jax.model.params import with_fields
+    from rimless_jax.poincare import solve_limit_cycle
+
+    newton = eqx.filter_jit(lambda s, y: solve_limit_cycle(s, y, PFL_CONFIG))
+    by_size = lambda z: np.asarray(sorted(np.asarray(z), key=lambda v: (-abs(v), v.imag)))
+    slope = continue_full_gait("slope", 0.0, 0.06, phi0=paper.PHI0, max_points=60)
+    phi = continue_full_gait("phi", paper.PHI0, paper.PHI0 - 0.05, max_points=60)
+    for br, build in ((slope, lambda v: full_closed_loop(make_reference("none", paper.PHI0),
+                                                         with_fields(WheelParams(), slope=v))),
+                      (phi, lambda v: full_closed_loop(make_reference("none", v), WheelParams()))):
+        assert br.end == "range" and len(br.values) > 5
+        assert br.values[-1] == pytest.approx(0.06 if br is slope else paper.PHI0 - 0.05, abs=1e-12)
+        for k in (len(br.values) // 2, len(br.values) - 1):
+            v, y = float(br.values[k]), br.section_states[k]
+            cyc = newton(build(v), jnp.asarray(y) + 1e-3)
+            assert int(cyc.status) == Status.WALKING
+            np.testing.assert_allclose(np.asarray(cyc.section_state), y, atol=1e-9)
+            np.testing.assert_allclose(by_size(cyc.multipliers), by_size(br.multipliers[k]), atol=1e-8)
+    # downhill the gait speeds up (θ̇ < 0 grows in size) and stays stable
+    assert np.all(np.diff(slope.section_states[:, 1]) < 0) and np.all(slope.stable)
+    assert cli.main(["continuation", "--model", "full", "--param", "slope", "--from", "0", "--to", "0.06",
+                     "--max-points", "60", "--json", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["param"] == "slope" and out["units"]["value"] == "rad"
+    np.testing.assert_allclose([r["value"] for r in out["branch"]], slope.values, rtol=0, atol=1e-12)
+    assert cli.main(["continuation", "--model", "full", "--param", "K", "--from", "0", "--to", "1",
+                     "--controller", "dt"]) == 2
+    assert "reduced-model parameter" in capsys.readouterr().err
 
 
 def test_branch_point_switching_onto_the_crossing_branch_of_closed_form_maps():

@@ -1,9 +1,11 @@
 """``continuation`` subcommand: ``rimless-jax continuation --param NAME --from A --to B
-[--controller none|dt] [--phi-deg P] [--orbit] [--no-switch] [--json] [--plot FILE]``.
+[--controller none|dt] [--model reduced|full] [--phi-deg P] [--orbit] [--no-switch] [--json] [--plot FILE]``.
 
 Continues the reduced-model gait in NAME (``phi``, a ``WheelParams`` field, or ``K`` for the DT
 gain with ``--controller dt``) by pseudo-arclength continuation
-(:func:`rimless_jax.continuation.gait_problem`), continues the period-2 branch born at every
+(:func:`rimless_jax.continuation.gait_problem`) — or, ``--model full`` (implied by ``kp``/``kd``), the
+full model under PFL in ``phi``, a ``WheelParams`` field or a PFL gain
+(:func:`rimless_jax.continuation.continue_full_gait`) — continues the period-2 branch born at every
 period doubling and both halves of the branch crossing at every branch point (unless
 ``--no-switch``), and with ``--orbit`` iterates the map over a grid of the range (the orbit diagram). JSON keys (``Branch.report``): ``param``, ``period_steps`` (1),
 ``branch`` (list of {``value``, ``theta_dot``, ``multipliers`` as [re, im] pairs, ``stable``,
@@ -63,6 +65,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--phi-deg", type=finite_float, default=None,
                    help=f"constant torso angle, or the DT design's phi0 [deg] (default {paper.PHI0_DEG}); "
                         "not with --param phi (the range is the torso angle)")
+    p.add_argument("--model", choices=("reduced", "full"), default="reduced",
+                   help="reduced (default); full: the full model (eq. 1) under PFL (eq. 11, k_p = 100 1/s^2, "
+                        "k_d = 20 1/s) tracking phi0 (--controller none) or the DT law, on the theta engine; "
+                        "--param phi (constant reference), a wheel parameter, kp or kd (which imply it)")
     p.add_argument("--integrated", action="store_true", help="integrate the swing instead of the closed-form map")
     p.add_argument("--max-points", type=int, default=500, metavar="N", help="most points on the branch (default 500)")
     p.add_argument("--no-switch", action="store_true",
@@ -96,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     params = wheel_params(args)
     phi = None if args.param == "phi" and args.phi_deg is None else math.radians(
         paper.PHI0_DEG if args.phi_deg is None else args.phi_deg)
-    if args.param in ("kp", "kd"):
+    if args.param in ("kp", "kd") or args.model == "full":
         return _run_pfl(args, params, phi)
     problem = gait_problem(args.param, args.start, args.stop, params=params, phi=phi, controller=args.controller,
                            integrated=args.integrated)
@@ -144,15 +150,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_pfl(args, params, phi0) -> int:
-    """The full model under PFL, continued in a gain (``continuation.continue_pfl_gain``)."""
-    from rimless_jax.continuation import continue_pfl_gain
+    """The full model under PFL, continued in a gain, a wheel field or φ0 (``continuation.continue_full_gait``)."""
+    from rimless_jax.continuation import continue_full_gait
     from rimless_jax.errors import RimlessError
 
     if args.orbit or args.integrated:
-        raise RimlessError(f"--param {args.param} continues the full model on the theta engine: "
+        raise RimlessError(f"--param {args.param} --model full continues the full model on the theta engine: "
                            "--orbit and --integrated are for the reduced model")
-    branch = continue_pfl_gain(args.param, args.start, args.stop, params=params, phi0=phi0,
-                               controller=args.controller, max_points=args.max_points)
+    if args.param == "K":
+        raise RimlessError("--model full continues kp, kd, phi or a wheel parameter; the DT gain K is a "
+                           "reduced-model parameter (--model reduced --controller dt)")
+    branch = continue_full_gait(args.param, args.start, args.stop, params=params, phi0=phi0,
+                                controller=args.controller, max_points=args.max_points)
     if args.plot is not None:
         from rimless_jax.plotting import save_bifurcation_diagram
 

@@ -17,7 +17,7 @@ Modules::
     problems   the reduced model's maps in φ or a WheelParams field (closed form or integrated),
                the DT-controlled map in the gain K, dt_gain_crossings, and the checked front
                door gait_problem / continue_gait; the full model under PFL in kp or kd
-               (PFLGainMap, continue_pfl_gain)
+               (PFLGainMap, continue_full_gait, continue_pfl_gain)
 """
 
 from rimless_jax.continuation.branch import GAIT_ENDS, Bifurcation, BifurcationType, Branch, Iterated, continue_branch
@@ -30,6 +30,7 @@ from rimless_jax.continuation.problems import (
     PFLGainMap,
     ReducedMap,
     continue_gait,
+    continue_full_gait,
     continue_pfl_gain,
     dt_gain_crossings,
     gait_problem,
@@ -44,6 +45,6 @@ from rimless_jax.continuation.switching import (
 __all__ = [
     "GAIT_ENDS", "PARAMETERS", "Bifurcation", "BifurcationType", "Branch", "DTCrossings", "DTGainMap", "GaitProblem",
     "Iterated", "OrbitDiagram", "PFLGainMap", "ReducedMap", "branch_point_tangents", "continue_branch",
-    "continue_branch_point", "continue_gait", "continue_pfl_gain", "continue_period_doubling",
+    "continue_branch_point", "continue_full_gait", "continue_gait", "continue_pfl_gain", "continue_period_doubling",
     "dt_gain_crossings", "gait_problem", "orbit_diagram", "period_doubling_direction",
 ]

@@ -48,7 +48,7 @@ from rimless_jax.simulate.swing import SolverConfig
 from rimless_jax.simulate.systems import reduced_system
 
 __all__ = ["DTCrossings", "DTGainMap", "GaitProblem", "PARAMETERS", "PFLGainMap", "PFL_GAINS", "ReducedMap",
-           "continue_gait", "continue_pfl_gain", "dt_gain_crossings", "gait_problem"]
+           "continue_full_gait", "continue_gait", "continue_pfl_gain", "dt_gain_crossings", "gait_problem"]
 
 WHEEL_FIELDS = tuple(f.name for f in dataclasses.fields(WheelParams) if f.name != "n_spokes")
 """The continuous ``WheelParams`` fields (``n_spokes`` is an integer: not continuable)."""
@@ -437,30 +437,43 @@ _FULL = _Full()  # ``SolverConfig.steps_for`` reads only the model's θ̇ index
 
 class PFLGainMap(eqx.Module):
     """P(y; λ): the full model (eq. 1, impact eq. 3) under PFL (eq. 11) tracking a reduced
-    reference, y = (φ, θ̇, φ̇) at θ = 0, λ = k_p or k_d."""
+    reference, y = (φ, θ̇, φ̇) at θ = 0, λ = k_p, k_d, a ``WheelParams`` field or (constant
+    reference) its torso angle φ0."""
 
     system: eqx.Module
-    """The closed loop (``control.closed_loop.full_closed_loop``); λ replaces its gain."""
+    """The closed loop (``control.closed_loop.full_closed_loop``); λ replaces its gain or field."""
     param: str = eqx.field(static=True)
-    """"kp" or "kd"."""
+    """"kp", "kd", "phi" or a continuous ``WheelParams`` field."""
     config: SolverConfig = PFL_CONFIG
+
+    def at(self, lam: Scalar):
+        """The closed loop with λ in its place: a gain of the PFL; φ0 of a constant reference; a
+        wheel field of the plant and of the PFL's plant model alike (eq. 11 cancels the true
+        plant's dynamics). A DT reference keeps its design (made at the start's wheel, as a
+        controller designed once and not told the change)."""
+        lam = jnp.asarray(lam, jnp.float64)
+        if self.param in PFL_GAINS:
+            return eqx.tree_at(lambda s: getattr(s.policy, self.param), self.system, lam)
+        if self.param == "phi":
+            return eqx.tree_at(lambda s: s.policy.reference.phi, self.system, lam)
+        sysm = eqx.tree_at(lambda s: getattr(s.params, self.param), self.system, lam)
+        return eqx.tree_at(lambda s: getattr(s.policy.params, self.param), sysm, lam)
 
     def __call__(self, y, lam: Scalar):
         """One step of the closed loop from the section state ``y`` with the gain λ.
 
         Arguments:
             y: (φ, θ̇, φ̇) at θ = 0 [rad, rad/s, rad/s].
-            lam: k_p [1/s²] or k_d [1/s].
+            lam: k_p [1/s²], k_d [1/s], φ0 [rad] or the wheel field in its unit.
 
         Returns:
             (the next section state, the step's ``Status``).
         """
-        sysm = eqx.tree_at(lambda s: getattr(s.policy, self.param), self.system, jnp.asarray(lam, jnp.float64))
-        y1, step = poincare_map(sysm, y, self.config)
+        y1, step = poincare_map(self.at(lam), y, self.config)
         return y1, step.status
 
 
-def continue_pfl_gain(
+def continue_full_gait(
     param: str,
     start: float,
     stop: float,
@@ -473,18 +486,21 @@ def continue_pfl_gain(
     config: SolverConfig = PFL_CONFIG,
     **controls,
 ) -> Branch:
-    """Continue the full-model gait under PFL (eq. 11) in one of its gains (issue 13, part 1).
+    """Continue the full-model gait under PFL (eq. 11) in a gain, a wheel field or φ0 (issue 13, part 1).
 
     The reference is the constant torso angle φ0 (controller "none") or the DT law designed at
-    φ0 (controller "dt", ``control.design_dt``). The first point is Newton's fixed point of the
+    φ0 (controller "dt", ``control.design_dt``, on the start's wheel; its design is kept along a
+    wheel-field branch). λ = "phi" continues the constant reference's φ0 (controller "none"). The first point is Newton's fixed point of the
     full closed loop at λ = ``start`` (``poincare.find_limit_cycle``, started at (φ0, θ̇*(0), 0)
     of the reduced gait); the branch, its Floquet multipliers (three: the reduced gait's and the
     torso error's pair) and its bifurcations follow from
     :func:`~rimless_jax.continuation.branch.continue_branch` with forward-mode Jacobians.
 
     Arguments:
-        param: "kp" or "kd" (the other gain stays at its value below).
-        start, stop: the range of λ [1/s² or 1/s], both > 0.
+        param: "kp" or "kd" (the other gain stays at its value below), "phi", or a continuous
+            ``WheelParams`` field (slope, l1, l2, m1, m2, I1, I2, g).
+        start, stop: the range of λ in its unit (gains > 0; a field or φ0 inside its domain at
+            both ends).
         params: the wheel.
         phi0: the reference's torso angle [rad]; None: the nominal gait's (``control.resolve_phi0``).
         controller: "none" or "dt".
@@ -496,21 +512,30 @@ def continue_pfl_gain(
         The :class:`~rimless_jax.continuation.branch.Branch` (y = (φ, θ̇, φ̇); ``theta_dot_index`` 1).
 
     Raises:
-        RimlessError: an unknown gain or controller, a range not finite and > 0, gains whose torso
-            error is too fast for the θ steps (:data:`PFL_MAX_RATE`), no cycle at the start, or
-            bad step controls.
+        RimlessError: an unknown parameter or controller, a range not finite (gains: not > 0) or
+            leaving the domain, "phi" with the DT reference, gains whose torso error is too fast for
+            the θ steps (:data:`PFL_MAX_RATE`), no cycle at the start, or bad step controls.
     """
     from rimless_jax.control.closed_loop import full_closed_loop, make_reference
     from rimless_jax.control.dt import design_dt
     from rimless_jax.control.nominal import nominal_theta_dot0
 
-    if param not in PFL_GAINS:
-        raise RimlessError(f"continuation: the PFL gain must be one of {', '.join(PFL_GAINS)}, got {param!r}")
+    if param not in PFL_GAINS + ("phi",) + WHEEL_FIELDS:
+        raise RimlessError(f"continuation: unknown full-model parameter {param!r}; known: "
+                           f"{', '.join(PFL_GAINS + ('phi',) + WHEEL_FIELDS)}")
     if controller not in ("none", "dt"):
         raise RimlessError(f"continuation: the PFL reference must be 'none' or 'dt', got {controller!r}")
+    if param == "phi" and controller != "none":
+        raise RimlessError("continuation: 'phi' is the constant reference's torso angle (controller 'none'); "
+                           "the DT reference's phi0 is its design point")
     start, stop = float(start), float(stop)
-    if not (math.isfinite(start) and math.isfinite(stop) and start > 0 and stop > 0 and start != stop):
-        raise RimlessError(f"continuation: the {param} range must be finite, > 0 and not empty, got [{start}, {stop}]")
+    if param in PFL_GAINS:
+        if not (math.isfinite(start) and math.isfinite(stop) and start > 0 and stop > 0 and start != stop):
+            raise RimlessError(f"continuation: the {param} range must be finite, > 0 and not empty, got [{start}, {stop}]")
+    else:
+        _check_range(param, start, stop, params, "none")
+        if start == stop:
+            raise RimlessError(f"continuation: the {param} range is empty ({start} to {stop})")
     if config.engine != "theta" or config.fallback:
         raise RimlessError("continuation: the PFL map needs SolverConfig(engine='theta') without fallback "
                            "(forward-mode Jacobians)")
@@ -520,12 +545,17 @@ def continue_pfl_gain(
         raise RimlessError(f"continuation: the torso error's fastest rate {fastest:.4g} 1/s exceeds what "
                            f"{config.steps_for(_FULL)} explicit theta steps per phase integrate stably "
                            f"({allowed:.4g} 1/s); lower the gains or raise SolverConfig.theta_steps")
-    phi0 = resolve_phi0(params, phi0)
-    dt = design_dt(params, phi0, n_check=0) if controller == "dt" else None
-    gains = {"kp": kp, "kd": kd, param: start}
-    system = full_closed_loop(make_reference(controller, phi0, dt=dt), params, kp=gains["kp"], kd=gains["kd"])
+    wheel = with_fields(params, **{param: start}) if param in WHEEL_FIELDS else params
+    phi0 = _torso_angle(param, start, stop, params, phi0) if param not in PFL_GAINS else resolve_phi0(wheel, phi0)
+    dt = design_dt(wheel, phi0, n_check=0) if controller == "dt" else None
+    gains = {"kp": kp, "kd": kd, **({param: start} if param in PFL_GAINS else {})}
+    system = full_closed_loop(make_reference(controller, phi0, dt=dt), wheel, kp=gains["kp"], kd=gains["kd"])
     # the reduced gait's section state: PFL holds φ near φ0, so the full cycle is close to it
     # (the continuation's own corrector converges from it, or says there is no cycle)
-    guess = jnp.asarray([phi0, nominal_theta_dot0(params, phi0), 0.0])
+    guess = jnp.asarray([phi0, nominal_theta_dot0(wheel, phi0), 0.0])
     P = PFLGainMap(system, param, config)
     return continue_branch(P, guess, start, stop, param=param, jacobian="forward", theta_dot_index=1, **controls)
+
+
+continue_pfl_gain = continue_full_gait
+"""The name :func:`continue_full_gait` had while it continued only the PFL gains (kept for callers)."""
