@@ -135,11 +135,19 @@ def open_loop():
     return M.metastability(SIGMA, walkers=20_000, max_levels=4, progress=False)
 
 
-def test_markov_chain_and_monte_carlo_agree(open_loop):
-    """σ = 1°, open loop (MFPT ≈ 21): the chain's MFPT within 4 Monte Carlo standard errors plus its
-    last mesh change (≤ 2 %, the refinement's stopping rule), and the walkers' survival tail
-    P(T > n) decays at the chain's λ₂ per step."""
-    m, c = open_loop.markov, open_loop.montecarlo
+@pytest.fixture(scope="module", params=["none", "dt"])
+def chain_and_walkers(request):
+    if request.param == "none":
+        return request.getfixturevalue("open_loop")
+    return M.metastability(SIGMA, controller=request.param, walkers=20_000, max_levels=4, progress=False)
+
+
+def test_markov_chain_and_monte_carlo_agree(chain_and_walkers):
+    """σ = 1°, open loop (MFPT ≈ 21) and DT (≈ 36): the chain's MFPT within 4 Monte Carlo standard
+    errors plus its last mesh change (≤ 2 %, the refinement's stopping rule), and the walkers'
+    survival tail P(T > n) decays at the chain's λ₂ per step."""
+    run = chain_and_walkers
+    m, c = run.markov, run.montecarlo
     assert m.converged and m.mesh_change < 0.02 and m.exit_probability < 1e-9
     assert c.censored == 0 and 10 < c.mfpt_steps < 40
     assert abs(c.mfpt_steps - m.mfpt_steps) < 4 * c.stderr + m.mesh_change * m.mfpt_steps
@@ -149,7 +157,7 @@ def test_markov_chain_and_monte_carlo_agree(open_loop):
     slope = np.polyfit(n, np.log(surv), 1)[0]
     assert slope == pytest.approx(math.log(m.lambda2), rel=0.1)
     qsd = m.qsd_density * (m.qsd_theta_dot[1] - m.qsd_theta_dot[0])
-    assert qsd.sum() == pytest.approx(1.0) and abs(m.qsd_theta_dot[np.argmax(qsd)] - open_loop.theta_dot_star) < 0.2
+    assert qsd.sum() == pytest.approx(1.0) and abs(m.qsd_theta_dot[np.argmax(qsd)] - run.theta_dot_star) < 0.2
 
 
 def test_walkers_do_not_depend_on_the_lanes_and_censoring_is_honest():
