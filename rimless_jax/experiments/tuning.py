@@ -15,6 +15,7 @@ and a longer mean first passage time on rough terrain (objective (b)).
 * Objective (b), DT: K tuned for the MFPT at σ = 2° (rough: the LQR gain walks ~5 steps), kept
   within the gains that keep the nominal cycle stable (|A + B K| ≤ 0.95); the chain's MFPT
   before and after (quick: fewer walkers and a coarser chain).
+* Objective (b) in the figure's fourth panel: the exact MFPT before and after, per controller.
 * Objective (b), CT (full run only): k(θ)'s first three Chebyshev coefficients tuned for the MFPT
   at σ = 3° (the LQR law walks ~35 steps), the Monte Carlo MFPT on fresh slopes before and after.
 
@@ -68,8 +69,8 @@ def _scan(problem, Ks):
     return {"K": np.asarray(Ks), "surrogate": np.asarray(s), "y_hi": np.asarray(m)}
 
 
-def _figure(dt, ct, scan, bound, paper_measure, path: Path) -> None:
-    fig, ax = plt.subplots(1, 3, figsize=(16, 4.6))
+def _figure(dt, ct, scan, bound, paper_measure, path: Path, mfpt=()) -> None:
+    fig, ax = plt.subplots(1, 4, figsize=(21, 4.6))
     a = ax[0]
     a.plot(scan["K"], scan["y_hi"], "-o", ms=3, c="tab:red", label="exact $y_{hi}$(K)")
     a.axhline(bound[0], ls=":", c="k", lw=1, label="roll-back bound (any DT gain)")
@@ -105,8 +106,23 @@ def _figure(dt, ct, scan, bound, paper_measure, path: Path) -> None:
           title=f"exact upper ends (lower ends: the grid's edge {rows[0][1][0]:g};\n"
                 f"paper's K = {paper.DT_GAIN_K} literal: y_hi = {paper_measure.value:.4f})")
     d.legend(fontsize=8, loc="lower right")
+    _mfpt_panel(ax[3], [r for r in mfpt if r is not None])
     fig.tight_layout()
     save_figure(fig, path)
+
+
+def _mfpt_panel(e, results) -> None:
+    """Objective (b): the exact MFPT before (LQR) and after (tuned), per controller, with its resolution."""
+    for i, r in enumerate(results):
+        colour = "tab:red" if r.controller == "dt" else "tab:blue"
+        for j, (v, alpha, what) in enumerate(((r.measure_before, 0.35, "LQR"), (r.measure_after, 0.85, "tuned"))):
+            e.bar(2 * i + j, v, yerr=r.measure_resolution, color=colour, alpha=alpha, capsize=3)
+            e.text(2 * i + j, v + r.measure_resolution, f"{v:.1f}", ha="center", va="bottom", fontsize=8)
+    labels = [f"{r.controller.upper()} {w}\nσ = {math.degrees(r.settings['sigma']):g}°" for r in results
+              for w in ("LQR", f"tuned ({r.verdict})")]
+    e.set_xticks(range(len(labels)), labels, fontsize=7)
+    e.set(ylabel="mean first passage time [steps]",
+          title="objective (b): exact MFPT, ± the measure's resolution\n(DT: Markov chain; CT: Monte Carlo walkers)")
 
 
 def run(out_dir, quick: bool = False) -> dict:
@@ -133,7 +149,7 @@ def run(out_dir, quick: bool = False) -> dict:
         ctm = ct_mfpt_problem(p, paper.PHI0)
         ct_mfpt = tune(ctm, iterations=CT_MFPT_ITERATIONS, learning_rate=CT_LEARNING_RATE)
         checks["ct_mfpt_lqr"] = gradient_check(ctm, ct_mfpt.parameters_before)
-    _figure(dt, ct, scan, bound, paper_measure, out / "tuning.png")
+    _figure(dt, ct, scan, bound, paper_measure, out / "tuning.png", mfpt=(mfpt, ct_mfpt))
     res = {
         "dt": dt, "ct": ct, "dt_mfpt": mfpt, "ct_mfpt": ct_mfpt,
         "dt_bound": {"y_hi": bound[0], "phi": bound[1]},
