@@ -3,7 +3,8 @@
 ``run(out_dir, quick) -> dict`` writes ``continuation.png`` (the DT-controlled wheel continued in
 its gain K from −0.5 to 1.5 s at the paper's φ0, Table 1 parameters, level ground: the branch
 θ̇ = θ̇*, its branch point K₊ and period doubling K₋, the period-2 branch born at K₋ and both
-halves of the branch crossing at K₊) and ``continuation.json`` (every branch's report), both
+halves of the branch crossing at K₊, with the orbit diagram of the period-doubling cascade by
+batched iteration beside them) and ``continuation.json`` (every branch's report), both
 atomically. Each located point is set beside an independent truth:
 
 * K₊ and K₋ against (±1 − A)/B of the linearised loop, A = ∂P/∂θ̇ and B = ∂P/∂φ by autodiff of the
@@ -38,6 +39,8 @@ PHI_START = 0.5
 """Start of the open-loop branch in φ [rad]; it is continued downwards to the walking boundary."""
 KD_RANGE = (2.0, 0.001)
 """Full run: the PFL damping gain's range [1/s] (k_p = 100 1/s²)."""
+ORBIT_VALUES = 200
+"""K values of the stage's orbit diagram (the CLI's ``--orbit`` grid)."""
 
 NOTES = [
     "Closed-form reduced map (poincare.exact), Table 1 parameters, level ground, the paper's phi0; the DT law holds "
@@ -88,7 +91,9 @@ def _dt_gain(params: WheelParams) -> tuple[dict, list, tuple]:
                      for side, b in crossing],
     }
     reports = [branch.report(), period2.report(), *({**b.report(), "side": side} for side, b in crossing)]
-    return rec, reports, (branch, period2, [b for _, b in crossing])
+    # the period-doubling cascade beside the continued branches: batched iteration over the K range
+    orbit = problem.orbit_diagram(branch, ORBIT_VALUES)
+    return rec, reports, (branch, period2, [b for _, b in crossing], orbit)
 
 
 def _phi_branch(params: WheelParams) -> tuple[dict, dict]:
@@ -113,13 +118,13 @@ def run(out_dir, quick: bool = False) -> dict:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params = WheelParams()
-    dt, reports, (branch, period2, crossing) = _dt_gain(params)
+    dt, reports, (branch, period2, crossing, orbit) = _dt_gain(params)
     phi, phi_report = _phi_branch(params)
     rec = {"dt_gain": dt, "phi_branch": phi, "quick": bool(quick)}
     payload = {"dt_gain_branches": reports, "phi_branch": phi_report}
     if not quick:
         rec["pfl_kd"], payload["pfl_kd_branch"] = _pfl_kd(params)
-    save_figure(bifurcation_figure(branch, [period2], crossing=crossing), out / "continuation.png", dpi=110)
+    save_figure(bifurcation_figure(branch, [period2], orbit=orbit, crossing=crossing), out / "continuation.png", dpi=110)
     rec["seconds"] = time.perf_counter() - t0
     write_json(out / "continuation.json", {**payload, "record": rec, "notes": NOTES})
     return {**rec, "figures": ["continuation.png"], "notes": NOTES}
