@@ -266,6 +266,16 @@ def _tuning_rows(t: _Table, tu: dict) -> None:
               f"LQR gain {fmt(mf.get('measure_before'))} → tuned: {mf.get('verdict')} (K "
               f"{fmt(mf.get('parameters_before'))} → {fmt(mf.get('parameters_after'))} s, on the box "
               f"{fmt(get(mf, 'settings.K_bounds'))}; Markov-chain MFPT, resolution {fmt(mf.get('measure_resolution'))})")
+    names = {"roa_upper_end": "ROA upper end y_hi at θ = 0", "mfpt": "MFPT"}
+    for key, c in (get(tu, "cross_measures") or {}).items():
+        ctrl = key.split("_")[0].upper()
+        sd = get(c, "settings.sigma")
+        at = f" at σ = {fmt(math.degrees(sd), 3)}°" if sd is not None else ""
+        t.add(f"{ctrl} tuned for the {names.get(c.get('tuned_for'), c.get('tuned_for'))}: its "
+              f"{names.get(c.get('measure'), c.get('measure'))}{at} ({c.get('unit')})", None, c.get("after"),
+              f"the other objective's exact measure: LQR {fmt(c.get('before'))} → tuned {fmt(c.get('after'))} "
+              f"(resolution {fmt(c.get('resolution'), 2)}); a controller tuned for one objective is not "
+              "claimed better at the other")
     cm = get(tu, "ct_mfpt")
     if cm:
         sd = get(cm, "settings.sigma")

@@ -15,6 +15,8 @@ and a longer mean first passage time on rough terrain (objective (b)).
 * Objective (b), DT: K tuned for the MFPT at σ = 2° (rough: the LQR gain walks ~5 steps), kept
   within the gains that keep the nominal cycle stable (|A + B K| ≤ 0.95); the chain's MFPT
   before and after (quick: fewer walkers and a coarser chain).
+* Every tuned controller also under the other objective's exact measure (``cross_measures``): the
+  ROA-tuned gain's MFPT and the MFPT-tuned gain's y_hi, before and after (the LQR start).
 * Objective (b) in the figure's fourth panel: the exact MFPT before and after, per controller.
 * Objective (b), CT (full run only): k(θ)'s first three Chebyshev coefficients tuned for the MFPT
   at σ = 3° (the LQR law walks ~35 steps), the Monte Carlo MFPT on fresh slopes before and after.
@@ -60,6 +62,10 @@ NOTES = [
     "recovered interval of that loop (y = 0 itself is the fixed point).",
     "A tuned controller that is not better under the exact measure (by more than the bisection resolution) is "
     "reported as 'not better'.",
+    "cross_measures: each tuned controller under the other objective's exact measure. The objectives conflict: "
+    "the ROA-tuned DT gain walks fewer steps on rough terrain than the LQR gain, and the MFPT-tuned gain (on the "
+    "box, multiplier 0.95) recovers almost no start by the ROA measure, which counts a start only if it is within "
+    "conv_tol of the gait after N steps (0.95^N shrinks an error too slowly for that).",
 ]
 
 
@@ -125,6 +131,16 @@ def _mfpt_panel(e, results) -> None:
           title="objective (b): exact MFPT, ± the measure's resolution\n(DT: Markov chain; CT: Monte Carlo walkers)")
 
 
+def _cross(result, other) -> dict:
+    """A tuned controller under the *other* objective's exact measure (the issue: verify each tuned
+    controller by the exact measures of the ROA study and of the rough-terrain study), before and after."""
+    before, after = other.measure(result.parameters_before), other.measure(result.parameters_after)
+    return {"tuned_for": result.objective, "measure": other.objective, "unit": other.measure_unit,
+            "before": before.value, "after": after.value,
+            "resolution": max(before.resolution, after.resolution),
+            "settings": {k: other.settings[k] for k in ("sigma", "n_steps", "conv_tol") if k in other.settings}}
+
+
 def run(out_dir, quick: bool = False) -> dict:
     """Tune the DT gain (and, full run, the CT gain), verify, draw; return the key numbers."""
     t0 = time.perf_counter()
@@ -141,6 +157,7 @@ def run(out_dir, quick: bool = False) -> dict:
     mfp = dt_mfpt_problem(p, paper.PHI0, sigma=MFPT_SIGMA_STAGE, **(dict(n_walkers=300, n_steps=100, n_theta_dot=40,
                                                                            max_levels=3) if quick else {}))
     mfpt = tune(mfp, iterations=MFPT_ITERATIONS, learning_rate=MFPT_LEARNING_RATE)
+    cross = {"dt_roa_tuned_mfpt": _cross(dt, mfp), "dt_mfpt_tuned_roa": _cross(mfpt, dtp)}
     ct = ct_mfpt = None
     if not quick:
         ctp = ct_problem(p, paper.PHI0, n_steps=n_steps)
@@ -149,9 +166,10 @@ def run(out_dir, quick: bool = False) -> dict:
         ctm = ct_mfpt_problem(p, paper.PHI0)
         ct_mfpt = tune(ctm, iterations=CT_MFPT_ITERATIONS, learning_rate=CT_LEARNING_RATE)
         checks["ct_mfpt_lqr"] = gradient_check(ctm, ct_mfpt.parameters_before)
+        cross.update(ct_roa_tuned_mfpt=_cross(ct, ctm), ct_mfpt_tuned_roa=_cross(ct_mfpt, ctp))
     _figure(dt, ct, scan, bound, paper_measure, out / "tuning.png", mfpt=(mfpt, ct_mfpt))
     res = {
-        "dt": dt, "ct": ct, "dt_mfpt": mfpt, "ct_mfpt": ct_mfpt,
+        "dt": dt, "ct": ct, "dt_mfpt": mfpt, "ct_mfpt": ct_mfpt, "cross_measures": cross,
         "dt_bound": {"y_hi": bound[0], "phi": bound[1]},
         "paper_K": {"K": paper.DT_GAIN_K, "interval": list(paper_measure.interval), "y_hi": paper_measure.value},
         "dt_scan": scan,
