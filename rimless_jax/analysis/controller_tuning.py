@@ -384,6 +384,41 @@ class CTSoftRecovery(eqx.Module):
 
 
 
+def _soft_first_passages(step, slopes, start, alpha, scale, tau) -> jax.Array:
+    """Σ_k Π_{j≤k} σ(reach_j/(scale τ)) σ(complete_j/(scale τ)) of every walker (objective (b)'s surrogates).
+
+    Arguments:
+        step: (θ̇, γ_k, γ_{k+1}) ↦ (θ̇ at the next section, reach, complete): one terrain step with
+            the margins of its two halves (units of ``scale``).
+        slopes: (M, N + 1) slopes of the walkers' segments [rad].
+        start: every walker's θ̇ at θ = 0 [rad/s].
+        alpha: α [rad] (the terrain rule ``terrain_ok``).
+        scale: the margins' unit.
+        tau: the temperature τ.
+
+    Returns:
+        (M,) soft min(T_i, N).
+    """
+
+    def one(gammas):
+        def body(c, g):
+            v, log_alive, total = c
+            v1, reach, complete = step(v, g[0], g[1])
+            # a segment outside the model ends the walk, as OFF_TERRAIN does (no gradient: exp(−750) is 0)
+            log_step = jnp.where(terrain_ok(g[0], g[1], alpha),
+                                 _log_survival(reach, scale, tau) + _log_survival(complete, scale, tau), -750.0)
+            log_alive = log_alive + log_step
+            # a dead walker walks on from a harmless stand-in (its weight is already ~0)
+            v1 = jnp.where(log_alive > -700.0, v1, start)
+            return (v1, log_alive, total + jnp.exp(log_alive)), None
+
+        zero = jnp.zeros((), jnp.float64)
+        (_, _, total), _ = jax.lax.scan(body, (start + zero, zero, zero), jnp.stack([gammas[:-1], gammas[1:]], axis=1))
+        return total
+
+    return jax.vmap(one)(slopes)
+
+
 class DTSoftFirstPassage(eqx.Module):
     """Objective (b)'s DT surrogate S(K): the soft mean of min(T, N) over M fixed terrains
     (module docstring). Called with x = [K] [s]; closed-form terrain steps."""
@@ -413,27 +448,13 @@ class DTSoftFirstPassage(eqx.Module):
             (M,) values in (0, N).
         """
         K = jnp.asarray(x)[0]
-        p, s, t = self.params, self.scale, self.tau
+        p = self.params
 
-        def one(gammas):
-            def body(c, g):
-                v, log_alive, total = c
-                phi = smooth_clip_phi(self.phi0 + K * (v - self.theta_dot_star), p, self.phi_width)
-                here = eqx.tree_at(lambda w: w.slope, p, g[0])
-                v1, reach, complete = exact_terrain_margins(v, phi, here, g[1])
-                # a segment outside the model ends the walk, as OFF_TERRAIN does (no gradient:
-                # exp(−750) underflows to 0)
-                log_step = jnp.where(terrain_ok(g[0], g[1], p.alpha),
-                                     _log_survival(reach, s, t) + _log_survival(complete, s, t), -750.0)
-                log_alive = log_alive + log_step
-                return (v1, log_alive, total + jnp.exp(log_alive)), None
+        def step(v, g0, g1):
+            phi = smooth_clip_phi(self.phi0 + K * (v - self.theta_dot_star), p, self.phi_width)
+            return exact_terrain_margins(v, phi, eqx.tree_at(lambda w: w.slope, p, g0), g1)
 
-            pairs = jnp.stack([gammas[:-1], gammas[1:]], axis=1)
-            zero = jnp.zeros((), jnp.float64)
-            (_, _, total), _ = jax.lax.scan(body, (self.theta_dot_star + zero, zero, zero), pairs)
-            return total
-
-        return jax.vmap(one)(self.slopes)
+        return _soft_first_passages(step, self.slopes, self.theta_dot_star, p.alpha, self.scale, self.tau)
 
     def __call__(self, x) -> jax.Array:
         """S(x): the soft mean first passage time over the walkers [steps], at most N.
@@ -505,26 +526,8 @@ class CTSoftFirstPassage(eqx.Module):
         """
         d = self.law(x)
         pol = CTTorso(d)
-        s, t, start = self.scale, self.tau, d.theta_dot0
-
-        def one(gammas):
-            def body(c, g):
-                v, log_alive, total = c
-                v1, reach, complete = self.step(pol, v, g[0], g[1])
-                # a segment outside the model ends the walk, as OFF_TERRAIN does
-                log_step = jnp.where(terrain_ok(g[0], g[1], d.params.alpha),
-                                     _log_survival(reach, s, t) + _log_survival(complete, s, t), -750.0)
-                log_alive = log_alive + log_step
-                # a dead walker's state is a harmless stand-in (its weight is already ~0)
-                v1 = jnp.where(log_alive > -700.0, v1, start)
-                return (v1, log_alive, total + jnp.exp(log_alive)), None
-
-            pairs = jnp.stack([gammas[:-1], gammas[1:]], axis=1)
-            zero = jnp.zeros((), jnp.float64)
-            (_, _, total), _ = jax.lax.scan(body, (start + zero, zero, zero), pairs)
-            return total
-
-        return jax.vmap(one)(self.slopes)
+        step = lambda v, g0, g1: self.step(pol, v, g0, g1)
+        return _soft_first_passages(step, self.slopes, d.theta_dot0, d.params.alpha, self.scale, self.tau)
 
     def __call__(self, x) -> jax.Array:
         """S(x): the soft mean first passage time over the walkers [steps], at most N.
