@@ -189,14 +189,22 @@ def energy_pass(pol, plant: WheelParams, theta0, theta1, e0, sign, n: int):
 
     Returns:
         (the n + 1 nodes θ_j [rad], E at them [(rad/s)²]).
+
+    Integrated in s ∈ [0, 1], θ = θ0 + s (θ1 − θ0), dE/ds = (θ1 − θ0) dE/dθ (the same Runge–Kutta
+    stages at the same θ): diffrax checks traced end points, ``SaveAt(ts=...)`` and ``throw=True``
+    with ``eqx.error_if`` host callbacks, and a program with a host callback (here the surrogates'
+    compiled gradients) never reaches the persistent compilation cache. With fixed ends, the steps
+    as the saved nodes and no throw, there is none.
     """
-    ts = theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, n + 1)
+    theta0, theta1 = jnp.asarray(theta0, jnp.float64), jnp.asarray(theta1, jnp.float64)
+    span = theta1 - theta0
+    f = _energy_field(pol, plant, sign)
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(_energy_field(pol, plant, sign)), diffrax.Dopri5(), theta0, theta1, (theta1 - theta0) / n, e0,
-        stepsize_controller=diffrax.ConstantStepSize(), saveat=diffrax.SaveAt(ts=ts),
-        adjoint=diffrax.ForwardMode(), max_steps=n + 1,
+        diffrax.ODETerm(lambda s, e, args: span * f(theta0 + s * span, e)), diffrax.Dopri5(), 0.0, 1.0, 1.0 / n, e0,
+        stepsize_controller=diffrax.ConstantStepSize(), saveat=diffrax.SaveAt(t0=True, steps=True),
+        adjoint=diffrax.ForwardMode(), max_steps=n, throw=False,
     )
-    return ts, sol.ys
+    return theta0 + sol.ts * span, sol.ys
 
 
 class DTSoftRecovery(eqx.Module):
