@@ -120,11 +120,14 @@ def disable_exported_programs() -> None:
 
 
 def _fingerprint() -> str:
-    """The package's source, JAX's versions and XLA_FLAGS: any change gives new program keys."""
+    """The package's source, JAX's versions, the backend and its device kind, and XLA_FLAGS: any change
+    gives new program keys (a CPU program with LAPACK calls must not be loaded on a GPU)."""
     import jax
     import jaxlib
 
-    h = hashlib.sha256(f"{jax.__version__} {jaxlib.__version__} {os.environ.get('XLA_FLAGS', '')}".encode())
+    device = jax.devices()[0]
+    h = hashlib.sha256(f"{jax.__version__} {jaxlib.__version__} {jax.default_backend()} {device.device_kind} "
+                       f"{os.environ.get('XLA_FLAGS', '')}".encode())
     root = Path(__file__).resolve().parent
     for f in sorted(root.rglob("*.py")):
         h.update(f.relative_to(root).as_posix().encode())
@@ -202,11 +205,12 @@ class ExportedJit:
             return self.jit(*args)
         try:
             run, out_tree = self._program(key, _EXPORT_DIR, leaves, tree, static)
-        except Exception as err:  # noqa: BLE001 (a corrupt or unreadable file: the plain jit answers)
+            out = run(*leaves)
+        except Exception as err:  # noqa: BLE001 (a corrupt, unreadable or unrunnable program: the plain jit answers)
             _log.info("rimless_jax: %s not loaded (%s: %s)", self.fn.__qualname__, type(err).__name__, err)
             self._failed.add(key)
             return self.jit(*args)
-        return jax.tree.unflatten(out_tree, run(*leaves))
+        return jax.tree.unflatten(out_tree, out)
 
     def _program(self, key, folder: Path, leaves, tree, static):
         """(a callable of the leaves, the output tree): the exported program, or the traced jit."""

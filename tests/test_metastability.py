@@ -219,3 +219,12 @@ def test_cli_json_is_the_api_and_bad_input_exits_2(open_loop, capsys, tmp_path):
         assert cli.main(["metastability", *argv]) == 2
         err = capsys.readouterr().err
         assert needle in err and err.count("\n") == 1
+
+
+def test_full_model_engine_refuses_gains_too_fast_for_the_theta_engine():
+    """The full model walks on the θ engine (fixed steps): a PFL torso error faster than its steps
+    integrate stably is refused with the gains named, not walked into NONFINITE."""
+    with pytest.raises(RimlessError, match="torso error's fastest rate"):
+        M.build_engine(P, "none", paper.PHI0, model="full", kp=100.0, kd=1000.0)
+    eng, x0 = M.build_engine(P, "none", paper.PHI0, model="full")  # the defaults (k_d = 20) pass
+    assert eng.config == M.FULL_CONFIG and x0.shape == (4,)

@@ -566,7 +566,8 @@ def build_engine(params: WheelParams, controller: str, phi0: float, *, model: st
         (engine, the start state on the section): reduced (0, θ̇*), full (0, φ0, θ̇*, 0).
 
     Raises:
-        RimlessError: a failed design (``design_dt``/``design_ct``).
+        RimlessError: a failed design (``design_dt``/``design_ct``), or (full model) PFL gains whose
+            torso error is too fast for the θ engine (``control.pfl.check_theta_engine_rate``).
     """
     from rimless_jax.control import design_ct, design_dt
 
@@ -575,7 +576,11 @@ def build_engine(params: WheelParams, controller: str, phi0: float, *, model: st
     ref = make_reference(controller, phi0, dt=dt, ct=ct)
     thd = nominal_theta_dot0(params, phi0)
     if model == "full":
-        return IntegratedTerrain(full_closed_loop(ref, params, kp=kp, kd=kd), FULL_CONFIG), jnp.array([0.0, phi0, thd, 0.0])
+        from rimless_jax.control.pfl import check_theta_engine_rate
+
+        system = full_closed_loop(ref, params, kp=kp, kd=kd)
+        check_theta_engine_rate(kp, kd, FULL_CONFIG.steps_for(system), "metastability (full model, theta engine)")
+        return IntegratedTerrain(system, FULL_CONFIG), jnp.array([0.0, phi0, thd, 0.0])
     if controller == "ct" or integrated:
         return IntegratedTerrain(ReducedSystem(params, ref)), jnp.array([0.0, thd])
     return ClosedFormTerrain(params, ref), jnp.array([0.0, thd])

@@ -40,6 +40,7 @@ from rimless_jax.continuation.orbit import OrbitDiagram, orbit_diagram
 from rimless_jax.continuation.switching import continue_branch_point, continue_period_doubling
 from rimless_jax.control.dt import closed_form_linearisation, dt_torso_angle
 from rimless_jax.control.nominal import resolve_phi0
+from rimless_jax.control.pfl import THETA_ENGINE_MAX_RATE, check_theta_engine_rate
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle, with_fields
 from rimless_jax.model.types import Gain, ReducedSection, Scalar, StatusCode
@@ -416,16 +417,8 @@ default, the time engine, is reverse-mode only). PFL makes the torso error obey 
 not stiff for moderate gains (k_d = 20: a double root at −10 1/s), so 32 θ steps per phase suffice."""
 
 
-PFL_MAX_RATE = 200.0
-"""Largest |λ| of the torso error φ̈ = −k_p e − k_d ė [1/s] that 32 Dopri8 θ steps per phase
-integrate stably (a step lasts ~0.01 s: |hλ| ≈ 2, inside Dopri8's stability region); scaled with
-``theta_steps``."""
-
-
-def _torso_rate(g: dict) -> float:
-    """max |λ| of s² + k_d s + k_p = 0 [1/s]."""
-    disc = g["kd"] ** 2 - 4 * g["kp"]
-    return (g["kd"] + math.sqrt(disc)) / 2 if disc >= 0 else math.sqrt(g["kp"])
+PFL_MAX_RATE = THETA_ENGINE_MAX_RATE
+"""``control.pfl.THETA_ENGINE_MAX_RATE`` (kept under its old name)."""
 
 
 class _Full:
@@ -539,12 +532,9 @@ def continue_full_gait(
     if config.engine != "theta" or config.fallback:
         raise RimlessError("continuation: the PFL map needs SolverConfig(engine='theta') without fallback "
                            "(forward-mode Jacobians)")
-    fastest = max(_torso_rate({"kp": kp, "kd": kd, param: v}) for v in (start, stop))
-    allowed = PFL_MAX_RATE * config.steps_for(_FULL) / 32
-    if fastest > allowed:
-        raise RimlessError(f"continuation: the torso error's fastest rate {fastest:.4g} 1/s exceeds what "
-                           f"{config.steps_for(_FULL)} explicit theta steps per phase integrate stably "
-                           f"({allowed:.4g} 1/s); lower the gains or raise SolverConfig.theta_steps")
+    for v in (start, stop):
+        g = {"kp": kp, "kd": kd, **({param: v} if param in PFL_GAINS else {})}
+        check_theta_engine_rate(g["kp"], g["kd"], config.steps_for(_FULL), "continuation")
     wheel = with_fields(params, **{param: start}) if param in WHEEL_FIELDS else params
     phi0 = _torso_angle(param, start, stop, params, phi0) if param not in PFL_GAINS else resolve_phi0(wheel, phi0)
     dt = design_dt(wheel, phi0, n_check=0) if controller == "dt" else None

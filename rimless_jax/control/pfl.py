@@ -162,3 +162,42 @@ class PFLTorque(TorquePolicy):
 
 def _reduced(x):
     return jnp.stack([x[0], x[2]])
+
+
+THETA_ENGINE_MAX_RATE = 200.0
+"""Largest |λ| of the torso error φ̈ = −k_p e − k_d ė under PFL [1/s] that 32 Dopri8 θ-engine steps
+per phase integrate stably (a step lasts ~0.01 s: |hλ| ≈ 2, inside Dopri8's stability region);
+scale it with ``SolverConfig.theta_steps``."""
+
+
+def torso_error_rate(kp: float, kd: float) -> float:
+    """max |λ| of s² + k_d s + k_p = 0 [1/s]: how fast the PFL torso error moves (eq. 11).
+
+    Arguments:
+        kp: stiffness k_p ≥ 0 [1/s²].
+        kd: damping k_d ≥ 0 [1/s].
+
+    Returns:
+        The largest root magnitude [1/s].
+    """
+    disc = kd * kd - 4.0 * kp
+    return (kd + float(np.sqrt(disc))) / 2.0 if disc >= 0 else float(np.sqrt(kp))
+
+
+def check_theta_engine_rate(kp: float, kd: float, theta_steps: int, what: str) -> None:
+    """Refuse PFL gains whose torso error is too fast for ``theta_steps`` explicit θ steps per phase.
+
+    Arguments:
+        kp: k_p [1/s²].
+        kd: k_d [1/s].
+        theta_steps: the θ engine's steps per phase.
+        what: the caller, for the message.
+
+    Raises:
+        RimlessError: the rate exceeds :data:`THETA_ENGINE_MAX_RATE` · theta_steps / 32.
+    """
+    rate, allowed = torso_error_rate(kp, kd), THETA_ENGINE_MAX_RATE * theta_steps / 32
+    if rate > allowed:
+        raise RimlessError(f"{what}: the torso error's fastest rate {rate:.4g} 1/s exceeds what {theta_steps} "
+                           f"explicit theta steps per phase integrate stably ({allowed:.4g} 1/s); lower the gains "
+                           "or raise SolverConfig.theta_steps")

@@ -121,9 +121,10 @@ def _mfpt_panel(e, results) -> None:
     """Objective (b): the exact MFPT before (LQR) and after (tuned), per controller, with its resolution."""
     for i, r in enumerate(results):
         colour = "tab:red" if r.controller == "dt" else "tab:blue"
+        res = r.measure_resolution if math.isfinite(r.measure_resolution) else 0.0  # inf: no mesh change known
         for j, (v, alpha, what) in enumerate(((r.measure_before, 0.35, "LQR"), (r.measure_after, 0.85, "tuned"))):
-            e.bar(2 * i + j, v, yerr=r.measure_resolution, color=colour, alpha=alpha, capsize=3)
-            e.text(2 * i + j, v + r.measure_resolution, f"{v:.1f}", ha="center", va="bottom", fontsize=8)
+            e.bar(2 * i + j, v, yerr=res, color=colour, alpha=alpha, capsize=3)
+            e.text(2 * i + j, v + res, f"{v:.1f}", ha="center", va="bottom", fontsize=8)
     labels = [f"{r.controller.upper()} {w}\nσ = {math.degrees(r.settings['sigma']):g}°" for r in results
               for w in ("LQR", f"tuned ({r.verdict})")]
     e.set_xticks(range(len(labels)), labels, fontsize=7)
