@@ -91,7 +91,8 @@ def enable_exported_programs(path: str | Path | None = None) -> Path | None:
     of each program exports it (``jax.export``: serialized StableHLO, plus a pickled skeleton of
     its output pytree) and later processes deserialize it (~2 ms) and call it; XLA's cache then
     supplies the executable. The CLI switches it on; a library user may. Off with
-    ``RIMLESS_JAX_NO_CACHE=1``, like the compilation cache.
+    ``RIMLESS_JAX_NO_CACHE=1``, like the compilation cache, or alone with ``RIMLESS_JAX_NO_EXPORT=1``
+    (the test suite: an exported program is a second program beside the jit other tests compiled).
 
     Arguments:
         path: the folder; created if missing.
@@ -100,7 +101,7 @@ def enable_exported_programs(path: str | Path | None = None) -> Path | None:
         The folder in use, or None when off or not writable (logged; calls then trace as usual).
     """
     global _EXPORT_DIR
-    if os.environ.get("RIMLESS_JAX_NO_CACHE", "").strip() not in ("", "0"):
+    if any(os.environ.get(v, "").strip() not in ("", "0") for v in ("RIMLESS_JAX_NO_CACHE", "RIMLESS_JAX_NO_EXPORT")):
         _EXPORT_DIR = None
         return None
     folder = Path(path) if path is not None else default_cache_dir() / "exported"

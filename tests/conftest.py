@@ -18,6 +18,11 @@ prefer_fast_cpu_compiles()
 # in-process CLI tests would otherwise fill.
 os.environ.setdefault("RIMLESS_JAX_CACHE_DIR", os.path.join(tempfile.gettempdir(), f"rimless_jax_tests_xla_{os.getuid()}"))
 enable_compilation_cache()
+# No exported programs (compilation_cache.ExportedJit) in the suite: an in-process CLI test would
+# export every program it runs, and an exported program is a second program beside the jit that
+# other tests compiled (measured: +12 s for the `simulate` CLI test once `rollout` was exported);
+# tests/test_exported.py switches them on where it tests them.
+os.environ["RIMLESS_JAX_NO_EXPORT"] = "1"
 
 # CI runs the property tests on a fixed example sequence, so a red run is reproducible;
 # locally they explore new examples (HYPOTHESIS_PROFILE=ci to replay CI's).

@@ -18,6 +18,7 @@ PHI = jnp.asarray(math.radians(18.26))
 @pytest.fixture
 def exported(tmp_path, monkeypatch):
     monkeypatch.delenv("RIMLESS_JAX_NO_CACHE", raising=False)
+    monkeypatch.delenv("RIMLESS_JAX_NO_EXPORT", raising=False)
     folder = cc.enable_exported_programs(tmp_path / "exported")
     yield folder
     cc.disable_exported_programs()
@@ -112,3 +113,12 @@ def test_a_lapack_program_is_exported_and_transformed_calls_take_the_jit(exporte
     np.testing.assert_allclose(np.asarray(g), np.asarray(jax.grad(lambda v: solve(a, v).sum())(b)), rtol=1e-14)
     _same(jax.vmap(lambda v: f(a, v))(jnp.stack([b, 2 * b])), jax.vmap(lambda v: solve(a, v))(jnp.stack([b, 2 * b])))
     assert len(list(exported.glob("*.jaxexport"))) == 1  # the transformed calls exported nothing
+
+
+def test_no_export_variable_turns_only_the_exported_programs_off(tmp_path, monkeypatch):
+    monkeypatch.delenv("RIMLESS_JAX_NO_CACHE", raising=False)
+    monkeypatch.setenv("RIMLESS_JAX_NO_EXPORT", "1")
+    assert cc.enable_exported_programs(tmp_path / "x") is None and not (tmp_path / "x").exists()
+    monkeypatch.setenv("RIMLESS_JAX_NO_EXPORT", "0")
+    assert cc.enable_exported_programs(tmp_path / "x") == tmp_path / "x"
+    cc.disable_exported_programs()

@@ -190,21 +190,20 @@ def energy_pass(pol, plant: WheelParams, theta0, theta1, e0, sign, n: int):
     Returns:
         (the n + 1 nodes θ_j [rad], E at them [(rad/s)²]).
 
-    Integrated in s ∈ [0, 1], θ = θ0 + s (θ1 − θ0), dE/ds = (θ1 − θ0) dE/dθ (the same Runge–Kutta
-    stages at the same θ): diffrax checks traced end points, ``SaveAt(ts=...)`` and ``throw=True``
-    with ``eqx.error_if`` host callbacks, and a program with a host callback (here the surrogates'
-    compiled gradients) never reaches the persistent compilation cache. With fixed ends, the steps
-    as the saved nodes and no throw, there is none.
+    Why not callback-free: diffrax checks traced end points and ``SaveAt(ts=...)`` with
+    ``eqx.error_if`` host callbacks, which keep the surrogates' compiled gradients out of the
+    persistent compilation cache; a variant without them (s ∈ [0, 1] as the variable, the steps
+    as the nodes, no throw) gives the same numbers but compiled the CT surrogate's gradient in
+    24.6 s instead of 17.3 s (``benchmarks/bench_energy_pass.py``, 2026-12-20), so every cold run
+    and the test suite would pay more than a repeated ``tune`` saves.
     """
-    theta0, theta1 = jnp.asarray(theta0, jnp.float64), jnp.asarray(theta1, jnp.float64)
-    span = theta1 - theta0
-    f = _energy_field(pol, plant, sign)
+    ts = theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, n + 1)
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(lambda s, e, args: span * f(theta0 + s * span, e)), diffrax.Dopri5(), 0.0, 1.0, 1.0 / n, e0,
-        stepsize_controller=diffrax.ConstantStepSize(), saveat=diffrax.SaveAt(t0=True, steps=True),
-        adjoint=diffrax.ForwardMode(), max_steps=n, throw=False,
+        diffrax.ODETerm(_energy_field(pol, plant, sign)), diffrax.Dopri5(), theta0, theta1, (theta1 - theta0) / n, e0,
+        stepsize_controller=diffrax.ConstantStepSize(), saveat=diffrax.SaveAt(ts=ts),
+        adjoint=diffrax.ForwardMode(), max_steps=n + 1,
     )
-    return theta0 + sol.ts * span, sol.ys
+    return ts, sol.ys
 
 
 class DTSoftRecovery(eqx.Module):
