@@ -468,7 +468,8 @@ def test_cli_continues_the_full_model_in_a_pfl_gain(capsys):
                       (dict(start=float("nan")), "range"), (dict(stop=600.0), "theta_steps"),
                       (dict(param="phi", start=0.3, stop=0.2, controller="dt"), "constant reference"),
                       (dict(param="slope", start=0.0, stop=1.0), "leaves its domain"),
-                      (dict(param="m2", start=2.0, stop=2.0), "empty")):
+                      (dict(param="m2", start=2.0, stop=2.0), "empty"),
+                      (dict(param="l2", start=0.05, stop=50.0), "full model's domain")):
         args = dict(param="kd", start=20.0, stop=1.0, phi0=paper.PHI0) | kw
         with pytest.raises(RimlessError, match=words):
             continue_pfl_gain(args.pop("param"), args.pop("start"), args.pop("stop"), **args)

@@ -40,7 +40,7 @@ from rimless_jax.continuation.orbit import OrbitDiagram, orbit_diagram
 from rimless_jax.continuation.switching import continue_branch_point, continue_period_doubling
 from rimless_jax.control.dt import closed_form_linearisation, dt_torso_angle
 from rimless_jax.control.nominal import resolve_phi0
-from rimless_jax.control.pfl import THETA_ENGINE_MAX_RATE, check_theta_engine_rate
+from rimless_jax.control.pfl import THETA_ENGINE_MAX_RATE, check_pfl, check_theta_engine_rate
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle, with_fields
 from rimless_jax.model.types import Gain, ReducedSection, Scalar, StatusCode
@@ -466,6 +466,27 @@ class PFLGainMap(eqx.Module):
         return y1, step.status
 
 
+def _check_full_model_range(param: str, start: float, stop: float, params: WheelParams) -> None:
+    """The full model under PFL exists on the whole range of a wheel field: a torso with inertia,
+    I2 + m2 l2² > 0, and eq. (11) defined, I1 + m_t l1² − m2 l1 l2 > 0 (``control.pfl.check_pfl``).
+    Both are linear in every field but l1, where the second is a parabola: the ends, and for l1 its
+    vertex l1 = m2 l2 / (2 m_t) when it lies inside, decide the whole interval."""
+    points = [start, stop]
+    if param == "l1":
+        vertex = float(params.m2) * float(params.l2) / (2 * float(params.m_total))
+        if min(start, stop) < vertex < max(start, stop):
+            points.append(vertex)
+    for v in points:
+        q = with_fields(params, **{param: v})
+        try:
+            if not float(q.I2 + q.m2 * q.l2**2) > 0:
+                raise RimlessError("the full model needs a torso with inertia, I2 + m2 l2^2 > 0")
+            check_pfl(q)
+        except RimlessError as e:
+            raise RimlessError(f"continuation: the range {start} to {stop} of {param} leaves the full model's "
+                               f"domain at {param} = {v:.6g}: {e}") from None
+
+
 def continue_full_gait(
     param: str,
     start: float,
@@ -529,6 +550,8 @@ def continue_full_gait(
         _check_range(param, start, stop, params, "none")
         if start == stop:
             raise RimlessError(f"continuation: the {param} range is empty ({start} to {stop})")
+        if param in WHEEL_FIELDS:
+            _check_full_model_range(param, start, stop, params)
     if config.engine != "theta" or config.fallback:
         raise RimlessError("continuation: the PFL map needs SolverConfig(engine='theta') without fallback "
                            "(forward-mode Jacobians)")
