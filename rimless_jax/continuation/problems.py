@@ -40,7 +40,7 @@ from rimless_jax.continuation.orbit import OrbitDiagram, orbit_diagram
 from rimless_jax.continuation.switching import continue_branch_point, continue_period_doubling
 from rimless_jax.control.dt import closed_form_linearisation, dt_torso_angle
 from rimless_jax.control.nominal import resolve_phi0
-from rimless_jax.control.pfl import THETA_ENGINE_MAX_RATE, check_pfl, check_theta_engine_rate
+from rimless_jax.control.pfl import check_pfl, check_theta_engine_rate
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle, with_fields
 from rimless_jax.model.types import Gain, ReducedSection, Scalar, StatusCode
@@ -417,10 +417,6 @@ default, the time engine, is reverse-mode only). PFL makes the torso error obey 
 not stiff for moderate gains (k_d = 20: a double root at −10 1/s), so 32 θ steps per phase suffice."""
 
 
-PFL_MAX_RATE = THETA_ENGINE_MAX_RATE
-"""``control.pfl.THETA_ENGINE_MAX_RATE`` (kept under its old name)."""
-
-
 class _Full:
     theta_dot_index = 2
 
@@ -528,7 +524,7 @@ def continue_full_gait(
     Raises:
         RimlessError: an unknown parameter or controller, a range not finite (gains: not > 0) or
             leaving the domain, "phi" with the DT reference, gains whose torso error is too fast for
-            the θ steps (:data:`PFL_MAX_RATE`), no cycle at the start, or bad step controls.
+            the θ steps (``control.pfl.THETA_ENGINE_MAX_RATE``), no cycle at the start, or bad step controls.
     """
     from rimless_jax.control.closed_loop import full_closed_loop, make_reference
     from rimless_jax.control.dt import design_dt
