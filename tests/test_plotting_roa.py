@@ -38,7 +38,7 @@ def _module(cls, **given):
     return cls(**{n: given.get(n) for n in names})
 
 
-def _summary(*, certified=(None, 1.5846), dt_sound=True, tube_sound=True) -> StudySummary:
+def _summary(*, certified=(None, 1.5846), dt_sound=True, tube_sound=True, ct_certified=None) -> StudySummary:
     dt = _module(
         DTSummary, theta=[0.0], theta_dot_star=[DT_STAR], certified=[list(certified)], certified_excluded=[[-DT_STAR]],
         sound=[dt_sound], certified_fraction_of_true_upper=[0.99999999838], exact=[[-3.0, 1.5846]],
@@ -51,6 +51,10 @@ def _summary(*, certified=(None, 1.5846), dt_sound=True, tube_sound=True) -> Stu
         empirical_open_ends=[[True, False], [True, True], [True, False], [True, False], [True, False]],
         sos_tube=[[-t, t] for t in TUBE], sound_tube=tube_sound, n_violations_tube=0 if tube_sound else 3,
         sos=[[-1.19, 1.19], [-2.03, 2.03], [-2.93, 2.93], [-1.08, 1.08], [-0.93, 0.93]], n_samples=137,
+        **({} if ct_certified is None else dict(
+            certified=[[None, None], [None, None], list(ct_certified), [None, None], [None, None]],
+            sound=[False, False, True, False, False],
+            certified_fraction_of_empirical_upper=[None, None, ct_certified[1] / 1.76, None, None])),
     )
     ol = OpenLoopSummary(theta=CT_THETA, theta_dot_star=CT_STAR, empirical=[[-3.0, 0.37]] * 5,
                          empirical_open_ends=[[True, False]] * 5)
@@ -173,3 +177,15 @@ def test_only_the_proven_interval_is_called_certified(drawn):
     assert any("UNSOUND against the exact ROA" in t for t in texts)
     assert any(t.startswith("SOS tube, one level: UNSOUND (3 sampled failures") for t in texts)
     plt.close(fig)
+
+
+def test_ct_certified_interval_is_drawn_at_theta_zero_where_the_certificate_ran():
+    fig = roa_figure(_summary(ct_certified=(-3.0, 1.0727)), _map())
+    bars = [a for ax in fig.axes for a in ax.collections if a.get_gid() == "ct-certified"]
+    assert len(bars) == 1
+    (seg,) = bars[0].get_segments()
+    assert np.allclose(seg[:, 0], 0.0) and np.allclose(sorted(seg[:, 1]), [DT_STAR - 3.0, DT_STAR + 1.0727])
+    assert any("0.609 of the empirical" in ax.get_title() for ax in fig.axes)
+    none = roa_figure(_summary(), _map())
+    assert not [a for ax in none.axes for a in ax.collections if a.get_gid() == "ct-certified"]
+    assert any("certificate not run" in ax.get_title() for ax in none.axes)

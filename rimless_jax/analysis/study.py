@@ -46,6 +46,7 @@ import numpy as np
 from rimless_jax.analysis.empirical import ClosedFormEngine, IntegratedEngine, empirical_roa, soundness
 from rimless_jax.analysis.ct_certificate import OpenLoopCT, ct_roa
 from rimless_jax.analysis.ct_tube import ct_tube
+from rimless_jax.analysis.validated_ct import certify_ct
 from rimless_jax.analysis.dt_certificate import dt_exact_map, dt_roa
 from rimless_jax.analysis.taylor import taylor_coefficients
 from rimless_jax.analysis.validated import certify_dt
@@ -185,6 +186,24 @@ class CTSummary(eqx.Module):
     """Section angles θ_i [rad] (0 always included)."""
     theta_dot_star: list[float]
     """θ̇*(θ_i) of the nominal cycle [rad/s]."""
+    certified: Intervals | None
+    """Per section: proven inside the ROA (``analysis.validated_ct``: ball arithmetic on the true
+    reduced closed loop), at θ = 0 only ([None, None] at the other sections); ``None`` when the
+    certificate was not asked for (``ct_certificate=False``)."""
+    sound: list[bool] | None
+    """Per section: ``certified`` has no failing sample of ``empirical`` (dense integrated maps) inside it."""
+    certified_fraction_of_empirical_upper: list[float] | None
+    """Per section: certified upper end / empirical upper end."""
+    certified_core: Intervals | None
+    """The proven contraction core [−r, r] [rad/s] at θ = 0."""
+    certified_lipschitz: list[float] | None
+    """Proven bound on |P'| over the core."""
+    certified_rollback_edge: list[float] | None
+    """−θ̇*(0) [rad/s]: starts above it roll back first, which the certificate does not cover."""
+    certified_stopped: list[str] | None
+    """Why each side of the cover stopped ('' when both reached their targets)."""
+    certified_seconds: float | None
+    """Wall time of the certificate [s]."""
     sos: Intervals
     """Per-section slice estimates |y| < √(ρ_i/p(θ_i)) (V̇ < 0 on that slice only, see the module)."""
     sos_kind: str
@@ -238,7 +257,7 @@ class CTSummary(eqx.Module):
     """Per section and end: no failure found on the grid on that side (a lower bound)."""
     conservativeness: list[float]
     """Per section: ``sos`` width / empirical width."""
-    sound: bool
+    sos_sound: bool
     """Did every sampled state inside ``sos`` recover?"""
     violations: list[tuple[float, float]]
     """(θ [rad], y [rad/s]) of up to 20 samples inside ``sos`` that did not recover."""
@@ -468,7 +487,33 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
     ), design, emp
 
 
-def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree, batch_kw):
+def _ct_certified(design, emp, thetas, certify: bool):
+    """The validated θ = 0 interval (``analysis.validated_ct.certify_ct``, down to the grid's lower
+    end) against the empirical samples; the CTSummary fields (all None when not asked for)."""
+    keys = ("certified", "sound", "certified_fraction_of_empirical_upper", "certified_core", "certified_lipschitz",
+            "certified_rollback_edge", "certified_stopped", "certified_seconds")
+    if not certify:
+        return dict.fromkeys(keys)
+    i0 = list(thetas).index(0.0)
+    cert = certify_ct(design, lower=float(emp.y_grid[0]))
+    rows = np.full((len(thetas), 2), np.nan)
+    if cert.proven:
+        rows[i0] = cert.interval
+    snd = soundness(emp, rows, label="CT, validated certificate")
+    bad = {t for t, _ in snd.violations}
+    emp_hi = emp.interval[i0, 1]
+    frac = [float("nan")] * len(thetas)
+    frac[i0] = cert.interval[1] / emp_hi if cert.proven and emp_hi > 0 else float("nan")
+    return dict(
+        certified=_interval_list(rows), sound=[bool(cert.proven) and float(t) not in bad if i == i0 else False
+                                              for i, t in enumerate(thetas)],
+        certified_fraction_of_empirical_upper=frac, certified_core=_interval_list([cert.core]),
+        certified_lipschitz=[cert.core_lipschitz], certified_rollback_edge=[cert.rollback_edge],
+        certified_stopped=[cert.failure], certified_seconds=cert.seconds,
+    )
+
+
+def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree, batch_kw, certify=False):
     design = design_ct(params, phi0)
     fam = ct_roa(design, thetas, degree=ct_degree)
     tube = ct_tube(design, fam)
@@ -485,6 +530,7 @@ def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree,
     return CTSummary(
         theta=thetas.tolist(),
         theta_dot_star=emp.theta_dot_star.tolist(),
+        **_ct_certified(design, emp, thetas, certify),
         sos=_interval_list(fam.intervals),
         sos_kind="per-section slice estimates",
         sos_status=fam.statuses,
@@ -511,7 +557,7 @@ def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree,
         empirical=_interval_list(emp.interval),
         empirical_open_ends=emp.open_ends.tolist(),
         conservativeness=snd.conservativeness.tolist(),
-        sound=bool(snd.sound),
+        sos_sound=bool(snd.sound),
         violations=snd.violations[:20],
         n_violations=len(snd.violations),
         n_samples=emp.n_samples,
@@ -567,6 +613,7 @@ def study(
     ct_degree: int = 8,
     open_loop: bool = True,
     full_model: bool = False,
+    ct_certificate: bool = False,
     progress: bool | None = None,
 ) -> ROAStudy:
     """Run the SOS and empirical ROA analyses (see the module docstring).
@@ -586,6 +633,8 @@ def study(
         ct_degree: degree in y of the Taylor model of the CT V̇.
         open_loop: also run the open loop φ ≡ φ0.
         full_model: also run the full model with PFL tracking (slow).
+        ct_certificate: also prove the CT loop's interval at θ = 0 (``analysis.validated_ct``,
+            ~100 s on 2 cores).
         progress: show progress bars (None: when interactive).
 
     Returns:
@@ -613,7 +662,8 @@ def study(
         if "dt" in controllers:
             dt, designs["dt"], empirical["dt"] = _dt_part(params, phi0, y, dt_degree=dt_degree, **kw)
         if "ct" in controllers:
-            ct, designs["ct"], empirical["ct"] = _ct_part(params, phi0, thetas, y, ct_degree=ct_degree, **kw)
+            ct, designs["ct"], empirical["ct"] = _ct_part(params, phi0, thetas, y, ct_degree=ct_degree,
+                                                                 certify=ct_certificate, **kw)
         if open_loop:
             ol, empirical["open_loop"] = _open_loop_part(params, phi0, thetas, y, **kw)
         if full_model:

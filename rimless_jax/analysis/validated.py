@@ -113,12 +113,20 @@ class ArbWheel:
         Raises:
             RimlessError: a batched (array-valued) or non-finite parameter or design value.
         """
-        p = design.params
+        return cls.from_values(design.params, K=design.K, phi0=design.phi0, theta_dot_star=design.theta_dot_star)
+
+    @classmethod
+    def from_values(cls, p, *, K, phi0, theta_dot_star, label: str = "validated DT certificate") -> "ArbWheel":
+        """The exact-real wheel ``p`` (``WheelParams``) with a gain K [s], φ0 [rad] and θ̇* [rad/s].
+
+        Raises:
+            RimlessError: a batched (array-valued) or non-finite value (``label`` names the caller).
+        """
 
         def real(name, v):
             a = np.asarray(v, dtype=np.float64)
             if a.ndim != 0 or not np.isfinite(a):
-                raise RimlessError(f"validated DT certificate: {name} must be a finite scalar, got {v!r}")
+                raise RimlessError(f"{label}: {name} must be a finite scalar, got {v!r}")
             return arb(float(a))
 
         with ctx.workprec(PRECISION_BITS):
@@ -127,8 +135,8 @@ class ArbWheel:
             return cls(
                 l1=real("l1", p.l1), l2=real("l2", p.l2), m2=real("m2", p.m2), I1=real("I1", p.I1),
                 g=real("g", p.g), gamma=gamma, m_total=real("m1", p.m1) + real("m2", p.m2),
-                alpha=arb.pi() / p.n_spokes, K=real("K", design.K), phi0=real("phi0", design.phi0),
-                theta_dot_star=real("theta_dot_star", design.theta_dot_star),
+                alpha=arb.pi() / p.n_spokes, K=real("K", K), phi0=real("phi0", phi0),
+                theta_dot_star=real("theta_dot_star", theta_dot_star),
                 clip_lo=gamma + eps, clip_hi=gamma + arb.pi() / 2 - eps,
             )
 
@@ -421,10 +429,14 @@ def _box(u: float, v: float) -> arb:
     return arb(u).union(arb(v))
 
 
-def _check_box(u: float, v: float, w: ArbWheel, cover: _Cover, target=None) -> str:
-    """'' if the step walks on [u, v] and P([u, v]) lies in ``target`` (default S), else why not."""
+def _check_box(u: float, v: float, w, cover: _Cover, target=None, step=None) -> str:
+    """'' if the step walks on [u, v] and P([u, v]) lies in ``target`` (default S), else why not.
+
+    ``step(box, w)`` encloses the step (default :func:`arb_step`, the DT loop's; anything with
+    ``walks``, ``unproven()``, ``y_next`` and ``contains_rest``, e.g. ``validated_ct.arb_ct_step``).
+    """
     cover.evaluations += 1
-    st = arb_step(_box(u, v), w)
+    st = (step or arb_step)(_box(u, v), w)
     if not st.walks:
         return "the step is not proven to walk: " + ", ".join(st.unproven()) + " not proven"
     if not (cover.holds(st.y_next) if target is None else target(st.y_next)):
@@ -436,16 +448,17 @@ def _check_box(u: float, v: float, w: ArbWheel, cover: _Cover, target=None) -> s
     return ""
 
 
-def _prove_core(w: ArbWheel, r: float, n: int, cover: _Cover) -> tuple[str, float]:
-    """Step 1 of the module: ('' or why not, λ) for C = [−r, r] split into n boxes."""
+def _prove_core(w, r: float, n: int, cover: _Cover, step=None, derivative=None) -> tuple[str, float]:
+    """Step 1 of the module: ('' or why not, λ) for C = [−r, r] split into n boxes (``step`` and
+    ``derivative`` as in :func:`_check_box`; default the DT loop's)."""
     inside = lambda e: bool(e > arb(-r)) and bool(e < arb(r))
     edges = np.linspace(-r, r, n + 1)
     lam = 0.0
     for u, v in zip(edges[:-1], edges[1:]):
-        why = _check_box(float(u), float(v), w, cover, target=inside)
+        why = _check_box(float(u), float(v), w, cover, target=inside, step=step)
         if why:
             return f"core [{-r:g}, {r:g}] at y in [{u:.6g}, {v:.6g}]: {why}", math.nan
-        d = arb_derivative(_box(float(u), float(v)), w)
+        d = (derivative or arb_derivative)(_box(float(u), float(v)), w)
         if not d.is_finite():
             return f"core: P' not enclosed at y in [{u:.6g}, {v:.6g}]", math.nan
         lam = max(lam, float(d.abs_upper()))
@@ -455,7 +468,8 @@ def _prove_core(w: ArbWheel, r: float, n: int, cover: _Cover) -> tuple[str, floa
     return "", lam
 
 
-def _grow(w: ArbWheel, start: float, end: float, cover: _Cover, width: float, min_width: float) -> tuple[float, str]:
+def _grow(w, start: float, end: float, cover: _Cover, width: float, min_width: float,
+          step=None) -> tuple[float, str]:
     """Step 2 of the module on one side: prove boxes from ``start`` towards ``end``; (reached, why stopped)."""
     sign = 1.0 if end > start else -1.0
     rest = -float(w.theta_dot_star.mid())  # θ̇0 = 0: reached by a box around it (step 3), not by shrinking boxes
@@ -467,7 +481,7 @@ def _grow(w: ArbWheel, start: float, end: float, cover: _Cover, width: float, mi
         if 0 < d <= 1.5 * h and sign * (end - rest) > d:
             nxt = rest + sign * d
         u, v = sorted((at, nxt))
-        why = _check_box(u, v, w, cover)
+        why = _check_box(u, v, w, cover, step=step)
         if not why:
             cover.add(u, v)
             cover.boxes += 1

@@ -52,6 +52,9 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="also the full model's empirical 3-D ROA under PFL (DT/CT reference): a 'full' JSON entry")
     p.add_argument("--full-samples", type=int, default=100_000, metavar="N",
                    help="samples of the full model's 3-D ROA (default 100000; with --full)")
+    p.add_argument("--certify-ct", action="store_true",
+                   help="also prove the CT loop's interval at theta = 0 by ball arithmetic (~100 s): "
+                        "'certified'/'sound' in the ct entry, epsilon_roa_certified")
     add_slope_argument(p)
     add_set_argument(p, "override a parameter (see `cycle`)")
     add_json_argument(p)
@@ -71,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     phi0 = math.radians(args.phi_deg) if args.phi_deg is not None else None
     progress = False if (args.json or is_quiet()) else None
     raw = study(params, phi0, controllers=ctrl, n_sections=args.sections, n_samples=args.samples,
-                n_steps=args.steps, progress=progress)
+                n_steps=args.steps, ct_certificate=args.certify_ct, progress=progress)
     out = raw.summary
     full = None
     if args.full:
@@ -96,10 +99,18 @@ def run(args: argparse.Namespace) -> int:
               f"{fmt(d.exact[0])}{grid_end}: {d.sound[0]}; upper end "
               f"{(frac if frac is not None else float('nan')):.9f} of the exact one"
               + (f"; rest state y = {d.certified_excluded[0][0]:+.4f} excluded" if d.certified_excluded[0] else ""))
+    if out.ct is not None and out.ct.certified is not None:
+        c = out.ct
+        i0 = c.theta.index(0.0)
+        frac = c.certified_fraction_of_empirical_upper[i0]
+        print(f"CT  certified (proven, ball arithmetic) at theta = 0 {fmt(c.certified[i0])}, sound against the "
+              f"empirical {fmt(c.empirical[i0])}: {c.sound[i0]}; upper end "
+              f"{(frac if frac is not None else float('nan')):.4f} of the empirical one (roll-back edge "
+              f"{c.certified_rollback_edge[0]:+.4f})")
     for key, r in (("dt", out.dt), ("ct", out.ct)):
         if r is None:
             continue
-        sound = r.sos_sound if key == "dt" else r.sound
+        sound = r.sos_sound
         print(f"{key.upper()}  SOS{' (not certified)' if key == 'dt' else ''}  (sound: {sound})")
         print(f"  {'theta':>8s}  {'SOS':>20s}  {'empirical':>20s}  {'SOS/emp':>7s}  status")
         for i, th in enumerate(r.theta):
@@ -109,6 +120,8 @@ def run(args: argparse.Namespace) -> int:
     if out.epsilon_roa is not None:
         print(f"epsilon_ROA (CT - DT, SOS, theta = 0) = {out.epsilon_roa:.4f} rad/s   "
               f"(paper: {paper.EPSILON_ROA})")
+    if out.epsilon_roa_certified is not None:
+        print(f"epsilon_ROA (CT - DT, certified intervals, theta = 0) = {out.epsilon_roa_certified:.4f} rad/s")
     for w in out.warnings:
         print(f"WARNING: {w}", file=sys.stderr)
     for c, r in (full or {}).items():

@@ -186,6 +186,15 @@ def _comparison_table(st: dict) -> str:
           get(r, "dt_certified_theta0"), f"exact ROA {fmt(get(r, 'dt_exact_theta0'))}; upper end "
           f"{fmt(get(r, 'dt_certified_fraction_of_true_upper'))} of the exact one; sound: "
           f"{fmt(get(r, 'dt_certified_sound'))} (analysis.validated; the papers have no proven ROA)")
+    t.add("CT certified interval of y at θ = 0 (ball arithmetic on the true loop, θ̇0 < 0)", None,
+          get(r, "ct_certified_theta0"), (f"empirical {fmt(get(r, 'ct_empirical_theta0'))}; upper end "
+          f"{fmt(get(r, 'ct_certified_fraction_of_empirical_upper'))} of the empirical one (starts above "
+          f"{fmt(get(r, 'ct_certified_rollback_edge'))} roll back first and are not covered); sound: "
+          f"{fmt(get(r, 'ct_certified_sound'))} (analysis.validated_ct)") if get(r, "ct_certified_theta0")
+          else "full run only")
+    t.add("ε_ROA (rad/s), certified, CT − DT upper end at θ = 0", paper.EPSILON_ROA, get(r, "epsilon_roa_certified"),
+          "both validated intervals, both sound; the CT one stops at its roll-back edge" if
+          get(r, "epsilon_roa_certified") is not None else "full run only (needs the CT certificate)")
     t.add("DT SOS interval of y at θ = 0 (degree-2 fit, paper's method; not certified)", None, get(r, "dt_sos_theta0"),
           f"empirical {fmt(get(r, 'dt_empirical_theta0'))}; sound: {fmt(get(r, 'dt_sos_sound'))}")
     t.add("CT SOS slice interval of y at θ = 0", None, get(r, "ct_sos_theta0"),

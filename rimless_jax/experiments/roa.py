@@ -45,6 +45,13 @@ NOTES = [
     "fit misses the stall/backward-roll failure (a non-polynomial edge of the map's domain), so its "
     "level set is far larger than the true ROA and fails the soundness check. The same holds for the "
     "Taylor expansion of the exact map beyond its radius of convergence.",
+    "CT certified (full run): analysis.validated_ct proves, by ball arithmetic on the true reduced closed loop "
+    "(theta as the independent variable, E = theta_dot^2 a scalar monotone flow, validated Taylor steps), that "
+    "every start on theta = 0 with y in the interval walks and converges. It covers theta_dot0 < 0 only: a start "
+    "above y = -theta_dot*(0) first rolls back and turns (E = 0, where theta is no coordinate), and at theta = 0 "
+    "the CT loop's empirical upper end lies beyond it (theta_dot0 > 0), so the roll-back edge caps the certified "
+    "fraction of the empirical upper end (the report row gives both). The lower end is the sampling grid's. It is a proof at "
+    "the section theta = 0, not the thesis' tube over theta with a level rho(theta).",
     "CT 'sos' are per-section slice estimates: each proves only V-dot < 0 on |y| < sqrt(rho_i/p(theta_i)) "
     "for the Taylor model (in y) of the reduced flow's V-dot at that section, with the unclipped law "
     "phi0 + k y. That is not an invariant tube over theta, nothing between sections, not the impact step "
@@ -84,7 +91,7 @@ def run(out_dir, quick: bool = False) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     kw = dict(n_sections=5, n_samples=21, n_steps=15, n_bisect=8) if quick else \
         dict(n_sections=15, n_samples=61, n_steps=25, n_bisect=12)
-    raw = study(WheelParams(), paper.PHI0, progress=False, full_model=not quick, **kw)
+    raw = study(WheelParams(), paper.PHI0, progress=False, full_model=not quick, ct_certificate=not quick, **kw)
     s, dt, ct = raw.summary, raw.summary.dt, raw.summary.ct
     dmap = _dt_map(raw.designs["dt"], quick, kw["n_steps"])
     # the legends lie outside the axes: "tight" keeps them on the canvas
@@ -121,7 +128,14 @@ def run(out_dir, quick: bool = False) -> dict:
         "dt_certified_sound": dt.sound[0],
         "dt_certified_fraction_of_true_upper": dt.certified_fraction_of_true_upper[0],
         "dt_exact_theta0": dt.exact[0],
-        "ct_sound": ct.sound,
+        "ct_certified_theta0": ct.certified[i0] if ct.certified is not None else None,
+        "ct_certified_sound": ct.sound[i0] if ct.sound is not None else None,
+        "ct_certified_fraction_of_empirical_upper": (ct.certified_fraction_of_empirical_upper[i0]
+                                                     if ct.certified is not None else None),
+        "ct_certified_rollback_edge": ct.certified_rollback_edge[0] if ct.certified is not None else None,
+        "ct_certified_seconds": ct.certified_seconds,
+        "epsilon_roa_certified": s.epsilon_roa_certified,
+        "ct_sound": ct.sos_sound,
         "dt_sound_in_domain": dt.sound_in_domain,
         "ct_sound_in_domain": ct.sound_in_domain,
         "ct_max_relative_truncation_error": max(ct.relative_truncation_error),

@@ -185,7 +185,22 @@ def _ct_panel(ax, summary: StudySummary, ylim) -> None:
     ax.axhline(0, color="grey", lw=0.5)
     ax.set_xlabel(r"section $\theta$ [rad]")
     ax.set_ylabel(r"$\dot\theta$ at the section [rad/s]")
-    ax.set_title(f"CT, {len(th)} sections: no certified set yet (the tube is sampled-sound only)", fontsize=9)
+    cert = ct.certified
+    if cert is not None:
+        i0 = ct.theta.index(0.0)
+        lo, hi = (np.nan if v is None else v for v in cert[i0])
+        if np.isfinite(lo) and np.isfinite(hi):
+            ax.errorbar([0.0], [star[i0] + (lo + hi) / 2], yerr=[[(hi - lo) / 2]], fmt="none", ecolor="darkgreen",
+                        elinewidth=3, capsize=5, gid="ct-certified",
+                        label=(r"certified at $\theta = 0$ (ball arithmetic on the true loop, $\dot\theta_0 < 0$)"
+                               if ct.sound[i0] else r"certified at $\theta = 0$: UNSOUND against the samples"))
+        frac = ct.certified_fraction_of_empirical_upper[i0]
+        title = (f"CT, {len(th)} sections; certified at θ = 0 (upper end {frac:.3f} of the empirical one), "
+                 "elsewhere sampled-sound only" if frac is not None and np.isfinite(frac) else
+                 f"CT, {len(th)} sections: no certified set (the tube is sampled-sound only)")
+    else:
+        title = f"CT, {len(th)} sections: certificate not run (--certify-ct); the tube is sampled-sound only"
+    ax.set_title(title, fontsize=9)
     if len(th) <= 9:  # one tick per section while they fit; beyond, the θ̇* dots mark the sections
         ax.set_xticks(th, [f"{t:.3f}" for t in th], fontsize=7.5)
     ax.legend(**LEGEND)

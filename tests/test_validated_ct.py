@@ -1,0 +1,143 @@
+"""The validated CT certificate (analysis.validated_ct) against independent integrations of the true loop.
+
+References: scipy's DOP853 at rtol 1e-13 on the same θ-domain ODE written from the library's model
+(``reduced_dynamics`` with the ``CTTorso`` law), and the time-domain event engine (diffrax) for
+whole steps. The ball code restates every formula in ``arb``; these tests catch a restatement
+that differs from the model, an enclosure that misses the truth, and a proof of a start that falls.
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from rimless_jax.analysis import validated_ct as vct
+from rimless_jax.analysis.validated import _box
+from rimless_jax.control.ct import CTTorso, design_ct
+from rimless_jax.errors import RimlessError
+from rimless_jax.model import WheelParams
+from rimless_jax.model.dynamics import reduced_dynamics
+from rimless_jax.poincare import poincare_map
+from rimless_jax.simulate import ReducedSystem, SolverConfig
+from rimless_jax.status import Status
+
+TIME = SolverConfig(engine="time")
+
+
+@pytest.fixture(scope="module")
+def loop():
+    p = WheelParams()
+    d = design_ct(p)
+    pol = CTTorso(d)
+    f = jax.jit(lambda th, E: 2 * reduced_dynamics(jnp.array([th, -jnp.sqrt(E)]),
+                                                   pol(jnp.array([th, -jnp.sqrt(E)]), None), p)[1])
+    system = ReducedSystem(p, pol)
+    step = jax.jit(jax.vmap(lambda v: poincare_map(system, v, TIME)))
+    return dict(p=p, d=d, c=vct.ArbCT.from_design(d), f=f, step=step, s0=float(d.theta_dot0),
+                alpha=float(p.alpha))
+
+
+def _scipy_flow(loop, E0, th0, th1):
+    sol = solve_ivp(lambda th, E: [float(loop["f"](th, E[0]))], (th0, th1), [E0], rtol=1e-13, atol=1e-15,
+                    method="DOP853")
+    return sol.y[0, -1]
+
+
+def _map(loop, ys):
+    """P(y) by the time engine (y = θ̇0 − θ̇*(0)) and the statuses."""
+    out, st = loop["step"](jnp.asarray(ys, jnp.float64) + loop["s0"])
+    return np.asarray(out) - loop["s0"], np.asarray(st.status)
+
+
+@pytest.mark.parametrize("y", [-2.5, -0.6, 0.0, 0.45, 0.8])
+def test_point_flows_enclose_a_tight_float_integration_of_both_halves(loop, y):
+    c, a = loop["c"], loop["alpha"]
+    E0 = (loop["s0"] + y) ** 2
+    pre = vct.arb_flow(E0, 0.0, -c.wheel.alpha, c)
+    ref = _scipy_flow(loop, E0, 0.0, -a)
+    assert pre.E is not None and float(pre.E.rad()) < 1e-10
+    assert abs(float(pre.E.mid()) - ref) <= float(pre.E.rad()) + 1e-11 * ref
+    E1 = 0.9 * ref  # a post-impact start that walks (the impact keeps ~81% of θ̇)
+    post = vct.arb_flow(E1, c.wheel.alpha, 0.0, c)
+    ref1 = _scipy_flow(loop, E1, a, 0.0)
+    assert post.E is not None and abs(float(post.E.mid()) - ref1) <= float(post.E.rad()) + 1e-11 * ref1
+
+
+def test_a_flow_that_truly_stalls_is_refused_and_its_walking_neighbour_proven(loop):
+    """From θ = α towards 0 a slow start stalls (time engine: STALL); the validated flow refuses
+    it, and proves a start a little faster, which the time engine walks."""
+    c, a = loop["c"], loop["alpha"]
+    sys = ReducedSystem(loop["p"], CTTorso(loop["d"]))
+    from rimless_jax.simulate.rollout import hybrid_step
+
+    def status(E):  # a step from (α, −√E): its first phase is the post-impact half
+        return int(hybrid_step(sys, jnp.array([a, -math.sqrt(E)]), TIME).status)
+
+    slow, fast = 0.05, 1.5
+    assert status(slow) == Status.STALL and status(fast) == Status.WALKING
+    assert vct.arb_flow(slow, c.wheel.alpha, 0.0, c).E is None
+    assert vct.arb_flow(fast, c.wheel.alpha, 0.0, c).E is not None
+
+
+@pytest.mark.parametrize("u,v", [(-2.0, -1.9), (-0.05, 0.05), (0.6, 0.65)])
+def test_cell_enclosure_holds_the_time_engine_map_of_interior_starts(loop, u, v):
+    st = vct.arb_ct_step(_box(u, v), loop["c"])
+    assert st.walks, st.why
+    ys = np.linspace(u, v, 9)
+    P, status = _map(loop, ys)
+    assert np.all(status == Status.WALKING)
+    assert np.all(np.diff(P) > 0)  # the monotone map of the proof (module docstring, 2)
+    lo, hi = float(st.y_next.lower()), float(st.y_next.upper())
+    assert np.all(P >= lo - 1e-9) and np.all(P <= hi + 1e-9)
+    assert hi - lo < 2 * (P[-1] - P[0]) + 1e-9  # tight: about the true image's width
+
+
+def test_lipschitz_bound_holds_every_difference_quotient_and_the_multiplier(loop):
+    box = _box(-0.05, 0.05)
+    L = vct.arb_lipschitz(box, loop["c"])
+    assert L.is_finite() and float(L.abs_upper()) < 1
+    ys = np.linspace(-0.05, 0.05, 11)
+    P, _ = _map(loop, ys)
+    q = np.diff(P) / np.diff(ys)
+    assert np.all(q >= float(L.lower()) - 1e-7) and np.all(q <= float(L.upper()) + 1e-7)
+    sys = ReducedSystem(loop["p"], CTTorso(loop["d"]))
+    lam = float(jax.grad(lambda v: poincare_map(sys, v, TIME)[0])(jnp.float64(loop["s0"])))
+    assert float(L.lower()) <= lam <= float(L.upper())
+
+
+def test_certificate_of_a_small_interval_holds_for_the_true_loop(loop):
+    cert = vct.certify_ct(loop["d"], lower=-0.15, upper=0.15, width=0.1, core_boxes=4)
+    assert cert.proven and not cert.failure, cert.failure
+    lo, hi = cert.interval
+    assert lo == pytest.approx(-0.15) and hi == pytest.approx(0.15) and cert.core == (-0.1, 0.1)
+    assert cert.core_lipschitz < 1 and cert.fixed_point_bound < 1e-9
+    assert cert.rollback_edge == pytest.approx(-loop["s0"])
+    # every start inside walks and converges (time engine, 40 steps)
+    y = np.linspace(lo, hi, 13)
+    for _ in range(40):
+        y, status = _map(loop, y)
+        assert np.all(status == Status.WALKING)
+    assert np.max(np.abs(y)) < 1e-8
+
+
+def test_rollback_starts_and_bad_arguments_are_refused(loop):
+    c = loop["c"]
+    edge = -loop["s0"]
+    st = vct.arb_ct_step(_box(edge - 0.01, edge + 0.01), c)
+    assert not st.walks and "roll-back" in st.why
+    for kw, name in ((dict(width=-1.0), "width"), (dict(width=float("nan")), "width"),
+                     (dict(min_width=1.0, width=0.1), "min_width"), (dict(lower=0.5), "lower"),
+                     (dict(upper=-1.0), "upper"), (dict(core_boxes=0), "core_boxes"),
+                     (dict(lower=float("inf")), "lower")):
+        with pytest.raises(RimlessError, match=name):
+            vct.certify_ct(loop["d"], **kw)
+    d = loop["d"]
+    fake = type("Design", (), dict(params=d.params, phi0=float("nan"), theta_dot0=d.theta_dot0, k_cheb=d.k_cheb))
+    with pytest.raises(RimlessError, match="phi0"):
+        vct.ArbCT.from_design(fake())
+    fake.phi0, fake.k_cheb = d.phi0, np.stack([np.asarray(d.k_cheb)] * 2)
+    with pytest.raises(RimlessError, match="gain k"):
+        vct.ArbCT.from_design(fake())
