@@ -60,6 +60,7 @@ UNITS: dict[str, str] = {
     "certified": "rad/s", "certified_excluded": "rad/s", "certified_core": "rad/s", "exact": "rad/s",
     "certified_fixed_point_bound": "rad/s", "epsilon_roa_certified": "rad/s", "certified_lipschitz": "1",
     "certified_fraction_of_true_upper": "1", "certified_seconds": "s",
+    "certified_fraction_of_empirical_upper": "1", "certified_rollback_edge": "rad/s",
     "certified_violations": "rad, rad/s (theta, y)",
     # time, length, speed, energy
     "period": "s", "seconds": "s", "sos_seconds": "s", "step_length": "m", "speed": "m/s", "l1": "m", "l2": "m",

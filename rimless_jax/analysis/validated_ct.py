@@ -447,7 +447,8 @@ class _Flows:
         self.c, self.memo = c, {}
 
     def __call__(self, E: arb, half: str) -> _Flow:
-        key = (half, float(E.mid()), float(E.rad()))
+        # the exact ball (106-bit midpoint, radius), not its float: distinct starts never share a flow
+        key = (half, E.mid().str(40, radius=False), float(E.rad()))
         if key not in self.memo:
             a = self.c.wheel.alpha
             self.memo[key] = arb_flow(E, 0.0, -a, self.c) if half == "pre" else arb_flow(E, a, 0.0, self.c)
