@@ -36,6 +36,12 @@ class SolverConfig(eqx.Module):
     ``event_tol``/``max_steps``. ``engine="auto"`` (default) is "theta" for the reduced model and
     "time" for the full model: a stiff torso loop (PD, kd/I ≈ 400 1/s) needs ~48 explicit
     steps per phase for 1e-8, which is slower than adaptive stepping (benchmarks/README.md).
+    A policy with a kink inside a phase (the φ clip of ``control.CTTorso``, whose unclipped law
+    crosses the bound mid-swing) costs the fixed-step θ engine its order there: on the paper's CT
+    loop it is 4e-4 rad/s off the time engine at y = −1 (4 steps; 16 steps 3e-5), where
+    ``analysis.validated_ct`` agrees with the time engine to 5e-11 (docs/derivations.md,
+    "Validated CT region of attraction"); statuses agree. Use ``engine="time"`` where such a
+    map must be accurate beyond ~1e-3. DT steps hold φ per step and have no kink.
     ``fallback=True`` lets the θ engine hand a phase that starts rolling back (status ROLLBACK),
     stalls, or is flagged ``near_stall`` to the time engine (``lax.cond``: under ``vmap`` both
     run; Newton then uses reverse-mode Jacobians). ``t_max`` bounds a phase's duration for
