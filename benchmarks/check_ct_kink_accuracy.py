@@ -9,11 +9,10 @@ mismatch; the largest errors where the unclipped law crosses the clip (|y| ≈ 0
 """
 import numpy as np
 
-import rimless_jax  # noqa: F401  (float64)
 import jax
 import jax.numpy as jnp
 
-from rimless_jax.control.ct import CTTorso, design_ct
+from rimless_jax.control.ct import CTTorso, design_ct  # (the package import enables float64)
 from rimless_jax.model import WheelParams, paper
 from rimless_jax.poincare import poincare_map
 from rimless_jax.simulate import ReducedSystem, SolverConfig

@@ -634,7 +634,7 @@ def study(
         open_loop: also run the open loop φ ≡ φ0.
         full_model: also run the full model with PFL tracking (slow).
         ct_certificate: also prove the CT loop's interval at θ = 0 (``analysis.validated_ct``,
-            ~100 s on 2 cores).
+            ~65 s on 2 cores).
         progress: show progress bars (None: when interactive).
 
     Returns:

@@ -260,9 +260,11 @@ def _series_solution(th0: arb, E0: arb, n: int, c: ArbCT, branch: str, shift=Non
     gain = _gain(ths, c, shift) if branch == "free" else None
     nominal = _nominal(ths, c) if branch == "free" else None
     x = arb_series([E0], prec=n + 1)
-    for _ in range(n + 1):
-        f = _field(ths, x, _law(ths, x, gain, nominal, branch, w), w)
-        x = arb_series([E0] + f.integral().coeffs()[1 : n + 1], prec=n + 1)
+    for m in range(1, n + 1):  # iteration m fixes coefficient m: a series of length m suffices for it
+        cut = lambda z: arb_series(z.coeffs()[:m], prec=m)
+        f = _field(cut(ths), cut(x), _law(cut(ths), cut(x), cut(gain) if gain is not None else None,
+                                           cut(nominal) if nominal is not None else None, branch, w), w)
+        x = arb_series([E0] + f.integral().coeffs()[1 : m + 1], prec=n + 1)
     co = x.coeffs()
     return co + [arb(0)] * (n + 1 - len(co))
 
@@ -380,7 +382,7 @@ def _flow(starts: tuple, th, end, c: ArbCT, lipschitz: bool) -> _Flow:
             if last:
                 return _Flow(starts if len(starts) > 1 else starts[0], "", loglip, steps)
             th = th + step
-            h = min(MAX_STEP, 2 * h) if all(g[3] != "kink" for g in got) else h
+            h = min(MAX_STEP, 1.25 * h) if all(g[3] != "kink" for g in got) else h
 
 
 def arb_flow_pair(E_a, E_b, theta0, theta1, c: ArbCT) -> _Flow:

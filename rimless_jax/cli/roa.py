@@ -53,7 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--full-samples", type=int, default=100_000, metavar="N",
                    help="samples of the full model's 3-D ROA (default 100000; with --full)")
     p.add_argument("--certify-ct", action="store_true",
-                   help="also prove the CT loop's interval at theta = 0 by ball arithmetic (~100 s): "
+                   help="also prove the CT loop's interval at theta = 0 by ball arithmetic (~65 s): "
                         "'certified'/'sound' in the ct entry, epsilon_roa_certified")
     add_slope_argument(p)
     add_set_argument(p, "override a parameter (see `cycle`)")
