@@ -296,7 +296,7 @@ def _a_priori(th0: arb, E0: arb, h: arb, c: ArbCT, shift):
 def _try_step(th0: arb, E0: arb, h: arb, c: ArbCT):
     """One validated step of length h (a ball: the last step ends on the exact end angle).
 
-    Returns (E(θ0 + h), Θ, B, branch) or None.
+    Returns (E(θ0 + h), Θ, B, branch, the gain's expansion at θ0) or None.
     """
     shift = _gain_shift(th0, c)
     ap = _a_priori(th0, E0, h, c, shift)
