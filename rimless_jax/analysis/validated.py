@@ -537,20 +537,20 @@ CORE_RADII = (1.0, 0.5, 0.25, 0.1, 0.05, 0.02, 0.01, 0.005)
 """Core radii r tried in turn [rad/s] (capped at half the distance to the rest state, |θ̇*|/2)."""
 
 
-def _check_arguments(lower, upper, width, min_width, core_boxes):
+def _check_arguments(lower, upper, width, min_width, core_boxes, label: str = "validated DT certificate"):
+    """Refuse a bad cover argument by name (``label`` names the certificate); shared with ``validated_ct``."""
+    number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
     for name, v in (("width", width), ("min_width", min_width)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise RimlessError(f"validated DT certificate: {name} must be a positive number [rad/s], got {v!r}")
+        if not (number(v) and v > 0):
+            raise RimlessError(f"{label}: {name} must be a positive number [rad/s], got {v!r}")
     if not min_width <= width:
-        raise RimlessError(f"validated DT certificate: min_width ({min_width}) must not exceed width ({width})")
-    if not (isinstance(core_boxes, int) and core_boxes >= 1):
-        raise RimlessError(f"validated DT certificate: core_boxes must be an integer >= 1, got {core_boxes!r}")
+        raise RimlessError(f"{label}: min_width ({min_width}) must not exceed width ({width})")
+    if not (isinstance(core_boxes, int) and not isinstance(core_boxes, bool) and core_boxes >= 1):
+        raise RimlessError(f"{label}: core_boxes must be an integer >= 1, got {core_boxes!r}")
     for name, v, sign in (("lower", lower, -1), ("upper", upper, 1)):
-        if v is None:
-            continue
-        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and sign * v > 0):
+        if v is not None and not (number(v) and sign * v > 0):
             raise RimlessError(
-                f"validated DT certificate: {name} must be a finite number {'<' if sign < 0 else '>'} 0 "
+                f"{label}: {name} must be a finite number {'<' if sign < 0 else '>'} 0 "
                 f"[rad/s] (the interval contains y = 0) or None, got {v!r}"
             )
 

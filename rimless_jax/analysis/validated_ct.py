@@ -61,6 +61,7 @@ from rimless_jax.analysis.validated import (
     PRECISION_BITS,
     ArbWheel,
     _clip,
+    _check_arguments,
     _Cover,
     _grow,
     _prove_core,
@@ -581,21 +582,6 @@ CT_CORE_RADII = (0.25, 0.1, 0.05, 0.02, 0.01)
 """Core radii r tried in turn [rad/s] (capped at half the distance to the roll-back edge)."""
 
 
-def _check(lower, upper, width, min_width, core_boxes):
-    for name, v in (("width", width), ("min_width", min_width)):
-        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
-            raise RimlessError(f"validated CT certificate: {name} must be a positive number [rad/s], got {v!r}")
-    if not min_width <= width:
-        raise RimlessError(f"validated CT certificate: min_width ({min_width}) must not exceed width ({width})")
-    if not (isinstance(core_boxes, int) and not isinstance(core_boxes, bool) and core_boxes >= 1):
-        raise RimlessError(f"validated CT certificate: core_boxes must be an integer >= 1, got {core_boxes!r}")
-    for name, v, sign in (("lower", lower, -1), ("upper", upper, 1)):
-        if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                                  and sign * v > 0):
-            raise RimlessError(f"validated CT certificate: {name} must be a finite number "
-                               f"{'<' if sign < 0 else '>'} 0 [rad/s] or None, got {v!r}")
-
-
 def certify_ct(design, *, lower: float = -3.0, upper: float | None = None, width: float = 0.05,
                min_width: float = 1e-6, core_boxes: int = 8) -> ValidatedCT:
     """The largest validated interval of the CT loop on θ = 0 that the cover reaches (module docstring).
@@ -617,7 +603,7 @@ def certify_ct(design, *, lower: float = -3.0, upper: float | None = None, width
         RimlessError: a bad argument (naming it), or a batched design.
     """
     t0 = time.perf_counter()
-    _check(lower, upper, width, min_width, core_boxes)
+    _check_arguments(lower, upper, width, min_width, core_boxes, label="validated CT certificate")
     c = ArbCT.from_design(design)
     flows = _Flows(c)
     step = lambda box, w: arb_ct_step(box, w, flows)
