@@ -133,10 +133,25 @@ def test_engines_agree_with_controller_policies(designs):
     rng = np.random.default_rng(3)
     yr = jnp.asarray(rng.uniform(-1.4, -0.8, 24))
     _engines_agree(ReducedSystem(p, DTTorso(dt)), yr, 1e-9)
-    _engines_agree(ReducedSystem(p, CTTorso(ct)), yr, 1e-9)
-    yf = jnp.asarray(np.stack([PHI0 + rng.uniform(-0.02, 0.02, 24), rng.uniform(-1.4, -0.8, 24), np.zeros(24)], 1))
-    # full model: PFL tracking the CT reference (the DT reference is a constant φ_ref per step,
-    # which the PD test covers); one time-engine compile keeps the suite short
+    # CT over y = θ̇ − θ̇* ∈ [−3, 0.6]: the unclipped law crosses the φ clip mid-swing for most of
+    # these starts, a kink the θ engine steps to (4e-4 off before it did: benchmarks/
+    # check_ct_kink_accuracy.py), within the tolerance of the clip-free starts above
+    ct_sys = ReducedSystem(p, CTTorso(ct))
+    yc = jnp.asarray(float(ct.theta_dot0) + rng.uniform(-3.0, 0.6, 24))
+    clipped = jax.vmap(lambda y: ct_sys.switching(jnp.stack([0.0 * y, y]), None) < 0)(yc)
+    assert int(np.sum(np.asarray(clipped))) >= 6  # the sample starts clipped often enough to matter
+    _engines_agree(ct_sys, yc, 1e-9)
+    # through the kink the forward-mode derivative is the map's (central differences; 0.3 % off
+    # while a Dopri8 stage on the kink itself took the other branch's Jacobian)
+    f = jax.jit(lambda y: poincare_map(ct_sys, y, THETA)[0])
+    y0, hh = jnp.asarray(float(ct.theta_dot0) - 1.2), 1e-5
+    fd = (f(y0 + hh) - f(y0 - hh)) / (2 * hh)
+    assert float(jax.jit(jax.jacfwd(f))(y0)) == pytest.approx(float(fd), rel=1e-6)
+    yf = jnp.asarray(np.stack([PHI0 + rng.uniform(-0.05, 0.05, 24), float(ct.theta_dot0) + rng.uniform(-2.5, 0.5, 24),
+                               rng.uniform(-0.3, 0.3, 24)], 1))
+    # full model: PFL tracking the CT reference, whose rate jumps where it reaches the clip (the
+    # θ engine was 1e-2 off there before it located the kinks); the DT reference is a constant
+    # φ_ref per step, which the PD test covers; one time-engine compile keeps the suite short
     _engines_agree(full_system(PFLTorque(CTTorso(ct), p), p), yf, 1e-8)
 
 
@@ -262,7 +277,8 @@ def test_classic_cpu_emitters_are_requested_unless_xla_flags_chose(monkeypatch):
 
 @pytest.mark.parametrize("bad", [dict(engine="bogus"), dict(engine=None), dict(theta_steps=0),
                                  dict(theta_steps=2.5), dict(theta_steps=True), dict(theta_steps=-3),
-                                 dict(stage_loop="yes"), dict(stage_loop=1.0)])
+                                 dict(stage_loop="yes"), dict(stage_loop=1.0), dict(theta_kinks=-1),
+                                 dict(theta_kinks=1.5)])
 def test_solver_config_rejects_bad_values_by_name(bad):
     from rimless_jax.errors import RimlessError
 

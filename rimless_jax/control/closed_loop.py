@@ -65,6 +65,14 @@ class BlendToOptimal(TorsoAnglePolicy):
     def at_section(self, x):
         return self.reference.at_section(x)
 
+    def switching(self, x, ctx):
+        """The reference's kinks (the smoothstep itself is C² and needs none located)."""
+        return self.reference.switching(x, ctx)
+
+    def sided(self, side):
+        """The blend of the reference's branch ``side`` (``simulate.policies``)."""
+        return eqx.tree_at(lambda b: b.reference, self, self.reference.sided(side))
+
     def __call__(self, x, ctx):
         r = jnp.clip((self.theta_on - x[0]) / (self.theta_on + self.alpha), 0.0, 1.0)
         s = r**3 * (10 - 15 * r + 6 * r * r)

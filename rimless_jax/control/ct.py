@@ -29,7 +29,7 @@ import numpy as np
 
 from rimless_jax.control.nominal import nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.riccati import RiccatiField, periodic_riccati
-from rimless_jax.control.torso_range import clip_phi
+from rimless_jax.control.torso_range import clip_margin, clip_phi
 from rimless_jax.control.transverse import AbstractTransverseLaw, nominal_theta_dot, transverse_ab
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import xi_reduced
@@ -316,3 +316,53 @@ class CTTorso(TorsoAnglePolicy):
             φ = clip(φ0 + k(θ)(θ̇ − θ̇*(θ))) [rad], into (γ, π/2 + γ).
         """
         return clip_phi(self.design.phi_ref(x), self.design.params)
+
+    def switching(self, x: ReducedState, ctx) -> Scalar:
+        """The clip's switching function at x: positive while φ_ref(x) is inside the range.
+
+        Arguments:
+            x: the reduced state (θ, θ̇) [rad, rad/s].
+            ctx: unused.
+
+        Returns:
+            ``clip_margin(φ_ref(x))`` [rad²]; its sign changes where the clip's kink is, which
+            the θ engine steps to (``simulate.theta``).
+        """
+        return clip_margin(self.design.phi_ref(x), self.design.params)
+
+    def sided(self, side: Scalar) -> "CTTorsoBranch":
+        """This law on one side of its clip's kink (``simulate.policies``).
+
+        Arguments:
+            side: > 0: the unclipped law φ_ref; < 0: the bound φ_ref crosses (constant);
+                0: the clipped law itself (may be traced).
+
+        Returns:
+            a ``CTTorsoBranch`` (its switching function is this law's).
+        """
+        return CTTorsoBranch(self.design, jnp.asarray(side, jnp.float64))
+
+
+class CTTorsoBranch(CTTorso):
+    """``CTTorso`` with the clip's branch frozen (``CTTorso.sided``): what the θ engine integrates."""
+
+    side: jax.Array
+
+    def __call__(self, x: ReducedState, ctx) -> Scalar:
+        """φ on the branch ``side``: φ_ref, the bound nearer φ_ref, or the clipped law (side 0).
+
+        Arguments:
+            x: the reduced state (θ, θ̇) [rad, rad/s].
+            ctx: unused.
+
+        Returns:
+            φ [rad].
+        """
+        p = self.design.params
+        r = self.design.phi_ref(x)
+        lo, hi = clip_phi(-jnp.inf, p), clip_phi(jnp.inf, p)
+        bound = jnp.where(r < 0.5 * (lo + hi), lo, hi)
+        return jnp.where(self.side > 0, r, jnp.where(self.side < 0, bound, clip_phi(r, p)))
+
+    def sided(self, side: Scalar) -> "CTTorsoBranch":
+        return CTTorsoBranch(self.design, jnp.asarray(side, jnp.float64))

@@ -110,6 +110,18 @@ class PFLTorque(TorquePolicy):
         """
         return self.reference.at_section(_reduced(x))
 
+    def switching(self, x: FullState, ctx):
+        """The reference's kinks at the reduced state (θ, θ̇) of x (a clipped CT reference).
+
+        The torque saturation ``u_max`` is not located: with it finite the θ engine loses its
+        order where |u| reaches u_max (the full model's default engine is the time engine).
+        """
+        return self.reference.switching(_reduced(x), ctx)
+
+    def sided(self, side):
+        """This torque tracking the reference's branch ``side`` (``simulate.policies``)."""
+        return eqx.tree_at(lambda q: q.reference, self, self.reference.sided(side))
+
     def reference_and_rate(self, x: FullState, ctx) -> tuple[Scalar, Scalar]:
         """(φ_ref, φ̇_ref) at the full state x.
 

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 from rimless_jax.model.params import WheelParams
 from rimless_jax.model.types import Scalar
 
-__all__ = ["PHI_EPS", "clip_distance", "clip_phi"]
+__all__ = ["PHI_EPS", "clip_distance", "clip_margin", "clip_phi"]
 
 PHI_EPS = 1e-6
 """Clip margin ε [rad] keeping φ_ref strictly inside the papers' range (γ, π/2 + γ)."""
@@ -32,6 +32,21 @@ def clip_phi(phi: Scalar, params: WheelParams) -> Scalar:
         clip(φ, γ + ε, π/2 + γ − ε) [rad], the range of eq. (13) kept strictly inside.
     """
     return jnp.clip(phi, params.slope + PHI_EPS, params.slope + jnp.pi / 2 - PHI_EPS)
+
+
+def clip_margin(phi: Scalar, params: WheelParams) -> Scalar:
+    """A switching function of :func:`clip_phi`: positive inside the range, negative outside.
+
+    Arguments:
+        phi: the unclipped torso reference φ [rad] (traceable).
+        params: the wheel; ``params.slope`` is γ [rad].
+
+    Returns:
+        (φ − (γ + ε)) ((π/2 + γ − ε) − φ) [rad²]: it changes sign exactly where the clip's kink
+        is (either bound), with a nonzero slope there, so the θ engine can locate the kink
+        (``simulate.theta``).
+    """
+    return (phi - (params.slope + PHI_EPS)) * ((params.slope + jnp.pi / 2 - PHI_EPS) - phi)
 
 
 def clip_distance(phi: float, slope: float) -> float:

@@ -8,6 +8,15 @@ A policy is an equinox Module with two methods:
 * ``__call__(x, ctx)``: the input at state ``x`` during the step. For the reduced model it
   is the torso angle φ; for the full model it is the motor torque u.
 
+A policy whose input has a kink inside a step (a saturation) also overrides
+``switching(x, ctx)``, a scalar that changes sign exactly at the kink, and ``sided(side)``, the
+policy with the branch frozen: for side > 0 (< 0) the smooth law that holds where
+switching > 0 (< 0), extended analytically past the kink; side = 0 the policy itself. The θ
+engine locates the zeros and integrates each step on one branch, since a fixed-step tableau
+loses its order across a kink, and its derivatives their accuracy where a stage sits on the kink
+itself (``simulate.theta``). The defaults (``None``; ``self``) say the input is smooth within a
+step.
+
 Controllers of later modules subclass these without touching the simulator.
 """
 
@@ -24,8 +33,21 @@ def _nonnegative(v):
     return v >= 0
 
 
+def _smooth(self, x: jax.Array, ctx):
+    """The input is smooth in x within a step: no switching function (module docstring)."""
+    return None
+
+
+def _itself(self, side):
+    """A smooth policy has one branch: itself (module docstring)."""
+    return self
+
+
 class TorsoAnglePolicy(eqx.Module):
     """Base class: torso angle φ(x, ctx) for the reduced model x = (θ, θ̇)."""
+
+    switching = _smooth
+    sided = _itself
 
     def at_section(self, x: jax.Array):
         return jnp.zeros(())
@@ -45,6 +67,9 @@ class ConstantTorso(TorsoAnglePolicy):
 
 class TorquePolicy(eqx.Module):
     """Base class: motor torque u(x, ctx) for the full model x = (θ, φ, θ̇, φ̇)."""
+
+    switching = _smooth
+    sided = _itself
 
     def at_section(self, x: jax.Array):
         return jnp.zeros(())

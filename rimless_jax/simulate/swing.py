@@ -37,11 +37,9 @@ class SolverConfig(eqx.Module):
     "time" for the full model: a stiff torso loop (PD, kd/I ≈ 400 1/s) needs ~48 explicit
     steps per phase for 1e-8, which is slower than adaptive stepping (benchmarks/README.md).
     A policy with a kink inside a phase (the φ clip of ``control.CTTorso``, whose unclipped law
-    crosses the bound mid-swing) costs the fixed-step θ engine its order there: on the paper's CT
-    loop it is 4e-4 rad/s off the time engine at y = −1 (4 steps; 16 steps 3e-5), where
-    ``analysis.validated_ct`` agrees with the time engine to 5e-11 (docs/derivations.md,
-    "Validated CT region of attraction"); statuses agree. Use ``engine="time"`` where such a
-    map must be accurate beyond ~1e-3. DT steps hold φ per step and have no kink.
+    crosses the bound mid-swing) declares it by a switching function (``simulate.policies``); the
+    θ engine then steps to each zero (up to ``theta_kinks`` per phase) and integrates every step on
+    one branch, so the map keeps its accuracy there (benchmarks/check_ct_kink_accuracy.py).
     ``fallback=True`` lets the θ engine hand a phase that starts rolling back (status ROLLBACK),
     stalls, or is flagged ``near_stall`` to the time engine (``lax.cond``: under ``vmap`` both
     run; Newton then uses reverse-mode Jacobians). ``t_max`` bounds a phase's duration for
@@ -56,6 +54,12 @@ class SolverConfig(eqx.Module):
     model (map error ~4e-15, step time ~4e-10 relative away from stall: benchmarks/README.md),
     32 for the full model (a stiff torso loop, e.g. PD kd/I ≈ 400 1/s, needs the smaller
     steps for the explicit tableau's stability)."""
+    theta_kinks: int | None = eqx.field(static=True, default=None)
+    """θ engine: zeros of a policy's switching function located per phase (each costs two more
+    RK steps for every lane of a batch; a lane with more steps over the rest on the policy itself,
+    which loses the tableau's order there). None: 2 for the reduced model (the CT clip: entering
+    and leaving it), 4 for the full model (PFL tracking the clipped CT reference: its rate jumps at
+    the clip, and a phase can cross it 3–4 times). Unused for a policy without one."""
     fallback: bool = eqx.field(static=True, default=False)
     """θ engine: integrate ROLLBACK, STALL and near-stall phases with the time engine."""
     stage_loop: bool | None = eqx.field(static=True, default=None)
@@ -85,6 +89,12 @@ class SolverConfig(eqx.Module):
             return self.theta_steps
         return 4 if system.theta_dot_index == 1 else 32
 
+    def kinks_for(self, system) -> int:
+        """Kinks the θ engine locates per phase for ``system`` (``theta_kinks`` resolved)."""
+        if self.theta_kinks is not None:
+            return self.theta_kinks
+        return 2 if system.theta_dot_index == 1 else 4
+
     def stage_loop_for(self, system) -> bool:
         """Whether the θ engine loops over the RK stages for ``system`` (``stage_loop`` resolved)."""
         return (system.theta_dot_index != 1) if self.stage_loop is None else self.stage_loop
@@ -95,6 +105,9 @@ class SolverConfig(eqx.Module):
         steps = self.theta_steps
         if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):
             raise RimlessError(f"SolverConfig.theta_steps must be None or an integer >= 1, got {self.theta_steps!r}")
+        kinks = self.theta_kinks
+        if kinks is not None and (isinstance(kinks, bool) or not isinstance(kinks, int) or kinks < 0):
+            raise RimlessError(f"SolverConfig.theta_kinks must be None or an integer >= 0, got {self.theta_kinks!r}")
         if self.stage_loop is not None and not isinstance(self.stage_loop, bool):
             raise RimlessError(f"SolverConfig.stage_loop must be None, True or False, got {self.stage_loop!r}")
 

@@ -37,6 +37,10 @@ class ReducedSystem(eqx.Module):
     def impact(self, x, ctx):
         return reduced_impact_map(x, self.policy(x, ctx), self.params)
 
+    def switching(self, x, ctx):
+        """The policy's switching function at x, or None (``simulate.policies``)."""
+        return self.policy.switching(x, ctx)
+
     def from_section(self, y):
         return jnp.stack([jnp.zeros_like(y), y])
 
@@ -78,6 +82,10 @@ class FullSystem(eqx.Module):
 
     def impact(self, x, ctx):
         return impact_map(x, self.params)
+
+    def switching(self, x, ctx):
+        """The policy's switching function at x, or None (``simulate.policies``)."""
+        return self.policy.switching(x, ctx)
 
     def from_section(self, y):
         return jnp.concatenate([jnp.zeros((1,), dtype=y.dtype), y])

@@ -8,7 +8,9 @@ z = (t, x without θ, with θ̇ replaced by E = θ̇²), with
 
 integrated between fixed end points by a fixed number of Dopri8 steps in ``lax.scan`` (jit,
 vmap, forward and reverse mode). A stall is decided on the minimum of E (Hermite location plus
-one Newton step). A phase that starts rolling back gets status ROLLBACK and one that passes
+one Newton step). A policy with kinks inside the phase (a switching function: the CT clip) has
+each zero located and every step integrated on one branch of it. A phase that starts rolling back
+gets status ROLLBACK and one that passes
 close to stall is flagged ``near_stall`` (``SolverConfig(fallback=True)`` hands both to the time
 engine).
 
@@ -18,6 +20,7 @@ Derivation: docs/derivations.md#theta-engine
 from __future__ import annotations
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -127,8 +130,35 @@ def _hermite_min(e0, e1, d0, d1):
     return vals[j], jnp.where(valid[j], roots[j], 0.5)
 
 
+_HERMITE_NEWTON = 4
+"""Newton iterations on the switching function's cubic Hermite interpolant (from the secant)."""
+
+
+def _hermite_root(s0, s1, d0, d1):
+    """A root σ ∈ [0, 1] of the cubic Hermite interpolant of values s0, s1 and slopes (per unit σ) d0, d1.
+
+    Newton from the secant root, each iterate kept in [0, 1] (s0 and s1 have opposite signs).
+    """
+    den = s0 - s1
+    sig = jnp.clip(s0 / jnp.where(den != 0, den, 1.0), 0.0, 1.0)
+    for _ in range(_HERMITE_NEWTON):
+        sq, cu = sig * sig, sig * sig * sig
+        val = (2 * cu - 3 * sq + 1) * s0 + (cu - 2 * sq + sig) * d0 + (-2 * cu + 3 * sq) * s1 + (cu - sq) * d1
+        der = (6 * sq - 6 * sig) * s0 + (3 * sq - 4 * sig + 1) * d0 + (-6 * sq + 6 * sig) * s1 + (3 * sq - 2 * sig) * d1
+        sig = jnp.clip(sig - val / jnp.where(der != 0, der, 1.0), 0.0, 1.0)
+    return sig
+
+
 def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> PhaseResult:
     """Integrate one swing phase of ``system`` from ``x0`` to the wheel angle ``goal``, in θ.
+
+    ``n`` equal Dopri8 steps from θ₀ to the goal. If the policy has a switching function
+    (``policies``: a kink of the input inside the phase, the CT clip), a step across a sign change
+    is replaced by a step to its zero θ_c (cubic Hermite root, then one Newton step on the
+    integrated flow, so |θ_c − θ_true| ~ δ² for a first estimate off by δ) and a step on to the
+    node, up to ``config.kinks_for(system)`` times: every step then has a smooth field and the tableau its
+    order. θ_c carries no tangent (the end state's derivative with respect to the split point is
+    the jump of the field there, zero: the field is continuous at a kink).
 
     Arguments:
         system: a ``ReducedSystem`` or ``FullSystem`` (pytree; differentiable).
@@ -158,42 +188,101 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
     x_start = jnp.where(in_domain, x0, benign)
     th0 = x_start[0]
     h = (goal - th0) / n  # ≤ 0: θ decreases
-    field = lambda th, z: theta_field(system, th, z, ctx)
     z0 = to_theta_state(system, x_start)
-    k0 = field(th0, z0)
     inf = jnp.asarray(jnp.inf, x0.dtype)
-
-    # Iterations 0..n-1 are the grid steps; iteration n is one more step, from the node before
-    # the smallest interior minimum of E's Hermite interpolant to that minimum θ_m (one RK step
-    # body in the graph, not two: compile time).
-    def body(c, k):
-        grid = k < n
-        th_in = jnp.where(grid, th0 + k * h, c["best_th"])
-        z_in = jnp.where(grid, c["z"], c["best_z"])
-        dz_in = jnp.where(grid, c["dz"], c["best_dz"])
-        h_in = jnp.where(grid, h, c["best_s"] * h)
-        z1 = _rk_step(system, th_in, z_in, dz_in, h_in, ctx, loop)
-        dz1 = field(th_in + h_in, z1)
-        # Everything below only decides the status: no tangents (a much smaller reverse pass).
-        sg = jax.lax.stop_gradient
-        e_h, s_h = _hermite_min(*(sg(v) for v in (z_in[i], z1[i], h * dz_in[i], h * dz1[i])))
-        better = grid & (e_h < c["best_e"])
-        pick = lambda new, old: jnp.where(better, sg(new), old)
-        return {
-            "z": jnp.where(grid, z1, c["z"]), "dz": jnp.where(grid, dz1, c["dz"]),
-            "best_e": pick(e_h, c["best_e"]), "best_th": pick(th_in, c["best_th"]), "best_s": pick(s_h, c["best_s"]),
-            "best_z": pick(z_in, c["best_z"]), "best_dz": pick(dz_in, c["best_dz"]),
-            "z_m": sg(z1), "dz_m": sg(dz1), "th_m": sg(th_in + h_in),
-            # fmin/fmax skip NaN: a phase that blows up (1/θ̇ at a stall) keeps its finite history
-            "e_lo": jnp.where(grid, jnp.fmin(c["e_lo"], sg(z1[i])), c["e_lo"]),
-            "e_hi": jnp.where(grid, jnp.fmax(c["e_hi"], sg(z1[i])), c["e_hi"]),
-        }, None
-
     sg = jax.lax.stop_gradient
-    init = {"z": z0, "dz": k0, "best_e": inf, "best_th": sg(th0), "best_s": jnp.asarray(0.5, x0.dtype),
-            "best_z": sg(z0), "best_dz": sg(k0), "z_m": sg(z0), "dz_m": sg(k0), "th_m": sg(th0),
-            "e_lo": sg(z0[i]), "e_hi": sg(z0[i])}
-    c, _ = jax.lax.scan(body, init, jnp.arange(n + 1))
+    kinks = system.switching(x_start, ctx) is not None
+    n_iter = n + (2 * config.kinks_for(system) if kinks else 0) + 1
+    on_side = lambda side: eqx.tree_at(lambda q: q.policy, system, system.policy.sided(side)) if kinks else system
+    field = lambda th, z, side=0.0: theta_field(on_side(side), th, z, ctx)
+
+    def switch(th, z, dz):
+        """The switching function and its θ-derivative along the flow (no tangents)."""
+        s_of = lambda th_, z_: system.switching(from_theta_state(system, th_, z_), ctx)
+        return jax.jvp(s_of, (sg(th), sg(z)), (jnp.ones_like(th), sg(dz)))
+
+    # Iterations 0..n_iter-2 step from the current node θ (mode 0: to the next grid node; with a
+    # switching function, mode 1: to the kink's first estimate, rejected after one Newton step on
+    # its switching value; mode 2: to the corrected kink, accepted), every stage on the branch
+    # ``side`` of the policy (0: the policy itself, for a lane without the budget to locate a kink).
+    # A lane past its last node takes empty steps. The last iteration is one more step, from the
+    # node before the smallest interior minimum of E's Hermite interpolant to that minimum θ_m
+    # (one RK step body in the graph, not two: compile time).
+    def body(c, k):
+        last = k == n_iter - 1
+        mode, node = c["mode"], c["node"]
+        done = node >= n
+        grid_target = jnp.where(done, c["th"], th0 + (node + 1) * h)
+        target = grid_target
+        side_in = jnp.zeros((), x0.dtype)
+        if kinks:
+            target = jnp.where(mode == 1, c["th_c"], jnp.where(mode == 2, c["th_c2"], grid_target))
+            # the budget to locate a zero crossed on this grid step and still reach the goal
+            room = k + 2 + n - node <= n_iter - 2
+            side_in = jnp.where(last | ((mode == 0) & ~room), 0.0, c["side"])
+        th_in = jnp.where(last, c["best_th"], c["th"])
+        z_in = jnp.where(last, c["best_z"], c["z"])
+        dz_in = jnp.where(last, c["best_dz"], c["dz"])
+        h_in = jnp.where(last, c["best_s"] * c["best_h"], target - c["th"])
+        th1 = th_in + h_in
+        z1 = _rk_step(on_side(side_in), th_in, z_in, dz_in, h_in, ctx, loop)
+        out = dict(c)
+        if kinks:
+            s1 = sg(system.switching(from_theta_state(system, th1, z1), ctx))
+            cross = (mode == 0) & ~done & ~last & (side_in != 0) & (s1 * side_in < 0)
+            accept = ~last & ~cross & (mode != 1) & ~(done & (mode == 0))
+            side_next = jnp.where(accept & (mode == 2), -c["side"],
+                                  jnp.where(accept & (s1 != 0), jnp.sign(s1), c["side"]))
+            dz1 = field(th1, z1, side_next)  # the next step's first stage, on its branch
+            s1, ds1 = switch(th1, z1, dz1)
+            # first estimate: the cubic Hermite root of s; after a kink s ≈ 0 at the start, so a
+            # Newton step from the end instead
+            sigma = jnp.where(c["just"], jnp.clip(1.0 - s1 / jnp.where(ds1 != 0, h_in * ds1, 1.0), 0.0, 1.0),
+                              _hermite_root(c["s"], s1, h_in * c["ds"], h_in * ds1))
+            newton = th1 - s1 / jnp.where(ds1 != 0, ds1, 1.0)
+            lo, hi = jnp.minimum(c["th"], c["th_grid"]), jnp.maximum(c["th"], c["th_grid"])
+            out.update(
+                mode=jnp.where(last, mode, jnp.where(cross, 1, jnp.where(mode == 1, 2, 0))).astype(jnp.int32),
+                th_c=jnp.where(cross, sg(c["th"] + sigma * h_in), c["th_c"]),
+                th_c2=jnp.where(mode == 1, sg(jnp.clip(newton, lo, hi)), c["th_c2"]),
+                th_grid=jnp.where(cross, sg(grid_target), c["th_grid"]),
+                just=jnp.where(accept, mode == 2, c["just"]), side=side_next,
+                s=jnp.where(accept, s1, c["s"]), ds=jnp.where(accept, ds1, c["ds"]),
+            )
+        else:
+            accept = ~last & ~done
+            dz1 = field(th1, z1)
+        grid_step = accept & (mode == 0)
+        # Everything below only decides the status: no tangents (a much smaller reverse pass).
+        e_h, s_h = _hermite_min(*(sg(v) for v in (z_in[i], z1[i], h_in * dz_in[i], h_in * dz1[i])))
+        better = accept & (e_h < c["best_e"])
+        pick = lambda new, old: jnp.where(better, sg(new), old)
+        out.update(
+            th=jnp.where(accept, th1, c["th"]), node=node + grid_step.astype(jnp.int32),
+            z=jnp.where(accept, z1, c["z"]), dz=jnp.where(accept, dz1, c["dz"]),
+            best_e=pick(e_h, c["best_e"]), best_th=pick(th_in, c["best_th"]), best_s=pick(s_h, c["best_s"]),
+            best_h=pick(h_in, c["best_h"]), best_z=pick(z_in, c["best_z"]), best_dz=pick(dz_in, c["best_dz"]),
+            z_m=sg(z1), dz_m=sg(dz1), th_m=sg(th1),
+            # fmin/fmax skip NaN: a phase that blows up (1/θ̇ at a stall) keeps its finite history
+            e_lo=jnp.where(accept, jnp.fmin(c["e_lo"], sg(z1[i])), c["e_lo"]),
+            e_hi=jnp.where(accept, jnp.fmax(c["e_hi"], sg(z1[i])), c["e_hi"]),
+        )
+        return out, None
+
+    init = {"th": th0, "node": jnp.zeros((), jnp.int32), "mode": jnp.zeros((), jnp.int32)}
+    if kinks:
+        s0 = sg(system.switching(x_start, ctx))
+        side0 = jnp.sign(s0)
+        k0 = field(th0, z0, side0)
+        s0, ds0 = switch(th0, z0, k0)
+        init.update(th_c=sg(th0), th_c2=sg(th0), th_grid=sg(th0), just=jnp.zeros((), bool), side=side0,
+                    s=s0, ds=ds0)
+    else:
+        k0 = field(th0, z0)
+    init.update({"z": z0, "dz": k0, "best_e": inf, "best_th": sg(th0), "best_s": jnp.asarray(0.5, x0.dtype),
+                 "best_h": sg(h), "best_z": sg(z0), "best_dz": sg(k0), "z_m": sg(z0), "dz_m": sg(k0),
+                 "th_m": sg(th0), "e_lo": sg(z0[i]), "e_hi": sg(z0[i])})
+    c, _ = jax.lax.scan(body, init, jnp.arange(n_iter))
     z_end = c["z"]
     # One Newton step on dE/dθ = 0 at θ_m: E_min ≈ E(θ_m) − E'²/(2E''), E'' by a JVP along the flow.
     _, ddz_m = jax.jvp(field, (c["th_m"], c["z_m"]), (jnp.ones_like(th0), c["dz_m"]))
