@@ -215,7 +215,8 @@ def test_an_unwritable_stage_directory_fails_that_stage_only(stages, capsys):
         (out / "b").mkdir()
         (out / "b").chmod(0o555)
         bad.append("b")
-    assert cli.main(["reproduce", "--out", str(out), "--quick"]) == 1
+    # one process: the tracebacks that cannot go to error.log reach this stderr (a worker's would not)
+    assert cli.main(["reproduce", "--out", str(out), "--quick", "--jobs", "1"]) == 1
     err = capsys.readouterr().err
     res = json.loads((out / "results.json").read_text())
     for n in bad:

@@ -46,8 +46,9 @@ def _calls(tmp_path):
 
 
 def test_failed_stage_is_recorded_and_others_kept(fake_stages, capsys):
+    """Both stages in worker processes (the CLI's default on 2 cores and more), as on a user's machine."""
     out = fake_stages / "res"
-    assert cli.main(["reproduce", "--out", str(out), "--quick"]) == 1
+    assert cli.main(["reproduce", "--out", str(out), "--quick", "--jobs", "2"]) == 1
     err = capsys.readouterr().err
     assert "stage bad failed: RimlessError: no gait on this slope" in err
     res = json.loads((out / "results.json").read_text())
@@ -77,6 +78,12 @@ def test_only_runs_named_stages_and_keeps_earlier_ones(fake_stages, capsys):
     assert res["stages"]["ok"]["reused"] and "error" in res["stages"]["bad"]
     assert cli.main(["reproduce", "--out", str(out), "--only", "nope"]) == 2
     assert "unknown stage 'nope'" in capsys.readouterr().err
+    for bad in ("0", "-2", "two", "1.5"):
+        assert cli.main(["reproduce", "--out", str(out), "--jobs", bad]) == 2
+        assert "--jobs must be 'auto' or an integer >= 1" in capsys.readouterr().err
+    for bad in (0, True, 2.0):
+        with pytest.raises(rep.RimlessError, match="jobs must be None"):
+            rep.reproduce(out, jobs=bad)
 
 
 def test_truncated_stage_record_is_recomputed(fake_stages):
@@ -120,10 +127,10 @@ def test_report_rows_are_the_results_numbers_with_a_match_column(fake_stages):
 
 def test_quiet_reproduce_prints_no_progress_but_failures(fake_stages, capsys):
     out = fake_stages / "res"
-    assert cli.main(["reproduce", "--out", str(out), "--quick", "--quiet"]) == 1
+    assert cli.main(["reproduce", "--out", str(out), "--quick", "--quiet", "--jobs", "1"]) == 1
     got = capsys.readouterr()
     assert got.out == "" and "stage bad failed" in got.err and "[1/2]" not in got.err
-    assert cli.main(["reproduce", "--out", str(out), "--quick"]) == 1
+    assert cli.main(["reproduce", "--out", str(out), "--quick", "--jobs", "1"]) == 1
     got = capsys.readouterr()
     assert "[1/2] ok" in got.err and "wrote" in got.out
 

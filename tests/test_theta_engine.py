@@ -141,6 +141,9 @@ def test_engines_agree_with_controller_policies(designs):
     clipped = jax.vmap(lambda y: ct_sys.switching(jnp.stack([0.0 * y, y]), None) < 0)(yc)
     assert int(np.sum(np.asarray(clipped))) >= 6  # the sample starts clipped often enough to matter
     _engines_agree(ct_sys, yc, 1e-9)
+    # the sample does cross the clip mid-swing: without the kinks located the same engine is far off
+    unlocated = _map_batch(ct_sys, SolverConfig(engine="theta", theta_kinks=0))(yc)[0]
+    assert np.max(np.abs(np.asarray(unlocated - _map_batch(ct_sys, THETA)(yc)[0]))) > 1e-6
     # through the kink the forward-mode derivative is the map's (central differences; 0.3 % off
     # while a Dopri8 stage on the kink itself took the other branch's Jacobian)
     f = jax.jit(lambda y: poincare_map(ct_sys, y, THETA)[0])
@@ -152,7 +155,14 @@ def test_engines_agree_with_controller_policies(designs):
     # full model: PFL tracking the CT reference, whose rate jumps where it reaches the clip (the
     # θ engine was 1e-2 off there before it located the kinks); the DT reference is a constant
     # φ_ref per step, which the PD test covers; one time-engine compile keeps the suite short
-    _engines_agree(full_system(PFLTorque(CTTorso(ct), p), p), yf, 1e-8)
+    sys_pfl = full_system(PFLTorque(CTTorso(ct), p), p)
+    _engines_agree(sys_pfl, yf, 1e-8)
+    # a start whose phase reaches the clip, where PFL's field jumps (the reference's rate): the
+    # Jacobian needs the kink's saltation term (50 % off without it), central differences are the truth
+    g = jax.jit(lambda y: poincare_map(sys_pfl, y, SolverConfig(engine="theta", theta_steps=12))[0])
+    y3 = jnp.asarray([PHI0 - 0.0230, float(ct.theta_dot0) - 0.484, -0.127])
+    fd = np.stack([(np.asarray(g(y3 + 1e-5 * e)) - np.asarray(g(y3 - 1e-5 * e))) / 2e-5 for e in np.eye(3)], 1)
+    np.testing.assert_allclose(np.asarray(jax.jit(jax.jacfwd(g))(y3)), fd, rtol=0, atol=1e-6 * np.abs(fd).max())
 
 
 def test_forward_mode_equals_reverse_mode_and_finite_differences():

@@ -23,12 +23,28 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default="results", metavar="DIR",
                    help="output directory, created if needed and checked writable first (default results/)")
-    p.add_argument("--quick", action="store_true", help="coarser grids, fewer samples (~2 min on 2 cores)")
+    p.add_argument("--quick", action="store_true", help="coarser grids, fewer samples (~1.5 min on 2 cores)")
     p.add_argument("--force", action="store_true", help="recompute stages even if finished results exist")
     p.add_argument("--only", default=None, metavar="STAGE,...",
                    help="run only these stages: " + ", ".join(s.name for s in STAGES))
+    p.add_argument("--jobs", default="auto", metavar="N",
+                   help="stages run at once, each in its own process (default auto: one per CPU, at most 4; "
+                   "1: one after the other)")
     p.set_defaults(func=run)
     return p
+
+
+def _jobs(text: str) -> int | None:
+    """``--jobs``: "auto" (None) or an integer >= 1."""
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise RimlessError(f"--jobs must be 'auto' or an integer >= 1, got {text!r}")
+    return n
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
         only = [s.strip() for s in args.only.split(",") if s.strip()]
         if not only:
             raise RimlessError(f"--only {args.only!r} names no stage; stages are: {', '.join(s.name for s in STAGES)}")
-    results = reproduce(args.out, quick=args.quick, force=args.force, only=only, quiet=is_quiet())
+    results = reproduce(args.out, quick=args.quick, force=args.force, only=only, quiet=is_quiet(),
+                        jobs=_jobs(args.jobs))
     failed = [n for n, r in results["stages"].items() if "error" in r]
     if not is_quiet():
         print(f"wrote {args.out}/report.md and {args.out}/results.json")

@@ -340,7 +340,7 @@ class CTTorso(TorsoAnglePolicy):
         Returns:
             a ``CTTorsoBranch`` (its switching function is this law's).
         """
-        return CTTorsoBranch(self.design, jnp.asarray(side, jnp.float64))
+        return CTTorsoBranch(self.design, jnp.asarray(side))
 
 
 class CTTorsoBranch(CTTorso):
@@ -365,4 +365,4 @@ class CTTorsoBranch(CTTorso):
         return jnp.where(self.side > 0, r, jnp.where(self.side < 0, bound, clip_phi(r, p)))
 
     def sided(self, side: Scalar) -> "CTTorsoBranch":
-        return CTTorsoBranch(self.design, jnp.asarray(side, jnp.float64))
+        return CTTorsoBranch(self.design, jnp.asarray(side))

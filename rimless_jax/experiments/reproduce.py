@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import platform
 import subprocess
 import sys
@@ -183,8 +184,64 @@ def _earlier_records(out: Path, quick: bool, skip) -> dict[str, dict]:
     return records
 
 
+MAX_AUTO_JOBS = 4
+"""``jobs=None`` runs at most this many stages at once (each worker holds up to ~1.6 GB)."""
+
+
+def default_jobs() -> int:
+    """Worker processes for ``jobs=None``: the CPUs this process may use, at most :data:`MAX_AUTO_JOBS`."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, MAX_AUTO_JOBS))
+
+
+def _init_worker(cache: Path) -> None:
+    """A stage worker's start: the run's persistent compilation cache (float64 comes with the import)."""
+    enable_compilation_cache(cache)
+
+
+def _run_stages(stages, out: Path, quick: bool, force: bool, jobs: int, done, starting) -> dict[str, dict]:
+    """Run ``stages``, ``jobs`` at a time, calling ``done(stage, rec)`` as each finishes
+    (and ``starting(stage)`` before each, when they run one after the other).
+
+    ``jobs`` > 1: fresh (spawned) processes, since JAX cannot be forked once started, longest
+    (``Stage.seconds``) first; each
+    compiles its own programs, shared through the persistent cache. The stages are independent
+    (each writes only its own folder). A worker that dies (killed, out of memory) fails the
+    stages it had not finished, not the run.
+    """
+    records: dict[str, dict] = {}
+    if jobs <= 1 or len(stages) <= 1:
+        for stage in stages:
+            starting(stage)
+            records[stage.name] = rec = run_stage(stage, out, quick, force)
+            done(stage, rec)
+        return records
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(jobs, len(stages)), mp_context=ctx, initializer=_init_worker,
+                             initargs=(out / ".jax_cache",)) as pool:
+        longest_first = sorted(stages, key=lambda stage: -stage.seconds)
+        futures = {pool.submit(run_stage, stage, out, quick, force): stage for stage in longest_first}
+        for fut in as_completed(futures):
+            stage = futures[fut]
+            try:
+                rec = fut.result()
+            except Exception as e:  # the worker process died (BrokenProcessPool), or the record did not pickle
+                rec = {"format": FORMAT, "stage": stage.name, "quick": quick, **provenance(), "seconds": 0.0,
+                       "error": f"{type(e).__name__}: {e}".strip() + " (the stage's worker process failed)",
+                       "error_log": None, "reused": False}
+            records[stage.name] = rec
+            done(stage, rec)
+    return records
+
+
 def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool = False,
-              only: list[str] | None = None, quiet: bool = False) -> dict:
+              only: list[str] | None = None, quiet: bool = False, jobs: int | None = 1) -> dict:
     """Run the stages (all, or those named in ``only``); write results.json and report.md.
 
     Arguments:
@@ -194,6 +251,9 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
         only: the names of the stages to run (None: all); the other stages' reusable records
             are reported too.
         quiet: no stage bar and no per-stage progress lines (warnings and failures still print).
+        jobs: stages run at once, each in its own process (1: one after the other in this
+            process; None: :func:`default_jobs`). The stages compile separately, so on 2 cores
+            two jobs take the quick run from ~150 s to ~90 s (benchmarks/README.md).
 
     Returns:
         The ``results.json`` object: ``quick``, ``version``, ``commit``, ``machine``, ``libraries`` and
@@ -209,22 +269,33 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
     for n in only or []:
         if n not in names:
             raise RimlessError(f"unknown stage {n!r}; stages are: {', '.join(names)}")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise RimlessError(f"jobs must be None (one per CPU, at most {MAX_AUTO_JOBS}) or an integer >= 1, got {jobs!r}")
+    jobs = default_jobs() if jobs is None else jobs
     stages = [s for s in STAGES if not only or s.name in only]
     out = ensure_writable_dir(out_dir, "output directory")
     enable_compilation_cache(out / ".jax_cache")
-    records: dict[str, dict] = {}
     t_start = time.perf_counter()
     from tqdm.auto import tqdm
 
     # the stage bar (ETA) only on a terminal; the per-stage lines are logged either way
     progress = (lambda msg: None) if quiet else _log
-    for i, stage in enumerate(tqdm(stages, desc="reproduce", unit="stage", disable=True if quiet else None,
-                                   leave=False)):
-        progress(f"[{i + 1}/{len(stages)}] {stage.name}: {stage.title} ...")
-        rec = run_stage(stage, out, quick, force)
-        records[stage.name] = rec
+    bar = tqdm(total=len(stages), desc="reproduce", unit="stage", disable=True if quiet else None, leave=False)
+    if jobs > 1 and len(stages) > 1:
+        progress(f"running {len(stages)} stages, {min(jobs, len(stages))} at a time: "
+                 + ", ".join(s.name for s in stages))
+    finished = []
+
+    def done(stage, rec):
+        finished.append(stage.name)
+        bar.update()
         how = "reused" if rec["reused"] else f"{rec['seconds']:.1f} s"
-        progress(f"    {stage.name}: {'FAILED: ' + rec['error'] if 'error' in rec else 'done'} ({how})")
+        progress(f"[{len(finished)}/{len(stages)}] {stage.name} ({stage.title}): "
+                 f"{'FAILED: ' + rec['error'] if 'error' in rec else 'done'} ({how})")
+
+    records = _run_stages(stages, out, quick, force, jobs, done,
+                          starting=lambda stage: progress(f"    {stage.name}: {stage.title} ..."))
+    bar.close()
     progress(f"{len(stages)} stages, total {time.perf_counter() - t_start:.1f} s")
     # Stages not run this time but finished earlier still belong in the report.
     records.update(_earlier_records(out, quick, skip=records))

@@ -17,6 +17,9 @@ class Stage:
     title: str
     module: str
     """An importable module with ``run(out_dir, quick) -> dict``."""
+    seconds: float = 10.0
+    """Roughly how long the quick run takes on 2 cores (2026-12-20): parallel runs start the
+    longest stages first, so that a short one ends the run, not a long one started last."""
 
     def run(self, out_dir: Path, quick: bool) -> dict:
         return importlib.import_module(self.module).run(out_dir, quick)
@@ -24,27 +27,27 @@ class Stage:
 
 STAGES: tuple[Stage, ...] = (
     Stage("gait", "nominal gait, eq. 13 optimum and the paper's (phi0, theta_dot*) pair",
-          "rimless_jax.experiments.gait"),
+          "rimless_jax.experiments.gait", 25),
     Stage("slope_sweep", "slope sweep: phi*, phi_min, phi0, gait, cost of transport",
-          "rimless_jax.experiments.slope_sweep"),
+          "rimless_jax.experiments.slope_sweep", 7),
     Stage("controllers", "DT fit (Table 2), DLQR gain K, CT transverse LQR (Fig. 2)",
-          "rimless_jax.experiments.controller_design"),
+          "rimless_jax.experiments.controller_design", 10),
     Stage("closed_loop", "full-model closed loop with PFL (Fig. 3), Remark 2, varying slope",
-          "rimless_jax.experiments.closed_loop"),
+          "rimless_jax.experiments.closed_loop", 14),
     Stage("roa", "regions of attraction: SOS and empirical (Fig. 4, epsilon_ROA)",
-          "rimless_jax.experiments.roa"),
+          "rimless_jax.experiments.roa", 29),
     Stage("continuation", "gait continuation in the DT gain K: branch point, period doubling, branch switching",
-          "rimless_jax.experiments.continuation"),
+          "rimless_jax.experiments.continuation", 13),
     Stage("metastability", "rough terrain: mean first passage time vs slope sigma (Markov chain, Monte Carlo)",
-          "rimless_jax.experiments.metastability"),
+          "rimless_jax.experiments.metastability", 8),
     Stage("manipulator", "thesis ch. 3: Table 3.3 and the Pareto front (Fig. 3.2)",
-          "rimless_jax.experiments.manipulator"),
+          "rimless_jax.experiments.manipulator", 3),
     Stage("mechanism", "mechanism design (Remark 1): impact proxy and cost of transport",
-          "rimless_jax.experiments.mechanism_design"),
+          "rimless_jax.experiments.mechanism_design", 3),
     Stage("tuning", "controllers tuned by gradient for a wider ROA (DT gain K; CT k(theta), full run)",
-          "rimless_jax.experiments.tuning"),
+          "rimless_jax.experiments.tuning", 17),
     Stage("checks", "independent checks and their residuals",
-          "rimless_jax.experiments.checks"),
+          "rimless_jax.experiments.checks", 20),
 )
 """Every stage, in the order ``reproduce`` runs them."""
 

@@ -55,11 +55,11 @@ class SolverConfig(eqx.Module):
     32 for the full model (a stiff torso loop, e.g. PD kd/I ≈ 400 1/s, needs the smaller
     steps for the explicit tableau's stability)."""
     theta_kinks: int | None = eqx.field(static=True, default=None)
-    """θ engine: zeros of a policy's switching function located per phase (each costs two more
+    """θ engine: zeros of a policy's switching function located per phase (each costs three more
     RK steps for every lane of a batch; a lane with more steps over the rest on the policy itself,
-    which loses the tableau's order there). None: 2 for the reduced model (the CT clip: entering
-    and leaving it), 4 for the full model (PFL tracking the clipped CT reference: its rate jumps at
-    the clip, and a phase can cross it 3–4 times). Unused for a policy without one."""
+    which loses the tableau's order there). None: 2 (the CT clip, entered and left in one phase:
+    on terrain; PFL tracking the clipped CT reference, whose rate jumps there). Unused for a policy
+    without one (benchmarks/check_ct_kink_accuracy.py)."""
     fallback: bool = eqx.field(static=True, default=False)
     """θ engine: integrate ROLLBACK, STALL and near-stall phases with the time engine."""
     stage_loop: bool | None = eqx.field(static=True, default=None)
@@ -91,9 +91,7 @@ class SolverConfig(eqx.Module):
 
     def kinks_for(self, system) -> int:
         """Kinks the θ engine locates per phase for ``system`` (``theta_kinks`` resolved)."""
-        if self.theta_kinks is not None:
-            return self.theta_kinks
-        return 2 if system.theta_dot_index == 1 else 4
+        return 2 if self.theta_kinks is None else self.theta_kinks
 
     def stage_loop_for(self, system) -> bool:
         """Whether the θ engine loops over the RK stages for ``system`` (``stage_loop`` resolved)."""

@@ -149,6 +149,25 @@ def _hermite_root(s0, s1, d0, d1):
     return sig
 
 
+def _kink_tangent(system, ctx, th, z, f_in, at_kink):
+    """The located kink (θ, z) with the tangent of the true kink θ_c(p): values unchanged.
+
+    The split point is found without tangents; by the implicit function theorem the kink
+    moves by dθ_c = −ṡ/s' (ṡ: the tangent of s(θ, z), s' = ds/dθ along the incoming branch
+    f_in) and the state with it by f_in dθ_c. The next step then starts there on the other
+    branch, and the map's derivative gains the saltation term DΦ₊ (f₋ − f₊) dθ_c: O(1) under
+    PFL, whose field jumps at the clip, and the first-order effect of the location error for a
+    C⁰ kink. ``at_kink`` False: (θ, z) as given.
+    """
+    sg = jax.lax.stop_gradient
+    s_of = lambda th_, z_: system.switching(from_theta_state(system, th_, z_), ctx)
+    s_val = s_of(th, z)
+    _, slope = jax.jvp(s_of, (sg(th), sg(z)), (jnp.ones_like(th), sg(f_in)))
+    dth = -(s_val - sg(s_val)) / jnp.where(slope != 0, slope, 1.0)  # 0 in value, −ṡ/s' in tangent
+    dth = jnp.where(at_kink, dth, 0.0)
+    return th + dth, z + f_in * dth
+
+
 def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> PhaseResult:
     """Integrate one swing phase of ``system`` from ``x0`` to the wheel angle ``goal``, in θ.
 
@@ -157,8 +176,9 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
     is replaced by a step to its zero θ_c (cubic Hermite root, then one Newton step on the
     integrated flow, so |θ_c − θ_true| ~ δ² for a first estimate off by δ) and a step on to the
     node, up to ``config.kinks_for(system)`` times: every step then has a smooth field and the tableau its
-    order. θ_c carries no tangent (the end state's derivative with respect to the split point is
-    the jump of the field there, zero: the field is continuous at a kink).
+    order. The zero is found without tangents and then given the implicit-function tangent of the
+    true kink (``_kink_tangent``: the saltation term, O(1) where PFL's field jumps at the clip).
+    Each located kink costs three more RK steps for every lane of a batch.
 
     Arguments:
         system: a ``ReducedSystem`` or ``FullSystem`` (pytree; differentiable).
@@ -192,7 +212,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
     inf = jnp.asarray(jnp.inf, x0.dtype)
     sg = jax.lax.stop_gradient
     kinks = system.switching(x_start, ctx) is not None
-    n_iter = n + (2 * config.kinks_for(system) if kinks else 0) + 1
+    n_iter = n + (3 * config.kinks_for(system) if kinks else 0) + 1
     on_side = lambda side: eqx.tree_at(lambda q: q.policy, system, system.policy.sided(side)) if kinks else system
     field = lambda th, z, side=0.0: theta_field(on_side(side), th, z, ctx)
 
@@ -217,7 +237,8 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         side_in = jnp.zeros((), x0.dtype)
         if kinks:
             target = jnp.where(mode == 1, c["th_c"], jnp.where(mode == 2, c["th_c2"], grid_target))
-            # the budget to locate a zero crossed on this grid step and still reach the goal
+            # the budget to locate a zero crossed on this grid step and still reach the goal: this
+            # rejected step, the steps to the estimate and to the zero, then n − node grid steps
             room = k + 2 + n - node <= n_iter - 2
             side_in = jnp.where(last | ((mode == 0) & ~room), 0.0, c["side"])
         th_in = jnp.where(last, c["best_th"], c["th"])
@@ -233,6 +254,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
             accept = ~last & ~cross & (mode != 1) & ~(done & (mode == 0))
             side_next = jnp.where(accept & (mode == 2), -c["side"],
                                   jnp.where(accept & (s1 != 0), jnp.sign(s1), c["side"]))
+            th1, z1 = _kink_tangent(system, ctx, th1, z1, field(th1, z1, c["side"]), accept & (mode == 2))
             dz1 = field(th1, z1, side_next)  # the next step's first stage, on its branch
             s1, ds1 = switch(th1, z1, dz1)
             # first estimate: the cubic Hermite root of s; after a kink s ≈ 0 at the start, so a
