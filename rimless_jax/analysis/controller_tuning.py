@@ -94,7 +94,7 @@ from rimless_jax.analysis.empirical import BATCH_CONFIG, ClosedFormEngine, Integ
 from rimless_jax.control.ct import CTDesign, CTTorso, design_ct
 from rimless_jax.control.dt import DTDesign, DTTorso, design_dt
 from rimless_jax.control.terrain import terrain_ok
-from rimless_jax.control.torso_range import PHI_EPS
+from rimless_jax.control.torso_range import PHI_EPS, phi_bounds
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.dynamics import reduced_dynamics, reduced_mass
 from rimless_jax.model.impact import reduced_impact_map
@@ -147,8 +147,7 @@ def smooth_clip_phi(phi: Scalar, params: WheelParams, width: Scalar) -> Scalar:
     Returns:
         The smoothly clipped φ [rad].
     """
-    lo = params.slope + PHI_EPS
-    hi = params.slope + jnp.pi / 2 - PHI_EPS
+    lo, hi = phi_bounds(params)
     sp = lambda z: width * jax.nn.softplus(z / width)
     return lo + sp(phi - lo) - sp(phi - hi)
 

@@ -66,7 +66,8 @@ class BlendToOptimal(TorsoAnglePolicy):
         return self.reference.at_section(x)
 
     def switching(self, x, ctx):
-        """The reference's kinks (the smoothstep itself is C² and needs none located)."""
+        """The reference's kinks. The smoothstep's seam at θ_on is not located: it is C² in φ (C¹ in
+        PFL's field, which uses φ̇_ref), a milder loss of order than a kink."""
         return self.reference.switching(x, ctx)
 
     def sided(self, side):

@@ -29,7 +29,7 @@ import numpy as np
 
 from rimless_jax.control.nominal import nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.riccati import RiccatiField, periodic_riccati
-from rimless_jax.control.torso_range import clip_margin, clip_phi
+from rimless_jax.control.torso_range import clip_margin, clip_phi, phi_bounds
 from rimless_jax.control.transverse import AbstractTransverseLaw, nominal_theta_dot, transverse_ab
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.impact import xi_reduced
@@ -360,7 +360,7 @@ class CTTorsoBranch(CTTorso):
         """
         p = self.design.params
         r = self.design.phi_ref(x)
-        lo, hi = clip_phi(-jnp.inf, p), clip_phi(jnp.inf, p)
+        lo, hi = phi_bounds(p)
         bound = jnp.where(r < 0.5 * (lo + hi), lo, hi)
         return jnp.where(self.side > 0, r, jnp.where(self.side < 0, bound, clip_phi(r, p)))
 

@@ -15,10 +15,15 @@ import jax.numpy as jnp
 from rimless_jax.model.params import WheelParams
 from rimless_jax.model.types import Scalar
 
-__all__ = ["PHI_EPS", "clip_distance", "clip_margin", "clip_phi"]
+__all__ = ["PHI_EPS", "clip_distance", "clip_margin", "clip_phi", "phi_bounds"]
 
 PHI_EPS = 1e-6
 """Clip margin ε [rad] keeping φ_ref strictly inside the papers' range (γ, π/2 + γ)."""
+
+
+def phi_bounds(params: WheelParams) -> tuple[Scalar, Scalar]:
+    """The clip range [γ + ε, π/2 + γ − ε] [rad] of :func:`clip_phi` (``params.slope`` is γ)."""
+    return params.slope + PHI_EPS, params.slope + jnp.pi / 2 - PHI_EPS
 
 
 def clip_phi(phi: Scalar, params: WheelParams) -> Scalar:
@@ -31,7 +36,7 @@ def clip_phi(phi: Scalar, params: WheelParams) -> Scalar:
     Returns:
         clip(φ, γ + ε, π/2 + γ − ε) [rad], the range of eq. (13) kept strictly inside.
     """
-    return jnp.clip(phi, params.slope + PHI_EPS, params.slope + jnp.pi / 2 - PHI_EPS)
+    return jnp.clip(phi, *phi_bounds(params))
 
 
 def clip_margin(phi: Scalar, params: WheelParams) -> Scalar:
@@ -46,7 +51,8 @@ def clip_margin(phi: Scalar, params: WheelParams) -> Scalar:
         is (either bound), with a nonzero slope there, so the θ engine can locate the kink
         (``simulate.theta``).
     """
-    return (phi - (params.slope + PHI_EPS)) * ((params.slope + jnp.pi / 2 - PHI_EPS) - phi)
+    lo, hi = phi_bounds(params)
+    return (phi - lo) * (hi - phi)
 
 
 def clip_distance(phi: float, slope: float) -> float:

@@ -101,6 +101,15 @@ def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False):
     return z + h * sum(b * k for b, k in zip(_B, ks) if b != 0.0)
 
 
+def _hermite(s, e0, e1, d0, d1):
+    """The cubic Hermite interpolant on s ∈ [0, 1] of end values e0, e1 and end slopes d0, d1 (per
+    unit s) and its derivative: (p(s), p'(s))."""
+    s2, s3 = s * s, s * s * s
+    value = (2 * s3 - 3 * s2 + 1) * e0 + (s3 - 2 * s2 + s) * d0 + (-2 * s3 + 3 * s2) * e1 + (s3 - s2) * d1
+    slope = (6 * s2 - 6 * s) * e0 + (3 * s2 - 4 * s + 1) * d0 + (-6 * s2 + 6 * s) * e1 + (3 * s2 - 2 * s) * d1
+    return value, slope
+
+
 def _hermite_min(e0, e1, d0, d1):
     """Interior minimum of the cubic Hermite interpolant on s ∈ (0, 1): (value, s), (inf, 0.5) if none.
 
@@ -119,13 +128,9 @@ def _hermite_min(e0, e1, d0, d1):
         jnp.where(small_a, -c / b_safe, (-b + sq) / (2 * a_safe)),
     ])
 
-    def p(s):
-        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
-        return h00 * e0 + h10 * d0 + h01 * e1 + h11 * d1
-
     curv = 2 * a * roots + b  # p''(s)
     valid = (disc >= 0) & (roots > 0) & (roots < 1) & (curv > 0)
-    vals = jnp.where(valid, p(jnp.where(valid, roots, 0.5)), jnp.inf)
+    vals = jnp.where(valid, _hermite(jnp.where(valid, roots, 0.5), e0, e1, d0, d1)[0], jnp.inf)
     j = jnp.argmin(vals)
     return vals[j], jnp.where(valid[j], roots[j], 0.5)
 
@@ -142,9 +147,7 @@ def _hermite_root(s0, s1, d0, d1):
     den = s0 - s1
     sig = jnp.clip(s0 / jnp.where(den != 0, den, 1.0), 0.0, 1.0)
     for _ in range(_HERMITE_NEWTON):
-        sq, cu = sig * sig, sig * sig * sig
-        val = (2 * cu - 3 * sq + 1) * s0 + (cu - 2 * sq + sig) * d0 + (-2 * cu + 3 * sq) * s1 + (cu - sq) * d1
-        der = (6 * sq - 6 * sig) * s0 + (3 * sq - 4 * sig + 1) * d0 + (-6 * sq + 6 * sig) * s1 + (3 * sq - 2 * sig) * d1
+        val, der = _hermite(sig, s0, s1, d0, d1)
         sig = jnp.clip(sig - val / jnp.where(der != 0, der, 1.0), 0.0, 1.0)
     return sig
 
@@ -254,8 +257,10 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
             accept = ~last & ~cross & (mode != 1) & ~(done & (mode == 0))
             side_next = jnp.where(accept & (mode == 2), -c["side"],
                                   jnp.where(accept & (s1 != 0), jnp.sign(s1), c["side"]))
-            th1, z1 = _kink_tangent(system, ctx, th1, z1, field(th1, z1, c["side"]), accept & (mode == 2))
+            f_in = field(th1, z1, c["side"])  # the end slope on this step's own branch
+            th1, z1 = _kink_tangent(system, ctx, th1, z1, f_in, accept & (mode == 2))
             dz1 = field(th1, z1, side_next)  # the next step's first stage, on its branch
+            dz_end = jnp.where(side_in == 0, dz1, f_in)
             s1, ds1 = switch(th1, z1, dz1)
             # first estimate: the cubic Hermite root of s; after a kink s ≈ 0 at the start, so a
             # Newton step from the end instead
@@ -273,10 +278,10 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
             )
         else:
             accept = ~last & ~done
-            dz1 = field(th1, z1)
+            dz1 = dz_end = field(th1, z1)
         grid_step = accept & (mode == 0)
         # Everything below only decides the status: no tangents (a much smaller reverse pass).
-        e_h, s_h = _hermite_min(*(sg(v) for v in (z_in[i], z1[i], h_in * dz_in[i], h_in * dz1[i])))
+        e_h, s_h = _hermite_min(*(sg(v) for v in (z_in[i], z1[i], h_in * dz_in[i], h_in * dz_end[i])))
         better = accept & (e_h < c["best_e"])
         pick = lambda new, old: jnp.where(better, sg(new), old)
         out.update(
