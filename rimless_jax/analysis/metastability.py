@@ -95,12 +95,11 @@ MIN_LEVELS = 3
 REDUCED_CONFIG = SolverConfig()
 """The integrated reduced model (CT): the θ engine. Every step starts on the section rolling
 forward, inside its domain; its stall decision is on the minimum of θ̇² (``simulate.theta``).
-Accuracy where the CT law saturates (its φ clip puts kinks in θ̈ inside a step, and the fixed
-4 Dopri8 steps lose their order across them): the next section's θ̇ is off by up to 6e-4 rad/s
-(median 1e-6) against the time engine at 1e-12, with no status changed, and the MFPT at
-σ = 3° is 34.756 ± 0.746 against the time engine's 34.776 ± 0.747 on the same terrains, at a
-fifth of the time (``python benchmarks/check_ct_terrain_engine.py``, 2026-12-20): the statistic
-does not see it, so the faster engine stays."""
+Accuracy where the CT law saturates (its φ clip puts kinks in θ̈ inside a step, which the θ
+engine locates): the next section's θ̇ is off by up to 4.4e-6 rad/s (median 5e-9; 6e-4 before
+the kinks were located) against the time engine at 1e-12, with no status changed, and the MFPT
+at σ = 3° is 34.673 ± 0.746 against the time engine's 34.776 ± 0.747 on the same terrains, at
+0.4 of the time (``python benchmarks/check_ct_terrain_engine.py``, 2026-12-20)."""
 
 
 FULL_CONFIG = SolverConfig(engine="theta")
@@ -109,9 +108,9 @@ every step starts on the section rolling forward). Why not the time engine (``an
 here until 2026-12-20): where the CT reference reaches its torso clip its rate φ̇_ref jumps, the PFL
 closed loop's vector field is discontinuous there, and the adaptive solver grinds to its step
 budget in the sliding mode (status MAX_STEPS, a third of the walks at σ = 2.5°); the fixed θ steps
-pass through it. On the same 200 terrains (σ = 2.5°, CT) 180 walkers end at the same step on both
-engines, the MFPT is 24.8 ± 1.7 (196 STALL, 4 NONFINITE) against the time engine's 24.2 ± 1.6
-(137 STALL, 63 MAX_STEPS), in 20 s instead of 105 s
+pass through it. On the same 200 terrains (σ = 2.5°, CT) 175 walkers end at the same step on both
+engines, the MFPT is 26.7 ± 1.8 (199 STALL, 1 NONFINITE; 24.8 ± 1.7 before the kinks were located)
+against the time engine's 24.2 ± 1.6 (137 STALL, 63 MAX_STEPS), in 21 s instead of 74 s
 (``python benchmarks/check_ct_terrain_engine.py --full``, 2026-12-20)."""
 
 

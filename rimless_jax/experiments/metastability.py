@@ -53,7 +53,7 @@ NOTES = [
     "Full model under PFL: integrated on the theta engine (metastability.FULL_CONFIG). Where the CT reference "
     "reaches the torso range's clip its rate jumps and the PFL torque switches between tracking and holding, a "
     "sliding mode the adaptive time engine cannot step through (it ended a third of the walks at sigma = 2.5 deg "
-    "with status max_steps); the fixed theta steps pass through it, and on the same terrains 180 of 200 walkers "
+    "with status max_steps); the fixed theta steps pass through it, and on the same terrains 175 of 200 walkers "
     "end at the same step on both engines, the rest as falls (stall). The DT reference (held per step) has no "
     "such switch: its full-model MFPT matches the reduced model's chain.",
 ]
