@@ -219,6 +219,31 @@ def test_bad_members_are_finite_data_and_do_not_poison_gradients():
     assert np.isfinite(float(g)) and float(g) == pytest.approx(float(jax.grad(exact)(jnp.asarray(0.26))), rel=1e-9)
 
 
+def test_bad_members_of_a_kinked_policy_batch_do_not_poison_it(designs):
+    """The CT law (switching function, located kinks): NaN/inf/absurd members are finite data, and the
+    gradient of a masked batch mean in y is the good members' own derivative, 0 for the bad ones."""
+    p, _, ct = designs
+    system = ReducedSystem(p, CTTorso(ct))
+    s0 = float(ct.theta_dot0)
+    ys = jnp.asarray([s0 - 1.2, jnp.nan, jnp.inf, -1e300, s0 - 0.2, 0.5])
+    run = jax.jit(jax.vmap(lambda v: poincare_map(system, v, THETA)))
+    y1, st = run(ys)
+    for leaf in jax.tree_util.tree_leaves((y1, st)):
+        assert np.all(np.isfinite(np.asarray(leaf)))
+    assert list(np.asarray(st.status)) == [Status.WALKING] + [Status.NONFINITE] * 3 + [Status.WALKING, Status.ROLLBACK]
+
+    def masked_sum(v):
+        y, step = jax.vmap(lambda u: poincare_map(system, u, THETA))(v)
+        return jnp.sum(jnp.where(step.status == Status.WALKING, y, 0.0))
+
+    g = np.asarray(jax.jit(jax.grad(masked_sum))(ys))
+    assert np.all(np.isfinite(g)) and np.all(g[[1, 2, 3, 5]] == 0.0)
+    h = 1e-6  # the good members' derivatives: central differences of the same batch
+    bump = jnp.asarray([h, 0.0, 0.0, 0.0, h, 0.0])
+    fd = (np.asarray(run(ys + bump)[0]) - np.asarray(run(ys - bump)[0])) / (2 * h)
+    np.testing.assert_allclose(g[[0, 4]], fd[[0, 4]], rtol=1e-6)
+
+
 def eqx_set_l1(p, l1):
     import equinox as eqx
 
