@@ -363,6 +363,3 @@ class CTTorsoBranch(CTTorso):
         lo, hi = phi_bounds(p)
         bound = jnp.where(r < 0.5 * (lo + hi), lo, hi)
         return jnp.where(self.side > 0, r, jnp.where(self.side < 0, bound, clip_phi(r, p)))
-
-    def sided(self, side: Scalar) -> "CTTorsoBranch":
-        return CTTorsoBranch(self.design, jnp.asarray(side))

@@ -42,9 +42,9 @@ class SolverConfig(eqx.Module):
     one branch, so the map keeps its accuracy there (benchmarks/check_ct_kink_accuracy.py), and
     gives each zero its implicit-function tangent, so derivatives through a jump of the field
     (PFL tracking that reference: its rate jumps at the clip) are right too. The time engine does
-    not: its reverse-mode Jacobian of the full PFL + CT map was 48 % off central differences at a
-    start that reaches the clip (a known limit, one-off check of 2026-12-20); use the θ engine for
-    derivatives of such maps.
+    not: its reverse-mode Jacobian of the full PFL + CT map is 48–69 % off central differences at
+    starts that reach the clip (a known limit: benchmarks/check_pfl_jacobians.py); use the θ engine
+    for derivatives of such maps.
     ``fallback=True`` lets the θ engine hand a phase that starts rolling back (status ROLLBACK),
     stalls, or is flagged ``near_stall`` to the time engine (``lax.cond``: under ``vmap`` both
     run; Newton then uses reverse-mode Jacobians). ``t_max`` bounds a phase's duration for
