@@ -5,8 +5,10 @@
 At a start whose phase reaches the clip, the 3×3 Jacobian by forward mode on the θ engine (kinks
 located, with their implicit-function tangent) and by reverse mode on the time engine (rtol = atol
 = 1e-13), each against central differences (h = 1e-5) of its own map. 2026-12-20: θ engine
-rel 3e-8 (FD-limited), time engine rel 0.48 — diffrax differentiates through the adaptive steps and
-has no saltation term at a jump of the field without an event there.
+rel 3e-8 (FD-limited); time engine rel 0.48 while one adaptive solve crossed the jump (diffrax
+differentiates through the steps, with no saltation term without an event there), 1.0e-7 / 5.3e-8
+(lanes 1 / 6, FD-limited) since the time engine ends a solve at each zero of the policy's
+switching function and restarts on the other branch (``simulate.swing.integrate_swing``).
 """
 import numpy as np
 

@@ -165,6 +165,24 @@ def test_engines_agree_with_controller_policies(designs):
     np.testing.assert_allclose(np.asarray(jax.jit(jax.jacfwd(g))(y3)), fd, rtol=0, atol=1e-6 * np.abs(fd).max())
 
 
+def test_time_engine_jacobian_through_the_pfl_jump_is_the_maps(designs):
+    """The reference engine's reverse-mode Jacobian where PFL's field jumps (the CT reference's rate
+    at its clip): the time engine ends a solve at the kink and restarts on the other branch, so
+    diffrax's event tangents carry the jump (one adaptive solve across it was 48–69 % off)."""
+    p, _, ct = designs
+    sys_pfl = full_system(PFLTorque(CTTorso(ct), p), p)
+    y3 = jnp.asarray([PHI0 - 0.0230, float(ct.theta_dot0) - 0.484, -0.127])  # its phase reaches the clip
+    assert float(sys_pfl.switching(sys_pfl.from_section(y3), None)) > 0  # starts unclipped
+    h = 1e-5
+    # central differences on the batched time engine of the engines-agree test (24 rows: one compile)
+    rows = jnp.concatenate([y3 + h * jnp.eye(3), y3 - h * jnp.eye(3), jnp.tile(y3, (18, 1))])
+    ends, st = _map_batch(sys_pfl, TIME)(rows)
+    assert np.all(np.asarray(st.status) == Status.WALKING)
+    fd = np.asarray((ends[:3] - ends[3:6]) / (2 * h)).T
+    jac = np.asarray(jax.jit(jax.jacrev(lambda y: poincare_map(sys_pfl, y, TIME)[0]))(y3))
+    np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-5 * np.abs(fd).max())
+
+
 def test_forward_mode_equals_reverse_mode_and_finite_differences():
     p = WheelParams()
     f = jax.jit(lambda y, l2: poincare_map(reduced_system(jnp.asarray(PHI0), eqx_set(p, l2)), y, THETA)[0])

@@ -10,7 +10,9 @@ A phase starts right after an impact (or at any initial state) and ends at the f
 Each is a continuous event located by Newton root finding on the dense output, so the
 event time and the end state are differentiable (implicit function theorem in diffrax).
 Every phase is its own ``diffeqsolve``: we never continue integrating after an event inside
-one solve, the pattern that has given wrong gradients in diffrax.
+one solve, the pattern that has given wrong gradients in diffrax. A policy with a kink (a
+switching function, ``simulate.policies``) adds one more event, its zero, where the solve ends
+and a new one starts on the policy's other branch (``integrate_swing``).
 """
 
 from __future__ import annotations
@@ -41,10 +43,11 @@ class SolverConfig(eqx.Module):
     θ engine then steps to each zero (up to ``theta_kinks`` per phase) and integrates every step on
     one branch, so the map keeps its accuracy there (benchmarks/check_ct_kink_accuracy.py), and
     gives each zero its implicit-function tangent, so derivatives through a jump of the field
-    (PFL tracking that reference: its rate jumps at the clip) are right too. The time engine does
-    not: its reverse-mode Jacobian of the full PFL + CT map is 48–69 % off central differences at
-    starts that reach the clip (a known limit: benchmarks/check_pfl_jacobians.py); use the θ engine
-    for derivatives of such maps.
+    (PFL tracking that reference: its rate jumps at the clip) are right too. The time engine
+    ends a segment at each zero (a diffrax event, up to ``theta_kinks`` per phase) and goes on
+    from there on the other branch, so its map is a composition of smooth flows to surfaces and
+    its reverse-mode Jacobian is right there too (it was 48–69 % off central differences with
+    one adaptive solve across the jump: benchmarks/check_pfl_jacobians.py).
     ``fallback=True`` lets the θ engine hand a phase that starts rolling back (status ROLLBACK),
     stalls, or is flagged ``near_stall`` to the time engine (``lax.cond``: under ``vmap`` both
     run; Newton then uses reverse-mode Jacobians). ``t_max`` bounds a phase's duration for
@@ -60,9 +63,11 @@ class SolverConfig(eqx.Module):
     32 for the full model (a stiff torso loop, e.g. PD kd/I ≈ 400 1/s, needs the smaller
     steps for the explicit tableau's stability)."""
     theta_kinks: int | None = eqx.field(static=True, default=None)
-    """θ engine: zeros of a policy's switching function located per phase (each costs three more
+    """Zeros of a policy's switching function located per phase. θ engine: each costs three more
     RK steps for every lane of a batch; a lane with more steps over the rest on the policy itself,
-    which loses the tableau's order there). None: 2 (the CT clip, entered and left in one phase:
+    which loses the tableau's order there. Time engine: each is an event that ends a segment (at
+    most 2 · theta_kinks + 1 solves per phase, the extra ones of zero length on lanes that do not
+    need them). None: 2 (the CT clip, entered and left in one phase:
     on terrain; PFL tracking the clipped CT reference, whose rate jumps there). Unused for a policy
     without one (benchmarks/check_ct_kink_accuracy.py)."""
     fallback: bool = eqx.field(static=True, default=False)
@@ -152,16 +157,18 @@ def _theta(x):
     return x[0]
 
 
-def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConfig) -> PhaseResult:
-    """Integrate one swing phase of ``system`` from ``x0`` until its first event.
+def _solve_segment(system, x0: State, ctx, to_section, config: SolverConfig, side, t1, retry=False):
+    """One ``diffeqsolve`` of ``system`` from ``x0`` (time 0) to its first event or ``t1``.
 
-    Args:
-        system: a ``ReducedSystem`` or ``FullSystem`` (pytree; differentiable).
-        x0: initial state.
-        ctx: the policy's per-step context (from ``policy.at_section``).
-        to_section: stop at θ = 0 (True) or at heel-strike θ = −α (False); a bool or a traced
-            boolean scalar.
-        config: solver settings.
+    Events: the goal (heel-strike or section), stall, backward impact and, where ``side`` ≠ 0,
+    the policy's switching function leaving the side ``side`` (side · s crossing zero downwards:
+    a kink of the input). diffrax locates the first *listed* of the events flagged in one step,
+    not the earliest; the kink is listed last, and ``retry`` (a traced bool: the second solve of
+    a segment whose end was located past a kink, ``integrate_swing``) switches the other three off.
+
+    Returns:
+        (x_end, t_end, (goal, stall, backward, kink) event flags, diffrax result); a non-finite
+        end is the caller's to flag.
     """
     alpha = system.params.alpha
     i_dot = system.theta_dot_index
@@ -174,34 +181,32 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
     # traced (``hybrid_step`` scans one phase body over both phases, which halves the compile):
     # the goal's offset is selected, and the backward-impact condition of a section phase is a
     # constant that never changes sign.
-    goal = lambda t, y, args, **kw: _theta(y) + jnp.where(to_section, 0.0, alpha)
+    goal = lambda t, y, args, **kw: _goal(y, to_section, alpha)
     stall = lambda t, y, args, **kw: y[i_dot]
     backward = lambda t, y, args, **kw: jnp.where(to_section, -1.0, _theta(y) - alpha)
+    cond_fn, direction = (goal, stall, backward), (False, True, True)
+    if side is not None:
+        # a retry's goal, stall and backward events are constants that never change sign; side 0
+        # (no kink budget left, or a start exactly on the kink) makes the kink's one too
+        off = lambda fn, value: lambda t, y, args, **kw: jnp.where(retry, value, fn(t, y, args))
+        kink = lambda t, y, args, **kw: jnp.where(side == 0, 1.0, side * args[0].switching(y, args[1]))
+        cond_fn, direction = (off(goal, 1.0), off(stall, -1.0), off(backward, -1.0), kink), direction + (False,)
     event = diffrax.Event(
-        cond_fn=(goal, stall, backward),
+        cond_fn=cond_fn,
         root_finder=optx.Newton(rtol=config.event_tol, atol=config.event_tol),
-        direction=(False, True, True),
+        direction=direction,
     )
-    # Non-finite or absurd (|x| ≥ 1e100) starts are NONFINITE data: integrate a harmless state
-    # instead (double-where), so no NaN reaches diffrax's event root find or its linear solves,
-    # and such a member contributes an exact zero to a batch's gradient.
-    finite_in = jnp.all(jnp.isfinite(x0) & (jnp.abs(x0) < 1e100))
-    benign = jnp.zeros_like(x0).at[0].set(0.5 * alpha).at[i_dot].set(-1.0)
-    x0 = jnp.where(finite_in, x0, benign)
-    # Non-finite dynamics (a NaN gain or reference, an inf parameter) would make the step-size
-    # controller reject every step until max_steps: they are NONFINITE too.
-    finite_in = finite_in & jnp.all(jnp.isfinite(jax.lax.stop_gradient(vf(0.0, x0, (system, ctx)))))
     term, solver = diffrax.ODETerm(vf), diffrax.Dopri8()
     heuristic = diffrax.PIDController(rtol=config.rtol, atol=config.atol)
     sg = lambda tree: jax.tree_util.tree_map(lambda a: jax.lax.stop_gradient(a) if eqx.is_array(a) else a, tree)
-    first, _ = heuristic.init(term, 0.0, config.t_max, sg(x0), None, sg((system, ctx)), solver.func,
-                              solver.error_order(term))
-    controller = _GivenFirstStepController(rtol=config.rtol, atol=config.atol, first_step=first)
+    first_step, _ = heuristic.init(term, 0.0, config.t_max, sg(x0), None, sg((system, ctx)), solver.func,
+                                   solver.error_order(term))
+    controller = _GivenFirstStepController(rtol=config.rtol, atol=config.atol, first_step=first_step)
     sol = diffrax.diffeqsolve(
         term,
         solver,
         t0=0.0,
-        t1=config.t_max,
+        t1=t1,
         dt0=None,
         y0=x0,
         args=(system, ctx),
@@ -211,9 +216,17 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
         max_steps=config.max_steps,
         throw=False,
     )
-    x_end = sol.ys[-1]
-    mask = sol.event_mask
-    status = jnp.where(
+    return sol.ys[-1], sol.ts[-1], sol.event_mask, sol.result
+
+
+def _goal(x, to_section, alpha):
+    """The goal's event function: θ (section) or θ + α (heel-strike); > 0 before it."""
+    return _theta(x) + jnp.where(to_section, 0.0, alpha)
+
+
+def _status_of(mask, result):
+    """The phase status of a segment that ended by ``mask``'s event (goal, stall, backward) or not."""
+    return jnp.where(
         mask[0],
         Status.WALKING,
         jnp.where(
@@ -222,13 +235,103 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
             jnp.where(
                 mask[2],
                 Status.BACKWARD,
-                jnp.where(sol.result == diffrax.RESULTS.max_steps_reached, Status.MAX_STEPS, Status.TIMEOUT),
+                jnp.where(result == diffrax.RESULTS.max_steps_reached, Status.MAX_STEPS, Status.TIMEOUT),
             ),
         ),
     )
-    finite_out = jnp.all(jnp.isfinite(x_end)) & jnp.isfinite(sol.ts[-1])
+
+
+def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConfig) -> PhaseResult:
+    """Integrate one swing phase of ``system`` from ``x0`` until its first event.
+
+    A policy with a switching function (``simulate.policies``: the clip of ``control.CTTorso``)
+    is integrated in segments, up to ``config.kinks_for(system)`` + 1 of them: each on one smooth
+    branch of the policy (``policy.sided``), ended by an event where the switching function
+    changes sign, and the next started there on the other branch; the last has no kink event
+    and runs the policy itself. The phase map is then the composition of smooth flows to
+    surfaces, so its derivative (diffrax's event-time tangent at each end) carries the jump of
+    the field at the kink, which one adaptive solve across a discontinuity of the field does
+    not (PFL tracking the clipped CT reference: 48–69 % off before,
+    benchmarks/check_pfl_jacobians.py).
+
+    Args:
+        system: a ``ReducedSystem`` or ``FullSystem`` (pytree; differentiable).
+        x0: initial state.
+        ctx: the policy's per-step context (from ``policy.at_section``).
+        to_section: stop at θ = 0 (True) or at heel-strike θ = −α (False); a bool or a traced
+            boolean scalar.
+        config: solver settings.
+
+    Returns:
+        ``PhaseResult``: the state at the terminating event, the phase's duration (summed over
+        its segments) and its status (WALKING, STALL, BACKWARD, MAX_STEPS, TIMEOUT, NONFINITE).
+    """
+    alpha = system.params.alpha
+    i_dot = system.theta_dot_index
+    # Non-finite or absurd (|x| ≥ 1e100) starts are NONFINITE data: integrate a harmless state
+    # instead (double-where), so no NaN reaches diffrax's event root find or its linear solves,
+    # and such a member contributes an exact zero to a batch's gradient.
+    finite_in = jnp.all(jnp.isfinite(x0) & (jnp.abs(x0) < 1e100))
+    benign = jnp.zeros_like(x0).at[0].set(0.5 * alpha).at[i_dot].set(-1.0)
+    x0 = jnp.where(finite_in, x0, benign)
+    # Non-finite dynamics (a NaN gain or reference, an inf parameter) would make the step-size
+    # controller reject every step until max_steps: they are NONFINITE too.
+    finite_in = finite_in & jnp.all(jnp.isfinite(jax.lax.stop_gradient(system.vector_field(x0, ctx))))
+    s0 = system.switching(x0, ctx)
+    if s0 is None:
+        x_end, t_end, mask, result = _solve_segment(system, x0, ctx, to_section, config, None, config.t_max)
+        status = _status_of(mask, result)
+        finite_out = jnp.all(jnp.isfinite(x_end)) & jnp.isfinite(t_end)
+    else:
+        kinks = config.kinks_for(system)
+        n_seg = 2 * kinks + 1  # each kink: perhaps one retry, then its segment; then the last
+        t_max = jnp.asarray(config.t_max, x0.dtype)
+
+        def segment(c, j):
+            # the policy itself, without a kink event, once the budget is spent (and always last)
+            side = jnp.where((j == n_seg - 1) | (c["kinks"] >= kinks), 0.0, c["side"])
+            branch = eqx.tree_at(lambda q: q.policy, system, system.policy.sided(side))
+            # a finished phase takes a zero-length solve (its state and status carried); a retry
+            # looks for the kink before the end it rejected
+            t1 = jnp.where(c["done"], 0.0, jnp.where(c["retry"], c["dt_prev"], jnp.maximum(t_max - c["t"], 0.0)))
+            x1, dt, mask, result = _solve_segment(branch, c["x"], ctx, to_section, config, side, t1, c["retry"])
+            ok = jnp.all(jnp.isfinite(x1)) & jnp.isfinite(dt)
+            live = ~c["done"]
+            kink = live & ok & mask[3]
+            # an end located past a kink (both in diffrax's last step, the goal listed first):
+            # solve the segment again with only the kink event
+            event = mask[0] | mask[1] | mask[2]
+            missed = live & ok & event & (side != 0) & ~c["retry"] & (side * branch.switching(x1, ctx) < 0)
+            # a retry that finds no kink (two crossings in one step): the rejected end stands
+            keep = live & c["retry"] & ~kink
+            # a kink located on (or past) the goal ends the phase there
+            at_goal = kink & (_goal(x1, to_section, system.params.alpha) <= 0)
+            ends = live & ~kink & ~missed | at_goal
+            take = live & ~missed & ~keep & ok
+            status = jnp.where(keep, c["status_prev"], jnp.where(at_goal, Status.WALKING, _status_of(mask, result)))
+            return dict(
+                x=jnp.where(keep, c["x_prev"], jnp.where(take, x1, c["x"])),
+                t=c["t"] + jnp.where(keep, c["dt_prev"], jnp.where(take, dt, 0.0)),
+                side=jnp.where(kink, -side, c["side"]),
+                kinks=c["kinks"] + kink.astype(jnp.int32),
+                retry=missed,
+                x_prev=jnp.where(missed, x1, c["x_prev"]),
+                dt_prev=jnp.where(missed, dt, c["dt_prev"]),
+                status_prev=jnp.where(missed, _status_of(mask, result), c["status_prev"]).astype(jnp.int32),
+                done=c["done"] | ends,
+                status=jnp.where(ends, status, c["status"]).astype(jnp.int32),
+                finite=c["finite"] & (c["done"] | ok),
+            ), None
+
+        zero, no = jnp.zeros((), x0.dtype), jnp.zeros((), bool)
+        timeout = jnp.asarray(Status.TIMEOUT, jnp.int32)
+        init = dict(x=x0, t=zero, side=jnp.sign(jax.lax.stop_gradient(s0)), kinks=jnp.zeros((), jnp.int32),
+                    retry=no, x_prev=x0, dt_prev=zero, status_prev=timeout, done=no, status=timeout,
+                    finite=jnp.ones((), bool))
+        c, _ = jax.lax.scan(segment, init, jnp.arange(n_seg))
+        x_end, t_end, status, finite_out = c["x"], c["t"], c["status"], c["finite"]
     status = jnp.where(finite_in & finite_out, status, Status.NONFINITE).astype(jnp.int32)
     # A failed solve must not hand NaN/inf to the next phase (or to a batch's gradient).
     x_end = jnp.where(jnp.isfinite(x_end), x_end, 0.0)
-    duration = jnp.where(jnp.isfinite(sol.ts[-1]), sol.ts[-1], 0.0)
+    duration = jnp.where(jnp.isfinite(t_end), t_end, 0.0)
     return PhaseResult(x_end=x_end, duration=duration, status=status, near_stall=jnp.asarray(False))
