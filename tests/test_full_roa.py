@@ -37,7 +37,8 @@ def test_samples_are_classified_as_independent_time_engine_runs(loop, roa):
     """A handful of samples (recovered and failed, slow starts and θ-engine starts) against rollouts on
     the time engine at 1e-12 (diffrax with events), one jit over the start. Rows whose time-engine
     error lies within a factor 2 of conv_tol are skipped (borderline convergence, not classification)."""
-    run = eqx.filter_jit(lambda x: rollout(loop.system, x, N_STEPS + 1, SolverConfig(engine="time")))
+    # values only: one adaptive solve across the CT reference's kinks (theta_kinks=0) compiles faster
+    run = eqx.filter_jit(lambda x: rollout(loop.system, x, N_STEPS + 1, SolverConfig(engine="time", theta_kinks=0)))
     ys = np.asarray(loop.y_star)
     rec, slow = roa.recovered, roa.slow_start
     picks = np.r_[np.flatnonzero(rec & ~slow)[:3], np.flatnonzero(~rec & ~slow)[:2],

@@ -131,7 +131,8 @@ def test_unconstrained_problem_has_no_box(problem, design):
 
 CT_SIGMA = math.radians(3.0)  # the CT loop walks ~35 steps here
 CT_SMALL = dict(sigma=CT_SIGMA, n_walkers=12, n_steps=40, measure_walkers=512, measure_max_steps=2000)
-TIME = SolverConfig(engine="time", rtol=1e-12, atol=1e-12, event_tol=1e-13)
+# a value truth: one adaptive solve across the clip's kinks (theta_kinks=0: same values, faster compile)
+TIME = SolverConfig(engine="time", rtol=1e-12, atol=1e-12, event_tol=1e-13, theta_kinks=0)
 
 
 @pytest.fixture(scope="module")

@@ -24,7 +24,9 @@ from rimless_jax.poincare import poincare_map
 from rimless_jax.simulate import ReducedSystem, SolverConfig
 from rimless_jax.status import Status
 
-TIME = SolverConfig(engine="time")
+# The time engine as a value truth: one adaptive solve across the clip's kink (theta_kinks=0) is as
+# accurate as the default's solve per branch (~1e-11; benchmarks/README.md) and compiles 2× faster.
+TIME = SolverConfig(engine="time", theta_kinks=0)
 
 
 @pytest.fixture(scope="module")
