@@ -2,36 +2,55 @@
 
     python benchmarks/bench_full_roa.py [--samples N] [--controller ct|dt]
 
-For the CT reference, whose clip puts kinks (a jump of the reference's rate) inside the swing,
-it runs the study twice on the same samples: with the θ engine's kinks located (the default) and
-without (``theta_kinks=0``, the engine before 2026-12-20), and prints wall time, the recovered
-fraction and how many samples the two classify differently. For DT (no kinks) one run.
+Runs the study (rows in rounds of ``ROUND_STEPS`` steps, each stopped at its first step that falls
+or lands in the conv_tol ball) and then, on the same samples, every row for all ``n_steps`` steps
+in one program (the cost before 2026-12-20), and classifies those full runs by both rules: the
+study's (first hit) and the one before (‖y_N − y*‖ ≤ conv_tol at step N). Prints both times and
+how many samples each rule classifies differently from the study.
 """
 import argparse
-import dataclasses
 import math
 import time
 
 import numpy as np
 
-from rimless_jax.analysis.full_roa import FULL_CONFIG, full_loop, full_model_roa
+from rimless_jax.analysis.batch import batch_apply
+from rimless_jax.analysis.empirical import BATCH_CONFIG
+from rimless_jax.analysis.full_roa import FULL_CONFIG, SLOW_START, _first_step_row, _Round, _run_row, full_loop, full_model_roa
+from rimless_jax.compilation_cache import prefer_fast_cpu_compiles
 from rimless_jax.model import WheelParams
+from rimless_jax.status import Status
 
+prefer_fast_cpu_compiles()
 ap = argparse.ArgumentParser()
 ap.add_argument("--samples", type=int, default=20_000)
 ap.add_argument("--controller", choices=("ct", "dt"), default="ct")
 args = ap.parse_args()
 p, phi0 = WheelParams(), math.radians(18.26)
-configs = [("kinks located", FULL_CONFIG)]
-if args.controller == "ct":
-    configs.append(("kinks not located", dataclasses.replace(FULL_CONFIG, theta_kinks=0)))
-results = []
-for label, cfg in configs:
-    t = time.perf_counter()
-    loop = full_loop(p, phi0, args.controller, config=cfg)
-    r = full_model_roa(p, phi0, args.controller, n_samples=args.samples, config=cfg, loop=loop, progress=False)
-    results.append(r)
-    print(f"{args.controller} {label:<18} {args.samples} samples: {time.perf_counter() - t:6.1f} s "
-          f"(study {r.seconds:.1f} s), recovered {r.recovered.mean():.4f}, y* = {np.round(r.fixed_point, 6)}")
-if len(results) == 2:
-    print(f"samples classified differently: {int(np.sum(results[0].recovered != results[1].recovered))}")
+t = time.perf_counter()
+loop = full_loop(p, phi0, args.controller, config=FULL_CONFIG)
+t_loop = time.perf_counter() - t
+r = full_model_roa(p, phi0, args.controller, n_samples=args.samples, loop=loop, progress=False)
+print(f"{args.controller} study, {args.samples} samples: cycle {t_loop:.1f} s, study {r.seconds:.1f} s, "
+      f"recovered {r.recovered.mean():.4f}, y* = {np.round(r.fixed_point, 6)}, |multipliers| {np.round(r.multipliers, 4)}")
+# every row for all n_steps steps (slow starts: their time-engine first step, then n_steps)
+t = time.perf_counter()
+ys = np.array(r.samples)
+slow = ys[:, 1] >= SLOW_START
+ok1 = np.ones(len(ys), bool)
+if slow.any():
+    y1, st1 = batch_apply(_first_step_row, ys[slow], (loop.system, BATCH_CONFIG), chunk_size=1 << 14)
+    ok1[slow] = np.asarray(st1) == Status.WALKING
+    ys[slow] = np.where(ok1[slow][:, None], np.asarray(y1), ys[slow])
+ends, sts = batch_apply(_run_row, ys, (_Round(loop.system, r.n_steps, FULL_CONFIG),), chunk_size=1 << 14)
+ends, sts = np.asarray(ends), np.asarray(sts)
+t_full = time.perf_counter() - t
+walk = (sts == Status.WALKING) & ok1[:, None]
+err = np.max(np.abs(ends - np.asarray(r.fixed_point)), axis=2)
+old = walk.all(1) & (err[:, -1] <= r.conv_tol)
+hit = ~walk | (err <= r.conv_tol)
+first = hit.argmax(1)
+new = hit.any(1) & walk[np.arange(len(ys)), first]
+print(f"every row {r.n_steps} steps: {t_full:.1f} s (study / this: {r.seconds / t_full:.2f})")
+print(f"classified differently from the study: by its own rule on the full runs {int(np.sum(new != r.recovered))}, "
+      f"by the rule before (at step N) {int(np.sum(old != r.recovered))} of {len(ys)}")

@@ -35,8 +35,9 @@ def roa(loop):
 
 def test_samples_are_classified_as_independent_time_engine_runs(loop, roa):
     """A handful of samples (recovered and failed, slow starts and θ-engine starts) against rollouts on
-    the time engine at 1e-12 (diffrax with events), one jit over the start. Rows whose time-engine
-    error lies within a factor 2 of conv_tol are skipped (borderline convergence, not classification)."""
+    the time engine at 1e-12 (diffrax with events), one jit over the start: recovered ⇔ every step
+    walks until the first one within conv_tol of y*. Rows whose time-engine error comes within a
+    factor 2 of conv_tol without entering the ball are skipped (borderline convergence)."""
     # values only: one adaptive solve across the CT reference's kinks (theta_kinks=0) compiles faster
     run = eqx.filter_jit(lambda x: rollout(loop.system, x, N_STEPS + 1, SolverConfig(engine="time", theta_kinks=0)))
     ys = np.asarray(loop.y_star)
@@ -47,13 +48,18 @@ def test_samples_are_classified_as_independent_time_engine_runs(loop, roa):
     checked = 0
     for i in picks:
         r = run(jnp.concatenate([jnp.zeros(1), jnp.asarray(roa.samples[i])]))
-        # slow starts take one step more (their time-engine first step): compare at the same horizon
-        k = N_STEPS if slow[i] else N_STEPS - 1
-        err = float(np.max(np.abs(np.asarray(r.steps.x_end[k, 1:]) - ys)))
-        walked = bool(np.all(np.asarray(r.steps.status[: k + 1]) == Status.WALKING))
-        if walked and 0.5 * CONV_TOL < err < 2 * CONV_TOL:
+        # slow starts take one step more (their time-engine first step), not tested for the ball
+        ks = range(1, N_STEPS + 1) if slow[i] else range(N_STEPS)
+        err = np.array([float(np.max(np.abs(np.asarray(r.steps.x_end[k, 1:]) - ys))) for k in ks])
+        walks = np.asarray(r.steps.status)[list(ks)] == Status.WALKING
+        if not np.asarray(r.steps.status)[0] == Status.WALKING:
+            walks[:] = False
+        hit = np.flatnonzero(~walks | (err <= CONV_TOL))
+        truth = hit.size > 0 and walks[hit[0]]
+        prefix = err[: hit[0] + 1] if hit.size else err
+        if not truth and np.any(prefix[walks[: len(prefix)]] < 2 * CONV_TOL):
             continue
-        assert (walked and err <= CONV_TOL) == bool(rec[i]), (i, roa.samples[i], err, int(roa.status[i]))
+        assert truth == bool(rec[i]), (i, roa.samples[i], err, int(roa.status[i]))
         checked += 1
     assert checked >= 6
 

@@ -4,16 +4,21 @@ State: the section coordinates y = (φ, θ̇, φ̇) of the full model at θ = 0 
 (``FullSystem``: x0 = (0, φ, θ̇, φ̇)); the torso torque is the PFL law of eq. (11) with gains
 (k_p, k_d) tracking the DT or the CT reference (``control.closed_loop.full_closed_loop``). The
 full loop's own cycle y* is the fixed point of its 3-D section map P (Newton,
-``poincare.solve_limit_cycle``, on the same θ-engine settings as the runs).
+``poincare.solve_limit_cycle``, with the runs' θ-engine tableau and steps, stages in a loop).
 
 Samples y0 are drawn uniformly (numpy ``default_rng(seed)``) in an axis-aligned box B around y*,
-each is run for ``n_steps`` hybrid steps and classified
+each is run for at most ``n_steps`` hybrid steps and classified
 
-    recovered  ⇔  every step walks (status WALKING)  and  ‖y_N − y*‖_∞ ≤ conv_tol
+    recovered  ⇔  every step walks (status WALKING) until, at some step k ≤ N, ‖y_k − y*‖_∞ ≤ conv_tol
 
 (max norm over the three components, mixed units rad and rad/s: the cycle's multipliers are
-≤ 0.5 in modulus for both loops, so a run that is within conv_tol = 1e-2 after N = 12 steps is deep
-in the local basin). The empirical volume is vol(B) · (recovered fraction), a Monte-Carlo
+≤ 0.5 in modulus for both loops (0.28, 0.024, 0.015 for CT at the paper's φ0), so a run within
+conv_tol = 1e-2 of y* is deep in the local basin). A run stops at its first step that falls or
+lands in that ball: the runs go in rounds of :data:`ROUND_STEPS` steps, after each of which the
+decided rows are set aside (on the host) and only the rest run on, in chunks of one shape, so a
+batch costs about the steps its rows need, not N each. (Until 2026-12-20 the rule was
+‖y_N − y*‖ ≤ conv_tol at k = N exactly, with every row run N steps: a row that enters the ball and
+leaves it again would differ; ``benchmarks/bench_full_roa.py`` counts such rows.) The empirical volume is vol(B) · (recovered fraction), a Monte-Carlo
 estimate with binomial standard error vol(B)·√(f(1 − f)/n) (reported). It is the volume of the
 region *inside B*: the region is unbounded towards fast starts (θ̇ → −∞ recovers), so B cuts it.
 
@@ -38,6 +43,7 @@ region: :data:`CERTIFIED_REASON`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -83,20 +89,22 @@ NAMES = ("phi", "theta_dot", "phi_dot")
 """The section coordinates y = (φ, θ̇, φ̇) [rad, rad/s, rad/s]."""
 
 
-class _Runs(eqx.Module):
-    """``n_steps`` hybrid steps of ``system`` from a section state, with the 3-D convergence test."""
+ROUND_STEPS = 3
+"""Hybrid steps per round of the sampled runs: after each round the rows that fell or reached the
+ball ‖y − y*‖_∞ ≤ conv_tol are classified and set aside, and only the others run on (module
+docstring). The classification does not depend on it; the cost does."""
+
+
+class _Round(eqx.Module):
+    """``n`` hybrid steps of ``system`` from a section state: every step's section state and status."""
 
     system: eqx.Module
-    y_star: jax.Array
-    conv_tol: jax.Array
-    n_steps: int = eqx.field(static=True)
+    n: int = eqx.field(static=True)
     config: SolverConfig = eqx.field(static=True)
 
-    def __call__(self, y: jax.Array) -> Outcome:
-        r = rollout(self.system, self.system.from_section(y), self.n_steps, self.config)
-        err = jnp.max(jnp.abs(self.system.to_section(r.steps.x_end[-1]) - self.y_star))
-        ok = (r.status == Status.WALKING) & (err <= self.conv_tol)
-        return Outcome(r.status, r.n_completed, err, ok)
+    def __call__(self, y: jax.Array) -> tuple[jax.Array, jax.Array]:
+        r = rollout(self.system, self.system.from_section(y), self.n, self.config)
+        return r.steps.x_end[:, 1:], r.steps.status
 
 
 def _run_row(y, runs):
@@ -131,7 +139,8 @@ def full_loop(params: WheelParams, phi0: float, controller: str, *, kp: float = 
         controller: "dt" or "ct".
         kp: PFL proportional gain k_p [1/s²].
         kd: PFL derivative gain k_d [1/s].
-        config: the θ-engine settings the cycle is solved on (those of the runs).
+        config: the θ-engine settings of the runs (the cycle is solved with the same tableau and
+            steps, its RK stages in a loop).
         design: a ``DTDesign``/``CTDesign`` to reuse (None: ``design_dt(params, phi0, n_check=0)`` or
             ``design_ct(params, phi0)``, as the ROA study builds them).
 
@@ -158,7 +167,9 @@ def full_loop(params: WheelParams, phi0: float, controller: str, *, kp: float = 
     ref = make_reference(controller, phi0, **{controller: design})
     system = full_closed_loop(ref, params, kp=kp, kd=kd)
     guess = jnp.array([phi0, nominal_theta_dot0(params, phi0), 0.0])
-    lc = solve_limit_cycle(system, guess, config)
+    # Newton's forward-mode Jacobian compiles ~3× faster with the RK stages in a loop (the same
+    # tableau and steps: the cycle moves by round-off; CT: 10.8 s instead of 30.1 s cold)
+    lc = solve_limit_cycle(system, guess, dataclasses.replace(config, stage_loop=True))
     mult = np.abs(np.asarray(lc.multipliers))
     if int(lc.status) != Status.WALKING or not np.all(mult < 1.0):
         raise RimlessError(
@@ -209,22 +220,49 @@ def _check_settings(n_steps: int, conv_tol: float) -> None:
 
 def _classify(loop: FullLoop, ys: np.ndarray, *, n_steps: int, conv_tol: float, config: SolverConfig,
               chunk_size: int, progress: bool | None) -> tuple[Outcome, np.ndarray]:
-    """Every row's :class:`Outcome` and the mask of slow starts (module docstring's engines)."""
+    """Every row's :class:`Outcome` and the mask of slow starts (module docstring's engines and rounds)."""
     ys = np.array(ys, dtype=np.float64)
+    n = len(ys)
     slow = ys[:, 1] >= SLOW_START
-    first_status = np.zeros(len(ys), np.int32)
+    status = np.full(n, Status.WALKING, np.int32)  # a slow start's first-step status, then the run's
     if slow.any():
         y1, st1 = batch_apply(_first_step_row, ys[slow], (loop.system, BATCH_CONFIG), chunk_size=chunk_size,
                               progress=progress, desc="full ROA, slow starts (time engine)")
-        first_status[slow] = st1
+        status[slow] = st1
         ys[slow] = np.where((st1 == Status.WALKING)[:, None], y1, ys[slow])
-    runs = _Runs(loop.system, loop.y_star, jnp.asarray(conv_tol, jnp.float64), int(n_steps), config)
-    out = batch_apply(_run_row, ys, (runs,), chunk_size=chunk_size, progress=progress, desc="full ROA")
-    failed1 = first_status != Status.WALKING
-    status = np.where(failed1, first_status, out.status).astype(np.int32)
-    steps = np.where(failed1, 0, out.steps + slow.astype(out.steps.dtype))
-    rec = out.recovered & ~failed1
-    err = np.where(failed1, np.inf, out.error)
+    first_failed = status != Status.WALKING
+    steps = np.zeros(n, np.int64)
+    err = np.full(n, np.inf)
+    rec = np.zeros(n, bool)
+    active = np.flatnonzero(status == Status.WALKING)
+    m = min(ROUND_STEPS, int(n_steps))
+    step = _Round(loop.system, m, config)
+    chunk = max(1, min(int(chunk_size), len(active)))  # one program shape for every round
+    y_star = np.asarray(loop.y_star)
+    done = 0
+    while active.size:
+        ends, sts = batch_apply(_run_row, ys[active], (step,), chunk_size=chunk, pad_to_chunk=True,
+                                progress=progress, desc=f"full ROA, steps {done + 1}-{done + m}")
+        ends, sts = np.asarray(ends), np.asarray(sts)
+        e = np.max(np.abs(ends - y_star), axis=2)
+        usable = np.arange(m) < n_steps - done
+        fell = (sts != Status.WALKING) & usable
+        inside = ~fell & (e <= conv_tol) & usable
+        hit = fell | inside
+        decided = hit.any(1)  # fell, or reached the ball, at its first hit j of this round
+        j = np.where(decided, hit.argmax(1), min(m, n_steps - done) - 1)
+        rows = np.arange(len(active))
+        fell_j, in_j = fell[rows, j] & decided, inside[rows, j] & decided
+        fin = decided | (done + m >= n_steps)  # or walked every step, never inside: unconverged
+        i = active[fin]
+        status[i] = np.where(fell_j, sts[rows, j], Status.WALKING)[fin]
+        steps[i] = (done + np.where(decided, j + in_j, n_steps - done))[fin]  # steps completed
+        rec[i] = in_j[fin]
+        err[i] = np.where(fell_j, np.inf, e[rows, j])[fin]
+        ys[active[~fin]] = ends[~fin, m - 1]
+        active = active[~fin]
+        done += m
+    steps = np.where(slow & ~first_failed, steps + 1, steps)  # a slow start's time-engine first step
     return Outcome(status, steps, err, rec), slow
 
 
@@ -245,13 +283,13 @@ class FullROA:
     samples: np.ndarray
     """(N, 3) sampled starts y0."""
     recovered: np.ndarray
-    """(N,) bool: walked every step and ‖y_N − y*‖_∞ ≤ conv_tol."""
+    """(N,) bool: walked every step until ‖y_k − y*‖_∞ ≤ conv_tol at some step k ≤ n_steps."""
     status: np.ndarray
     """(N,) int32 final :class:`~rimless_jax.status.Status` (WALKING for a walking but unconverged run)."""
     slow_start: np.ndarray
     """(N,) bool: θ̇0 ≥ SLOW_START, first step on the time engine."""
     n_steps: int
-    """θ-engine steps per run (slow starts: one time-engine step more)."""
+    """The most θ-engine steps per run (slow starts: one time-engine step more)."""
     conv_tol: float
     """Convergence tolerance, max norm over (φ, θ̇, φ̇) [rad, rad/s]."""
     kp: float
@@ -345,8 +383,8 @@ def full_model_roa(
 ) -> FullROA:
     """Monte-Carlo region of attraction of the full loop in (φ, θ̇, φ̇) at θ = 0 (module docstring).
 
-    y0 ~ U(B) (``numpy.random.default_rng(seed)``), each run for ``n_steps`` steps and classified
-    recovered ⇔ all steps WALKING and ‖y_N − y*‖_∞ ≤ conv_tol.
+    y0 ~ U(B) (``numpy.random.default_rng(seed)``), each run for at most ``n_steps`` steps and
+    classified recovered ⇔ every step WALKING until ‖y_k − y*‖_∞ ≤ conv_tol at some k ≤ n_steps.
 
     Arguments:
         params: the wheel.
@@ -354,7 +392,7 @@ def full_model_roa(
         controller: "dt" or "ct": the reference the PFL law tracks.
         n_samples: N ≥ 1 samples.
         box: (3, 2) [[lo, hi]] of (φ, θ̇, φ̇); None: :func:`default_box`.
-        n_steps: θ-engine steps per run (≥ 1).
+        n_steps: the most θ-engine steps per run (≥ 1).
         conv_tol: max-norm convergence tolerance on y_N − y* (> 0).
         seed: sample seed.
         kp: PFL k_p [1/s²].

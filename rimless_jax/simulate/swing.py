@@ -101,7 +101,7 @@ class SolverConfig(eqx.Module):
         return 4 if system.theta_dot_index == 1 else 32
 
     def kinks_for(self, system) -> int:
-        """Kinks the θ engine locates per phase for ``system`` (``theta_kinks`` resolved)."""
+        """Kinks either engine locates per phase for ``system`` (``theta_kinks`` resolved)."""
         return 2 if self.theta_kinks is None else self.theta_kinks
 
     def stage_loop_for(self, system) -> bool:
@@ -242,14 +242,29 @@ def _status_of(mask, result):
     )
 
 
+def _entered(system, x, ctx, side):
+    """The side a flow at a zero of the switching function enters, leaving the side ``side``
+    (0: none): sign of ds/dt along the other branch's field, where the flow crosses; ``side``
+    itself where that field points back (a graze, a sliding mode: the next kink event then
+    comes at once and spends the budget). No tangents."""
+    sg = jax.lax.stop_gradient
+    other = eqx.tree_at(lambda q: q.policy, system, system.policy.sided(-side))
+    x = sg(x)
+    _, ds = jax.jvp(lambda y: system.switching(y, ctx), (x,), (sg(other.vector_field(x, ctx)),))
+    return jnp.where((side == 0) | (ds * side < 0), jnp.sign(ds), side)
+
+
 def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConfig) -> PhaseResult:
     """Integrate one swing phase of ``system`` from ``x0`` until its first event.
 
     A policy with a switching function (``simulate.policies``: the clip of ``control.CTTorso``)
-    is integrated in segments, up to ``config.kinks_for(system)`` + 1 of them: each on one smooth
-    branch of the policy (``policy.sided``), ended by an event where the switching function
-    changes sign, and the next started there on the other branch; the last has no kink event
-    and runs the policy itself. The phase map is then the composition of smooth flows to
+    is integrated in segments, each on one smooth branch of the policy (``policy.sided``) and
+    ended by an event where the switching function leaves that branch's side; the next starts
+    there on the branch the flow enters (sign of ds/dt on it: a graze or a sliding mode keeps
+    its side). After ``config.kinks_for(system)`` kinks the rest of the phase runs the policy
+    itself without a kink event. A segment whose terminal event was located past a kink
+    (diffrax locates the first listed event of a step, not the earliest) is solved again with
+    only the kink event: at most 2K + 1 solves, each with its own ``max_steps``. The phase map is then the composition of smooth flows to
     surfaces, so its derivative (diffrax's event-time tangent at each end) carries the jump of
     the field at the kink, which one adaptive solve across a discontinuity of the field does
     not (PFL tracking the clipped CT reference: 48–69 % off before,
@@ -303,17 +318,18 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
             # solve the segment again with only the kink event
             event = mask[0] | mask[1] | mask[2]
             missed = live & ok & event & (side != 0) & ~c["retry"] & (side * branch.switching(x1, ctx) < 0)
-            # a retry that finds no kink (two crossings in one step): the rejected end stands
+            # a retry that finds no kink (the kink within the root tolerance of the end): that end stands
             keep = live & c["retry"] & ~kink
-            # a kink located on (or past) the goal ends the phase there
-            at_goal = kink & (_goal(x1, to_section, system.params.alpha) <= 0)
+            # a retry's kink located on (or past) the goal it rejected ends the phase there
+            at_goal = (kink & c["retry"] & (c["status_prev"] == Status.WALKING)
+                       & (_goal(x1, to_section, system.params.alpha) <= 0))
             ends = live & ~kink & ~missed | at_goal
             take = live & ~missed & ~keep & ok
             status = jnp.where(keep, c["status_prev"], jnp.where(at_goal, Status.WALKING, _status_of(mask, result)))
             return dict(
                 x=jnp.where(keep, c["x_prev"], jnp.where(take, x1, c["x"])),
                 t=c["t"] + jnp.where(keep, c["dt_prev"], jnp.where(take, dt, 0.0)),
-                side=jnp.where(kink, -side, c["side"]),
+                side=jnp.where(kink, _entered(system, x1, ctx, side), c["side"]),
                 kinks=c["kinks"] + kink.astype(jnp.int32),
                 retry=missed,
                 x_prev=jnp.where(missed, x1, c["x_prev"]),
@@ -321,12 +337,14 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
                 status_prev=jnp.where(missed, _status_of(mask, result), c["status_prev"]).astype(jnp.int32),
                 done=c["done"] | ends,
                 status=jnp.where(ends, status, c["status"]).astype(jnp.int32),
-                finite=c["finite"] & (c["done"] | ok),
+                finite=c["finite"] & (c["done"] | ok | keep),
             ), None
 
         zero, no = jnp.zeros((), x0.dtype), jnp.zeros((), bool)
         timeout = jnp.asarray(Status.TIMEOUT, jnp.int32)
-        init = dict(x=x0, t=zero, side=jnp.sign(jax.lax.stop_gradient(s0)), kinks=jnp.zeros((), jnp.int32),
+        # a start on the surface takes the side its flow enters
+        side0 = jnp.where(s0 != 0, jnp.sign(jax.lax.stop_gradient(s0)), _entered(system, x0, ctx, 0.0))
+        init = dict(x=x0, t=zero, side=side0, kinks=jnp.zeros((), jnp.int32),
                     retry=no, x_prev=x0, dt_prev=zero, status_prev=timeout, done=no, status=timeout,
                     finite=jnp.ones((), bool))
         c, _ = jax.lax.scan(segment, init, jnp.arange(n_seg))
