@@ -22,8 +22,11 @@ from rimless_jax.model.impact import xi_reduced
 from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_gait, poincare_map
 from rimless_jax.poincare.exact import max_potential
 from rimless_jax.simulate import (
-    PDTorsoHold, ReducedSystem, SolverConfig, Status, ZeroTorque, full_system, hybrid_step, reduced_system, rollout,
+    ConstantTorso, PDTorsoHold, ReducedSystem, SolverConfig, Status, ZeroTorque, full_system, hybrid_step,
+    integrate_swing, reduced_system, rollout,
 )
+from rimless_jax.simulate.policies import TorsoAnglePolicy
+from rimless_jax.simulate.theta import integrate_swing_theta
 
 PHI0 = math.radians(18.26)
 THETA = SolverConfig(engine="theta")
@@ -181,6 +184,58 @@ def test_time_engine_jacobian_through_the_pfl_jump_is_the_maps(designs):
     fd = np.asarray((ends[:3] - ends[3:6]) / (2 * h)).T
     jac = np.asarray(jax.jit(jax.jacrev(lambda y: poincare_map(sys_pfl, y, TIME)[0]))(y3))
     np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-5 * np.abs(fd).max())
+
+
+class _JumpTorso(TorsoAnglePolicy):
+    """φ jumps by 0.08 rad where θ crosses ``th1`` or ``th2`` (a discontinuous reduced field: the
+    switching function is (θ − th1)(θ − th2); branch +1 is φ0 where it is > 0, −1 is φ0 + 0.08)."""
+
+    th1: jax.Array
+    th2: jax.Array = eqx.field(default_factory=lambda: jnp.asarray(10.0))
+    side: jax.Array = eqx.field(default_factory=lambda: jnp.zeros(()))
+
+    def switching(self, x, ctx):
+        return (x[0] - self.th1) * (x[0] - self.th2)
+
+    def sided(self, side):
+        return eqx.tree_at(lambda q: q.side, self, jnp.asarray(side, jnp.float64))
+
+    def __call__(self, x, ctx):
+        above = jnp.where(self.side != 0, self.side > 0, self.switching(x, ctx) > 0)
+        return jnp.where(above, jnp.asarray(PHI0), jnp.asarray(PHI0 + 0.08))
+
+
+def test_time_engine_through_a_jump_at_the_start_and_past_the_goal():
+    """A jump of the field (φ by 0.08 rad at θ = th1) on the time engine: mid-phase its map and
+    reverse-mode Jacobian are the θ engine's (forward mode, kink located); a start exactly on the
+    switching surface takes the side its flow enters, so its Jacobian has the jump's saltation term
+    (central differences); a phase that starts on its goal is not ended as WALKING by a kink past
+    it (a review found both edge cases wrong)."""
+    p = WheelParams()
+
+    def phase(th1, config, th2=10.0):
+        sysm = ReducedSystem(p, _JumpTorso(jnp.asarray(th1), jnp.asarray(th2)))
+        return jax.jit(lambda x: integrate_swing(sysm, x, jnp.zeros(()), False, config))
+
+    x0 = jnp.asarray([0.0, -1.3])
+    h = 1e-6
+    f = phase(-0.15, TIME)  # a kink mid-phase: the engines agree on the map and its Jacobian
+    jump = ReducedSystem(p, _JumpTorso(jnp.asarray(-0.15)))
+    th = jax.jit(lambda x: integrate_swing_theta(jump, x, jnp.zeros(()), -p.alpha, SolverConfig(theta_steps=16)))
+    np.testing.assert_allclose(np.asarray(f(x0).x_end), np.asarray(th(x0).x_end), rtol=0, atol=1e-9)
+    j_time = np.asarray(jax.jit(jax.jacrev(lambda x: f(x).x_end))(x0))
+    j_theta = np.asarray(jax.jit(jax.jacfwd(lambda x: th(x).x_end))(x0))
+    np.testing.assert_allclose(j_time, j_theta, rtol=0, atol=1e-7)
+    on = phase(0.0, TIME, -0.15)  # a start on the surface (the flow enters branch −1), a jump later
+    j_on = np.asarray(jax.jit(jax.jacrev(lambda x: on(x).x_end))(x0))[:, 1]
+    fd = (np.asarray(on(x0 + h * jnp.eye(2)[1]).x_end) - np.asarray(on(x0 - h * jnp.eye(2)[1]).x_end)) / (2 * h)
+    assert int(on(x0).status) == Status.WALKING
+    np.testing.assert_allclose(j_on, fd, rtol=0, atol=1e-6)  # 2.3 % off when it took no side
+    # a start on the goal (θ0 = −α), the kink past it: the goal never comes (as for a smooth policy)
+    alpha = float(p.alpha)
+    past = phase(-alpha - 0.05, TIME)(jnp.asarray([-alpha, -1.2]))
+    smooth = jax.jit(lambda x: integrate_swing(ReducedSystem(p, ConstantTorso(PHI0)), x, None, False, TIME))
+    assert int(past.status) == int(smooth(jnp.asarray([-alpha, -1.2])).status) != Status.WALKING
 
 
 def test_forward_mode_equals_reverse_mode_and_finite_differences():
