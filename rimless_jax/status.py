@@ -44,7 +44,7 @@ class Status(enum.IntEnum):
     WALKING = 0, "The phase/step/rollout finished as asked (reached heel-strike and the section)."
     STALL = 1, "θ̇ rose through 0 before heel-strike: the wheel stopped and falls back."
     BACKWARD = 2, "θ reached +α with θ̇ > 0: impact on the rear spoke (rolling backwards)."
-    MAX_STEPS = 3, "The ODE solver used up its step budget (``SolverConfig.max_steps``)."
+    MAX_STEPS = 3, "The ODE solver used up its step budget (``SolverConfig.max_steps``, per solve: a kinked policy's phase has one solve per branch)."
     TIMEOUT = 4, "No event within ``SolverConfig.t_max`` seconds of a phase."
     NONFINITE = 5, "The state became non-finite (e.g. a controller's output blew up)."
     ROLLBACK = 6, (

@@ -85,6 +85,8 @@ class SolverConfig(eqx.Module):
     atol: float = eqx.field(static=True, default=1e-12)
     event_tol: float = eqx.field(static=True, default=1e-13)
     max_steps: int = eqx.field(static=True, default=4096)
+    """Time engine: steps per ``diffeqsolve`` (status MAX_STEPS); a phase of a policy with kinks
+    has one solve per branch (and per retry), each with this budget."""
     t_max: float = eqx.field(static=True, default=20.0)
     """Longest allowed phase [s]; a phase that reaches it has status TIMEOUT."""
 
@@ -125,7 +127,8 @@ class PhaseResult(eqx.Module):
     """One swing phase's end: state, duration, status (either engine)."""
 
     x_end: State
-    """State at the terminating event (or at t_max / the last step on failure)."""
+    """State at the terminating event (or at t_max / the last step on failure; a kinked policy's
+    non-finite segment: the start of that segment)."""
     duration: jax.Array
     """Time from the start of the phase to its end [s]."""
     status: StatusCode
