@@ -237,7 +237,8 @@ def _classify(loop: FullLoop, ys: np.ndarray, *, n_steps: int, conv_tol: float, 
     active = np.flatnonzero(status == Status.WALKING)
     m = min(ROUND_STEPS, int(n_steps))
     step = _Round(loop.system, m, config)
-    chunk = max(1, min(int(chunk_size), len(active)))  # one program shape for every round
+    # one program shape for every round: the first round's rows in equal chunks of at most chunk_size
+    chunk = -(-len(active) // max(1, -(-len(active) // int(chunk_size)))) if active.size else 1
     y_star = np.asarray(loop.y_star)
     done = 0
     while active.size:
