@@ -1,12 +1,13 @@
 """The full model's empirical 3-D ROA under PFL (``analysis.full_roa``): time and recovered fraction.
 
-    python benchmarks/bench_full_roa.py [--samples N] [--controller ct|dt]
+    python benchmarks/bench_full_roa.py [--samples N] [--controller ct|dt] [--round-steps M] [--no-reference]
 
 Runs the study (rows in rounds of ``ROUND_STEPS`` steps, each stopped at its first step that falls
 or lands in the conv_tol ball) and then, on the same samples, every row for all ``n_steps`` steps
 in one program (the cost before 2026-12-20), and classifies those full runs by both rules: the
 study's (first hit) and the one before (‖y_N − y*‖ ≤ conv_tol at step N). Prints both times and
-how many samples each rule classifies differently from the study.
+how many samples each rule classifies differently from the study. ``--round-steps`` sets
+``full_roa.ROUND_STEPS`` for the run; ``--no-reference`` skips the all-steps runs.
 """
 import argparse
 import math
@@ -14,6 +15,7 @@ import time
 
 import numpy as np
 
+from rimless_jax.analysis import full_roa
 from rimless_jax.analysis.batch import batch_apply
 from rimless_jax.analysis.empirical import BATCH_CONFIG
 from rimless_jax.analysis.full_roa import FULL_CONFIG, SLOW_START, _first_step_row, _Round, _run_row, full_loop, full_model_roa
@@ -25,14 +27,19 @@ prefer_fast_cpu_compiles()
 ap = argparse.ArgumentParser()
 ap.add_argument("--samples", type=int, default=20_000)
 ap.add_argument("--controller", choices=("ct", "dt"), default="ct")
+ap.add_argument("--round-steps", type=int, default=full_roa.ROUND_STEPS)
+ap.add_argument("--no-reference", action="store_true")
 args = ap.parse_args()
+full_roa.ROUND_STEPS = args.round_steps
 p, phi0 = WheelParams(), math.radians(18.26)
 t = time.perf_counter()
 loop = full_loop(p, phi0, args.controller, config=FULL_CONFIG)
 t_loop = time.perf_counter() - t
 r = full_model_roa(p, phi0, args.controller, n_samples=args.samples, loop=loop, progress=False)
-print(f"{args.controller} study, {args.samples} samples: cycle {t_loop:.1f} s, study {r.seconds:.1f} s, "
+print(f"{args.controller} study, {args.samples} samples, rounds of {args.round_steps} steps: cycle {t_loop:.1f} s, study {r.seconds:.1f} s, "
       f"recovered {r.recovered.mean():.4f}, y* = {np.round(r.fixed_point, 6)}, |multipliers| {np.round(r.multipliers, 4)}")
+if args.no_reference:
+    raise SystemExit(0)
 # every row for all n_steps steps (slow starts: their time-engine first step, then n_steps)
 t = time.perf_counter()
 ys = np.array(r.samples)
