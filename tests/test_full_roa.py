@@ -57,11 +57,40 @@ def test_samples_are_classified_as_independent_time_engine_runs(loop, roa):
         hit = np.flatnonzero(~walks | (err <= CONV_TOL))
         truth = hit.size > 0 and walks[hit[0]]
         prefix = err[: hit[0] + 1] if hit.size else err
-        if not truth and np.any(prefix[walks[: len(prefix)]] < 2 * CONV_TOL):
+        closest = np.min(prefix[walks[: len(prefix)]], initial=np.inf)
+        if 0.98 * CONV_TOL < closest < 1.02 * CONV_TOL:  # borderline either way (the engines differ by ~1e-6)
             continue
         assert truth == bool(rec[i]), (i, roa.samples[i], err, int(roa.status[i]))
         checked += 1
     assert checked >= 6
+
+
+def test_rounds_classify_as_one_full_length_run(loop, roa, monkeypatch):
+    """The rounds (ROUND_STEPS 3 and 5: 8 steps as 3 + 3 + 2 and 5 + 3) against every row run all
+    N_STEPS steps in one program and classified by the first-hit rule here; conv_tol 1e-3, so some
+    rows walk every step without reaching the ball (unconverged): status, recovered, steps agree."""
+    import rimless_jax.analysis.full_roa as fr
+    from rimless_jax.analysis.batch import batch_apply
+
+    tol = 1e-3
+    ys = np.array(roa.samples[~roa.slow_start][:64])
+    ends, sts = batch_apply(fr._run_row, ys, (fr._Round(loop.system, N_STEPS, CFG),), chunk_size=64)
+    sts = np.asarray(sts)
+    walks = sts == Status.WALKING
+    err = np.max(np.abs(np.asarray(ends) - np.asarray(loop.y_star)), axis=2)
+    hit = ~walks | (err <= tol)
+    rows = np.arange(len(ys))
+    first = np.where(hit.any(1), hit.argmax(1), N_STEPS - 1)
+    rec = hit.any(1) & walks[rows, first]
+    steps = np.where(rec, first + 1, np.where(hit.any(1), first, N_STEPS))
+    status = np.where(walks[rows, first], Status.WALKING, sts[rows, first])
+    assert 0 < rec.sum() < len(rec)
+    for r in (3, 5):
+        monkeypatch.setattr(fr, "ROUND_STEPS", r)
+        out, _ = fr._classify(loop, ys, n_steps=N_STEPS, conv_tol=tol, config=CFG, chunk_size=64, progress=False)
+        np.testing.assert_array_equal(out.recovered, rec)
+        np.testing.assert_array_equal(out.status, status)
+        np.testing.assert_array_equal(out.steps, steps)
 
 
 def test_result_does_not_depend_on_the_chunk_size(loop, roa):

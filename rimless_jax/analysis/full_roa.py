@@ -35,7 +35,7 @@ against the time engine (1e-12) the classifications of 4000 DT starts differed o
   time engine (``BATCH_CONFIG``, diffrax with events), in a second batch of only those rows
   (``fallback=True`` would run the time engine for every lane under vmap), and then the same
   ``n_steps`` θ-engine steps from where that step ended (a failed first step stays failed). A slow
-  start is thus run for n_steps + 1 steps; its convergence test is the same.
+  start is thus run for at most n_steps + 1 steps; its time-engine step is not tested for the ball.
 
 What is not here: a certified inner estimate (ellipsoid or SOS with a rigorous remainder) of this
 region: :data:`CERTIFIED_REASON`.
@@ -220,7 +220,13 @@ def _check_settings(n_steps: int, conv_tol: float) -> None:
 
 def _classify(loop: FullLoop, ys: np.ndarray, *, n_steps: int, conv_tol: float, config: SolverConfig,
               chunk_size: int, progress: bool | None) -> tuple[Outcome, np.ndarray]:
-    """Every row's :class:`Outcome` and the mask of slow starts (module docstring's engines and rounds)."""
+    """Every row's :class:`Outcome` and the mask of slow starts (module docstring's engines and rounds).
+
+    ``steps``: steps completed when the row was decided (a fall: before it; an entry to the ball:
+    including it; unconverged: n_steps; a slow start's time-engine step counted). ``error``:
+    ‖y − y*‖_∞ at the entry step, at step N if unconverged, inf for a fall.
+    """
+    n_steps = int(n_steps)
     ys = np.array(ys, dtype=np.float64)
     n = len(ys)
     slow = ys[:, 1] >= SLOW_START
@@ -394,7 +400,7 @@ def full_model_roa(
         n_samples: N ≥ 1 samples.
         box: (3, 2) [[lo, hi]] of (φ, θ̇, φ̇); None: :func:`default_box`.
         n_steps: the most θ-engine steps per run (≥ 1).
-        conv_tol: max-norm convergence tolerance on y_N − y* (> 0).
+        conv_tol: max-norm radius of the ball around y* that ends a run as recovered (> 0).
         seed: sample seed.
         kp: PFL k_p [1/s²].
         kd: PFL k_d [1/s].
@@ -455,7 +461,7 @@ class FullROASlice:
     fixed_point: np.ndarray
     """y* (φ*, θ̇*, φ̇*)."""
     n_steps: int
-    """Steps per run."""
+    """The most steps per run."""
     conv_tol: float
     """Max-norm convergence tolerance."""
 

@@ -33,8 +33,8 @@ def _panel(ax, s: FullROASlice, volume: str | None) -> None:
     a, b = s.axes
     (pt,) = ax.plot(s.fixed_point[INDEX[a]], s.fixed_point[INDEX[b]], "o", mfc="w", mec="k", ms=7, ls="none",
                     label=r"cycle $y^*$")
-    handles = [Patch(color=MAP_COLOURS[1], label=f"recovered: walked {s.n_steps} steps, "
-                     rf"$\|y_N - y^*\|_\infty \leq$ {s.conv_tol:g}"),
+    handles = [Patch(color=MAP_COLOURS[1], label=rf"recovered: walked until $\|y_k - y^*\|_\infty \leq$ "
+                     f"{s.conv_tol:g}, some k ≤ {s.n_steps}"),
                Patch(color=MAP_COLOURS[0], label="failed (stall, roll-back) or not converged"), pt]
     for name, draw in ((a, ax.axvline), (b, ax.axhline)):
         if name == "theta_dot":
