@@ -14,8 +14,9 @@ policy with the branch frozen: for side > 0 (< 0) the smooth law that holds wher
 switching > 0 (< 0), extended analytically past the kink; side = 0 the policy itself. The θ
 engine locates the zeros and integrates each step on one branch, since a fixed-step tableau
 loses its order across a kink, and its derivatives their accuracy where a stage sits on the kink
-itself (``simulate.theta``). The defaults (``None``; ``self``) say the input is smooth within a
-step.
+itself (``simulate.theta``). The time engine ends a solve at each zero (an event) and starts the
+next on the other branch, so its reverse-mode derivatives carry a jump of the field there
+(``simulate.swing``). The defaults (``None``; ``self``) say the input is smooth within a step.
 
 Controllers of later modules subclass these without touching the simulator.
 """
