@@ -102,6 +102,13 @@ UNITS: dict[str, str] = {
     "conv_tol_max_norm": "rad, rad/s (max norm over phi, theta_dot, phi_dot)",
     "n_slow_starts": "count", "failed_by_status": "count (samples per final status)", "count": "count",
     "kp": "1/s^2", "kd": "1/s", "theta_steps": "count", "slice_recovered_fraction": "1",
+    # its proven ellipsoid (analysis.validated_full): (y - y*)^T S (y - y*) <= rho
+    "certified_rho": "1 (level of V = (y - y*)^T S (y - y*), V in the units S gives)",
+    "certified_shape": "S: 1/rad^2, 1/(rad rad/s), ... (entry ij: 1/(unit_i unit_j))",
+    "certified_center": "rad, rad/s, rad/s (phi, theta_dot, phi_dot)",
+    "certified_contraction": "1", "certified_half_widths": "rad, rad/s, rad/s (phi, theta_dot, phi_dot)",
+    "certified_fraction_of_empirical": "1", "certified_samples_inside": "count",
+    "certified_phase_duration_upper": "s (section to heel-strike, impact to section)",
 }
 """The unit of every number a JSON output of the package holds, by key name: one rule
 everywhere (a key means the same quantity wherever it appears). SI units; angles in rad; "1"

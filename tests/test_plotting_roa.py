@@ -189,3 +189,32 @@ def test_ct_certified_interval_is_drawn_at_theta_zero_where_the_certificate_ran(
     none = roa_figure(_summary(), _map())
     assert not [a for ax in none.axes for a in ax.collections if a.get_gid() == "ct-certified"]
     assert any("certificate not run" in ax.get_title() for ax in none.axes)
+
+
+def test_full_model_slices_draw_the_proven_ellipsoid_section():
+    """``plotting.full_roa``: the proven ellipsoid's section by each slice plane (a synthetic
+    certificate and slices, no computation): every drawn point satisfies d_abᵀ S_ab d_ab = ρ for the
+    plane's 2 × 2 block, the CT row without a certificate draws none, and the title says which."""
+    from rimless_jax.analysis.full_roa import FullROASlice
+    from rimless_jax.analysis.validated_full import ValidatedFull
+    from rimless_jax.plotting.full_roa import full_roa_figure
+
+    ys = np.array([0.318, -1.07, 0.012])
+    S = np.array([[3.0, -0.5, 0.1], [-0.5, 1.6, -0.03], [0.1, -0.03, 1.0]])
+    cert = ValidatedFull(y_star=ys.tolist(), shape=S.tolist(), rho=2.5e-3, contraction=0.96,
+                         half_widths=[0.02, 0.034, 0.05], volume=1.5e-4, failure="", seconds=1.0)
+    g = np.linspace(-1, 1, 4)
+
+    def sl(c, axes, fixed):
+        return FullROASlice(controller=c, axes=axes, fixed=fixed, x=g, y=g, recovered=np.ones((4, 4), bool),
+                            status=np.zeros((4, 4), int), fixed_point=ys, n_steps=8, conv_tol=0.05)
+
+    pair = lambda c: (sl(c, ("phi", "theta_dot"), ("phi_dot", ys[2])), sl(c, ("theta_dot", "phi_dot"), ("phi", ys[0])))
+    fig = full_roa_figure({"dt": pair("dt"), "ct": pair("ct")}, certified={"dt": cert})
+    lines = {ln.get_gid(): ln for ax in fig.axes for ln in ax.get_lines() if (ln.get_gid() or "").startswith("certified")}
+    assert set(lines) == {"certified-dt-phi-theta_dot", "certified-dt-theta_dot-phi_dot"}
+    for gid, ij in (("certified-dt-phi-theta_dot", [0, 1]), ("certified-dt-theta_dot-phi_dot", [1, 2])):
+        d = lines[gid].get_xydata() - ys[ij]
+        np.testing.assert_allclose(np.einsum("ni,ij,nj->n", d, S[np.ix_(ij, ij)], d), cert.rho, rtol=1e-9)
+    assert "proven ellipsoid: DT" in fig._suptitle.get_text()
+    plt.close(fig)

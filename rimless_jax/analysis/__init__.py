@@ -10,6 +10,8 @@ Modules, one concept each::
     ct_tube         one level over all CT sections with the impact and clip checked (ct_tube)
     validated       the certified DT region of attraction: ball arithmetic (python-flint) on the
                     true closed-loop map (certify_dt, prove_interval)
+    validated_full  a proven ellipsoid in the full model's 3-D region under PFL + DT: second-order
+                    jets in ball arithmetic over the θ-domain flow (certify_full, arb_full_map)
     batch           sharded (jax.sharding Mesh + shard_map), chunked batch evaluation
     empirical       empirical ROA: sample grids, batched bisection of the boundary, 2-D maps
     study           the ROA study behind ``rimless-jax roa`` and Fig. 4

@@ -37,8 +37,10 @@ against the time engine (1e-12) the classifications of 4000 DT starts differed o
   ``n_steps`` θ-engine steps from where that step ended (a failed first step stays failed). A slow
   start is thus run for at most n_steps + 1 steps; its time-engine step is not tested for the ball.
 
-What is not here: a certified inner estimate (ellipsoid or SOS with a rigorous remainder) of this
-region: :data:`CERTIFIED_REASON`.
+Certified inner estimate (DT reference, ``certify=True``): the largest ball-arithmetic-proven Lyapunov
+ellipsoid of ``analysis.validated_full`` (every start in it walks every step and converges; checked
+here against the samples that fall inside it: ``certified_sound``). None for the CT reference:
+:data:`CERTIFIED_REASON`.
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ import numpy as np
 
 from rimless_jax.analysis.batch import batch_apply
 from rimless_jax.analysis.empirical import BATCH_CONFIG, Outcome
+from rimless_jax.analysis.validated_full import ValidatedFull, certify_full
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle
 from rimless_jax.simulate.rollout import rollout
@@ -61,7 +64,7 @@ from rimless_jax.simulate.swing import SolverConfig
 from rimless_jax.status import Status, status_name
 
 __all__ = [
-    "CERTIFIED_REASON", "CONTROLLERS", "FULL_CONFIG", "SLOW_START", "FullLoop", "FullROA", "FullROASlice",
+    "CERTIFIED_REASON", "CONTROLLERS", "NOT_REQUESTED", "FULL_CONFIG", "SLOW_START", "FullLoop", "FullROA", "FullROASlice",
     "default_box", "full_loop", "full_model_roa", "full_model_roa_slices",
 ]
 
@@ -78,12 +81,15 @@ recovered runs, far below ``conv_tol``), stages unrolled (the fastest batched ru
 slower, once per controller)."""
 
 CERTIFIED_REASON = (
-    "not computed: a certified inner estimate of the full model's 3-D region needs a Taylor model of "
-    "the full section map (forward-mode jets of the integrated PFL flow) with a rigorous remainder bound, "
-    "which this package does not have yet (issue 12 item 4); the empirical volume is a Monte-Carlo "
+    "not computed for the CT reference: the proven ellipsoid (analysis.validated_full) covers PFL tracking "
+    "the DT reference, whose torso error has a closed form on a step; the CT reference's clip kink and its "
+    "rate in PFL's damping are not handled (issue 12 item 4); the empirical volume is a Monte-Carlo "
     "estimate, not a proof"
 )
-"""Why ``certified_volume`` is null."""
+"""Why ``certified_volume`` is null for the CT reference."""
+
+NOT_REQUESTED = "not requested (certify=False; rimless-jax roa --full computes it for DT)"
+"""Why ``certified_volume`` is null when the certificate was not asked for."""
 
 NAMES = ("phi", "theta_dot", "phi_dot")
 """The section coordinates y = (φ, θ̇, φ̇) [rad, rad/s, rad/s]."""
@@ -309,10 +315,35 @@ class FullROA:
     """Seed of numpy's ``default_rng`` for the samples."""
     seconds: float
     """Wall time, cycle solve included [s]."""
-    certified_volume: None = None
-    """No certified inner estimate (:data:`CERTIFIED_REASON`)."""
-    certified_reason: str = field(default=CERTIFIED_REASON)
-    """Why ``certified_volume`` is None."""
+    certified: ValidatedFull | None = None
+    """The proven ellipsoid (DT reference with ``certify=True``; its ``rho`` None if no level proved)."""
+    certified_reason: str = field(default=NOT_REQUESTED)
+    """Why ``certified`` is None or empty ('' when an ellipsoid is proven)."""
+
+    @property
+    def certified_volume(self) -> float | None:
+        """Volume of the proven ellipsoid [rad · (rad/s)²], or None."""
+        return None if self.certified is None else self.certified.volume
+
+    @property
+    def certified_inside(self) -> np.ndarray:
+        """(N,) bool: the samples inside the proven ellipsoid."""
+        return np.zeros(self.n_samples, bool) if self.certified is None else self.certified.contains(self.samples)
+
+    @property
+    def certified_sound(self) -> bool | None:
+        """Every sample inside the proven ellipsoid recovered (None: no ellipsoid, or no sample inside:
+        with the default box ~2 of 1e5 samples fall in it, so this is a weak check there)."""
+        inside = self.certified_inside
+        if self.certified_volume is None or not inside.any():
+            return None
+        return bool(np.all(self.recovered[inside]))
+
+    @property
+    def certified_fraction_of_empirical(self) -> float | None:
+        """certified_volume / empirical_volume (None: no ellipsoid or an empty empirical region)."""
+        v = self.certified_volume
+        return None if v is None or self.empirical_volume <= 0 else v / self.empirical_volume
 
     @property
     def n_samples(self) -> int:
@@ -359,6 +390,10 @@ class FullROA:
             "failed_by_status": [{"status": k, "count": v} for k, v in self.failures().items()],
             "certified_volume": self.certified_volume,
             "certified_reason": self.certified_reason,
+            "certified_fraction_of_empirical": self.certified_fraction_of_empirical,
+            "certified_sound": self.certified_sound,
+            "certified_samples_inside": int(self.certified_inside.sum()),
+            **({} if self.certified is None else self.certified.report()),
             "fixed_point": self.fixed_point.tolist(),
             "multipliers": self.multipliers.tolist(),
             "n_steps": self.n_steps,
@@ -387,6 +422,7 @@ def full_model_roa(
     chunk_size: int = 1 << 14,
     progress: bool | None = None,
     loop: FullLoop | None = None,
+    certify: bool = False,
 ) -> FullROA:
     """Monte-Carlo region of attraction of the full loop in (φ, θ̇, φ̇) at θ = 0 (module docstring).
 
@@ -408,6 +444,8 @@ def full_model_roa(
         chunk_size: rows per device call (``batch_apply``; the result does not depend on it).
         progress: progress bars (``batch_apply``).
         loop: a :class:`FullLoop` to reuse (None: :func:`full_loop`).
+        certify: also the proven ellipsoid of ``analysis.validated_full`` (DT reference only; ~15 s
+            on 2 cores; the CT reference gets :data:`CERTIFIED_REASON`, a refusal its message).
 
     Returns:
         The :class:`FullROA`.
@@ -430,6 +468,15 @@ def full_model_roa(
     b = _check_box(box if box is not None else default_box(ys, params))
     rng = np.random.default_rng(int(seed))
     samples = b[:, 0] + rng.uniform(size=(int(n_samples), 3)) * (b[:, 1] - b[:, 0])
+    cert, reason = None, NOT_REQUESTED
+    if certify and loop.controller == "dt":  # before the sampling: its failure costs no samples
+        try:
+            cert = certify_full(loop)
+            reason = "" if cert.rho is not None else f"no level proved: {cert.failure}"
+        except RimlessError as exc:
+            reason = f"not proven: {exc}"
+    elif certify:
+        reason = CERTIFIED_REASON
     out, slow = _classify(loop, samples, n_steps=n_steps, conv_tol=conv_tol, config=config,
                           chunk_size=chunk_size, progress=progress)
     return FullROA(
@@ -437,6 +484,7 @@ def full_model_roa(
         box=b, samples=samples, recovered=np.asarray(out.recovered, bool), status=np.asarray(out.status),
         slow_start=slow, n_steps=int(n_steps), conv_tol=float(conv_tol), kp=float(kp), kd=float(kd),
         theta_steps=int(config.steps_for(loop.system)), seed=int(seed), seconds=time.perf_counter() - t0,
+        certified=cert, certified_reason=reason,
     )
 
 

@@ -9,8 +9,12 @@ of y = θ̇ − θ̇*(θ) per θ; ``lo`` null: unbounded), ``sound`` (per θ, ag
 ``--full`` adds a ``full`` object: per controller, the full model's empirical 3-D region of
 attraction under PFL (``analysis.full_roa``: ``--full-samples`` uniform samples of (φ, θ̇, φ̇) at
 θ = 0 in a box around the full loop's cycle) with ``empirical_volume``, ``volume_fraction``,
-``box``, ``n_samples``, ``fixed_point``, ``seconds``, and ``certified_volume`` null with
-``certified_reason`` (no certified inner estimate yet). The other keys are unchanged.
+``box``, ``n_samples``, ``fixed_point``, ``seconds``, and the proven ellipsoid of
+``analysis.validated_full`` for the DT reference (``certified_volume``, ``certified_rho``,
+``certified_shape``, ``certified_center``, ``certified_contraction``, ``certified_half_widths``,
+``certified_fraction_of_empirical``, ``certified_sound``: every sample inside it recovered,
+``certified_samples_inside``); for CT ``certified_volume`` is null with ``certified_reason``.
+The other keys are unchanged.
 """
 
 from __future__ import annotations
@@ -49,7 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--phi-deg", type=finite_float, default=None,
                    help=f"nominal torso angle phi0 [deg] (default {paper.PHI0_DEG})")
     p.add_argument("--full", action="store_true",
-                   help="also the full model's empirical 3-D ROA under PFL (DT/CT reference): a 'full' JSON entry")
+                   help="also the full model's empirical 3-D ROA under PFL (DT/CT reference) and, for DT, a proven ellipsoid inside it: a 'full' JSON entry")
     p.add_argument("--full-samples", type=int, default=100_000, metavar="N",
                    help="samples of the full model's 3-D ROA (default 100000; with --full)")
     p.add_argument("--certify-ct", action="store_true",
@@ -84,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         for c in ctrl:
             loop = full_loop(params, out.phi0, c, design=raw.designs[c])
             full[c] = full_model_roa(params, out.phi0, c, n_samples=args.full_samples, loop=loop,
-                                     progress=progress).report()
+                                     progress=progress, certify=True).report()
     if args.json:
         print_json(out if full is None else {**to_jsonable(out), "full": full})
         return 0
@@ -128,6 +132,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"{c.upper()}  full model + PFL, empirical 3-D ROA of (phi, theta_dot, phi_dot) at theta = 0: "
               f"{r['volume_fraction']:.4f} of the box ({r['n_samples']} samples), volume "
               f"{r['empirical_volume']:.4f} +- {r['empirical_volume_standard_error']:.4f} rad (rad/s)^2; "
-              f"certified: none ({r['certified_reason'].split(':')[0]})")
+              + (f"certified: none ({r['certified_reason'].split(':')[0]})" if r["certified_volume"] is None else
+                 f"certified (proven ellipsoid, ball arithmetic): volume {r['certified_volume']:.3e} = "
+                 f"{r['certified_fraction_of_empirical'] or float('nan'):.2e} of the empirical one, half-widths "
+                 f"{', '.join(f'{v:.4f}' for v in r['certified_half_widths'])}, sound against the "
+                 f"{r['certified_samples_inside']} samples inside: {r['certified_sound']}"))
     print(f"total {out.seconds:.1f} s")
     return 0

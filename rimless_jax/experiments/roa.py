@@ -148,8 +148,9 @@ def run(out_dir, quick: bool = False) -> dict:
 
 def run_full(out_dir, quick: bool = False, *, n_samples: int | None = None) -> dict:
     """The full model's empirical 3-D ROA under PFL for DT and CT (``analysis.full_roa``): writes
-    ``full_roa.png`` (2-D slices through each cycle) and ``full_roa.json`` (the 3-D Monte-Carlo
-    volumes and the slices' recovered fractions), atomically. Not part of :func:`run` (it would
+    ``full_roa.png`` (2-D slices through each cycle, with the DT loop's proven ellipsoid) and
+    ``full_roa.json`` (the 3-D Monte-Carlo volumes, the certificate, the slices' recovered
+    fractions), atomically. Not part of :func:`run` (it would
     take the ``roa`` stage past its time budget); call it on its own.
 
     Arguments:
@@ -169,15 +170,16 @@ def run_full(out_dir, quick: bool = False, *, n_samples: int | None = None) -> d
     n_grid = 40 if quick else 100
     n = int(n_samples) if n_samples is not None else (4000 if quick else 100_000)
     p = WheelParams()
-    slices, vols, res = {}, {}, {}
+    slices, vols, res, cert = {}, {}, {}, {}
     for c in ("dt", "ct"):
         loop = full_loop(p, paper.PHI0, c)
-        r = full_model_roa(p, paper.PHI0, c, n_samples=n, loop=loop, progress=False)
+        r = full_model_roa(p, paper.PHI0, c, n_samples=n, loop=loop, progress=False, certify=True)
+        cert[c] = r.certified
         slices[c] = full_model_roa_slices(p, paper.PHI0, c, n=n_grid, loop=loop, progress=False)
         vols[c] = f"3-D: {r.volume_fraction:.1%} of the box ({r.n_samples} samples)"
         res[c] = {**r.report(), "slice_recovered_fraction": [float(np.mean(s.recovered)) for s in slices[c]],
                   "slice_planes": [[*s.axes, s.fixed[0]] for s in slices[c]]}
-    save_figure(full_roa_figure(slices, vols), out / "full_roa.png", bbox_inches="tight")
+    save_figure(full_roa_figure(slices, vols, cert), out / "full_roa.png", bbox_inches="tight")
     summary = to_jsonable({"full": res, "quick": bool(quick), "seconds": time.perf_counter() - t0,
                            "figures": ["full_roa.png"]})
     write_json(out / "full_roa.json", summary)
