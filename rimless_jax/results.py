@@ -61,6 +61,7 @@ UNITS: dict[str, str] = {
     "certified_fixed_point_bound": "rad/s", "epsilon_roa_certified": "rad/s", "certified_lipschitz": "1",
     "certified_fraction_of_true_upper": "1", "certified_seconds": "s",
     "certified_fraction_of_empirical_upper": "1", "certified_rollback_edge": "rad/s",
+    "ct_certified_sections": "rad/s ([lo, hi] of y per section)", "ct_certified_sections_theta": "rad",
     "certified_violations": "rad, rad/s (theta, y)",
     # time, length, speed, energy
     "period": "s", "seconds": "s", "sos_seconds": "s", "step_length": "m", "speed": "m/s", "l1": "m", "l2": "m",

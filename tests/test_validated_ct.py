@@ -110,8 +110,13 @@ def test_lipschitz_bound_holds_every_difference_quotient_and_the_multiplier(loop
     assert float(L.lower()) <= lam <= float(L.upper())
 
 
-def test_certificate_of_a_small_interval_holds_for_the_true_loop(loop):
-    cert = vct.certify_ct(loop["d"], lower=-0.15, upper=0.15, width=0.1, core_boxes=4)
+@pytest.fixture(scope="module")
+def small(loop):
+    return vct.certify_ct(loop["d"], lower=-0.15, upper=0.15, width=0.1, core_boxes=4)
+
+
+def test_certificate_of_a_small_interval_holds_for_the_true_loop(loop, small):
+    cert = small
     assert cert.proven and not cert.failure, cert.failure
     lo, hi = cert.interval
     assert lo == pytest.approx(-0.15) and hi == pytest.approx(0.15) and cert.core == (-0.1, 0.1)
@@ -143,3 +148,48 @@ def test_rollback_starts_and_bad_arguments_are_refused(loop):
     fake.phi0, fake.k_cheb = d.phi0, np.stack([np.asarray(d.k_cheb)] * 2)
     with pytest.raises(RimlessError, match="gain k"):
         vct.ArbCT.from_design(fake())
+
+
+def test_section_certificates_hold_for_the_true_loop(loop, small, monkeypatch):
+    """Off θ = 0 (``certify_ct_section``, through the study's ``_ct_certified``): the starts at θ_i whose
+    flow lands in the θ = 0 interval. Against the time engine from the section itself: every start
+    inside walks 30 steps and converges to the cycle. A failed sample planted inside one section's
+    interval makes exactly that section unsound; θ = −α (the impact surface) gets no interval, with
+    the reason; θ = −α and θ = 0 are refused by ``certify_ct_section`` itself."""
+    import functools
+    import types
+
+    import rimless_jax.analysis.study as st
+    from rimless_jax.control.transverse import nominal_theta_dot
+    from rimless_jax.simulate import rollout
+
+    d, a = loop["d"], loop["alpha"]
+    monkeypatch.setattr(st, "certify_ct", lambda design, lower: small)
+    monkeypatch.setattr(st, "certify_ct_section", functools.partial(
+        vct.certify_ct_section, upper=0.4, width=0.1, min_width=0.01))
+    thetas = [-a, -a / 2, 0.0, a / 2]
+    grid = np.linspace(-0.4, 0.4, 9)
+    rec = np.ones((4, 9), bool)
+    rec[1, 5] = False  # y = +0.1 at θ = −α/2 "fell"
+    emp = types.SimpleNamespace(theta=np.asarray(thetas), y_grid=grid, recovered=rec, outer=[[]] * 4,
+                                width=np.full(4, 0.8), interval=np.tile([-0.4, 0.4], (4, 1)))
+    with pytest.warns(RuntimeWarning, match="UNSOUND"):
+        out = st._ct_certified(d, emp, thetas, True)
+    assert out["certified"][0] == [None, None] and "impact surface" in out["certified_sections_stopped"][0]
+    assert out["sound"] == [False, False, True, True]
+    assert out["certified"][2] == list(small.interval)
+    system = ReducedSystem(loop["p"], CTTorso(d))
+    run = jax.jit(jax.vmap(lambda x: rollout(system, x, 30, TIME)))
+    for i in (1, 3):
+        lo, hi = out["certified"][i]
+        assert lo < -0.1 and hi > 0.1, out["certified_sections_stopped"][i]  # images inside [-0.15, 0.15]
+        th = thetas[i]
+        star = float(nominal_theta_dot(th, d.phi0, d.theta_dot0, loop["p"]))
+        y = np.linspace(lo, hi, 9)
+        r = run(jnp.stack([jnp.full(9, th), jnp.asarray(star + y)], 1))
+        assert np.all(np.asarray(r.steps.status) == Status.WALKING)
+        assert np.max(np.abs(np.asarray(r.steps.x_end[:, -1, 1]) - loop["s0"])) < 1e-6
+    with pytest.raises(RimlessError, match="impact surface"):
+        vct.certify_ct_section(d, -a, small)
+    with pytest.raises(RimlessError, match="theta"):
+        vct.certify_ct_section(d, 0.0, small)

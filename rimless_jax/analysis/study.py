@@ -46,7 +46,7 @@ import numpy as np
 from rimless_jax.analysis.empirical import ClosedFormEngine, IntegratedEngine, empirical_roa, soundness
 from rimless_jax.analysis.ct_certificate import OpenLoopCT, ct_roa
 from rimless_jax.analysis.ct_tube import ct_tube
-from rimless_jax.analysis.validated_ct import certify_ct
+from rimless_jax.analysis.validated_ct import certify_ct, certify_ct_section
 from rimless_jax.analysis.dt_certificate import dt_exact_map, dt_roa
 from rimless_jax.analysis.taylor import taylor_coefficients
 from rimless_jax.analysis.validated import certify_dt
@@ -188,8 +188,9 @@ class CTSummary(eqx.Module):
     """θ̇*(θ_i) of the nominal cycle [rad/s]."""
     certified: Intervals | None
     """Per section: proven inside the ROA (``analysis.validated_ct``: ball arithmetic on the true
-    reduced closed loop), at θ = 0 only ([None, None] at the other sections); ``None`` when the
-    certificate was not asked for (``ct_certificate=False``)."""
+    reduced closed loop): at θ = 0 the cover of ``certify_ct``, at every other section the starts
+    proven to reach θ = 0 inside it (``certify_ct_section``; [None, None] at θ = −α, the impact
+    surface); ``None`` when the certificate was not asked for (``ct_certificate=False``)."""
     sound: list[bool] | None
     """Per section: ``certified`` has no failing sample of ``empirical`` (dense integrated maps) inside it."""
     certified_fraction_of_empirical_upper: list[float] | None
@@ -201,9 +202,11 @@ class CTSummary(eqx.Module):
     certified_rollback_edge: list[float] | None
     """−θ̇*(0) [rad/s]: starts above it roll back first, which the certificate does not cover."""
     certified_stopped: list[str] | None
-    """Why each side of the cover stopped ('' when both reached their targets)."""
+    """Why each side of the θ = 0 cover stopped ('' when both reached their targets)."""
+    certified_sections_stopped: list[str] | None
+    """Per section: why its cover stopped ('' when both sides reached their targets)."""
     certified_seconds: float | None
-    """Wall time of the certificate [s]."""
+    """Wall time of the certificates, every section's [s]."""
     sos: Intervals
     """Per-section slice estimates |y| < √(ρ_i/p(θ_i)) (V̇ < 0 on that slice only, see the module)."""
     sos_kind: str
@@ -487,33 +490,62 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
     ), design, emp
 
 
-def _ct_certified(design, emp, thetas, certify: bool):
+def _sections_to_certify(thetas, at_most: int | None) -> set[int]:
+    """Indices of the sections (θ = 0 excluded) to certify: all, or ``at_most`` spread evenly from both ends."""
+    others = [i for i, t in enumerate(thetas) if float(t) != 0.0]
+    if at_most is None or at_most >= len(others):
+        return set(others)
+    if at_most <= 0:
+        return set()
+    pick = np.unique(np.round(np.linspace(0, len(others) - 1, int(at_most))).astype(int))
+    return {others[k] for k in pick}
+
+
+def _ct_certified(design, emp, thetas, certify: bool, at_most: int | None = None):
     """The validated θ = 0 interval (``analysis.validated_ct.certify_ct``, down to the grid's lower
-    end) against the empirical samples; the CTSummary fields (all None when not asked for)."""
+    end) and, from it, every other section's (``certify_ct_section``: the starts whose flow lands
+    in the θ = 0 interval; θ = −α, the impact surface, is left out), against the empirical samples;
+    the CTSummary fields (all None when not asked for)."""
     keys = ("certified", "sound", "certified_fraction_of_empirical_upper", "certified_core", "certified_lipschitz",
-            "certified_rollback_edge", "certified_stopped", "certified_seconds")
+            "certified_rollback_edge", "certified_stopped", "certified_sections_stopped", "certified_seconds")
     if not certify:
         return dict.fromkeys(keys)
     i0 = list(thetas).index(0.0)
-    cert = certify_ct(design, lower=float(emp.y_grid[0]))
+    lower = float(emp.y_grid[0])
+    cert = certify_ct(design, lower=lower)
+    alpha = float(design.params.alpha)
+    chosen = _sections_to_certify(thetas, at_most)
+    secs = [cert if i == i0 else
+            (certify_ct_section(design, float(t), cert, lower=lower)
+             if cert.proven and i in chosen and float(t) > -alpha * (1 - 1e-12) else None)
+            for i, t in enumerate(thetas)]
     rows = np.full((len(thetas), 2), np.nan)
-    if cert.proven:
-        rows[i0] = cert.interval
+    for i, c in enumerate(secs):
+        if c is not None and c.proven:
+            rows[i] = c.interval
     snd = soundness(emp, rows, label="CT, validated certificate")
     bad = {t for t, _ in snd.violations}
-    emp_hi = emp.interval[i0, 1]
     frac = [float("nan")] * len(thetas)
-    frac[i0] = cert.interval[1] / emp_hi if cert.proven and emp_hi > 0 else float("nan")
+    for i, c in enumerate(secs):
+        hi = emp.interval[i, 1]
+        if c is not None and c.proven and hi > 0:
+            frac[i] = c.interval[1] / hi
+    stopped = ["not proven: no theta = 0 certificate" if c is None and not cert.proven else
+               "not asked for (ct_certificate_sections)" if c is None and i not in chosen else
+               "not proven: the impact surface theta = -alpha" if c is None else c.failure
+               for i, c in enumerate(secs)]
     return dict(
-        certified=_interval_list(rows), sound=[bool(cert.proven) and float(t) not in bad if i == i0 else False
-                                              for i, t in enumerate(thetas)],
+        certified=_interval_list(rows),
+        sound=[c is not None and bool(c.proven) and float(t) not in bad for c, t in zip(secs, thetas)],
         certified_fraction_of_empirical_upper=frac, certified_core=_interval_list([cert.core]),
         certified_lipschitz=[cert.core_lipschitz], certified_rollback_edge=[cert.rollback_edge],
-        certified_stopped=[cert.failure], certified_seconds=cert.seconds,
+        certified_stopped=[cert.failure], certified_sections_stopped=stopped,
+        certified_seconds=sum(c.seconds for c in secs if c is not None),
     )
 
 
-def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree, batch_kw, certify=False):
+def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree, batch_kw, certify=False,
+             certify_sections=None):
     design = design_ct(params, phi0)
     fam = ct_roa(design, thetas, degree=ct_degree)
     tube = ct_tube(design, fam)
@@ -530,7 +562,7 @@ def _ct_part(params, phi0, thetas, y, *, n_steps, n_bisect, conv_tol, ct_degree,
     return CTSummary(
         theta=thetas.tolist(),
         theta_dot_star=emp.theta_dot_star.tolist(),
-        **_ct_certified(design, emp, thetas, certify),
+        **_ct_certified(design, emp, thetas, certify, certify_sections),
         sos=_interval_list(fam.intervals),
         sos_kind="per-section slice estimates",
         sos_status=fam.statuses,
@@ -614,6 +646,7 @@ def study(
     open_loop: bool = True,
     full_model: bool = False,
     ct_certificate: bool = False,
+    ct_certificate_sections: int | None = None,
     progress: bool | None = None,
 ) -> ROAStudy:
     """Run the SOS and empirical ROA analyses (see the module docstring).
@@ -634,7 +667,9 @@ def study(
         open_loop: also run the open loop φ ≡ φ0.
         full_model: also run the full model with PFL tracking (slow).
         ct_certificate: also prove the CT loop's interval at θ = 0 (``analysis.validated_ct``,
-            ~65 s on 2 cores).
+            ~65 s on 2 cores) and, from it, the other sections' (10–25 s each).
+        ct_certificate_sections: prove at most this many sections besides θ = 0 (evenly spread,
+            the two ends first); None: every section (``rimless-jax roa --certify-ct``).
         progress: show progress bars (None: when interactive).
 
     Returns:
@@ -663,7 +698,8 @@ def study(
             dt, designs["dt"], empirical["dt"] = _dt_part(params, phi0, y, dt_degree=dt_degree, **kw)
         if "ct" in controllers:
             ct, designs["ct"], empirical["ct"] = _ct_part(params, phi0, thetas, y, ct_degree=ct_degree,
-                                                                 certify=ct_certificate, **kw)
+                                                                 certify=ct_certificate,
+                                                                 certify_sections=ct_certificate_sections, **kw)
         if open_loop:
             ol, empirical["open_loop"] = _open_loop_part(params, phi0, thetas, y, **kw)
         if full_model:

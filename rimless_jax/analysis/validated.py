@@ -469,8 +469,11 @@ def _prove_core(w, r: float, n: int, cover: _Cover, step=None, derivative=None) 
 
 
 def _grow(w, start: float, end: float, cover: _Cover, width: float, min_width: float,
-          step=None) -> tuple[float, str]:
-    """Step 2 of the module on one side: prove boxes from ``start`` towards ``end``; (reached, why stopped)."""
+          step=None, target=None) -> tuple[float, str]:
+    """Step 2 of the module on one side: prove boxes from ``start`` towards ``end``; (reached, why stopped).
+
+    ``step`` and ``target`` as in :func:`_check_box` (a CT section's cover proves cells whose image
+    lies in the θ = 0 interval, not in its own cover)."""
     sign = 1.0 if end > start else -1.0
     rest = -float(w.theta_dot_star.mid())  # θ̇0 = 0: reached by a box around it (step 3), not by shrinking boxes
     at, h = start, width
@@ -481,7 +484,7 @@ def _grow(w, start: float, end: float, cover: _Cover, width: float, min_width: f
         if 0 < d <= 1.5 * h and sign * (end - rest) > d:
             nxt = rest + sign * d
         u, v = sorted((at, nxt))
-        why = _check_box(u, v, w, cover, step=step)
+        why = _check_box(u, v, w, cover, target=target, step=step)
         if not why:
             cover.add(u, v)
             cover.boxes += 1

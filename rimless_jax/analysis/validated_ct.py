@@ -60,6 +60,7 @@ from flint import arb, arb_poly, arb_series, ctx
 from rimless_jax.analysis.validated import (
     PRECISION_BITS,
     ArbWheel,
+    _check_box,
     _clip,
     _check_arguments,
     _Cover,
@@ -72,7 +73,8 @@ from rimless_jax.analysis.validated import (
 )
 from rimless_jax.errors import RimlessError
 
-__all__ = ["ArbCT", "ArbCTStep", "ValidatedCT", "arb_ct_step", "arb_flow", "arb_flow_pair", "arb_lipschitz", "certify_ct"]
+__all__ = ["ArbCT", "ArbCTStep", "ValidatedCT", "arb_ct_section_step", "arb_ct_step", "arb_flow", "arb_flow_pair",
+           "arb_lipschitz", "certify_ct", "certify_ct_section"]
 
 TAYLOR_ORDER = 12
 """Order p of the validated Taylor steps."""
@@ -450,11 +452,15 @@ class _Flows:
         self.c, self.memo = c, {}
 
     def __call__(self, E: arb, half: str) -> _Flow:
-        # the exact ball (106-bit midpoint, radius), not its float: distinct starts never share a flow
-        key = (half, E.mid().str(40, radius=False), float(E.rad()))
+        a = self.c.wheel.alpha
+        return self.between(E, 0.0, -a) if half == "pre" else self.between(E, a, 0.0)
+
+    def between(self, E: arb, theta0, theta1) -> _Flow:
+        """The flow of the ball E from θ0 to θ1 (floats or exact ``arb``), memoised."""
+        # the exact balls (106-bit midpoints, radii), not their floats: distinct starts never share a flow
+        key = tuple((v.mid().str(40, radius=False), float(v.rad())) for v in (arb(E), arb(theta0), arb(theta1)))
         if key not in self.memo:
-            a = self.c.wheel.alpha
-            self.memo[key] = arb_flow(E, 0.0, -a, self.c) if half == "pre" else arb_flow(E, a, 0.0, self.c)
+            self.memo[key] = arb_flow(E, theta0, theta1, self.c)
         return self.memo[key]
 
 
@@ -488,6 +494,52 @@ def arb_ct_step(y, c: ArbCT, flows: _Flows | None = None) -> ArbCTStep:
             bad = next(f for f in post if f.E is None)
             return ArbCTStep(y=y, theta_dot0=thd0, theta_dot_pre=thd_pre, phi_pre=phi, theta_dot_post=thd_post,
                              y_next=None, why=f"completes the post-impact half: {bad.why}")
+        thd1 = -post[0].E.union(post[1].E).sqrt()
+        return ArbCTStep(y=y, theta_dot0=thd0, theta_dot_pre=thd_pre, phi_pre=phi, theta_dot_post=thd_post,
+                         y_next=thd1 - c.theta_dot_star, why="")
+
+
+def arb_ct_section_step(y, theta: float, c: ArbCT, flows: _Flows | None = None) -> ArbCTStep:
+    """Enclose the CT loop's flow from a start on another section to θ = 0, for every y in a box.
+
+    The start (θ_i, θ̇*(θ_i) + y), θ_i ∈ (−α, α], θ_i ≠ 0: for θ_i < 0 the swing to −α, the impact and
+    the swing from +α to 0; for θ_i > 0 the swing to 0. The flow of E is monotone (module, 2), so
+    the two ends' point flows enclose every start of the box (and it walks if both ends do).
+
+    Arguments:
+        y: the box of y = θ̇0 − θ̇*(θ_i) [rad/s] (``arb`` or float); θ̇0 < 0 on all of it.
+        theta: θ_i [rad] (a float, read as an exact real), not 0.
+        c: the law and wheel.
+        flows: memoised point flows.
+
+    Returns:
+        The :class:`ArbCTStep`; its ``y_next`` is θ̇ − θ̇*(0) on arrival at θ = 0.
+    """
+    flows = flows or _Flows(c)
+    with ctx.workprec(PRECISION_BITS):
+        y, th = arb(y), arb(float(theta))
+        star = _nominal(th, c)
+        thd0 = star + y
+        none = dict(theta_dot_pre=None, phi_pre=None, theta_dot_post=None, y_next=None)
+        if not bool(thd0 < 0):
+            return ArbCTStep(y=y, theta_dot0=thd0, why="theta_dot0 < 0 (no roll-back start)", **none)
+        Es = [_sq(star + arb(e)) for e in (y.lower(), y.upper())]
+        thd_pre = phi = thd_post = None
+        if float(theta) < 0:
+            ends = [flows.between(E, th, -c.wheel.alpha) for E in Es]
+            if any(f.E is None for f in ends):
+                bad = next(f for f in ends if f.E is None)
+                return ArbCTStep(y=y, theta_dot0=thd0, why=f"reaches heel-strike: {bad.why}", **none)
+            thd_pre = -ends[0].E.union(ends[1].E).sqrt()
+            phi, thd_post = _impact(thd_pre, c)
+            Ep = _sq(thd_post)
+            post = [flows(arb(e), "post") for e in (Ep.lower(), Ep.upper())]
+        else:
+            post = [flows.between(E, th, 0.0) for E in Es]
+        if any(f.E is None for f in post):
+            bad = next(f for f in post if f.E is None)
+            return ArbCTStep(y=y, theta_dot0=thd0, theta_dot_pre=thd_pre, phi_pre=phi, theta_dot_post=thd_post,
+                             y_next=None, why=f"reaches the section theta = 0: {bad.why}")
         thd1 = -post[0].E.union(post[1].E).sqrt()
         return ArbCTStep(y=y, theta_dot0=thd0, theta_dot_pre=thd_pre, phi_pre=phi, theta_dot_post=thd_post,
                          y_next=thd1 - c.theta_dot_star, why="")
@@ -642,3 +694,88 @@ def certify_ct(design, *, lower: float = -3.0, upper: float | None = None, width
     fail = "; ".join(s for s in (why_lo and f"lower side stopped {why_lo}", why_hi and f"upper side stopped {why_hi}")
                      if s)
     return result((lo, hi), True, fail, yf)
+
+
+SECTION_START = 0.01
+"""Half-width of the first cell [−r, r] of a section's cover [rad/s] (y = 0 is the nominal orbit,
+which arrives at y = 0 on θ = 0: deep inside the proven interval)."""
+
+
+def certify_ct_section(design, theta: float, base: ValidatedCT, *, lower: float = -3.0,
+                       upper: float | None = None, width: float = 0.25, min_width: float = 1e-2) -> ValidatedCT:
+    """A validated interval of the CT loop on the section θ_i: the starts whose flow to θ = 0 walks and
+    lands inside ``base``'s proven interval (so they walk every step and converge: ``base``'s claim).
+
+    The cover grows from a cell around y = 0 outward (``analysis.validated``'s induction with the
+    θ = 0 interval as the target), each cell enclosed by :func:`arb_ct_section_step`; it stops where a
+    cell's image leaves the target, the start may stall before θ = 0 (θ_i > γ: the apex), or θ̇0
+    reaches 0 (roll-back starts are not covered).
+
+    Arguments:
+        design: the ``control.CTDesign`` of ``base``.
+        theta: θ_i ∈ (−α, α], θ_i ≠ 0 [rad] (θ = −α is the impact surface itself: not a swing start).
+        base: the proven θ = 0 interval (:func:`certify_ct`, ``proven`` True).
+        lower: how far down the cover goes [rad/s] (< 0).
+        upper: how far up [rad/s] (> 0); None: to just below the section's roll-back edge −θ̇*(θ_i).
+        width: the widest cell [rad/s] (wider than at θ = 0: a cell only has to land inside the
+            proven interval, not in a growing cover).
+        min_width: the narrowest cell before a side stops [rad/s] (coarser than at θ = 0: a side
+            that ends at a stall edge bisects towards it with ever slower flows).
+
+    Returns:
+        A :class:`ValidatedCT` for the section (its core, Lipschitz bound and fixed-point bound
+        are ``base``'s; ``rollback_edge`` is −θ̇*(θ_i)).
+
+    Raises:
+        RimlessError: θ_i = 0 or outside (−α, α], ``base`` not proven, or a bad argument.
+    """
+    t0 = time.perf_counter()
+    _check_arguments(lower, upper, width, min_width, 1, label="validated CT section certificate")
+    c = ArbCT.from_design(design)
+    alpha = float(c.wheel.alpha.mid())
+    ok = isinstance(theta, (int, float)) and not isinstance(theta, bool)
+    theta = float(theta) if ok else math.nan
+    if not (math.isfinite(theta) and theta != 0.0 and -alpha < theta <= alpha):
+        raise RimlessError(f"validated CT section certificate: theta must be a number in (-alpha, alpha] without 0 "
+                           f"(alpha = {alpha:.6g} rad; a start at -alpha is on the impact surface)")
+    if not base.proven:
+        raise RimlessError("validated CT section certificate: the theta = 0 certificate `base` is not proven")
+    a0, b0 = base.interval
+    target = lambda e: bool(e > arb(a0)) and bool(e < arb(b0))
+    flows = _Flows(c)
+    step = lambda box, w: arb_ct_section_step(box, theta, c, flows)
+    with ctx.workprec(PRECISION_BITS):
+        star = float(_nominal(arb(theta), c).mid())
+    edge = -star
+    section = _SectionWheel(theta_dot_star=arb(star))
+    cover = _Cover()
+    nan = math.nan
+    r = min(SECTION_START, 0.5 * edge)
+    why = _check_box(-r, r, section, cover, target=target, step=step)
+
+    def result(interval, proven, failure):
+        return ValidatedCT(
+            interval=(float(interval[0]), float(interval[1])), proven=proven, failure=failure, core=base.core,
+            core_lipschitz=base.core_lipschitz, fixed_point_bound=base.fixed_point_bound, rollback_edge=edge,
+            boxes=cover.boxes, evaluations=cover.evaluations, flows=len(flows.memo),
+            min_box=float(cover.min_box) if math.isfinite(cover.min_box) else nan,
+            seconds=time.perf_counter() - t0, theta_dot_star=star, phi0=base.phi0, clip=base.clip)
+
+    if why:
+        return result((nan, nan), False, f"the first cell [{-r:g}, {r:g}]: {why}")
+    cover.add(-r, r)
+    cover.boxes += 1
+    lo, why_lo = _grow(section, -r, float(lower), cover, width, min_width, step=step, target=target)
+    top = edge * (1 - 1e-3) if upper is None else min(float(upper), edge * (1 - 1e-3))
+    hi, why_hi = _grow(section, r, top, cover, width, min_width, step=step, target=target)
+    fail = "; ".join(s for s in (why_lo and f"lower side stopped {why_lo}", why_hi and f"upper side stopped {why_hi}")
+                     if s)
+    return result((lo, hi), True, fail)
+
+
+@dataclass(frozen=True)
+class _SectionWheel:
+    """What ``analysis.validated._grow`` reads of its first argument: the section's θ̇*(θ_i) (its rest
+    point y = −θ̇*(θ_i) is where a cell edge is placed)."""
+
+    theta_dot_star: arb

@@ -111,6 +111,11 @@ def run(args: argparse.Namespace) -> int:
               f"empirical {fmt(c.empirical[i0])}: {c.sound[i0]}; upper end "
               f"{(frac if frac is not None else float('nan')):.4f} of the empirical one (roll-back edge "
               f"{c.certified_rollback_edge[0]:+.4f})")
+        others = [f"{t:+.4f}: {fmt(c.certified[i])}" for i, t in enumerate(c.theta)
+                  if i != i0 and c.certified[i][0] is not None]
+        if others:
+            print("CT  certified at the other sections (starts proven to reach the theta = 0 interval): "
+                  + "; ".join(others) + f"; sound: {all(c.sound[i] for i in range(len(c.theta)) if c.certified[i][0] is not None)}")
     for key, r in (("dt", out.dt), ("ct", out.ct)):
         if r is None:
             continue

@@ -192,6 +192,13 @@ def _comparison_table(st: dict) -> str:
           f"{fmt(get(r, 'ct_certified_rollback_edge'))} roll back first and are not covered); sound: "
           f"{fmt(get(r, 'ct_certified_sound'))} (analysis.validated_ct)") if get(r, "ct_certified_theta0")
           else "full run only")
+    secs = get(r, "ct_certified_sections")
+    if secs:
+        shown = [f"{t:+.3f}: {fmt(iv)}" for t, iv in zip(get(r, "ct_certified_sections_theta"), secs)
+                 if iv[0] is not None and t != 0.0]
+        t.add("CT certified intervals of y at the other sections (starts proven to reach the θ = 0 interval)", None,
+              None, "; ".join(shown) + " (analysis.validated_ct.certify_ct_section; θ = −α, the impact surface, "
+              "is not a swing start)" if shown else "none proven")
     t.add("ε_ROA (rad/s), certified, CT − DT upper end at θ = 0", paper.EPSILON_ROA, get(r, "epsilon_roa_certified"),
           "both validated intervals, both sound; the CT one stops at its roll-back edge" if
           get(r, "epsilon_roa_certified") is not None else "full run only (needs the CT certificate)")

@@ -188,15 +188,19 @@ def _ct_panel(ax, summary: StudySummary, ylim) -> None:
     cert = ct.certified
     if cert is not None:
         i0 = ct.theta.index(0.0)
-        lo, hi = (np.nan if v is None else v for v in cert[i0])
-        if np.isfinite(lo) and np.isfinite(hi):
-            ax.errorbar([0.0], [star[i0] + (lo + hi) / 2], yerr=[[(hi - lo) / 2]], fmt="none", ecolor="darkgreen",
-                        elinewidth=3, capsize=5, gid="ct-certified",
-                        label=(r"certified at $\theta = 0$ (ball arithmetic on the true loop, $\dot\theta_0 < 0$)"
-                               if ct.sound[i0] else r"certified at $\theta = 0$: UNSOUND against the samples"))
+        rows = np.array([[np.nan if v is None else v for v in r] for r in cert], dtype=float)
+        ok = np.isfinite(rows).all(axis=1)
+        if ok.any():
+            mid, half = star[ok] + rows[ok].mean(axis=1), (rows[ok, 1] - rows[ok, 0]) / 2
+            unsound = not all(ct.sound[i] for i in np.flatnonzero(ok))
+            ax.errorbar(th[ok], mid, yerr=[half], fmt="none", ecolor="darkgreen", elinewidth=3, capsize=5,
+                        gid="ct-certified",
+                        label=(r"certified (ball arithmetic on the true loop, $\dot\theta_0 < 0$): at $\theta = 0$"
+                               "\n" r"a cover, elsewhere the starts proven to reach it" if not unsound else
+                               "certified: UNSOUND against the samples at some section"))
         frac = ct.certified_fraction_of_empirical_upper[i0]
-        title = (f"CT, {len(th)} sections; certified at θ = 0 (upper end {frac:.3f} of the empirical one), "
-                 "elsewhere sampled-sound only" if frac is not None and np.isfinite(frac) else
+        title = (f"CT, {len(th)} sections; certified at {int(ok.sum())} (θ = 0: upper end {frac:.3f} of the "
+                 "empirical one); the tube is sampled-sound only" if frac is not None and np.isfinite(frac) else
                  f"CT, {len(th)} sections: no certified set (the tube is sampled-sound only)")
     else:
         title = f"CT, {len(th)} sections: certificate not run (--certify-ct); the tube is sampled-sound only"
