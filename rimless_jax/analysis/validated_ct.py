@@ -475,28 +475,8 @@ def arb_ct_step(y, c: ArbCT, flows: _Flows | None = None) -> ArbCTStep:
     Returns:
         The :class:`ArbCTStep`.
     """
-    flows = flows or _Flows(c)
     with ctx.workprec(PRECISION_BITS):
-        y = arb(y)
-        thd0 = c.theta_dot_star + y
-        none = dict(theta_dot_pre=None, phi_pre=None, theta_dot_post=None, y_next=None)
-        if not bool(thd0 < 0):
-            return ArbCTStep(y=y, theta_dot0=thd0, why="theta_dot0 < 0 (no roll-back start)", **none)
-        ends = [flows(_sq(c.theta_dot_star + arb(e)), "pre") for e in (y.lower(), y.upper())]
-        if any(f.E is None for f in ends):
-            bad = next(f for f in ends if f.E is None)
-            return ArbCTStep(y=y, theta_dot0=thd0, why=f"reaches heel-strike: {bad.why}", **none)
-        thd_pre = -ends[0].E.union(ends[1].E).sqrt()
-        phi, thd_post = _impact(thd_pre, c)
-        Ep = _sq(thd_post)
-        post = [flows(arb(e), "post") for e in (Ep.lower(), Ep.upper())]
-        if any(f.E is None for f in post):
-            bad = next(f for f in post if f.E is None)
-            return ArbCTStep(y=y, theta_dot0=thd0, theta_dot_pre=thd_pre, phi_pre=phi, theta_dot_post=thd_post,
-                             y_next=None, why=f"completes the post-impact half: {bad.why}")
-        thd1 = -post[0].E.union(post[1].E).sqrt()
-        return ArbCTStep(y=y, theta_dot0=thd0, theta_dot_pre=thd_pre, phi_pre=phi, theta_dot_post=thd_post,
-                         y_next=thd1 - c.theta_dot_star, why="")
+        return _step_to_section(y, 0.0, c.theta_dot_star, c, flows or _Flows(c))
 
 
 def arb_ct_section_step(y, theta: float, c: ArbCT, flows: _Flows | None = None) -> ArbCTStep:
@@ -515,34 +495,38 @@ def arb_ct_section_step(y, theta: float, c: ArbCT, flows: _Flows | None = None) 
     Returns:
         The :class:`ArbCTStep`; its ``y_next`` is θ̇ − θ̇*(0) on arrival at θ = 0.
     """
-    flows = flows or _Flows(c)
     with ctx.workprec(PRECISION_BITS):
-        y, th = arb(y), arb(float(theta))
-        star = _nominal(th, c)
-        thd0 = star + y
-        none = dict(theta_dot_pre=None, phi_pre=None, theta_dot_post=None, y_next=None)
-        if not bool(thd0 < 0):
-            return ArbCTStep(y=y, theta_dot0=thd0, why="theta_dot0 < 0 (no roll-back start)", **none)
-        Es = [_sq(star + arb(e)) for e in (y.lower(), y.upper())]
-        thd_pre = phi = thd_post = None
-        if float(theta) < 0:
-            ends = [flows.between(E, th, -c.wheel.alpha) for E in Es]
-            if any(f.E is None for f in ends):
-                bad = next(f for f in ends if f.E is None)
-                return ArbCTStep(y=y, theta_dot0=thd0, why=f"reaches heel-strike: {bad.why}", **none)
-            thd_pre = -ends[0].E.union(ends[1].E).sqrt()
-            phi, thd_post = _impact(thd_pre, c)
-            Ep = _sq(thd_post)
-            post = [flows(arb(e), "post") for e in (Ep.lower(), Ep.upper())]
-        else:
-            post = [flows.between(E, th, 0.0) for E in Es]
-        if any(f.E is None for f in post):
-            bad = next(f for f in post if f.E is None)
-            return ArbCTStep(y=y, theta_dot0=thd0, theta_dot_pre=thd_pre, phi_pre=phi, theta_dot_post=thd_post,
-                             y_next=None, why=f"reaches the section theta = 0: {bad.why}")
-        thd1 = -post[0].E.union(post[1].E).sqrt()
+        return _step_to_section(y, float(theta), _nominal(arb(float(theta)), c), c, flows or _Flows(c))
+
+
+def _step_to_section(y, theta: float, star: arb, c: ArbCT, flows: _Flows) -> ArbCTStep:
+    """From (θ, star + y) to the next arrival at θ = 0: θ ≤ 0 through heel-strike, θ > 0 directly."""
+    y = arb(y)
+    thd0 = star + y
+    none = dict(theta_dot_pre=None, phi_pre=None, theta_dot_post=None, y_next=None)
+    if not bool(thd0 < 0):
+        return ArbCTStep(y=y, theta_dot0=thd0, why="theta_dot0 < 0 (no roll-back start)", **none)
+    Es = [_sq(star + arb(e)) for e in (y.lower(), y.upper())]
+    thd_pre = phi = thd_post = None
+    if theta <= 0:
+        ends = [flows.between(E, theta, -c.wheel.alpha) for E in Es]
+        if any(f.E is None for f in ends):
+            bad = next(f for f in ends if f.E is None)
+            return ArbCTStep(y=y, theta_dot0=thd0, why=f"reaches heel-strike: {bad.why}", **none)
+        thd_pre = -ends[0].E.union(ends[1].E).sqrt()
+        phi, thd_post = _impact(thd_pre, c)
+        Ep = _sq(thd_post)
+        post = [flows(arb(e), "post") for e in (Ep.lower(), Ep.upper())]
+    else:
+        post = [flows.between(E, theta, 0.0) for E in Es]
+    if any(f.E is None for f in post):
+        bad = next(f for f in post if f.E is None)
+        half = "completes the post-impact half" if theta <= 0 else "reaches the section theta = 0"
         return ArbCTStep(y=y, theta_dot0=thd0, theta_dot_pre=thd_pre, phi_pre=phi, theta_dot_post=thd_post,
-                         y_next=thd1 - c.theta_dot_star, why="")
+                         y_next=None, why=f"{half}: {bad.why}")
+    thd1 = -post[0].E.union(post[1].E).sqrt()
+    return ArbCTStep(y=y, theta_dot0=thd0, theta_dot_pre=thd_pre, phi_pre=phi, theta_dot_post=thd_post,
+                     y_next=thd1 - c.theta_dot_star, why="")
 
 
 def arb_lipschitz(y, c: ArbCT) -> arb:
