@@ -193,3 +193,32 @@ def test_section_certificates_hold_for_the_true_loop(loop, small, monkeypatch):
         vct.certify_ct_section(d, -a, small)
     with pytest.raises(RimlessError, match="theta"):
         vct.certify_ct_section(d, 0.0, small)
+
+
+def test_section_step_encloses_independent_integrations(loop, small):
+    """``arb_ct_section_step`` at a point start: from θ_i = α/2 straight to θ = 0 against scipy on the
+    θ-domain ODE; from the study's end section θ_i = −α(1 − 1e-9) (a 3e-10 rad swing, the impact, the
+    swing from α) against the time engine's hybrid step. A base of another design is refused."""
+    import dataclasses
+
+    from rimless_jax.control.transverse import nominal_theta_dot
+    from rimless_jax.simulate.rollout import hybrid_step
+
+    c, a, d = loop["c"], loop["alpha"], loop["d"]
+    for th, y in ((a / 2, 0.3), (a / 2, -1.2), (-a * (1 - 1e-9), 0.4)):
+        star = float(nominal_theta_dot(th, d.phi0, d.theta_dot0, loop["p"]))
+        st = vct.arb_ct_section_step(y, th, c)
+        assert st.walks, st.why
+        if th > 0:
+            truth = -math.sqrt(_scipy_flow(loop, (star + y) ** 2, th, 0.0)) - loop["s0"]
+        else:
+            sys = ReducedSystem(loop["p"], CTTorso(d))
+            r = hybrid_step(sys, jnp.array([th, star + y]), TIME)
+            assert int(r.status) == Status.WALKING
+            truth = float(r.x_end[1]) - loop["s0"]
+        assert float(st.y_next.rad()) < 1e-9
+        assert abs(float(st.y_next.mid()) - truth) <= float(st.y_next.rad()) + 1e-9
+    with pytest.raises(RimlessError, match="theta"):
+        vct.arb_ct_section_step(0.0, -1.5 * a, c)
+    with pytest.raises(RimlessError, match="not this design"):
+        vct.certify_ct_section(d, a / 2, dataclasses.replace(small, phi0=small.phi0 + 0.01))

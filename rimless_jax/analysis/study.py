@@ -189,8 +189,9 @@ class CTSummary(eqx.Module):
     certified: Intervals | None
     """Per section: proven inside the ROA (``analysis.validated_ct``: ball arithmetic on the true
     reduced closed loop): at θ = 0 the cover of ``certify_ct``, at every other section the starts
-    proven to reach θ = 0 inside it (``certify_ct_section``; [None, None] at θ = −α, the impact
-    surface); ``None`` when the certificate was not asked for (``ct_certificate=False``)."""
+    proven to reach θ = 0 inside it (``certify_ct_section``; the grid's ends lie 1e-9 rad inside
+    [−α, α], so they are swing starts; [None, None] where a section was not asked for,
+    ``ct_certificate_sections``); ``None`` when the certificate was not asked for."""
     sound: list[bool] | None
     """Per section: ``certified`` has no failing sample of ``empirical`` (dense integrated maps) inside it."""
     certified_fraction_of_empirical_upper: list[float] | None
@@ -491,7 +492,8 @@ def _dt_part(params, phi0, y, *, n_steps, n_bisect, conv_tol, dt_degree, batch_k
 
 
 def _sections_to_certify(thetas, at_most: int | None) -> set[int]:
-    """Indices of the sections (θ = 0 excluded) to certify: all, or ``at_most`` spread evenly from both ends."""
+    """Indices of the sections (θ = 0 excluded) to certify: all, or ``at_most`` spread evenly over them
+    (from the first to the last for ``at_most`` ≥ 2)."""
     others = [i for i, t in enumerate(thetas) if float(t) != 0.0]
     if at_most is None or at_most >= len(others):
         return set(others)
@@ -504,7 +506,8 @@ def _sections_to_certify(thetas, at_most: int | None) -> set[int]:
 def _ct_certified(design, emp, thetas, certify: bool, at_most: int | None = None):
     """The validated θ = 0 interval (``analysis.validated_ct.certify_ct``, down to the grid's lower
     end) and, from it, every other section's (``certify_ct_section``: the starts whose flow lands
-    in the θ = 0 interval; θ = −α, the impact surface, is left out), against the empirical samples;
+    in the θ = 0 interval; exactly θ = −α, the impact surface, would be left out, but the grid's ends
+    lie 1e-9 rad inside), against the empirical samples;
     the CTSummary fields (all None when not asked for)."""
     keys = ("certified", "sound", "certified_fraction_of_empirical_upper", "certified_core", "certified_lipschitz",
             "certified_rollback_edge", "certified_stopped", "certified_sections_stopped", "certified_seconds")

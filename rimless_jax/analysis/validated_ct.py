@@ -495,8 +495,20 @@ def arb_ct_section_step(y, theta: float, c: ArbCT, flows: _Flows | None = None) 
     Returns:
         The :class:`ArbCTStep`; its ``y_next`` is θ̇ − θ̇*(0) on arrival at θ = 0.
     """
+    _check_section(theta, c, "arb_ct_section_step")
     with ctx.workprec(PRECISION_BITS):
         return _step_to_section(y, float(theta), _nominal(arb(float(theta)), c), c, flows or _Flows(c))
+
+
+def _check_section(theta, c: ArbCT, label: str) -> float:
+    """θ_i as a float in (−α, α] without 0, or a RimlessError naming ``label``."""
+    alpha = float(c.wheel.alpha.mid())
+    ok = isinstance(theta, (int, float)) and not isinstance(theta, bool)
+    th = float(theta) if ok else math.nan
+    if not (math.isfinite(th) and th != 0.0 and -alpha < th <= alpha):
+        raise RimlessError(f"{label}: theta must be a number in (-alpha, alpha] without 0 (alpha = {alpha:.6g} rad; "
+                           "a start at -alpha is on the impact surface)")
+    return th
 
 
 def _step_to_section(y, theta: float, star: arb, c: ArbCT, flows: _Flows) -> ArbCTStep:
@@ -515,6 +527,9 @@ def _step_to_section(y, theta: float, star: arb, c: ArbCT, flows: _Flows) -> Arb
             return ArbCTStep(y=y, theta_dot0=thd0, why=f"reaches heel-strike: {bad.why}", **none)
         thd_pre = -ends[0].E.union(ends[1].E).sqrt()
         phi, thd_post = _impact(thd_pre, c)
+        if not bool(thd_post < 0):  # the post-impact flow is written for θ̇ = −√E
+            return ArbCTStep(y=y, theta_dot0=thd0, theta_dot_pre=thd_pre, phi_pre=phi, theta_dot_post=thd_post,
+                             y_next=None, why="theta_dot_post < 0 (the impact may reverse the wheel)")
         Ep = _sq(thd_post)
         post = [flows(arb(e), "post") for e in (Ep.lower(), Ep.upper())]
     else:
@@ -552,6 +567,8 @@ def arb_lipschitz(y, c: ArbCT) -> arb:
             return nan
         thd_pre = -pre.E[0].union(pre.E[1]).sqrt()
         phi, thd_post = _impact(thd_pre, c)
+        if not bool(thd_post < 0):
+            return nan
         Ep = _sq(thd_post)
         post = arb_flow_pair(arb(Ep.lower()), arb(Ep.upper()), a, 0.0, c)
         if post.E is None:
@@ -578,7 +595,7 @@ class ValidatedCT:
     """A validated CT region of attraction on θ = 0 (see the module docstring for what is proven)."""
 
     interval: tuple[float, float]
-    """[a, b] of y = θ̇ − θ̇*(0) [rad/s] proven inside the ROA ((nan, nan) when nothing is)."""
+    """[a, b] of y = θ̇ − θ̇*(θ) on its section θ [rad/s] proven inside the ROA ((nan, nan) when nothing is)."""
     proven: bool
     """Did the proof go through (a contraction core was proven; the sides as far as ``interval``)?"""
     failure: str
@@ -590,7 +607,7 @@ class ValidatedCT:
     fixed_point_bound: float
     """Proven bound on |y_f| of the closed-loop gait [rad/s]."""
     rollback_edge: float
-    """−θ̇*(0) [rad/s]: starts at or above it roll back first and are not covered."""
+    """−θ̇*(θ) [rad/s]: starts at or above it roll back first and are not covered."""
     boxes: int
     """Cells proven (core and cover)."""
     evaluations: int
@@ -602,11 +619,13 @@ class ValidatedCT:
     seconds: float
     """Wall time [s]."""
     theta_dot_star: float
-    """The design's θ̇*(0) [rad/s]."""
+    """θ̇*(θ) of the design's nominal orbit on the section [rad/s]."""
     phi0: float
     """φ0 [rad]."""
     clip: tuple[float, float]
     """The torso clip [γ + ε, π/2 + γ − ε] [rad]."""
+    theta: float = 0.0
+    """The section θ [rad] (0: :func:`certify_ct`; else :func:`certify_ct_section`)."""
 
     def contains(self, y: float) -> bool:
         """Is y [rad/s] in the certified interval?"""
@@ -692,7 +711,7 @@ def certify_ct_section(design, theta: float, base: ValidatedCT, *, lower: float 
 
     The cover grows from a cell around y = 0 outward (``analysis.validated``'s induction with the
     θ = 0 interval as the target), each cell enclosed by :func:`arb_ct_section_step`; it stops where a
-    cell's image leaves the target, the start may stall before θ = 0 (θ_i > γ: the apex), or θ̇0
+    cell's image leaves the target, the start may stall before θ = 0 (θ_i above the apex θ_a, the potential's top), or θ̇0
     reaches 0 (roll-back starts are not covered).
 
     Arguments:
@@ -716,14 +735,15 @@ def certify_ct_section(design, theta: float, base: ValidatedCT, *, lower: float 
     t0 = time.perf_counter()
     _check_arguments(lower, upper, width, min_width, 1, label="validated CT section certificate")
     c = ArbCT.from_design(design)
-    alpha = float(c.wheel.alpha.mid())
-    ok = isinstance(theta, (int, float)) and not isinstance(theta, bool)
-    theta = float(theta) if ok else math.nan
-    if not (math.isfinite(theta) and theta != 0.0 and -alpha < theta <= alpha):
-        raise RimlessError(f"validated CT section certificate: theta must be a number in (-alpha, alpha] without 0 "
-                           f"(alpha = {alpha:.6g} rad; a start at -alpha is on the impact surface)")
+    theta = _check_section(theta, c, "validated CT section certificate")
     if not base.proven:
         raise RimlessError("validated CT section certificate: the theta = 0 certificate `base` is not proven")
+    mine = (float(c.theta_dot_star.mid()), float(c.wheel.phi0.mid()),
+            (float(c.wheel.clip_lo.mid()), float(c.wheel.clip_hi.mid())))
+    if base.theta != 0.0 or (base.theta_dot_star, base.phi0, tuple(base.clip)) != mine:
+        raise RimlessError("validated CT section certificate: `base` is not this design's theta = 0 certificate "
+                           f"(theta_dot*(0), phi0, clip = {mine}; base has {base.theta_dot_star, base.phi0, base.clip} "
+                           f"at theta = {base.theta})")
     a0, b0 = base.interval
     target = lambda e: bool(e > arb(a0)) and bool(e < arb(b0))
     flows = _Flows(c)
@@ -743,12 +763,13 @@ def certify_ct_section(design, theta: float, base: ValidatedCT, *, lower: float 
             core_lipschitz=base.core_lipschitz, fixed_point_bound=base.fixed_point_bound, rollback_edge=edge,
             boxes=cover.boxes, evaluations=cover.evaluations, flows=len(flows.memo),
             min_box=float(cover.min_box) if math.isfinite(cover.min_box) else nan,
-            seconds=time.perf_counter() - t0, theta_dot_star=star, phi0=base.phi0, clip=base.clip)
+            seconds=time.perf_counter() - t0, theta_dot_star=star, phi0=base.phi0, clip=base.clip, theta=theta)
 
     if why:
         return result((nan, nan), False, f"the first cell [{-r:g}, {r:g}]: {why}")
     cover.add(-r, r)
     cover.boxes += 1
+    cover.min_box = 2 * r
     lo, why_lo = _grow(section, -r, float(lower), cover, width, min_width, step=step, target=target)
     top = edge * (1 - 1e-3) if upper is None else min(float(upper), edge * (1 - 1e-3))
     hi, why_hi = _grow(section, r, top, cover, width, min_width, step=step, target=target)

@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
                   if i != i0 and c.certified[i][0] is not None]
         if others:
             print("CT  certified at the other sections (starts proven to reach the theta = 0 interval): "
-                  + "; ".join(others) + f"; sound: {all(c.sound[i] for i in range(len(c.theta)) if c.certified[i][0] is not None)}")
+                  + "; ".join(others) + f"; sound: {all(c.sound[i] for i in range(len(c.theta)) if i != i0 and c.certified[i][0] is not None)}")
     for key, r in (("dt", out.dt), ("ct", out.ct)):
         if r is None:
             continue

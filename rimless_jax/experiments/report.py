@@ -194,11 +194,12 @@ def _comparison_table(st: dict) -> str:
           else "full run only")
     secs = get(r, "ct_certified_sections")
     if secs:
-        shown = [f"{t:+.3f}: {fmt(iv)}" for t, iv in zip(get(r, "ct_certified_sections_theta"), secs)
-                 if iv[0] is not None and t != 0.0]
+        snd = get(r, "ct_certified_sections_sound") or [None] * len(secs)
+        shown = [f"{t:+.3f}: {fmt(iv)} (sound: {fmt(ok)})"
+                 for t, iv, ok in zip(get(r, "ct_certified_sections_theta"), secs, snd) if iv[0] is not None and t != 0.0]
         t.add("CT certified intervals of y at the other sections (starts proven to reach the θ = 0 interval)", None,
-              None, "; ".join(shown) + " (analysis.validated_ct.certify_ct_section; θ = −α, the impact surface, "
-              "is not a swing start)" if shown else "none proven")
+              None, "; ".join(shown) + " (analysis.validated_ct.certify_ct_section; sound: no failing sample "
+              "inside)" if shown else "none proven or asked for")
     t.add("ε_ROA (rad/s), certified, CT − DT upper end at θ = 0", paper.EPSILON_ROA, get(r, "epsilon_roa_certified"),
           "both validated intervals, both sound; the CT one stops at its roll-back edge" if
           get(r, "epsilon_roa_certified") is not None else "full run only (needs the CT certificate)")

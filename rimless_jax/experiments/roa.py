@@ -51,9 +51,10 @@ NOTES = [
     "above y = -theta_dot*(0) first rolls back and turns (E = 0, where theta is no coordinate), and at theta = 0 "
     "the CT loop's empirical upper end lies beyond it (theta_dot0 > 0), so the roll-back edge caps the certified "
     "fraction of the empirical upper end (the report row gives both). The lower end is the sampling grid's. At "
-    "theta = 0 it is a cover of the section; at every other section but -alpha (the impact surface) the certified "
+    "theta = 0 it is a cover of the section; at the other sections the certified "
     "interval is the set of starts proven (same ball arithmetic, analysis.validated_ct.certify_ct_section) to reach "
-    "theta = 0 inside that cover: per-section proven intervals, not the thesis' tube with a level rho(theta).",
+    "theta = 0 inside that cover (the full run certifies 4 sections besides theta = 0): per-section proven "
+    "intervals, not the thesis' tube with a level rho(theta).",
     "CT 'sos' are per-section slice estimates: each proves only V-dot < 0 on |y| < sqrt(rho_i/p(theta_i)) "
     "for the Taylor model (in y) of the reduced flow's V-dot at that section, with the unclipped law "
     "phi0 + k y. That is not an invariant tube over theta, nothing between sections, not the impact step "
@@ -93,8 +94,8 @@ def run(out_dir, quick: bool = False) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     kw = dict(n_sections=5, n_samples=21, n_steps=15, n_bisect=8) if quick else \
         dict(n_sections=15, n_samples=61, n_steps=25, n_bisect=12)
-    # the CT certificate at θ = 0 and 4 more sections (the two ends and two between; ~1.5 min): every
-    # section of the full grid would add ~4 min (rimless-jax roa --certify-ct does them all)
+    # the CT certificate at θ = 0 (~65 s) and 4 more sections (the two ends and two between, ~20 s
+    # each); the other 10 would add ~3.5 min (rimless-jax roa --certify-ct does them all)
     raw = study(WheelParams(), paper.PHI0, progress=False, full_model=not quick, ct_certificate=not quick,
                 ct_certificate_sections=4, **kw)
     s, dt, ct = raw.summary, raw.summary.dt, raw.summary.ct
@@ -140,6 +141,7 @@ def run(out_dir, quick: bool = False) -> dict:
         "ct_certified_rollback_edge": ct.certified_rollback_edge[0] if ct.certified is not None else None,
         "ct_certified_sections": ct.certified,
         "ct_certified_sections_theta": ct.theta if ct.certified is not None else None,
+        "ct_certified_sections_sound": ct.sound if ct.certified is not None else None,
         "ct_certified_seconds": ct.certified_seconds,
         "epsilon_roa_certified": s.epsilon_roa_certified,
         "ct_sound": ct.sos_sound,
