@@ -58,3 +58,27 @@ def test_sylvester_criterion_on_interval_matrices():
     # a member of the interval is singular: not proven
     assert not _positive_definite(arb_mat([[arb(1), arb(0), arb(0)], [arb(0), arb(1), arb(0)],
                                            [arb(0), arb(0), arb(0.05, 0.1)]]))
+
+
+@pytest.mark.parametrize("kw, name", [
+    (dict(rho_start=float("nan")), "rho_start"), (dict(rho_start=-1.0), "rho_start"), (dict(rho_start="1"), "rho_start"),
+    (dict(n_steps=0), "n_steps"), (dict(n_steps=2.5), "n_steps"), (dict(split=0), "split"),
+    (dict(bisections=-1), "bisections"), (dict(shape_rate=1.0), "shape_rate"), (dict(shape_rate=float("inf")), "shape_rate"),
+])
+def test_certify_full_refuses_bad_arguments_by_name(kw, name):
+    """Checked before any work (so no loop is needed to see the refusal)."""
+    from rimless_jax.analysis.validated_full import certify_full
+    from rimless_jax.errors import RimlessError
+
+    with pytest.raises(RimlessError, match=name):
+        certify_full(None, **kw)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, "4", True])
+def test_study_refuses_a_bad_section_count(bad):
+    from rimless_jax.analysis.study import study
+    from rimless_jax.errors import RimlessError
+    from rimless_jax.model import WheelParams
+
+    with pytest.raises(RimlessError, match="ct_certificate_sections"):
+        study(WheelParams(), None, ct_certificate_sections=bad)

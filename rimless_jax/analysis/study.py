@@ -679,10 +679,13 @@ def study(
         An :class:`ROAStudy`: its :class:`StudySummary`, the designs and the raw empirical results.
 
     Raises:
-        RimlessError: a grid size below its minimum, an unknown controller, or φ0 not finite or
-            outside the torso range (``model.check_torso_angle``).
+        RimlessError: a grid size below its minimum, a bad ``ct_certificate_sections``, an unknown
+            controller, or φ0 not finite or outside the torso range (``model.check_torso_angle``).
     """
     check_study_sizes(n_sections, n_samples, n_steps)
+    cs = ct_certificate_sections
+    if cs is not None and not (isinstance(cs, (int, np.integer)) and not isinstance(cs, bool) and cs >= 0):
+        raise RimlessError(f"ct_certificate_sections must be an integer >= 0 or None, got {cs!r}")
     for c in controllers:
         if c not in ("dt", "ct"):
             raise RimlessError(f"unknown controller {c!r}: use dt, ct or both")

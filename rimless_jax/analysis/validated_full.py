@@ -651,6 +651,19 @@ def _check_level(rho: float, y_star, L, Linv: arb_mat, Sinv: arb_mat, delta_norm
         return ok, q_all, r, why, dur
 
 
+def _check_settings(*, n_steps, bisections, rho_start, split, shape_rate) -> None:
+    """Refuse a bad :func:`certify_full` argument by name."""
+    is_int = lambda v: isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+    is_num = lambda v: isinstance(v, (int, float, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
+    for name, v, lo in (("n_steps", n_steps, 1), ("bisections", bisections, 0), ("split", split, 1)):
+        if not (is_int(v) and v >= lo):
+            raise RimlessError(f"validated full-model certificate: {name} must be an integer >= {lo}, got {v!r}")
+    if rho_start is not None and not (is_num(rho_start) and rho_start > 0):
+        raise RimlessError(f"validated full-model certificate: rho_start must be a finite number > 0 or None, got {rho_start!r}")
+    if shape_rate is not None and not (is_num(shape_rate) and 0 < shape_rate < 1):
+        raise RimlessError(f"validated full-model certificate: shape_rate must be in (0, 1) or None, got {shape_rate!r}")
+
+
 def certify_full(loop, *, n_steps: int = STEPS_PER_PHASE, bisections: int = BISECTIONS,
                  rho_start: float | None = None, split: int = 1, shape_rate: float | None = None) -> ValidatedFull:
     """The largest proven Lyapunov ellipsoid of the full PFL + DT loop (module docstring).
@@ -671,10 +684,11 @@ def certify_full(loop, *, n_steps: int = STEPS_PER_PHASE, bisections: int = BISE
         The :class:`ValidatedFull` (``rho`` None if no level down to 1e-7 of the first one tried proved).
 
     Raises:
-        RimlessError: not the DT reference, a saturating torque, batched parameters, or a cycle
-            whose Jacobian is not a contraction (no Lyapunov shape).
+        RimlessError: a bad argument (named), not the DT reference, a saturating torque, batched
+            parameters, or a cycle whose Jacobian is not a contraction (no Lyapunov shape).
     """
     t0 = time.perf_counter()
+    _check_settings(n_steps=n_steps, bisections=bisections, rho_start=rho_start, split=split, shape_rate=shape_rate)
     w = ArbFullDT.from_loop(loop)
     ys = np.asarray(loop.y_star, float)
     with ctx.workprec(PRECISION_BITS):
