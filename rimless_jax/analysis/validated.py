@@ -469,13 +469,15 @@ def _prove_core(w, r: float, n: int, cover: _Cover, step=None, derivative=None) 
 
 
 def _grow(w, start: float, end: float, cover: _Cover, width: float, min_width: float,
-          step=None, target=None) -> tuple[float, str]:
+          step=None, target=None, rest: float | None = None) -> tuple[float, str]:
     """Step 2 of the module on one side: prove boxes from ``start`` towards ``end``; (reached, why stopped).
 
     ``step`` and ``target`` as in :func:`_check_box` (a CT section's cover proves cells whose image
-    lies in the θ = 0 interval, not in its own cover)."""
+    lies in the θ = 0 interval, not in its own cover); ``rest``: the y of θ̇0 = 0, where a box edge
+    is placed (None: −θ̇*(0) of ``w``, the section θ = 0)."""
     sign = 1.0 if end > start else -1.0
-    rest = -float(w.theta_dot_star.mid())  # θ̇0 = 0: reached by a box around it (step 3), not by shrinking boxes
+    # θ̇0 = 0: reached by a box around it (step 3), not by shrinking boxes
+    rest = -float(w.theta_dot_star.mid()) if rest is None else float(rest)
     at, h = start, width
     while sign * (end - at) > 0:
         h = min(h, sign * (end - at))

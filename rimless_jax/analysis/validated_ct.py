@@ -751,11 +751,10 @@ def certify_ct_section(design, theta: float, base: ValidatedCT, *, lower: float 
     with ctx.workprec(PRECISION_BITS):
         star = float(_nominal(arb(theta), c).mid())
     edge = -star
-    section = _SectionWheel(theta_dot_star=arb(star))
     cover = _Cover()
     nan = math.nan
     r = min(SECTION_START, 0.5 * edge)
-    why = _check_box(-r, r, section, cover, target=target, step=step)
+    why = _check_box(-r, r, c, cover, target=target, step=step)
 
     def result(interval, proven, failure):
         return ValidatedCT(
@@ -770,17 +769,9 @@ def certify_ct_section(design, theta: float, base: ValidatedCT, *, lower: float 
     cover.add(-r, r)
     cover.boxes += 1
     cover.min_box = 2 * r
-    lo, why_lo = _grow(section, -r, float(lower), cover, width, min_width, step=step, target=target)
+    lo, why_lo = _grow(c, -r, float(lower), cover, width, min_width, step=step, target=target, rest=edge)
     top = edge * (1 - 1e-3) if upper is None else min(float(upper), edge * (1 - 1e-3))
-    hi, why_hi = _grow(section, r, top, cover, width, min_width, step=step, target=target)
+    hi, why_hi = _grow(c, r, top, cover, width, min_width, step=step, target=target, rest=edge)
     fail = "; ".join(s for s in (why_lo and f"lower side stopped {why_lo}", why_hi and f"upper side stopped {why_hi}")
                      if s)
     return result((lo, hi), True, fail)
-
-
-@dataclass(frozen=True)
-class _SectionWheel:
-    """What ``analysis.validated._grow`` reads of its first argument: the section's θ̇*(θ_i) (its rest
-    point y = −θ̇*(θ_i) is where a cell edge is placed)."""
-
-    theta_dot_star: arb
