@@ -3,7 +3,9 @@
 Run by hand (not a test): ``python benchmarks/bench_stage_loop.py``. Prints, for both settings,
 the compile time of the reduced batched map, the full model's map, its ``jacfwd`` and ``jacrev``
 (PD torso hold kp = 20, kd = 2, 8 θ steps), and the run time of the batched maps (reduced 1e4
-samples, full 2e3) and of one reduced call. Ratios are within one run on one machine.
+samples, full 2e3) and of one reduced call; then the reduced model under the CT law (a switching
+function: kinks located), the compile of the gradient of a batched map (6 members) and the
+batched map's run time (1e4 samples). Ratios are within one run on one machine.
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ import numpy as np
 
 import rimless_jax  # noqa: F401  (float64)
 from rimless_jax.poincare import poincare_map
-from rimless_jax.simulate import PDTorsoHold, SolverConfig, full_system, reduced_system
+from rimless_jax.control import CTTorso, design_ct
+from rimless_jax.model import WheelParams
+from rimless_jax.simulate import PDTorsoHold, ReducedSystem, SolverConfig, full_system, reduced_system
 
 PHI0 = math.radians(18.26)
 
@@ -54,6 +58,14 @@ def measure(loop: bool) -> dict:
     yb = jnp.asarray(np.stack([PHI0 + np.zeros(2000), np.linspace(-2.5, -1, 2000), np.zeros(2000)], 1))
     c, _ = _compile(jax.vmap(g), yb)
     out["full batched [us/sample]"] = _run(c, yb) / 2000 * 1e6
+    ct = design_ct(WheelParams(), PHI0)
+    sys_ct = ReducedSystem(WheelParams(), CTTorso(ct))
+    batch = lambda v: jax.vmap(lambda y: poincare_map(sys_ct, y, cfg)[0])(v)
+    y6 = float(ct.theta_dot0) + jnp.asarray([-1.2, -0.9, -0.6, -0.4, -0.2, 0.3])
+    _, out["CT reduced batch grad compile [s]"] = _compile(jax.grad(lambda v: jnp.sum(batch(v))), y6)
+    yc = float(ct.theta_dot0) + jnp.asarray(np.random.default_rng(1).uniform(-2.0, 0.3, 10_000))
+    c, _ = _compile(batch, yc)
+    out["CT reduced batched [us/sample]"] = _run(c, yc) / yc.size * 1e6
     return out
 
 

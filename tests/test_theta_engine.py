@@ -408,3 +408,4 @@ def test_stage_loop_is_the_unrolled_step():
     for a, b in zip(out[False], out[True]):
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-13, atol=1e-15)
     assert SolverConfig().stage_loop_for(sysf) and not SolverConfig().stage_loop_for(reduced_system(PHI0))
+    assert SolverConfig().stage_loop_for(reduced_system(PHI0), kinks=True)  # a CT clip: compile first

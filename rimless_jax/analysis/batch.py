@@ -153,7 +153,8 @@ def batch_apply(
 ) -> Any:
     """``fn(x, *args)`` for every row of ``xs``, vmapped, sharded over the devices and chunked.
 
-    Results do not depend on ``chunk_size`` or on the number of devices (tested), nor on how
+    Results do not depend on ``chunk_size`` or on the number of devices beyond round-off (a
+    program compiled for another per-device shape may round differently; tested), nor on how
     the mesh's devices are split over processes: under ``jax.distributed`` every process calls
     this with the same ``xs`` and ``args`` and gets the whole result (module docstring; bit for
     bit the one-process result on the same mesh size, tests/test_multihost.py).

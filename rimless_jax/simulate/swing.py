@@ -80,7 +80,10 @@ class SolverConfig(eqx.Module):
     map 1.9×, its ``jacfwd`` 2.7× and its ``jacrev`` 2.4× faster, and runs the batched full map
     1.2× and the reduced one 2× slower. None: unrolled for the reduced model (the throughput
     benchmark), a loop for the full model (whose θ engine is chosen for Newton, continuation and
-    forward mode, where the compile dominates)."""
+    forward mode, where the compile dominates) and for a policy with a switching function (the CT
+    clip: with its kinks located the unrolled step's gradient program compiles 2.6× slower, 28 s
+    against 11 s for a batched CT map, and the batched map runs no faster, 99 against 91 µs per
+    sample: benchmarks/bench_stage_loop.py, 2026-12-21)."""
     rtol: float = eqx.field(static=True, default=1e-12)
     atol: float = eqx.field(static=True, default=1e-12)
     event_tol: float = eqx.field(static=True, default=1e-13)
@@ -106,9 +109,12 @@ class SolverConfig(eqx.Module):
         """Kinks either engine locates per phase for ``system`` (``theta_kinks`` resolved)."""
         return 2 if self.theta_kinks is None else self.theta_kinks
 
-    def stage_loop_for(self, system) -> bool:
-        """Whether the θ engine loops over the RK stages for ``system`` (``stage_loop`` resolved)."""
-        return (system.theta_dot_index != 1) if self.stage_loop is None else self.stage_loop
+    def stage_loop_for(self, system, kinks: bool = False) -> bool:
+        """Whether the θ engine loops over the RK stages for ``system`` (``stage_loop`` resolved;
+        ``kinks``: its policy has a switching function)."""
+        if self.stage_loop is not None:
+            return self.stage_loop
+        return system.theta_dot_index != 1 or kinks
 
     def __check_init__(self):
         if self.engine not in ("auto", "theta", "time"):

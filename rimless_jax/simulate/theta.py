@@ -200,7 +200,6 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         ``t_max`` keeps its (E-based, exact) WALKING status rather than TIMEOUT.
     """
     n = config.steps_for(system)
-    loop = config.stage_loop_for(system)
     i = system.theta_dot_index
     goal = jnp.asarray(goal, x0.dtype)
     # Non-finite or absurd (|x| ≥ 1e100: E = θ̇² would overflow) starts are NONFINITE data.
@@ -215,6 +214,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
     inf = jnp.asarray(jnp.inf, x0.dtype)
     sg = jax.lax.stop_gradient
     kinks = system.switching(x_start, ctx) is not None
+    loop = config.stage_loop_for(system, kinks)
     n_iter = n + (3 * config.kinks_for(system) if kinks else 0) + 1
     on_side = lambda side: eqx.tree_at(lambda q: q.policy, system, system.policy.sided(side)) if kinks else system
     field = lambda th, z, side=0.0: theta_field(on_side(side), th, z, ctx)
