@@ -245,6 +245,40 @@ def test_chunking_invariance(openloop):
     np.testing.assert_allclose(a.error, b.error, rtol=0, atol=1e-13)
 
 
+def _affine_row(x, a):
+    return a * x[0] + jnp.sin(x[1])
+
+
+def test_small_batches_share_one_compiled_program():
+    """Batches of 1 to MIN_CHUNK rows run one padded program (no compile after the first), and
+    each gets exactly its own rows' values."""
+    import jax.monitoring as mon
+
+    from rimless_jax.analysis.batch import MIN_CHUNK, batch_apply
+
+    compiles = []
+
+    def listen(event, duration, **kw):
+        if event.endswith("backend_compile_duration"):
+            compiles.append(duration)
+
+    mon.register_event_duration_secs_listener(listen)
+    try:
+        rng = np.random.default_rng(4)
+        for n in (1, 5, MIN_CHUNK, 3):
+            xs = rng.normal(size=(n, 2))
+            out = batch_apply(_affine_row, xs, (jnp.asarray(0.5),))
+            np.testing.assert_allclose(out, 0.5 * xs[:, 0] + np.sin(xs[:, 1]), rtol=0, atol=1e-15)
+            if n == 1:
+                assert compiles  # the first call compiles (the listener hears it) ...
+                compiles.clear()
+        assert not compiles  # ... and no later one
+        batch_apply(_affine_row, rng.normal(size=(MIN_CHUNK + 1, 2)), (jnp.asarray(0.5),))
+        assert compiles  # a larger batch is a program of its own
+    finally:
+        mon.unregister_event_duration_listener(listen)
+
+
 def test_sharded_two_devices_equals_unsharded(openloop, tmp_path):
     code = textwrap.dedent(f"""
         import math, jax, jax.numpy as jnp, numpy as np, rimless_jax

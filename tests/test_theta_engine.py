@@ -149,9 +149,10 @@ def test_engines_agree_with_controller_policies(designs):
     assert np.max(np.abs(np.asarray(unlocated - _map_batch(ct_sys, THETA)(yc)[0]))) > 1e-6
     # through the kink the forward-mode derivative is the map's (central differences; 0.3 % off
     # while a Dopri8 stage on the kink itself took the other branch's Jacobian)
-    f = jax.jit(lambda y: poincare_map(ct_sys, y, THETA)[0])
+    f = lambda y: poincare_map(ct_sys, y, THETA)[0]
     y0, hh = jnp.asarray(float(ct.theta_dot0) - 1.2), 1e-5
-    fd = (f(y0 + hh) - f(y0 - hh)) / (2 * hh)
+    ends = _map_batch(ct_sys, THETA)(jnp.concatenate([jnp.stack([y0 + hh, y0 - hh]), yc[2:]]))[0]  # compiled above
+    fd = (ends[0] - ends[1]) / (2 * hh)
     assert float(jax.jit(jax.jacfwd(f))(y0)) == pytest.approx(float(fd), rel=1e-6)
     yf = jnp.asarray(np.stack([PHI0 + rng.uniform(-0.05, 0.05, 24), float(ct.theta_dot0) + rng.uniform(-2.5, 0.5, 24),
                                rng.uniform(-0.3, 0.3, 24)], 1))
@@ -162,9 +163,11 @@ def test_engines_agree_with_controller_policies(designs):
     _engines_agree(sys_pfl, yf, 1e-8)
     # a start whose phase reaches the clip, where PFL's field jumps (the reference's rate): the
     # Jacobian needs the kink's saltation term (50 % off without it), central differences are the truth
-    g = jax.jit(lambda y: poincare_map(sys_pfl, y, SolverConfig(engine="theta", theta_steps=12))[0])
+    g = lambda y: poincare_map(sys_pfl, y, THETA)[0]
     y3 = jnp.asarray([PHI0 - 0.0230, float(ct.theta_dot0) - 0.484, -0.127])
-    fd = np.stack([(np.asarray(g(y3 + 1e-5 * e)) - np.asarray(g(y3 - 1e-5 * e))) / 2e-5 for e in np.eye(3)], 1)
+    rows = jnp.concatenate([y3 + 1e-5 * jnp.eye(3), y3 - 1e-5 * jnp.eye(3), yf[6:]])  # the batch compiled above
+    ends = np.asarray(_map_batch(sys_pfl, THETA)(rows)[0])
+    fd = ((ends[:3] - ends[3:6]) / 2e-5).T
     np.testing.assert_allclose(np.asarray(jax.jit(jax.jacfwd(g))(y3)), fd, rtol=0, atol=1e-6 * np.abs(fd).max())
 
 
@@ -205,6 +208,16 @@ class _JumpTorso(TorsoAnglePolicy):
         return jnp.where(above, jnp.asarray(PHI0), jnp.asarray(PHI0 + 0.08))
 
 
+@eqx.filter_jit
+def _time_phase(system, x):
+    return integrate_swing(system, x, jnp.zeros(()), False, TIME)
+
+
+@eqx.filter_jit
+def _time_phase_jacrev(system, x):
+    return jax.jacrev(lambda v: integrate_swing(system, v, jnp.zeros(()), False, TIME).x_end)(x)
+
+
 def test_time_engine_through_a_jump_at_the_start_and_past_the_goal():
     """A jump of the field (φ by 0.08 rad at θ = th1) on the time engine: mid-phase its map and
     reverse-mode Jacobian are the θ engine's (forward mode, kink located); a start exactly on the
@@ -213,27 +226,29 @@ def test_time_engine_through_a_jump_at_the_start_and_past_the_goal():
     it (a review found both edge cases wrong)."""
     p = WheelParams()
 
-    def phase(th1, config, th2=10.0):
+    def phase(th1, th2=10.0):
+        # the jump's angles are traced arrays: every phase below is one compiled program (and one
+        # reverse-mode Jacobian program), whatever th1, th2
         sysm = ReducedSystem(p, _JumpTorso(jnp.asarray(th1), jnp.asarray(th2)))
-        return jax.jit(lambda x: integrate_swing(sysm, x, jnp.zeros(()), False, config))
+        return lambda x: _time_phase(sysm, x), lambda x: _time_phase_jacrev(sysm, x)
 
     x0 = jnp.asarray([0.0, -1.3])
     h = 1e-6
-    f = phase(-0.15, TIME)  # a kink mid-phase: the engines agree on the map and its Jacobian
+    f, f_jac = phase(-0.15)  # a kink mid-phase: the engines agree on the map and its Jacobian
     jump = ReducedSystem(p, _JumpTorso(jnp.asarray(-0.15)))
     th = jax.jit(lambda x: integrate_swing_theta(jump, x, jnp.zeros(()), -p.alpha, SolverConfig(theta_steps=16)))
     np.testing.assert_allclose(np.asarray(f(x0).x_end), np.asarray(th(x0).x_end), rtol=0, atol=1e-9)
-    j_time = np.asarray(jax.jit(jax.jacrev(lambda x: f(x).x_end))(x0))
+    j_time = np.asarray(f_jac(x0))
     j_theta = np.asarray(jax.jit(jax.jacfwd(lambda x: th(x).x_end))(x0))
     np.testing.assert_allclose(j_time, j_theta, rtol=0, atol=1e-7)
-    on = phase(0.0, TIME, -0.15)  # a start on the surface (the flow enters branch −1), a jump later
-    j_on = np.asarray(jax.jit(jax.jacrev(lambda x: on(x).x_end))(x0))[:, 1]
+    on, on_jac = phase(0.0, -0.15)  # a start on the surface (the flow enters branch −1), a jump later
+    j_on = np.asarray(on_jac(x0))[:, 1]
     fd = (np.asarray(on(x0 + h * jnp.eye(2)[1]).x_end) - np.asarray(on(x0 - h * jnp.eye(2)[1]).x_end)) / (2 * h)
     assert int(on(x0).status) == Status.WALKING
     np.testing.assert_allclose(j_on, fd, rtol=0, atol=1e-6)  # 2.3 % off when it took no side
     # a start on the goal (θ0 = −α), the kink past it: the goal never comes (as for a smooth policy)
     alpha = float(p.alpha)
-    past = phase(-alpha - 0.05, TIME)(jnp.asarray([-alpha, -1.2]))
+    past = phase(-alpha - 0.05)[0](jnp.asarray([-alpha, -1.2]))
     smooth = jax.jit(lambda x: integrate_swing(ReducedSystem(p, ConstantTorso(PHI0)), x, None, False, TIME))
     assert int(past.status) == int(smooth(jnp.asarray([-alpha, -1.2])).status) != Status.WALKING
 

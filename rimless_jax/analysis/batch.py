@@ -33,9 +33,14 @@ from jax.sharding import PartitionSpec as P
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.types import SampleRows
 
-__all__ = ["ProgressBar", "as_rows", "batch_apply", "batch_mesh"]
+__all__ = ["MIN_CHUNK", "ProgressBar", "as_rows", "batch_apply", "batch_mesh"]
 
 AXIS = "batch"
+
+MIN_CHUNK = 16
+"""Fewest rows per device call (padded): batches of 1…16 rows, such as a study's boundary
+refinements, run one compiled program instead of one per size (a 1-row and a 9-row call of a
+study compiled twice before, 0.2–4 s each; 16 rows of an integrated map cost milliseconds)."""
 
 
 def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
@@ -171,7 +176,8 @@ def batch_apply(
         desc: the bar's prefix.
         pad_to_chunk: run chunks of ``chunk_size`` rows (rounded up to the device count) even when
             N is smaller, so that calls with different N share one compiled program (a refinement
-            loop, a sweep); the padding rows repeat the last row and are dropped.
+            loop, a sweep); the padding rows repeat the last row and are dropped. Without it a
+            chunk still has at least :data:`MIN_CHUNK` rows (or ``chunk_size``, if smaller).
 
     Returns:
         ``fn``'s output pytree with a leading axis of length N, as host numpy arrays.
@@ -187,7 +193,7 @@ def batch_apply(
     mesh = mesh if mesh is not None else batch_mesh()
     n_dev = mesh.devices.size
     n = xs.shape[0]
-    chunk = int(chunk_size) if pad_to_chunk else min(int(chunk_size), n)
+    chunk = int(chunk_size) if pad_to_chunk else min(int(chunk_size), max(n, MIN_CHUNK))
     chunk = n_dev * math.ceil(chunk / n_dev)  # global devices: a multiple of the process count
     n_chunks = math.ceil(n / chunk)
     pad = n_chunks * chunk - n
