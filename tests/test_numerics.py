@@ -98,3 +98,21 @@ def test_projected_gradient_box_on_a_known_problem():
     r = projected_gradient_box(_quadratic, [0.9, 0.1], [0.0, 0.0], [1.0, 1.0], jnp.array([0.5, 2.0]),
                                tol=0.0, max_iter=400, fixed_lr=1.0 / 20.0)
     np.testing.assert_allclose(r.x, [0.5, 1.0], rtol=0, atol=1e-15)
+
+
+def test_constant_like_is_the_constant_batched_with_its_probe():
+    """``constant_like``: the value (shape, dtype) whatever x is (NaN included), a zero derivative,
+    and batched under vmap wherever x is (``out_axes=None`` refuses a batched output), which a
+    plain constant is not: the loop carries it starts are batched from the first pass."""
+    from rimless_jax.numerics import constant_like
+
+    xs = jnp.asarray([0.3, jnp.nan, -jnp.inf, 1e300])
+    out = jax.vmap(lambda x: constant_like(x, 2.5, (2, 3), jnp.float64))(xs)
+    assert out.shape == (4, 2, 3) and out.dtype == jnp.float64 and np.all(np.asarray(out) == 2.5)
+    ints = jax.vmap(lambda x: constant_like(x, -1, (3,), jnp.int32))(xs)
+    assert ints.dtype == jnp.int32 and np.all(np.asarray(ints) == -1)
+    assert float(jax.grad(lambda x: constant_like(x, 7.0) * x)(jnp.asarray(2.0))) == 7.0  # d/dx (7 x): no term from the probe
+    assert float(jax.jacfwd(lambda x: constant_like(x, 1.0))(jnp.asarray(1.0))) == 0.0
+    jax.vmap(lambda x: jnp.zeros(()), out_axes=None)(xs)  # a plain constant stays unbatched
+    with pytest.raises(ValueError):
+        jax.vmap(lambda x: constant_like(x, 0.0), out_axes=None)(xs)

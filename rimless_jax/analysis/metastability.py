@@ -66,6 +66,7 @@ from rimless_jax.control.closed_loop import full_closed_loop, make_reference
 from rimless_jax.control.nominal import nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.terrain import terrain_ok, with_slope
 from rimless_jax.errors import RimlessError
+from rimless_jax.numerics.carries import constant_like
 from rimless_jax.model import paper
 from rimless_jax.model.params import WheelParams
 from rimless_jax.model.types import Scalar, State, StatusCode
@@ -457,9 +458,9 @@ def _lane(row, engine, key, sigma, mean, max_steps, x0, alpha, per):
         x = jnp.where(done, x0, jnp.where(ok, x1, x))
         return j1, x, jnp.where(done, slope(j1, 0), g1), jnp.where(done, 0, k1), steps, codes
 
-    zero = jnp.zeros((), jnp.int32)
-    init = (zero, x0, slope(zero, 0), zero, jnp.full((per,), -1, jnp.int32),
-            jnp.full((per,), Status.WALKING, jnp.int32))
+    zero = constant_like(row, 0, (), jnp.int32)  # batched with the lane: one batching pass (numerics.carries)
+    init = (zero, x0, slope(zero, 0), zero, constant_like(row, -1, (per,), jnp.int32),
+            constant_like(row, Status.WALKING, (per,), jnp.int32))
     *_, steps, codes = jax.lax.while_loop(lambda c: c[0] < count, body, init)
     return steps, codes
 

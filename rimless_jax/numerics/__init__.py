@@ -10,11 +10,13 @@ Modules::
     roots               bisect, bisection_root (IFT derivative)
     fixed_points        FixedPoint, fixed_point (IFT custom VJP, records included)
     safe                safe_sqrt
+    carries             constant_like (loop carries batched from the start under vmap)
     quadrature          gauss_legendre_rule, gauss_legendre
     projected_gradient  BoxResult, projected_gradient_box, value_and_grad_at
     types               the jaxtyping aliases of the signatures (Real, Reals, Vector, ...)
 """
 
+from rimless_jax.numerics.carries import constant_like
 from rimless_jax.numerics.fixed_points import FixedPoint, fixed_point
 from rimless_jax.numerics.projected_gradient import BoxResult, projected_gradient_box, value_and_grad_at
 from rimless_jax.numerics.quadrature import gauss_legendre, gauss_legendre_rule
@@ -22,6 +24,6 @@ from rimless_jax.numerics.roots import bisect, bisection_root
 from rimless_jax.numerics.safe import safe_sqrt
 
 __all__ = [
-    "BoxResult", "FixedPoint", "bisect", "bisection_root", "fixed_point", "gauss_legendre",
+    "BoxResult", "FixedPoint", "bisect", "bisection_root", "constant_like", "fixed_point", "gauss_legendre",
     "gauss_legendre_rule", "projected_gradient_box", "safe_sqrt", "value_and_grad_at",
 ]

@@ -26,6 +26,7 @@ from rimless_jax.compilation_cache import ExportedJit
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle
 from rimless_jax.numerics import FixedPoint, fixed_point
+from rimless_jax.numerics.carries import constant_like
 from rimless_jax.poincare.exact import exact_limit_cycle, walking_boundary
 from rimless_jax.poincare.maps import poincare_map
 from rimless_jax.simulate.policies import ConstantTorso
@@ -92,8 +93,11 @@ def _newton(system, y0, config, xtol, max_iter) -> FixedPoint:
     n = jnp.size(y0)
     step0 = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype),
                                    jax.eval_shape(lambda v: poincare_map(system, v, config)[1], y0))
-    init = {"y_next": y0, "y": y0, "J": jnp.zeros((n, n)), "step": step0, "k": jnp.zeros((), jnp.int32),
-            "done": jnp.asarray(False), "f": jnp.asarray(jnp.inf)}
+    # every entry batched wherever y0 is (vmapped Newton: one batching pass, numerics.carries)
+    step0 = jax.tree_util.tree_map(lambda s: constant_like(y0, 0, s.shape, s.dtype), step0)
+    init = {"y_next": y0, "y": y0, "J": constant_like(y0, 0.0, (n, n), jnp.asarray(y0).dtype), "step": step0,
+            "k": constant_like(y0, 0, (), jnp.int32), "done": constant_like(y0, False, (), bool),
+            "f": constant_like(y0, jnp.inf, (), jnp.asarray(y0).dtype)}
     c = jax.lax.while_loop(cond, body, init)
     return FixedPoint(value=c["y"], record=c["step"], jacobian=c["J"], stats=c["k"])
 

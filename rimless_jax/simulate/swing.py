@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import optimistix as optx
 
 from rimless_jax.errors import RimlessError
+from rimless_jax.numerics.carries import constant_like
 from rimless_jax.status import Status
 from rimless_jax.model.types import State, StatusCode
 
@@ -349,13 +350,14 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
                 finite=c["finite"] & (c["done"] | ok | keep),
             ), None
 
-        zero, no = jnp.zeros((), x0.dtype), jnp.zeros((), bool)
-        timeout = jnp.asarray(Status.TIMEOUT, jnp.int32)
+        # constants batched wherever x0 is: one batching pass over the segment body (numerics.carries)
+        zero, no = constant_like(x0, 0.0, (), x0.dtype), constant_like(x0, False, (), bool)
+        timeout = constant_like(x0, Status.TIMEOUT, (), jnp.int32)
         # a start on the surface takes the side its flow enters
         side0 = jnp.where(s0 != 0, jnp.sign(jax.lax.stop_gradient(s0)), _entered(system, x0, ctx, 0.0))
-        init = dict(x=x0, t=zero, side=side0, kinks=jnp.zeros((), jnp.int32),
+        init = dict(x=x0, t=zero, side=side0, kinks=constant_like(x0, 0, (), jnp.int32),
                     retry=no, x_prev=x0, dt_prev=zero, status_prev=timeout, done=no, status=timeout,
-                    finite=jnp.ones((), bool))
+                    finite=constant_like(x0, True, (), bool))
         c, _ = jax.lax.scan(segment, init, jnp.arange(n_seg))
         x_end, t_end, status, finite_out = c["x"], c["t"], c["status"], c["finite"]
     status = jnp.where(finite_in & finite_out, status, Status.NONFINITE).astype(jnp.int32)

@@ -27,6 +27,7 @@ import numpy as np
 
 from rimless_jax.model.types import Scalar, State
 from rimless_jax.numerics import safe_sqrt
+from rimless_jax.numerics.carries import constant_like
 from rimless_jax.status import Status
 from rimless_jax.simulate.swing import PhaseResult
 
@@ -296,17 +297,20 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         )
         return out, None
 
-    init = {"th": th0, "node": jnp.zeros((), jnp.int32), "mode": jnp.zeros((), jnp.int32)}
+    # constants batched wherever x0 is: one batching pass over the body, not two (numerics.carries)
+    zero_int = constant_like(x0, 0, (), jnp.int32)
+    init = {"th": th0, "node": zero_int, "mode": zero_int}
     if kinks:
         s0 = sg(system.switching(x_start, ctx))
         side0 = jnp.sign(s0)
         k0 = field(th0, z0, side0)
         s0, ds0 = switch(th0, z0, k0)
-        init.update(th_c=sg(th0), th_c2=sg(th0), th_grid=sg(th0), just=jnp.zeros((), bool), side=side0,
+        init.update(th_c=sg(th0), th_c2=sg(th0), th_grid=sg(th0), just=constant_like(x0, False, (), bool), side=side0,
                     s=s0, ds=ds0)
     else:
         k0 = field(th0, z0)
-    init.update({"z": z0, "dz": k0, "best_e": inf, "best_th": sg(th0), "best_s": jnp.asarray(0.5, x0.dtype),
+    init.update({"z": z0, "dz": k0, "best_e": constant_like(x0, jnp.inf, (), x0.dtype), "best_th": sg(th0),
+                 "best_s": constant_like(x0, 0.5, (), x0.dtype),
                  "best_h": sg(h), "best_z": sg(z0), "best_dz": sg(k0), "z_m": sg(z0), "dz_m": sg(k0),
                  "th_m": sg(th0), "e_lo": sg(z0[i]), "e_hi": sg(z0[i])})
     c, _ = jax.lax.scan(body, init, jnp.arange(n_iter))

@@ -1,0 +1,36 @@
+"""Loop carries that start batched under ``vmap``.
+
+``jax.lax.scan`` and ``while_loop`` batch their body by a fixed point over which carry entries are
+batched: an entry that starts as a constant but becomes batched in the body costs one more pass
+over the whole body, and nested loops multiply the passes. Tracing the time engine's batched map
+(a scan over the two phases around a scan over kink segments around diffrax's loops) spent most
+of its time there. A carry that depends on a batched input from the start needs one pass.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from rimless_jax.numerics.types import Reals
+
+
+def constant_like(x: Reals, value, shape=(), dtype=None) -> jax.Array:
+    """``value`` (broadcast to ``shape``, of ``dtype``) that depends on ``x`` in value only through
+    a predicate: under ``vmap`` it is batched wherever ``x`` is, and its derivative is zero.
+
+    Arguments:
+        x: any array the result should be batched with (a loop's batched input).
+        value: the constant.
+        shape: the result's shape.
+        dtype: the result's dtype (default: ``value``'s).
+
+    Returns:
+        ``jnp.full(shape, value, dtype)``, computed as a select on ``x`` (no NaN from a NaN ``x``).
+    """
+    const = jnp.full(shape, value, dtype)
+    probe = jnp.isnan(jnp.reshape(jnp.asarray(x), (-1,))[0])
+    return jnp.where(probe, const, const)
+
+
+__all__ = ["constant_like"]
