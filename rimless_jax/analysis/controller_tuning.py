@@ -196,7 +196,12 @@ def energy_pass(pol, plant: WheelParams, theta0, theta1, e0, sign, n: int):
     24.6 s instead of 17.3 s (``benchmarks/bench_energy_pass.py``, 2026-12-20), so every cold run
     and the test suite would pay more than a repeated ``tune`` saves.
     """
-    ts = theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, n + 1)
+    # nodes clipped into [θ0, θ1] and the ends exact: round-off in θ0 + (θ1 − θ0) s can put a node
+    # an ulp outside, which diffrax's runtime check of SaveAt(ts) refuses (it did, in a lane whose
+    # result was discarded, once the surrounding program compiled differently: 2026-12-21)
+    lo, hi = jnp.minimum(theta0, theta1), jnp.maximum(theta0, theta1)
+    ts = jnp.clip(theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, n + 1), lo, hi)
+    ts = ts.at[0].set(theta0).at[-1].set(theta1)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_energy_field(pol, plant, sign)), diffrax.Dopri5(), theta0, theta1, (theta1 - theta0) / n, e0,
         stepsize_controller=diffrax.ConstantStepSize(), saveat=diffrax.SaveAt(ts=ts),
