@@ -4,7 +4,8 @@ Run by hand (not a test): ``python benchmarks/bench_trace.py``. Traces (``jax.ji
 lowering or compile) ``vmap(poincare_map)`` over 24 states for: the full model under PFL tracking
 the CT reference (time engine and θ engine: kinks located), the reduced model under the CT law (θ
 engine) and the constant-φ reduced model (θ engine), and a vmapped ``solve_limit_cycle`` of the
-reduced model. Function calls are counted by cProfile, so two commits can be compared on a noisy
+reduced model; then ``jacfwd``/``jacrev`` of one full map and the gradient of a batched reduced CT
+map. Function calls are counted by cProfile, so two commits can be compared on a noisy
 machine; the seconds are one trace each, under the profiler.
 """
 
@@ -58,5 +59,30 @@ def main() -> None:
     print(f"{'reduced solve_limit_cycle (Newton)':42s} {calls:10d} {secs:8.2f}")
 
 
+
+
+def main_derivatives() -> None:
+    """Forward and reverse mode: ``jacfwd`` and ``jacrev`` of one map (full model, PFL tracking the
+    CT reference, both engines) and the gradient of a masked sum over a batch (reduced, CT)."""
+    p = WheelParams()
+    ct = design_ct(p, PHI0)
+    pfl = full_system(PFLTorque(CTTorso(ct), p), p)
+    y3 = jnp.asarray([PHI0 - 0.023, float(ct.theta_dot0) - 0.484, -0.127])
+    print(f"{'traced (one map, 3 states)':42s} {'calls':>10s} {'seconds':>8s}")
+    for eng in ("theta", "time"):
+        for name, jac in (("jacfwd", jax.jacfwd), ("jacrev", jax.jacrev)):
+            if eng == "time" and name == "jacfwd":
+                continue  # the time engine is reverse mode only
+            cfg = SolverConfig(engine=eng)
+            calls, secs = _count(jac(lambda y: poincare_map(pfl, y, cfg)[0]), y3)
+            print(f"{'full PFL-CT, ' + eng + ' engine, ' + name:42s} {calls:10d} {secs:8.2f}")
+    red = ReducedSystem(p, CTTorso(ct))
+    y1 = jnp.full((6,), float(ct.theta_dot0) - 0.3)
+    cfg = SolverConfig(engine="theta")
+    calls, secs = _count(jax.grad(lambda v: jnp.sum(jax.vmap(lambda y: poincare_map(red, y, cfg)[0])(v))), y1)
+    print(f"{'reduced CT, theta engine, grad of a batch':42s} {calls:10d} {secs:8.2f}")
+
+
 if __name__ == "__main__":
     main()
+    main_derivatives()

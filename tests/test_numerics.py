@@ -116,3 +116,9 @@ def test_constant_like_is_the_constant_batched_with_its_probe():
     jax.vmap(lambda x: jnp.zeros(()), out_axes=None)(xs)  # a plain constant stays unbatched
     with pytest.raises(ValueError):
         jax.vmap(lambda x: constant_like(x, 0.0), out_axes=None)(xs)
+    # with a tangent: the same value, a zero derivative (finite for non-finite x too)
+    for x in (2.0, -3.0, jnp.nan, jnp.inf):
+        v, t = jax.jvp(lambda u: constant_like(u, 1.5, (2,), jnp.float64, tangent=True), (jnp.asarray(x),),
+                       (jnp.asarray(1.0),))
+        assert np.all(np.asarray(v) == 1.5) and np.all(np.asarray(t) == 0.0)
+        assert float(jax.grad(lambda u: jnp.sum(constant_like(u, 1.5, (2,), jnp.float64, tangent=True)))(jnp.asarray(x))) == 0.0

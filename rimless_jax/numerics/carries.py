@@ -15,7 +15,7 @@ import jax.numpy as jnp
 from rimless_jax.numerics.types import Reals
 
 
-def constant_like(x: Reals, value, shape=(), dtype=None) -> jax.Array:
+def constant_like(x: Reals, value, shape=(), dtype=None, tangent: bool = False) -> jax.Array:
     """``value`` (broadcast to ``shape``, of ``dtype``) that depends on ``x`` in value only through
     a predicate: under ``vmap`` it is batched wherever ``x`` is, and its derivative is zero.
 
@@ -24,13 +24,19 @@ def constant_like(x: Reals, value, shape=(), dtype=None) -> jax.Array:
         value: the constant.
         shape: the result's shape.
         dtype: the result's dtype (default: ``value``'s).
+        tangent: (floating dtypes) give the result a tangent too, identically zero but not the
+            symbolic zero of a constant: forward and reverse mode then treat a carry that becomes
+            differentiable in the loop (a time, a state) as such from their first pass as well.
 
     Returns:
         ``jnp.full(shape, value, dtype)``, computed as a select on ``x`` (no NaN from a NaN ``x``).
     """
     const = jnp.full(shape, value, dtype)
-    probe = jnp.isnan(jnp.reshape(jnp.asarray(x), (-1,))[0])
-    return jnp.where(probe, const, const)
+    x0 = jnp.reshape(jnp.asarray(x), (-1,))[0]
+    out = jnp.where(jnp.isnan(x0), const, const)
+    if tangent:
+        out = out + jnp.where(jnp.isfinite(x0), 0.0 * x0, 0.0).astype(out.dtype)
+    return out
 
 
 __all__ = ["constant_like"]

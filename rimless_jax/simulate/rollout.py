@@ -101,7 +101,7 @@ def _phases(system, next_system, x0, ctx, post_impact, config):
     # the carry's first state feeds only the (discarded) impact of phase 0: keep it finite, so a
     # NaN start cannot put 0 · NaN into a parameter gradient
     # (and batched wherever x0 is: one batching pass over the body, not two: numerics.carries)
-    init = (constant_like(x0, 0.0, x0.shape, x0.dtype), constant_like(x0, Status.WALKING, (), jnp.int32))
+    init = (constant_like(x0, 0.0, x0.shape, x0.dtype, tangent=True), constant_like(x0, Status.WALKING, (), jnp.int32))
     _, (res, starts) = jax.lax.scan(body, init, jnp.arange(2))
     a = jax.tree_util.tree_map(lambda v: v[0], res)
     b = jax.tree_util.tree_map(lambda v: v[1], res)
@@ -232,7 +232,7 @@ def _walk(step, x0, xs, n_steps) -> Rollout:
         rec = eqx.tree_at(lambda r: r.status, rec, new_status)
         return (x_next, jnp.where(ok, t + s.t_end, t), new_status), rec
 
-    init = (x0, constant_like(x0, 0.0, (), x0.dtype), constant_like(x0, Status.WALKING, (), jnp.int32))  # numerics.carries
+    init = (x0, constant_like(x0, 0.0, (), x0.dtype, tangent=True), constant_like(x0, Status.WALKING, (), jnp.int32))  # numerics.carries
     (_, _, status), steps = jax.lax.scan(body, init, xs, length=n_steps)
     n_ok = jnp.sum(steps.status == Status.WALKING).astype(jnp.int32)
     return Rollout(steps=steps, status=status, n_completed=n_ok)

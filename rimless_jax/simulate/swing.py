@@ -351,7 +351,7 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
             ), None
 
         # constants batched wherever x0 is: one batching pass over the segment body (numerics.carries)
-        zero, no = constant_like(x0, 0.0, (), x0.dtype), constant_like(x0, False, (), bool)
+        zero, no = constant_like(x0, 0.0, (), x0.dtype, tangent=True), constant_like(x0, False, (), bool)
         timeout = constant_like(x0, Status.TIMEOUT, (), jnp.int32)
         # a start on the surface takes the side its flow enters
         side0 = jnp.where(s0 != 0, jnp.sign(jax.lax.stop_gradient(s0)), _entered(system, x0, ctx, 0.0))
