@@ -314,9 +314,10 @@ def test_sharded_two_devices_equals_unsharded(openloop, tmp_path):
                   chunk_size=8)
     np.testing.assert_array_equal(sh["ig_status"], ig.status)
     np.testing.assert_array_equal(sh["ig_steps"], ig.steps)
-    # two devices run a program compiled for 4 rows each, one device for 8: round-off differs
-    # (1.7e-12 at XLA's optimisation level 0, tests/conftest.py) and the adaptive step controller
-    # carries it; 1e-10 is still far below the engine's own error (~2.5e-10 from the closed form)
+    # the partitioned program rounds differently from the one-device one at XLA's optimisation level
+    # 0 (tests/conftest.py; 1.7e-12 on one row, also with 4 rows per device on both sides), and the
+    # adaptive step controller carries it: 1e-10 is a tenth of the engine's own tolerance
+    # (empirical.BATCH_CONFIG, rtol = atol = 1e-9); statuses and step counts stay exact
     np.testing.assert_allclose(sh["ig_error"], ig.error, rtol=0, atol=1e-10)
     assert len(set(ig.status.tolist())) >= 2  # failures in the batch too
 

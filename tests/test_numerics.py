@@ -122,3 +122,21 @@ def test_constant_like_is_the_constant_batched_with_its_probe():
                        (jnp.asarray(1.0),))
         assert np.all(np.asarray(v) == 1.5) and np.all(np.asarray(t) == 0.0)
         assert float(jax.grad(lambda u: jnp.sum(constant_like(u, 1.5, (2,), jnp.float64, tangent=True)))(jnp.asarray(x))) == 0.0
+    # ... whatever flows in: a NaN or inf cotangent, an inf tangent, x = 1e300 (0·x would give NaN)
+    f = lambda u: constant_like(u, 1.5, (2,), jnp.float64, tangent=True)
+    for x in (1e300, 2.0, jnp.nan):
+        _, pull = jax.vjp(f, jnp.asarray(x))
+        for ct in (jnp.nan, jnp.inf):
+            assert float(pull(jnp.full(2, ct))[0]) == 0.0
+        assert np.all(np.asarray(jax.jvp(f, (jnp.asarray(x),), (jnp.asarray(jnp.inf),))[1]) == 0.0)
+    # and it is a tangent, not the symbolic zero of a constant: the JVP's tangent output is computed
+    # from the input tangent (an equation reads it), which it is not without ``tangent``
+    def reads_tangent(fn):
+        jaxpr = jax.make_jaxpr(lambda x, t: jax.jvp(fn, (x,), (t,))[1])(2.0, 1.0).jaxpr
+        seen = {jaxpr.invars[1]}  # variables computed from the input tangent
+        for eqn in jaxpr.eqns:
+            if any(v in seen for v in eqn.invars if hasattr(v, "aval") and not hasattr(v, "val")):
+                seen.update(eqn.outvars)
+        return jaxpr.outvars[0] in seen
+
+    assert reads_tangent(f) and not reads_tangent(lambda u: constant_like(u, 1.5, (2,), jnp.float64))

@@ -55,6 +55,40 @@ def closed_form_boundary(phi, p):
     return -math.sqrt(max(float(pre), float(post), 0.0)) / float(m0)
 
 
+def test_xla_default_code_generation_gives_the_suites_maps(tmp_path):
+    """The suite compiles with XLA's classic CPU emitters at optimisation level 0 (tests/conftest.py);
+    users run XLA's defaults. A fresh process with the defaults: the reduced θ map equals the closed
+    form, and both maps equal this process's to round-off."""
+    import subprocess
+    import sys
+    import textwrap
+
+    ys = np.random.default_rng(8).uniform(-3.0, -0.3, 64)
+    y3 = np.stack([PHI0 + np.linspace(-0.03, 0.03, 8), np.linspace(-2.0, -1.0, 8), np.linspace(-0.2, 0.2, 8)], 1)
+    code = textwrap.dedent(f"""
+        import jax, jax.numpy as jnp, numpy as np, rimless_jax
+        from rimless_jax.poincare import poincare_map
+        from rimless_jax.simulate import PDTorsoHold, SolverConfig, full_system, reduced_system
+        red = jax.vmap(lambda y: poincare_map(reduced_system(jnp.asarray({PHI0!r})), y)[0])
+        full = jax.vmap(lambda y: poincare_map(full_system(PDTorsoHold(phi_ref={PHI0!r}, kp=20.0, kd=2.0)), y,
+                                               SolverConfig(engine="theta", theta_steps=8))[0])
+        np.savez(r"{tmp_path / 'default.npz'}", red=jax.jit(red)(jnp.asarray({ys.tolist()!r})),
+                 full=jax.jit(full)(jnp.asarray({y3.tolist()!r})))
+    """)
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    subprocess.run([sys.executable, "-c", code], check=True, env=dict(env, JAX_PLATFORMS="cpu"), timeout=900)
+    out = np.load(tmp_path / "default.npz")
+    exact = jax.vmap(lambda y: exact_poincare_map(y, PHI0, WheelParams()))(jnp.asarray(ys))
+    ok = np.asarray(exact.status) == Status.WALKING
+    assert ok.sum() > 20
+    assert np.max(np.abs(out["red"] - np.asarray(exact.theta_dot_next))[ok]) <= 1e-10
+    here = _map_batch(reduced_system(jnp.asarray(PHI0)), THETA)(jnp.asarray(ys))[0]
+    np.testing.assert_allclose(out["red"], np.asarray(here), rtol=0, atol=1e-13)
+    sysf = full_system(PDTorsoHold(phi_ref=PHI0, kp=20.0, kd=2.0))
+    here = _map_batch(sysf, SolverConfig(engine="theta", theta_steps=8))(jnp.asarray(y3))[0]
+    np.testing.assert_allclose(out["full"], np.asarray(here), rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("phi_deg,slope", [(18.26, 0.0), (14.0, 0.0), (25.0, 0.03), (12.0, -0.02)])
 def test_reduced_map_equals_closed_form_on_random_states(phi_deg, slope):
     p = WheelParams(slope=slope)

@@ -66,10 +66,10 @@ from rimless_jax.control.closed_loop import full_closed_loop, make_reference
 from rimless_jax.control.nominal import nominal_theta_dot0, resolve_phi0
 from rimless_jax.control.terrain import terrain_ok, with_slope
 from rimless_jax.errors import RimlessError
-from rimless_jax.numerics.carries import constant_like
 from rimless_jax.model import paper
 from rimless_jax.model.params import WheelParams
 from rimless_jax.model.types import Scalar, State, StatusCode
+from rimless_jax.numerics.carries import constant_like
 from rimless_jax.poincare.exact import exact_terrain_step
 from rimless_jax.simulate.rollout import hybrid_step
 from rimless_jax.simulate.swing import SolverConfig

@@ -35,7 +35,9 @@ def constant_like(x: Reals, value, shape=(), dtype=None, tangent: bool = False) 
     x0 = jnp.reshape(jnp.asarray(x), (-1,))[0]
     out = jnp.where(jnp.isnan(x0), const, const)
     if tangent:
-        out = out + jnp.where(jnp.isfinite(x0), 0.0 * x0, 0.0).astype(out.dtype)
+        # a select, not 0·x0: its tangent and cotangent are exact zeros whatever flows in (a NaN
+        # or inf cotangent, an inf tangent, x0 = 1e300), yet not the symbolic zero of a constant
+        out = out + jnp.where(jnp.ones((), bool), jnp.zeros((), out.dtype), x0.astype(out.dtype))
     return out
 
 

@@ -91,10 +91,9 @@ def _newton(system, y0, config, xtol, max_iter) -> FixedPoint:
                 "done": small | stagnant | ~ok, "f": f}
 
     n = jnp.size(y0)
-    step0 = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype),
-                                   jax.eval_shape(lambda v: poincare_map(system, v, config)[1], y0))
     # every entry batched wherever y0 is (vmapped Newton: one batching pass, numerics.carries)
-    step0 = jax.tree_util.tree_map(lambda s: constant_like(y0, 0, s.shape, s.dtype), step0)
+    step0 = jax.tree_util.tree_map(lambda s: constant_like(y0, 0, s.shape, s.dtype),
+                                   jax.eval_shape(lambda v: poincare_map(system, v, config)[1], y0))
     init = {"y_next": y0, "y": y0, "J": constant_like(y0, 0.0, (n, n), jnp.asarray(y0).dtype), "step": step0,
             "k": constant_like(y0, 0, (), jnp.int32), "done": constant_like(y0, False, (), bool),
             "f": constant_like(y0, jnp.inf, (), jnp.asarray(y0).dtype)}

@@ -76,10 +76,10 @@ class SolverConfig(eqx.Module):
     """θ engine: integrate ROLLBACK, STALL and near-stall phases with the time engine."""
     stage_loop: bool | None = eqx.field(static=True, default=None)
     """θ engine: evaluate the Dopri8 stages of a step in a ``lax.scan`` (True: the vector
-    field appears once in the program) or unrolled (False: fastest run). Measured by
-    ``benchmarks/bench_stage_loop.py`` (2-core AMD EPYC, 2026-12-18): the loop compiles the full
-    map 1.9×, its ``jacfwd`` 2.7× and its ``jacrev`` 2.4× faster, and runs the batched full map
-    1.2× and the reduced one 2× slower. None: unrolled for the reduced model (the throughput
+    field appears once in the program) or unrolled (False: the fastest run of a smooth policy).
+    Measured by ``benchmarks/bench_stage_loop.py`` (2-core AMD EPYC, 2026-12-21): the loop compiles
+    the full map 1.5×, its ``jacfwd`` 2.3× and its ``jacrev`` 1.9× faster, and runs the batched full
+    map 1.15× and the constant-φ reduced one 3× slower. None: unrolled for the reduced model (the throughput
     benchmark), a loop for the full model (whose θ engine is chosen for Newton, continuation and
     forward mode, where the compile dominates) and for a policy with a switching function (the CT
     clip: with its kinks located the unrolled step's gradient program compiles 2.6× slower, 28 s
