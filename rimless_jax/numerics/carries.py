@@ -1,10 +1,12 @@
 """Loop carries that start batched under ``vmap``.
 
 ``jax.lax.scan`` and ``while_loop`` batch their body by a fixed point over which carry entries are
-batched: an entry that starts as a constant but becomes batched in the body costs one more pass
-over the whole body, and nested loops multiply the passes. Tracing the time engine's batched map
-(a scan over the two phases around a scan over kink segments around diffrax's loops) spent most
-of its time there. A carry that depends on a batched input from the start needs one pass.
+batched (and differentiate it by one over which have a nonzero tangent): an entry that starts as
+a constant but becomes batched (differentiable) in the body costs one more pass over the whole
+body, and nested loops multiply the passes. The engines nest three (the two phases, the kink
+segments, diffrax's steps); with their carries started by :func:`constant_like`, tracing the
+vmapped full-model map takes 28 % fewer Python calls and its ``jacrev`` 19 % fewer
+(``benchmarks/bench_trace.py``, benchmarks/README.md "Tracing", 2026-12-21).
 """
 
 from __future__ import annotations
