@@ -51,6 +51,10 @@ def chebyshev_nodes(n: int, half_width: float) -> np.ndarray:
     return -half_width * np.cos(np.pi * np.arange(n) / (n - 1))
 
 
+CLENSHAW_UNROLL = 8
+"""Clenshaw recurrence steps per loop iteration (``clenshaw``)."""
+
+
 def clenshaw(c: SeriesCoefficients, x: Scalar) -> Scalar:
     """Σ c_k T_k(x) by Clenshaw's recurrence (differentiable, x in [−1, 1]).
 
@@ -62,8 +66,10 @@ def clenshaw(c: SeriesCoefficients, x: Scalar) -> Scalar:
         Σ c_k T_k(x), shaped like ``x``.
     """
     # A lax.scan over the coefficients, not a Python loop: the same arithmetic in the same
-    # order, but one recurrence body in the graph instead of n (a degree-64 CT gain unrolled
+    # order, but a few recurrence bodies in the graph instead of n (a degree-64 CT gain unrolled
     # into every Runge–Kutta stage made a reverse-mode θ-engine rollout compile for ~6 min).
+    # Unrolled by CLENSHAW_UNROLL: XLA then fuses that many steps into one kernel; one step per
+    # loop iteration ran 2.2× slower (benchmarks/bench_ct_field.py).
     c = jnp.asarray(c)
     x = jnp.asarray(x)
 
@@ -71,7 +77,7 @@ def clenshaw(c: SeriesCoefficients, x: Scalar) -> Scalar:
         b1, b2 = carry
         return (2 * x * b1 - b2 + ck, b1), None
 
-    (b1, b2), _ = jax.lax.scan(body, (jnp.zeros_like(x), jnp.zeros_like(x)), c[:0:-1])
+    (b1, b2), _ = jax.lax.scan(body, (jnp.zeros_like(x), jnp.zeros_like(x)), c[:0:-1], unroll=CLENSHAW_UNROLL)
     return x * b1 - b2 + c[0]
 
 
@@ -92,10 +98,13 @@ def chebyshev_linear_ext(c: SeriesCoefficients, x: Scalar) -> Scalar:
     c = jnp.asarray(c)
     x = jnp.asarray(x)
     k = jnp.arange(c.shape[0])
-    sign = jnp.where(x > 0, 1.0, -1.0)
-    sk = jnp.where(k % 2 == 0, 1.0, sign[..., None])  # (±1)^k
-    end = jnp.sum(c * sk, axis=-1)
-    slope = jnp.sum(c * sign[..., None] * sk * k * k, axis=-1)
+    alt = jnp.where(k % 2 == 0, 1.0, -1.0)  # (−1)^k
+    # the four end values and slopes are sums over the coefficients alone: formed once, then
+    # selected per point (a sum per point over an (n_points, n) array cost 3× the series itself)
+    right = x > 0
+    end = jnp.where(right, jnp.sum(c, -1), jnp.sum(c * alt, -1))
+    slope = jnp.where(right, jnp.sum(c * k * k, -1), -jnp.sum(c * alt * k * k, -1))
+    sign = jnp.where(right, 1.0, -1.0)
     inside = jnp.abs(x) <= 1
     poly = clenshaw(c, jnp.where(inside, x, 0.0))
     return jnp.where(inside, poly, end + slope * (x - sign))
