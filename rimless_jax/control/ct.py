@@ -69,7 +69,7 @@ def clenshaw(c: SeriesCoefficients, x: Scalar) -> Scalar:
     # order, but a few recurrence bodies in the graph instead of n (a degree-64 CT gain unrolled
     # into every Runge–Kutta stage made a reverse-mode θ-engine rollout compile for ~6 min).
     # Unrolled by CLENSHAW_UNROLL: XLA then fuses that many steps into one kernel; one step per
-    # loop iteration ran 2.2× slower (benchmarks/bench_ct_field.py).
+    # loop iteration ran 2.2× slower (benchmarks/bench_fields.py).
     c = jnp.asarray(c)
     x = jnp.asarray(x)
 

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rimless_jax.errors import RimlessError
-from rimless_jax.model.dynamics import coriolis_matrix, gravity_vector, mass_matrix
+from rimless_jax.model.dynamics import coriolis_vector, gravity_vector, mass_matrix
 from rimless_jax.model.params import WheelParams, checked_float
 from rimless_jax.model.types import FullState, Scalar
 from rimless_jax.simulate.policies import TorquePolicy, TorsoAnglePolicy
@@ -39,7 +39,7 @@ def pfl_terms(x: FullState, p: WheelParams) -> tuple[Scalar, Scalar, Scalar]:
     """
     q, qd = x[:2], x[2:]
     M = mass_matrix(q, p)
-    n = coriolis_matrix(q, qd, p) @ qd + gravity_vector(q, p)
+    n = coriolis_vector(q, qd, p) + gravity_vector(q, p)
     r = M[0, 1] / M[0, 0]
     return M[1, 1] - r * M[0, 1], n[1] - r * n[0], 1.0 + r
 
@@ -137,7 +137,7 @@ class PFLTorque(TorquePolicy):
         """
         d22, h, b = pfl_terms(x, self.params)
         M = mass_matrix(x[:2], self.params)
-        n = coriolis_matrix(x[:2], x[2:], self.params) @ x[2:] + gravity_vector(x[:2], self.params)
+        n = coriolis_vector(x[:2], x[2:], self.params) + gravity_vector(x[:2], self.params)
         thdd0 = (-h / b - n[0]) / M[0, 0]  # θ̈ when φ̈ = 0 (u = h/b, first row of eq. 1)
         if not self.rate_feedforward:
             return self.reference(_reduced(x), ctx), jnp.zeros((), x.dtype)

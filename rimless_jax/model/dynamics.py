@@ -42,6 +42,17 @@ def coriolis_matrix(q: Configuration, qd: Configuration, p: WheelParams) -> Matr
     return s * jnp.array([[0.0, -qd[1]], [qd[0], 0.0]])
 
 
+def coriolis_vector(q: Configuration, qd: Configuration, p: WheelParams) -> Configuration:
+    """C(q, q̇) q̇ of eq. (1), elementwise: m2 l1 l2 sin(θ−φ) (−φ̇², θ̇²).
+
+    The product written out, not ``coriolis_matrix(q, qd, p) @ qd``: under ``vmap`` a 2×2
+    matrix-vector product is a batched dot that XLA's CPU backend does not fuse with the rest of
+    the vector field (the full model's field ran 111 against 70 ns per lane: benchmarks/bench_fields.py).
+    """
+    s = p.m2 * p.l1 * p.l2 * jnp.sin(q[0] - q[1])
+    return s * jnp.stack([-qd[1] * qd[1], qd[0] * qd[0]])
+
+
 def gravity_vector(q: Configuration, p: WheelParams) -> Configuration:
     """G(q) of eq. (1)."""
     return p.g * jnp.array(
@@ -52,7 +63,7 @@ def gravity_vector(q: Configuration, p: WheelParams) -> Configuration:
 def full_dynamics(x: FullState, u: Scalar, p: WheelParams) -> FullState:
     """ẋ = f(x, u) for x = (θ, φ, θ̇, φ̇): eq. (1) solved for q̈ = M⁻¹(Bu − Cq̇ − G)."""
     q, qd = x[:2], x[2:]
-    rhs = B * u - coriolis_matrix(q, qd, p) @ qd - gravity_vector(q, p)
+    rhs = B * u - coriolis_vector(q, qd, p) - gravity_vector(q, p)
     # Explicit 2×2 inverse (Cramer): ~3× faster than jnp.linalg.solve under vmap on CPU.
     M = mass_matrix(q, p)
     det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
