@@ -1,14 +1,21 @@
 """Vector fields' cost per lane inside the θ engine: the CT law (its Chebyshev gain k(θ)), the full model.
 
-Run by hand (not a test): ``python benchmarks/bench_fields.py``. Prints nanoseconds per lane of
-the jitted, vmapped θ-domain field (4096 lanes) for the constant-φ and the CT law and of the parts
-of the CT law (k(θ) by ``chebyshev_linear_ext``, θ̇*(θ), φ_ref, the clip's switching function),
-then the Clenshaw recurrence alone at several ``lax.scan`` unroll factors, and the batched reduced
-CT map (4096 samples, θ engine, the default config) in µs per sample beside the constant-φ map;
-then the full model's field eq. (1) as the library writes it (``full_dynamics``, C q̇ elementwise by
-``coriolis_vector``) beside the same field with C q̇ as a 2×2 matrix-vector product, and the
-batched full map under a PD torso hold (kp = 20, kd = 2; 2000 samples, θ engine) in µs per sample.
-Ratios are within one run on one machine (XLA's default code generation).
+Run by hand (not a test): ``python benchmarks/bench_fields.py`` (XLA's default CPU emitters) and
+``XLA_FLAGS=--xla_cpu_use_fusion_emitters=false python benchmarks/bench_fields.py`` (the classic
+emitters, which the CLI and the test suite ask for). Prints nanoseconds per lane (best of 7
+rounds of 100 calls, 4096 lanes, jitted and vmapped):
+- the θ-domain field of the constant-φ and the CT law, and the parts of the CT law: k(θ) by the
+  library's ``chebyshev_linear_ext`` beside the form of commit 80f5392 (end values and slopes
+  summed per point over an (n_points, n_coefficients) array), θ̇*(θ), φ_ref, the clip's switching
+  function; the library's ``clenshaw`` at several ``CLENSHAW_UNROLL`` factors;
+- the batched reduced CT map (4096 samples, θ engine, default config) beside the constant-φ map;
+- the full model's field eq. (1) as the library writes it (``full_dynamics``, C q̇ by
+  ``coriolis_vector``) beside the same field with C q̇ as ``coriolis_matrix(q, q̇) @ q̇`` (80f5392),
+  and the batched full map under a PD torso hold (kp = 20, kd = 2; 2000 samples, θ engine);
+- the compile time of the gradient of a 6-member batched CT map at each ``CLENSHAW_UNROLL``.
+Ratios are within one run on one machine. Against an older commit (its library, this script):
+``git worktree add /tmp/wt 80f5392 && cd /tmp && PYTHONPATH=/tmp/wt python /work/main/benchmarks/bench_fields.py``
+(a library without ``CLENSHAW_UNROLL`` skips the unroll rows).
 """
 
 from __future__ import annotations
@@ -29,28 +36,35 @@ from rimless_jax.simulate import PDTorsoHold, ReducedSystem, SolverConfig, full_
 from rimless_jax.simulate.theta import theta_field
 
 N = 4096
+UNROLLS = (1, 4, 8, 16)
 
 
-def per_lane_ns(fn, *args, repeats=200):
+def per_lane_ns(fn, *args, lanes=N, calls=100, rounds=7):
+    """Best of ``rounds`` mean call times of ``jax.jit(fn)`` over ``calls`` calls, per lane [ns]."""
     f = jax.jit(fn)
     jax.block_until_ready(f(*args))
-    t = time.perf_counter()
-    for _ in range(repeats):
-        jax.block_until_ready(f(*args))
-    return (time.perf_counter() - t) / repeats / N * 1e9
+    best = math.inf
+    for _ in range(rounds):
+        t = time.perf_counter()
+        for _ in range(calls):
+            jax.block_until_ready(f(*args))
+        best = min(best, (time.perf_counter() - t) / calls)
+    return best / lanes * 1e9
 
 
-def clenshaw_unrolled(c, x, unroll):
-    def body(carry, ck):
-        b1, b2 = carry
-        return (2 * x * b1 - b2 + ck, b1), None
+def chebyshev_linear_ext_80f5392(c, x):
+    """``ct.chebyshev_linear_ext`` as of commit 80f5392: end values and slopes summed per point."""
+    k = jnp.arange(c.shape[0])
+    sign = jnp.where(x > 0, 1.0, -1.0)
+    sk = jnp.where(k % 2 == 0, 1.0, sign[..., None])
+    end = jnp.sum(c * sk, axis=-1)
+    slope = jnp.sum(c * sign[..., None] * sk * k * k, axis=-1)
+    inside = jnp.abs(x) <= 1
+    return jnp.where(inside, ctm.clenshaw(c, jnp.where(inside, x, 0.0)), end + slope * (x - sign))
 
-    (b1, b2), _ = jax.lax.scan(body, (jnp.zeros_like(x), jnp.zeros_like(x)), c[:0:-1], unroll=unroll)
-    return x * b1 - b2 + c[0]
 
-
-def full_dynamics_by_matrix(x, u, p):
-    """Eq. (1) as ``full_dynamics`` wrote it before 2026-12-21: C q̇ as ``coriolis_matrix(q, q̇) @ q̇``."""
+def full_dynamics_80f5392(x, u, p):
+    """Eq. (1) as ``full_dynamics`` wrote it at commit 80f5392: C q̇ as ``coriolis_matrix(q, q̇) @ q̇``."""
     q, qd = x[:2], x[2:]
     rhs = B * u - coriolis_matrix(q, qd, p) @ qd - gravity_vector(q, p)
     M = mass_matrix(q, p)
@@ -59,55 +73,88 @@ def full_dynamics_by_matrix(x, u, p):
     return jnp.concatenate([qd, qdd])
 
 
+HAS_UNROLL = hasattr(ctm, "CLENSHAW_UNROLL")
+
+
+def with_unroll(u, fn):
+    """Run ``fn()`` with ``ct.CLENSHAW_UNROLL = u`` (read when a function is traced)."""
+    old = ctm.CLENSHAW_UNROLL
+    ctm.CLENSHAW_UNROLL = u
+    try:
+        return fn()
+    finally:
+        ctm.CLENSHAW_UNROLL = old
+
+
+def ct_law(p, d, pol):
+    th = jnp.linspace(-0.3, 0.3, N)
+    thd = jnp.linspace(0.8, 1.5, N)
+    z = jnp.stack([jnp.zeros(N), thd**2], 1)
+    x = jnp.stack([th, -thd], 1)
+    print(f"CT law, k(θ) with {d.k_cheb.shape[0]} Chebyshev coefficients: ns per lane, {N} lanes")
+    for name, s in (("constant phi", reduced_system(math.radians(18.26))), ("CT", ReducedSystem(p, pol))):
+        print(f"  theta_field, {name:24s} {per_lane_ns(jax.vmap(lambda a, b: theta_field(s, a, b, None)), th, z):8.1f}")
+    s_ = th / d.alpha
+    print(f"  k(θ), chebyshev_linear_ext           {per_lane_ns(jax.vmap(d.k_at), th):8.1f}")
+    print(f"  k(θ), the form of 80f5392            "
+          f"{per_lane_ns(jax.vmap(lambda v: chebyshev_linear_ext_80f5392(d.k_cheb, v)), s_):8.1f}")
+    print(f"  θ̇*(θ)                               {per_lane_ns(jax.vmap(d.nominal_theta_dot), th):8.1f}")
+    print(f"  φ_ref                                {per_lane_ns(jax.vmap(d.phi_ref), x):8.1f}")
+    print(f"  switching                            {per_lane_ns(jax.vmap(lambda v: pol.switching(v, None)), x):8.1f}")
+    for u in UNROLLS if HAS_UNROLL else ():
+        ns = with_unroll(u, lambda: per_lane_ns(jax.vmap(lambda v: ctm.clenshaw(d.k_cheb, v)), s_))
+        print(f"  clenshaw, CLENSHAW_UNROLL = {u:2d}       {ns:8.1f}" + ("   <- library" if u == ctm.CLENSHAW_UNROLL else ""))
+
+
+def maps(p, pol):
+    y = jnp.asarray(np.random.default_rng(0).uniform(-1.3, -0.9, N))
+    print(f"batched reduced map, {N} samples, θ engine (default SolverConfig): µs per sample")
+    for name, s in (("constant phi", reduced_system(math.radians(18.26))), ("CT", ReducedSystem(p, pol))):
+        fn = jax.vmap(lambda v, s=s: poincare_map(s, v, SolverConfig())[0])
+        print(f"  {name:12s} {per_lane_ns(fn, y, calls=3, rounds=3) / 1e3:8.1f}")
+
+
 def full_model(p):
-    x = jnp.stack([jnp.linspace(-0.3, 0.3, N), jnp.full(N, 0.3), jnp.linspace(-1.5, -0.8, N), jnp.linspace(-0.1, 0.1, N)], 1)
+    x = jnp.stack([jnp.linspace(-0.3, 0.3, N), jnp.full(N, 0.3), jnp.linspace(-1.5, -0.8, N),
+                   jnp.linspace(-0.1, 0.1, N)], 1)
     u = jnp.linspace(-1.0, 1.0, N)
     print(f"full model, eq. (1): ns per lane, {N} lanes")
-    for name, fd in (("full_dynamics (C q̇ elementwise)", full_dynamics), ("C q̇ as a 2×2 matvec", full_dynamics_by_matrix)):
+    for name, fd in (("full_dynamics (this library)", full_dynamics), ("C q̇ as a 2×2 matvec (80f5392)", full_dynamics_80f5392)):
         print(f"  {name:34s} {per_lane_ns(jax.vmap(lambda a, b, fd=fd: fd(a, b, p)), x, u):8.1f}")
     phi0 = math.radians(18.26)
     s = full_system(PDTorsoHold(phi_ref=phi0, kp=20.0, kd=2.0))
     rng = np.random.default_rng(0)
     ys = jnp.asarray(np.stack([phi0 + rng.uniform(-0.05, 0.05, 2000), rng.uniform(-2.0, -0.9, 2000),
                                rng.uniform(-0.3, 0.3, 2000)], 1))
-    f = jax.jit(jax.vmap(lambda y: poincare_map(s, y, SolverConfig(engine="theta"))[0]))
-    jax.block_until_ready(f(ys))
-    best = math.inf
-    for _ in range(5):
-        t = time.perf_counter()
-        jax.block_until_ready(f(ys))
-        best = min(best, time.perf_counter() - t)
-    print(f"batched full map, PD torso hold, 2000 samples, θ engine: {best / 2000 * 1e6:.1f} µs per sample (best of 5)")
+    fn = jax.vmap(lambda y: poincare_map(s, y, SolverConfig(engine="theta"))[0])
+    print(f"batched full map, PD torso hold, 2000 samples, θ engine: "
+          f"{per_lane_ns(fn, ys, lanes=2000, calls=3, rounds=3) / 1e3:.1f} µs per sample")
+
+
+def grad_compile(p, pol):
+    s = ReducedSystem(p, pol)
+    ys = jnp.asarray(np.random.default_rng(1).uniform(-1.3, -0.9, 6))
+    print("gradient of a 6-member batched CT map (θ engine): trace + compile [s]")
+    for u in UNROLLS if HAS_UNROLL else (None,):
+        def lower_compile():
+            g = jax.jit(jax.grad(lambda v: jnp.sum(jax.vmap(lambda w: poincare_map(s, w, SolverConfig())[0])(v))))
+            t = time.perf_counter()
+            g.lower(ys).compile()
+            return time.perf_counter() - t
+        if u is None:
+            print(f"  (this library's clenshaw)  {lower_compile():6.1f}")
+        else:
+            print(f"  CLENSHAW_UNROLL = {u:2d}  {with_unroll(u, lower_compile):6.1f}" + ("   <- library" if u == ctm.CLENSHAW_UNROLL else ""))
 
 
 def main():
     p = WheelParams()
     d = ctm.design_ct(p)
     pol = ctm.CTTorso(d)
-    th = jnp.linspace(-0.3, 0.3, N)
-    thd = jnp.linspace(0.8, 1.5, N)
-    z = jnp.stack([jnp.zeros(N), thd**2], 1)
-    x = jnp.stack([th, -thd], 1)
-    print(f"k(θ): {d.k_cheb.shape[0]} Chebyshev coefficients; ns per lane, {N} lanes")
-    for name, s in (("constant phi", reduced_system(math.radians(18.26))), ("CT", ReducedSystem(p, pol))):
-        print(f"  theta_field, {name:12s} {per_lane_ns(jax.vmap(lambda a, b: theta_field(s, a, b, None)), th, z):8.1f}")
-    print(f"  k(θ) (chebyshev_linear_ext) {per_lane_ns(jax.vmap(d.k_at), th):8.1f}")
-    print(f"  θ̇*(θ)                      {per_lane_ns(jax.vmap(d.nominal_theta_dot), th):8.1f}")
-    print(f"  φ_ref                       {per_lane_ns(jax.vmap(d.phi_ref), x):8.1f}")
-    print(f"  switching                   {per_lane_ns(jax.vmap(lambda v: pol.switching(v, None)), x):8.1f}")
-    s_ = th / d.alpha
-    for u in (1, 4, 8, 16, True):
-        ns = per_lane_ns(jax.vmap(lambda v: clenshaw_unrolled(d.k_cheb, v, u)), s_)
-        print(f"  Clenshaw alone, unroll={str(u):4s}  {ns:8.1f}" + ("   <- library" if u == getattr(ctm, "CLENSHAW_UNROLL", 1) else ""))
-    y = jnp.asarray(np.random.default_rng(0).uniform(-1.3, -0.9, N))
-    print(f"batched reduced map, {N} samples, θ engine (default SolverConfig): µs per sample")
-    for name, s in (("constant phi", reduced_system(math.radians(18.26))), ("CT", ReducedSystem(p, pol))):
-        f = jax.jit(jax.vmap(lambda v: poincare_map(s, v, SolverConfig())[0]))
-        t = time.perf_counter()
-        jax.block_until_ready(f(y))
-        first = time.perf_counter() - t
-        print(f"  {name:12s} {per_lane_ns(f, y, repeats=5) / 1e3:8.1f}   (compile + first call {first:.1f} s)")
+    ct_law(p, d, pol)
+    maps(p, pol)
     full_model(p)
+    grad_compile(p, pol)
 
 
 if __name__ == "__main__":

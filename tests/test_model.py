@@ -14,6 +14,8 @@ from rimless_jax import RimlessError
 from rimless_jax.model import (
     WheelParams,
     check_torso_angle,
+    coriolis_matrix,
+    coriolis_vector,
     full_dynamics,
     holding_torque,
     impact_map,
@@ -54,6 +56,9 @@ def test_equations_of_motion_equal_euler_lagrange(p, x, u):
     u = jnp.asarray(u)  # arrays, not Python floats: filter_jit would make floats static
     qdd = eqx.filter_jit(euler_lagrange_accelerations)(x[:2], x[2:], u, p)
     np.testing.assert_allclose(eqx.filter_jit(full_dynamics)(x, u, p)[2:], qdd, rtol=1e-10, atol=1e-10)
+    # full_dynamics forms C q̇ elementwise (coriolis_vector): the matrix of eq. (1) times q̇
+    np.testing.assert_allclose(coriolis_vector(x[:2], x[2:], p), coriolis_matrix(x[:2], x[2:], p) @ x[2:],
+                               rtol=1e-15, atol=0)
 
 
 @settings(max_examples=15, deadline=None)

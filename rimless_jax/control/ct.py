@@ -51,7 +51,7 @@ def chebyshev_nodes(n: int, half_width: float) -> np.ndarray:
     return -half_width * np.cos(np.pi * np.arange(n) / (n - 1))
 
 
-CLENSHAW_UNROLL = 8
+CLENSHAW_UNROLL = 4
 """Clenshaw recurrence steps per loop iteration (``clenshaw``)."""
 
 
@@ -68,8 +68,8 @@ def clenshaw(c: SeriesCoefficients, x: Scalar) -> Scalar:
     # A lax.scan over the coefficients, not a Python loop: the same arithmetic in the same
     # order, but a few recurrence bodies in the graph instead of n (a degree-64 CT gain unrolled
     # into every Runge–Kutta stage made a reverse-mode θ-engine rollout compile for ~6 min).
-    # Unrolled by CLENSHAW_UNROLL: XLA then fuses that many steps into one kernel; one step per
-    # loop iteration ran 2.2× slower (benchmarks/bench_fields.py).
+    # Unrolled by CLENSHAW_UNROLL: XLA then fuses that many steps into one kernel (one step per
+    # loop iteration ran ~2× slower; benchmarks/README.md, "Vector fields").
     c = jnp.asarray(c)
     x = jnp.asarray(x)
 
@@ -100,7 +100,8 @@ def chebyshev_linear_ext(c: SeriesCoefficients, x: Scalar) -> Scalar:
     k = jnp.arange(c.shape[0])
     alt = jnp.where(k % 2 == 0, 1.0, -1.0)  # (−1)^k
     # the four end values and slopes are sums over the coefficients alone: formed once, then
-    # selected per point (a sum per point over an (n_points, n) array cost 3× the series itself)
+    # selected per point (a sum per point over an (n_points, n) array cost several times the
+    # series itself: benchmarks/README.md, "Vector fields")
     right = x > 0
     end = jnp.where(right, jnp.sum(c, -1), jnp.sum(c * alt, -1))
     slope = jnp.where(right, jnp.sum(c * k * k, -1), -jnp.sum(c * alt * k * k, -1))

@@ -12,8 +12,8 @@ import importlib
 
 _EXPORTS = {
     "rimless_jax.model.dynamics": (
-        "B", "coriolis_matrix", "coriolis_vector", "full_dynamics", "gravity_vector", "holding_torque", "hip_position",
-        "kinetic_energy", "lagrangian", "mass_matrix", "potential_energy", "reduced_dynamics",
+        "B", "coriolis_matrix", "coriolis_vector", "full_dynamics", "gravity_vector", "holding_torque",
+        "hip_position", "kinetic_energy", "lagrangian", "mass_matrix", "potential_energy", "reduced_dynamics",
         "reduced_first_integral_potential", "reduced_gravity", "reduced_mass", "torso_position",
         "total_energy",
     ),

@@ -45,12 +45,14 @@ def coriolis_matrix(q: Configuration, qd: Configuration, p: WheelParams) -> Matr
 def coriolis_vector(q: Configuration, qd: Configuration, p: WheelParams) -> Configuration:
     """C(q, q̇) q̇ of eq. (1), elementwise: m2 l1 l2 sin(θ−φ) (−φ̇², θ̇²).
 
-    The product written out, not ``coriolis_matrix(q, qd, p) @ qd``: under ``vmap`` a 2×2
-    matrix-vector product is a batched dot that XLA's CPU backend does not fuse with the rest of
-    the vector field (the full model's field ran 111 against 70 ns per lane: benchmarks/bench_fields.py).
+    The product written out, not ``coriolis_matrix(q, qd, p) @ qd`` (the same floats): under
+    ``vmap`` a 2×2 matrix-vector product is a batched dot that XLA's CPU backend does not fuse
+    with the rest of the vector field: the batched full map ran ~15 % faster with XLA's default
+    emitters, no differently with the classic ones (benchmarks/README.md, "Vector fields").
     """
     s = p.m2 * p.l1 * p.l2 * jnp.sin(q[0] - q[1])
-    return s * jnp.stack([-qd[1] * qd[1], qd[0] * qd[0]])
+    # (s·(−φ̇, θ̇))·(φ̇, θ̇): the matrix product's rounding, bit for bit
+    return (s * jnp.stack([-qd[1], qd[0]])) * jnp.stack([qd[1], qd[0]])
 
 
 def gravity_vector(q: Configuration, p: WheelParams) -> Configuration:
