@@ -134,6 +134,24 @@ class LimitCycle(eqx.Module):
         return self.status == Status.WALKING
 
 
+def newton_config(config: SolverConfig) -> SolverConfig:
+    """The map's settings inside Newton: ``config`` with the θ engine's RK stages in a loop
+    unless ``config.stage_loop`` chooses.
+
+    Newton compiles the map and its forward-mode Jacobian once and runs them on one state a few
+    times, so the compile is the cost: a cold ``solve_limit_cycle`` of the reduced map 3.25 s →
+    2.0 s in a fresh process (``python benchmarks/bench_core.py --quick``, "cold first call"
+    rows), the same cycle to 1e-12 (tests/test_theta_engine.py: the loop is the unrolled step).
+
+    Arguments:
+        config: the caller's solver settings.
+
+    Returns:
+        ``config``, with ``stage_loop=True`` where it was None.
+    """
+    return dataclasses.replace(config, stage_loop=True) if config.stage_loop is None else config
+
+
 def solve_limit_cycle(
     system,
     y_guess: jax.Array,
@@ -150,7 +168,8 @@ def solve_limit_cycle(
     Arguments:
         system: a ``ReducedSystem`` or ``FullSystem``.
         y_guess: a section state near the cycle (θ̇ for the reduced model, (φ, θ̇, φ̇) for the full).
-        config: solver settings of the map.
+        config: solver settings of the map (the θ engine's stages in a loop unless
+            ``stage_loop`` is set: :func:`newton_config`).
         xtol: Newton stops when its step is below this.
         max_iter: most Newton iterations.
         residual_tol: a point with max |P(y) − y| above this is not a cycle.
@@ -160,6 +179,7 @@ def solve_limit_cycle(
         point that is not a fixed point (no gait near the guess, or too few iterations).
     """
     y_guess = jnp.asarray(y_guess, jnp.float64)
+    config = newton_config(config)
     fp = fixed_point(lambda s, y: poincare_map(s, y, config),
                      lambda s, guess: _newton(s, guess[0], config, guess[1], max_iter), system, (y_guess, xtol),
                      forward=config.engine_for(system) == "theta" and not config.fallback)
