@@ -198,7 +198,12 @@ def energy_pass(pol, plant: WheelParams, theta0, theta1, e0, sign, n: int):
     """
     # nodes clipped into [θ0, θ1] and the ends exact: round-off in θ0 + (θ1 − θ0) s can put a node
     # an ulp outside, which diffrax's runtime check of SaveAt(ts) refuses (it did, in a lane whose
-    # result was discarded, once the surrounding program compiled differently: 2026-12-21)
+    # result was discarded, once the surrounding program compiled differently: 2026-12-21). The
+    # barrier: XLA may recompute a traced end point (a turning point θ_t) separately in each fusion
+    # that reads it, and two copies can differ by an ulp (fused multiply-adds), so the ends diffrax
+    # compares would not be the ends the nodes were clipped to (the check fired so, with every node
+    # in range in eager code, for one compiled CT surrogate gradient: tests/test_tuning.py).
+    theta0, theta1 = jax.lax.optimization_barrier((jnp.asarray(theta0), jnp.asarray(theta1)))
     lo, hi = jnp.minimum(theta0, theta1), jnp.maximum(theta0, theta1)
     ts = jnp.clip(theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, n + 1), lo, hi)
     ts = ts.at[0].set(theta0).at[-1].set(theta1)
