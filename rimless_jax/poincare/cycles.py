@@ -140,7 +140,7 @@ def newton_config(config: SolverConfig) -> SolverConfig:
 
     Newton compiles the map and its forward-mode Jacobian once and runs them on one state a few
     times, so the compile is the cost: a cold ``solve_limit_cycle`` of the reduced map 3.25 s →
-    2.0 s in a fresh process (``python benchmarks/bench_core.py --quick``, "cold first call"
+    2.24 s in a fresh process (``python benchmarks/bench_core.py --quick``, "cold first call"
     rows), the same cycle to 1e-12 (tests/test_theta_engine.py: the loop is the unrolled step).
 
     Arguments:
