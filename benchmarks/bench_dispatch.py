@@ -5,8 +5,9 @@ fresh processes (``jax_cpu_enable_async_dispatch`` True, then False: the option 
 before the CPU backend starts) and prints the median of 1500 calls (each followed by
 ``block_until_ready``) of ``jax.jit(lambda y: poincare_map(reduced_system(phi), y)[0])`` and of the
 same map returning its whole ``(y, StepResult)``. With async dispatch on, the CPU client runs a
-program it judges expensive on a worker thread, and the hand-off to that thread is what the
-second number adds on a busy 2-core VM (bench_core.py's "returning (y, StepResult)" row).
+program its cost analysis finds expensive on a worker thread; the hand-off to that thread is part
+of what the second number adds (bench_core.py's "returning (y, StepResult)" row): see
+benchmarks/README.md, "One unbatched call".
 """
 
 import subprocess

@@ -2,7 +2,8 @@
 
     for v in old s_steps s_ts; do python benchmarks/bench_energy_pass.py $v; done
 
-old: diffrax over θ with ``SaveAt(ts=...)`` (the library's: host callbacks, so no persistent cache);
+old: diffrax over θ with ``SaveAt(ts=...)`` (the library's form of 2026-12-20, before its node clip and end-point
+barrier: host callbacks, so no persistent cache);
 s_steps: over s ∈ [0, 1] with the steps as nodes and no throw (no host callback); s_ts: over s with
 ``SaveAt(ts=...)``. First call of ``_value_and_grad`` (compile + run), no cache. 2026-12-20, 2 AMD EPYC
 cores: old 17.3 s, s_steps 24.6 s, s_ts 26.3 s — why the library keeps "old".

@@ -458,3 +458,11 @@ def test_stage_loop_is_the_unrolled_step():
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-13, atol=1e-15)
     assert SolverConfig().stage_loop_for(sysf) and not SolverConfig().stage_loop_for(reduced_system(PHI0))
     assert SolverConfig().stage_loop_for(reduced_system(PHI0), kinks=True)  # a CT clip: compile first
+    # Newton's map loops over the stages unless told (poincare.cycles.newton_config): the reduced
+    # cycle is the unrolled step's and the closed form's
+    exact = float(exact_limit_cycle(PHI0, WheelParams()).theta_dot)
+    cyc = {loop: find_gait(PHI0, config=SolverConfig(engine="theta", stage_loop=loop)) for loop in (None, False)}
+    for c in cyc.values():
+        assert abs(float(c.theta_dot) - exact) < 1e-12
+    assert abs(float(cyc[None].theta_dot) - float(cyc[False].theta_dot)) <= 1e-14
+    np.testing.assert_allclose(np.asarray(cyc[None].multipliers), np.asarray(cyc[False].multipliers), rtol=1e-12)

@@ -200,9 +200,11 @@ def energy_pass(pol, plant: WheelParams, theta0, theta1, e0, sign, n: int):
     # an ulp outside, which diffrax's runtime check of SaveAt(ts) refuses (it did, in a lane whose
     # result was discarded, once the surrounding program compiled differently: 2026-12-21). The
     # barrier: XLA may recompute a traced end point (a turning point θ_t) separately in each fusion
-    # that reads it, and two copies can differ by an ulp (fused multiply-adds), so the ends diffrax
-    # compares would not be the ends the nodes were clipped to (the check fired so, with every node
-    # in range in eager code, for one compiled CT surrogate gradient: tests/test_tuning.py).
+    # that reads it, and two copies can differ by an ulp (e.g. by a fused multiply-add), so the ends
+    # diffrax compares would not be the ends the nodes were clipped to (the check fired so, with
+    # every node in range in eager code, for one compiled CT surrogate gradient:
+    # tests/test_tuning.py::test_ct_surrogate_gradient_matches_central_differences). After the
+    # barrier every operation up to diffrax's check is exact (min, max, clip, set, × ±1).
     theta0, theta1 = jax.lax.optimization_barrier((jnp.asarray(theta0), jnp.asarray(theta1)))
     lo, hi = jnp.minimum(theta0, theta1), jnp.maximum(theta0, theta1)
     ts = jnp.clip(theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, n + 1), lo, hi)

@@ -139,9 +139,11 @@ def newton_config(config: SolverConfig) -> SolverConfig:
     unless ``config.stage_loop`` chooses.
 
     Newton compiles the map and its forward-mode Jacobian once and runs them on one state a few
-    times, so the compile is the cost: a cold ``solve_limit_cycle`` of the reduced map 3.25 s →
-    2.24 s in a fresh process (``python benchmarks/bench_core.py --quick``, "cold first call"
-    rows), the same cycle to 1e-12 (tests/test_theta_engine.py: the loop is the unrolled step).
+    times, so the compile is the cost: a cold ``rimless-jax cycle --json`` 5.97 / 5.83 s → 5.18 /
+    4.61 s (alternating with the unrolled default; benchmarks/README.md, "Rerun 2026-12-21, third
+    session"), the same cycle (tests/test_theta_engine.py::test_stage_loop_is_the_unrolled_step:
+    both forms and the closed form to 1e-12). A Newton vmapped over many systems runs its batched
+    map up to 3× slower this way (the constant-φ map); pass ``stage_loop=False`` there.
 
     Arguments:
         config: the caller's solver settings.

@@ -80,7 +80,8 @@ class SolverConfig(eqx.Module):
     Measured by ``benchmarks/bench_stage_loop.py`` (2-core AMD EPYC, 2026-12-21): the loop compiles
     the full map 1.5×, its ``jacfwd`` 2.3× and its ``jacrev`` 1.9× faster, and runs the batched full
     map 1.15× and the constant-φ reduced one 3× slower. None: unrolled for the reduced model (the throughput
-    benchmark) except inside Newton (``poincare.cycles.newton_config``: a loop), a loop for the full
+    benchmark) except inside ``solve_limit_cycle`` (``poincare.cycles.newton_config``: a loop; the
+    continuation corrector still unrolls), a loop for the full
     model (whose θ engine is chosen for Newton, continuation and forward mode, where the compile
     dominates) and for a policy with a switching function (the CT
     clip: with its kinks located the unrolled step's gradient program compiles 2.6× slower, 28 s
