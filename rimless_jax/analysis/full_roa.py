@@ -174,7 +174,8 @@ def full_loop(params: WheelParams, phi0: float, controller: str, *, kp: float = 
     system = full_closed_loop(ref, params, kp=kp, kd=kd)
     guess = jnp.array([phi0, nominal_theta_dot0(params, phi0), 0.0])
     # Newton's forward-mode Jacobian compiles ~3× faster with the RK stages in a loop (the same
-    # tableau and steps: the cycle moves by round-off; CT: 10.8 s instead of 30.1 s cold)
+    # tableau and steps: the cycle moves by round-off; CT: 10.8 s instead of 30.1 s cold). Set here,
+    # not left to poincare.cycles.newton_config: the sampled runs' FULL_CONFIG unrolls explicitly.
     lc = solve_limit_cycle(system, guess, dataclasses.replace(config, stage_loop=True))
     mult = np.abs(np.asarray(lc.multipliers))
     if int(lc.status) != Status.WALKING or not np.all(mult < 1.0):
