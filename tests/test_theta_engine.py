@@ -392,17 +392,68 @@ def test_rollback_start_is_a_status_or_falls_back_to_the_time_engine():
 
 
 def test_near_stall_cycle_period_is_polished_by_the_time_engine():
-    """Within a degree of the walking boundary the θ engine flags the step; find_limit_cycle
-    then re-solves with the time engine, so the period matches the closed form there too."""
+    """Within a degree of the walking boundary the θ engine flags the step; find_limit_cycle then
+    takes the period from one time-engine step at the θ engine's fixed point (constant φ is
+    ``rate_free``: the map in E = θ̇² is regular at stall), so the period matches the closed form
+    there too, and θ̇* and the multiplier stay the θ engine's (closed form to round-off)."""
+    from rimless_jax.poincare.exact import walking_boundary
+
     p = WheelParams()
-    for phi_deg in (13.84, 18.26):
-        phi = math.radians(phi_deg)
+    phi_min = float(walking_boundary(p)[0])
+    for phi, period_tol in ((math.radians(13.84), 1e-9), (phi_min + 1e-4, 1e-8), (math.radians(18.26), 1e-9)):
         cyc = find_gait(phi, p, config=THETA)
         ex = exact_limit_cycle(phi, p)
-        assert float(cyc.theta_dot) == pytest.approx(float(ex.theta_dot), abs=1e-9)
+        assert float(cyc.theta_dot) == pytest.approx(float(ex.theta_dot), abs=1e-12)
         period = float(exact_poincare_map(ex.theta_dot, phi, p).period)
-        assert float(cyc.period) == pytest.approx(period, rel=1e-8)
-        assert abs(complex(cyc.multipliers[0]) - float(ex.multiplier)) <= 1e-6  # time engine: adaptive noise
+        assert float(cyc.period) == pytest.approx(period, rel=period_tol)
+        assert float(cyc.speed) == pytest.approx(float(cyc.step_length) / period, rel=period_tol)
+        assert abs(complex(cyc.multipliers[0]) - float(ex.multiplier)) <= 1e-11
+        system = reduced_system(jnp.asarray(phi), p)
+        near = bool(poincare_map(system, cyc.section_state, THETA)[1].near_stall)
+        assert near == (phi < math.radians(15.0))  # the two near the boundary are flagged
+        if near:  # the step record is the time engine's at y*
+            step = poincare_map(system, cyc.section_state, TIME)[1]
+            assert float(cyc.period) == float(step.t_end)
+            assert float(cyc.residual) <= 1e-9
+
+
+class _RateTorso(TorsoAnglePolicy):
+    """φ = φ0 + c (θ̇ + 1): a torso angle that depends on θ̇ within the step (not ``rate_free``)."""
+
+    phi: jax.Array
+    c: jax.Array
+
+    def __call__(self, x, ctx):
+        return self.phi + self.c * (x[1] + 1.0)
+
+
+def test_near_stall_cycle_of_a_rate_dependent_policy_is_solved_again_by_the_time_engine(monkeypatch):
+    """A policy whose φ depends on θ̇ (dE/dθ then holds √E: the θ engine's map itself loses accuracy
+    near stall) gets a second Newton on the time engine, not the one-step polish."""
+    import rimless_jax.poincare.cycles as cycles
+    from rimless_jax.poincare import find_limit_cycle
+    from rimless_jax.poincare.exact import walking_boundary
+
+    p = WheelParams()
+    phi = float(walking_boundary(p)[0]) + 1e-3
+    system = ReducedSystem(p, _RateTorso(jnp.asarray(phi), jnp.asarray(1e-4)))
+    engines = []
+    real = cycles._solve_limit_cycle_jit
+
+    def spy(system_, y, config, *args):
+        engines.append(config.engine)
+        cyc = real(system_, y, THETA, *args)  # the time engine's Newton itself is tested elsewhere
+        return cyc
+    monkeypatch.setattr(cycles, "_solve_limit_cycle_jit", spy)
+    monkeypatch.setattr(cycles, "_with_step_of_jit", lambda *a: pytest.fail("one-step polish of a rate-dependent law"))
+    cyc = find_limit_cycle(system, exact_limit_cycle(phi, p).theta_dot, config=THETA)
+    assert bool(cyc.step.near_stall)
+    assert engines == ["theta", "time"]
+    from rimless_jax.control.closed_loop import BlendToOptimal
+
+    blend = lambda ref: BlendToOptimal(ref, jnp.asarray(phi), jnp.asarray(0.0), float(p.alpha))
+    assert ConstantTorso(phi).rate_free and DTTorso.rate_free and not CTTorso.rate_free
+    assert blend(ConstantTorso(phi)).rate_free and not blend(system.policy).rate_free
 
 
 def test_compilation_cache_location_and_opt_out(tmp_path, monkeypatch):

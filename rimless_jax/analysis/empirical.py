@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from rimless_jax.analysis.batch import as_rows, batch_apply
+from rimless_jax.analysis.batch import MIN_CHUNK, as_rows, batch_apply
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams
 from rimless_jax.model.types import AngleGrid, SampleRows, SectionBatch
@@ -230,6 +230,32 @@ def _rows(thetas, thd, dphi=0.0, dphid=0.0):
     return as_rows(thetas, thd, dphi, dphid)
 
 
+SHARED_PROGRAM_CHUNKS = 64
+"""Largest grid, in chunks of the bisection's size, that :func:`empirical_roa` runs with the
+bisection's compiled program instead of compiling one for the grid's own size. An integrated
+engine compiles in 5-10 s (2-core CPU) and runs a lane for 15 steps in ~1.5 ms, and vmapped over
+16-32 lanes instead of the whole grid it costs up to ~2x per lane: up to ~60 chunks one compile
+saved is worth more than the slower chunks (the `roa` stage of `reproduce --quick`: 2026-12-21,
+benchmarks/README.md, "One program per empirical ROA")."""
+
+
+def _chunking(n_grid: int, n_brackets: int, batch_kw: dict) -> tuple[dict, dict]:
+    """Batch options of the grid and of the bisection batches: one compiled program for both.
+
+    Every bisection batch has at most ``n_brackets`` rows: padded to one chunk of ``c`` rows
+    (MIN_CHUNK · 2ᵏ ≥ n_brackets), one program serves all of them, and the grid too while it
+    has at most SHARED_PROGRAM_CHUNKS such chunks. A caller's own ``chunk_size`` or
+    ``pad_to_chunk`` wins (returned unchanged for both).
+    """
+    if "chunk_size" in batch_kw or "pad_to_chunk" in batch_kw:
+        return batch_kw, batch_kw
+    c = MIN_CHUNK
+    while c < n_brackets:
+        c *= 2
+    shared = {**batch_kw, "chunk_size": c, "pad_to_chunk": True}
+    return (shared if n_grid <= SHARED_PROGRAM_CHUNKS * c else batch_kw), shared
+
+
 def empirical_roa(
     engine,
     thetas: AngleGrid,
@@ -244,7 +270,9 @@ def empirical_roa(
     """Grid classification per section, then batched bisection of both interval ends.
 
     The interval on each side is the connected recovered run from y = 0; each (section, side)
-    bracket is halved in one batch per iteration.
+    bracket is halved in one batch per iteration. Unless ``batch_kw`` sets the chunking, the
+    bisection batches and a grid of up to SHARED_PROGRAM_CHUNKS of their chunks run one
+    compiled program (padded chunks of the bisection's size): a study compiles each engine once.
 
     Arguments:
         engine: a :class:`ClosedFormEngine` or :class:`IntegratedEngine`.
@@ -269,7 +297,8 @@ def empirical_roa(
     y = np.unique(np.append(np.asarray(y_grid, dtype=np.float64), 0.0))
     star = np.asarray(nominal(jnp.asarray(thetas)), dtype=np.float64)
     S, G = len(thetas), len(y)
-    out = evaluate(engine, _rows(thetas[:, None], star[:, None] + y[None, :], dphi, dphid), **batch_kw)
+    grid_kw, bisect_kw = _chunking(S * G, 2 * S, batch_kw)
+    out = evaluate(engine, _rows(thetas[:, None], star[:, None] + y[None, :], dphi, dphid), **grid_kw)
     rec = out.recovered.reshape(S, G)
     j0 = int(np.flatnonzero(y == 0.0)[0])
     inner = np.full((S, 2), np.nan)
@@ -295,7 +324,7 @@ def empirical_roa(
         a, b = inner[live], outer[live]
         mid = 0.5 * (a + b)
         th = thetas[idx[:, 0]]
-        res = evaluate(engine, _rows(th, star[idx[:, 0]] + mid, dphi, dphid), **batch_kw)
+        res = evaluate(engine, _rows(th, star[idx[:, 0]] + mid, dphi, dphid), **bisect_kw)
         n += len(mid)
         ok = res.recovered
         inner[live] = np.where(ok, mid, a)

@@ -62,6 +62,11 @@ class BlendToOptimal(TorsoAnglePolicy):
     theta_on: jax.Array
     alpha: float = eqx.field(static=True)
 
+    @property
+    def rate_free(self) -> bool:
+        """φ is free of θ̇ within a step when the reference's is (``simulate.policies``)."""
+        return self.reference.rate_free
+
     def at_section(self, x):
         return self.reference.at_section(x)
 

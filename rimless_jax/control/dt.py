@@ -356,6 +356,7 @@ class DTTorso(TorsoAnglePolicy):
     """
 
     design: DTDesign
+    rate_free = True  # φ is the section's φ_ref for the whole step (simulate.policies)
 
     def at_section(self, x: ReducedState) -> Scalar:
         """The step's torso angle, set once at the section (eq. 7's u_k = K y_k).

@@ -207,7 +207,34 @@ def solve_limit_cycle(
     )
 
 
+def with_step_of(system, cycle: LimitCycle, config: SolverConfig, residual_tol: float = RESIDUAL_TOL) -> LimitCycle:
+    """``cycle`` with its step record, period and speed from one step of ``config``'s engine at y*.
+
+    For a reduced system whose policy is ``rate_free`` (``simulate.policies``) the θ engine's
+    fixed point and multipliers are as accurate near stall as elsewhere, and only its step time
+    is not: one time-engine step at y* then gives the period without a second Newton (whose
+    reverse-mode Jacobian through the event solver costs ~10 s to compile).
+
+    Arguments:
+        system: the system ``cycle`` belongs to.
+        cycle: a :class:`LimitCycle` of ``system``.
+        config: the solver of the new step (e.g. ``engine="time"``).
+        residual_tol: as for :func:`solve_limit_cycle`, now on this engine's map.
+
+    Returns:
+        The cycle with ``step``, ``period``, ``speed``, ``energy_lost``, ``residual`` (max |P(y*) − y*|
+        on this engine's map) and ``status`` from the new step; y*, θ̇* and the multipliers kept.
+    """
+    y_next, step = poincare_map(system, cycle.section_state, config)
+    residual = jnp.max(jnp.abs(jnp.atleast_1d(y_next - cycle.section_state)))
+    status = jnp.where((step.status == Status.WALKING) & ~(residual <= residual_tol), Status.NOT_CONVERGED,
+                       step.status).astype(jnp.int32)
+    return eqx.tree_at(lambda c: (c.step, c.period, c.speed, c.energy_lost, c.residual, c.status), cycle,
+                       (step, step.t_end, cycle.step_length / step.t_end, step.energy_lost, residual, status))
+
+
 _solve_limit_cycle_jit = ExportedJit(solve_limit_cycle)  # eqx.filter_jit; kept on disk by the CLI
+_with_step_of_jit = ExportedJit(with_step_of)
 # one compile instead of dozens of eager per-op dispatches (each compiled on first use)
 _exact_limit_cycle_jit = ExportedJit(exact_limit_cycle)
 
@@ -225,7 +252,9 @@ def find_limit_cycle(
     For the reduced model at constant φ the closed-form map first tells whether a gait exists
     and supplies the guess (``y_guess`` may be None); Newton then converges on the integrated
     map. Near stall the θ engine's step time is less accurate, so such a cycle is polished with
-    the time-domain engine.
+    the time-domain engine: Newton again, or, for a reduced system with a ``rate_free`` policy
+    (whose θ-engine fixed point is accurate there), one time-engine step at it
+    (:func:`with_step_of`).
 
     Arguments:
         system: a ``ReducedSystem`` or ``FullSystem`` (any policy).
@@ -253,7 +282,10 @@ def find_limit_cycle(
         # Close to stalling the θ engine's step time is less accurate (simulate.theta): polish
         # the cycle with the time-domain event engine (compiled only when this happens).
         time_config = dataclasses.replace(config, engine="time")
-        cyc = _solve_limit_cycle_jit(system, cyc.section_state, time_config, xtol, max_iter)
+        if isinstance(system, ReducedSystem) and getattr(system.policy, "rate_free", False):
+            cyc = _with_step_of_jit(system, cyc, time_config)
+        else:
+            cyc = _solve_limit_cycle_jit(system, cyc.section_state, time_config, xtol, max_iter)
     if int(cyc.status) != Status.WALKING:
         raise RimlessError(
             f"Newton did not find a gait: residual {float(cyc.residual):.3e} after "

@@ -18,6 +18,12 @@ itself (``simulate.theta``). The time engine ends a solve at each zero (an event
 next on the other branch, so its reverse-mode derivatives carry a jump of the field there
 (``simulate.swing``). The defaults (``None``; ``self``) say the input is smooth within a step.
 
+A reduced-model policy whose φ within a step depends on θ and the context only, never on θ̇
+(``ConstantTorso``, the DT controller, Remark 2's blend of one), says so by ``rate_free = True``.
+The θ engine's dE/dθ = 2θ̈ is then linear in E = θ̇² (eq. 2: θ̈ = −(m2 l1 l2 sin(θ−φ) E + g̃)/m̃),
+so its map is as accurate near stall as away from it and only its step time is not
+(``poincare.find_limit_cycle`` then takes the time from one time-engine step, not a second Newton).
+
 Controllers of later modules subclass these without touching the simulator.
 """
 
@@ -49,6 +55,8 @@ class TorsoAnglePolicy(eqx.Module):
 
     switching = _smooth
     sided = _itself
+    rate_free = False
+    """φ within a step does not depend on θ̇ (module docstring); False unless a subclass says so."""
 
     def at_section(self, x: jax.Array):
         return jnp.zeros(())
@@ -61,6 +69,7 @@ class ConstantTorso(TorsoAnglePolicy):
     """φ ≡ phi: the open-loop reduced model of eq. (2) with constant torso angle."""
 
     phi: jax.Array = eqx.field(converter=float_array)
+    rate_free = True
 
     def __call__(self, x, ctx):
         return jnp.asarray(self.phi, dtype=jnp.float64)
