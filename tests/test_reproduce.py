@@ -196,3 +196,35 @@ def test_continuation_rows_are_the_stage_record(fake_stages):
     wb = rows["walking boundary φ_min (deg), end of the open-loop branch in φ"]
     assert float(wb[2]) == pytest.approx(math.degrees(0.2412006328), abs=1e-8)
     assert rows["full model under PFL: Neimark–Sacker k_d (1/s), continued from 2 to 0.001"][5] == "full run only"
+
+
+def test_parallel_runs_start_the_longest_stage_of_that_run_first(tmp_path, monkeypatch):
+    """The order the pool starts stages in follows the quick or the full run's times (the full run's
+    longest stage, metastability, ~16 of its 23 minutes on 2 cores, ended the run it started last)."""
+    import concurrent.futures as cf
+
+    submitted = []
+
+    class Pool:  # records the submission order; runs nothing
+        def __init__(self, *a, **kw):
+            pass
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def submit(self, fn, stage, *args):
+            submitted.append(stage.name)
+            fut = cf.Future()
+            fut.set_result({"stage": stage.name})
+            return fut
+
+    monkeypatch.setattr(cf, "ProcessPoolExecutor", Pool)
+    stages = (rep.Stage("a", "", "m", seconds=30, seconds_full=10), rep.Stage("b", "", "m", seconds=5, seconds_full=900),
+              rep.Stage("c", "", "m", seconds=20, seconds_full=50))
+    for quick, order in ((True, ["a", "c", "b"]), (False, ["b", "c", "a"])):
+        submitted.clear()
+        rep._run_stages(stages, tmp_path, quick, False, 2, lambda s, r: None, lambda s: None)
+        assert submitted == order

@@ -410,10 +410,11 @@ def test_near_stall_cycle_period_is_polished_by_the_time_engine():
         assert abs(complex(cyc.multipliers[0]) - float(ex.multiplier)) <= 1e-11
         system = reduced_system(jnp.asarray(phi), p)
         near = bool(poincare_map(system, cyc.section_state, THETA)[1].near_stall)
-        assert near == (phi < math.radians(15.0))  # the two near the boundary are flagged
+        assert near == (phi < math.radians(15.0)), "the two starts near the boundary must be flagged (NEAR_STALL)"
         if near:  # the step record is the time engine's at y*
             step = poincare_map(system, cyc.section_state, TIME)[1]
-            assert float(cyc.period) == float(step.t_end)
+            assert float(cyc.period) == pytest.approx(float(step.t_end), rel=1e-13)
+            assert float(cyc.energy_lost) == pytest.approx(float(step.energy_lost), rel=1e-13)
             assert float(cyc.residual) <= 1e-9
 
 

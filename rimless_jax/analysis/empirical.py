@@ -244,10 +244,11 @@ def _chunking(n_grid: int, n_brackets: int, batch_kw: dict) -> tuple[dict, dict]
 
     Every bisection batch has at most ``n_brackets`` rows: padded to one chunk of ``c`` rows
     (MIN_CHUNK · 2ᵏ ≥ n_brackets), one program serves all of them, and the grid too while it
-    has at most SHARED_PROGRAM_CHUNKS such chunks. A caller's own ``chunk_size`` or
-    ``pad_to_chunk`` wins (returned unchanged for both).
+    has at most SHARED_PROGRAM_CHUNKS such chunks. Only on CPU devices (where compiling is slow
+    and a small chunk is not latency-bound; a GPU runs the grid in one call). A caller's own
+    ``chunk_size`` or ``pad_to_chunk`` wins (returned unchanged for both).
     """
-    if "chunk_size" in batch_kw or "pad_to_chunk" in batch_kw:
+    if "chunk_size" in batch_kw or "pad_to_chunk" in batch_kw or jax.default_backend() != "cpu":
         return batch_kw, batch_kw
     c = MIN_CHUNK
     while c < n_brackets:

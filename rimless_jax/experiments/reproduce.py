@@ -207,7 +207,7 @@ def _run_stages(stages, out: Path, quick: bool, force: bool, jobs: int, done, st
     (and ``starting(stage)`` before each, when they run one after the other).
 
     ``jobs`` > 1: fresh (spawned) processes, since JAX cannot be forked once started, longest
-    (``Stage.seconds``) first; each
+    (``Stage.expected_seconds``: the quick or the full run's) first; each
     compiles its own programs, shared through the persistent cache. The stages are independent
     (each writes only its own folder). A worker that dies (killed, out of memory) fails the
     stages it had not finished, not the run.
@@ -225,7 +225,7 @@ def _run_stages(stages, out: Path, quick: bool, force: bool, jobs: int, done, st
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(jobs, len(stages)), mp_context=ctx, initializer=_init_worker,
                              initargs=(out / ".jax_cache",)) as pool:
-        longest_first = sorted(stages, key=lambda stage: -stage.seconds)
+        longest_first = sorted(stages, key=lambda stage: -stage.expected_seconds(quick))
         futures = {pool.submit(run_stage, stage, out, quick, force): stage for stage in longest_first}
         for fut in as_completed(futures):
             stage = futures[fut]

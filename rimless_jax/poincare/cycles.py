@@ -226,7 +226,7 @@ def with_step_of(system, cycle: LimitCycle, config: SolverConfig, residual_tol: 
         on this engine's map) and ``status`` from the new step; y*, θ̇* and the multipliers kept.
     """
     y_next, step = poincare_map(system, cycle.section_state, config)
-    residual = jnp.max(jnp.abs(jnp.atleast_1d(y_next - cycle.section_state)))
+    residual = jax.lax.stop_gradient(jnp.max(jnp.abs(jnp.atleast_1d(y_next - cycle.section_state))))
     status = jnp.where((step.status == Status.WALKING) & ~(residual <= residual_tol), Status.NOT_CONVERGED,
                        step.status).astype(jnp.int32)
     return eqx.tree_at(lambda c: (c.step, c.period, c.speed, c.energy_lost, c.residual, c.status), cycle,
@@ -254,7 +254,7 @@ def find_limit_cycle(
     map. Near stall the θ engine's step time is less accurate, so such a cycle is polished with
     the time-domain engine: Newton again, or, for a reduced system with a ``rate_free`` policy
     (whose θ-engine fixed point is accurate there), one time-engine step at it
-    (:func:`with_step_of`).
+    (:func:`with_step_of`; Newton again if that step's residual exceeds the bound).
 
     Arguments:
         system: a ``ReducedSystem`` or ``FullSystem`` (any policy).
@@ -282,10 +282,13 @@ def find_limit_cycle(
         # Close to stalling the θ engine's step time is less accurate (simulate.theta): polish
         # the cycle with the time-domain event engine (compiled only when this happens).
         time_config = dataclasses.replace(config, engine="time")
+        polished = None
         if isinstance(system, ReducedSystem) and getattr(system.policy, "rate_free", False):
-            cyc = _with_step_of_jit(system, cyc, time_config)
-        else:
-            cyc = _solve_limit_cycle_jit(system, cyc.section_state, time_config, xtol, max_iter)
+            polished = _with_step_of_jit(system, cyc, time_config)
+        # the time engine's own map error can exceed the residual bound right at stall (or with
+        # loose tolerances): then Newton on that map, as for any other law
+        ok = polished is not None and int(polished.status) == Status.WALKING
+        cyc = polished if ok else _solve_limit_cycle_jit(system, cyc.section_state, time_config, xtol, max_iter)
     if int(cyc.status) != Status.WALKING:
         raise RimlessError(
             f"Newton did not find a gait: residual {float(cyc.residual):.3e} after "

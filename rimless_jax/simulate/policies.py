@@ -56,7 +56,8 @@ class TorsoAnglePolicy(eqx.Module):
     switching = _smooth
     sided = _itself
     rate_free = False
-    """φ within a step does not depend on θ̇ (module docstring); False unless a subclass says so."""
+    """φ within a step does not depend on θ̇ (module docstring); False unless a subclass says so. A
+    subclass of a rate-free policy whose ``__call__`` reads θ̇ must set it back to False."""
 
     def at_section(self, x: jax.Array):
         return jnp.zeros(())

@@ -1,0 +1,88 @@
+"""Compiles a study pays for, by hand (not a test): ``python benchmarks/bench_study_programs.py [gait|roa|near_stall]``.
+
+* ``near_stall``: ``find_gait`` at torso angles near the walking boundary φ_min (the paper's
+  eq. 13 optimum φ* = 0.2876 rad is one: its step's min E is below 0.15 max E), each in the same
+  process after ``find_gait(18.26°)`` compiled Newton, and the cycle's errors against the closed
+  form (θ̇*, period, multiplier). A near-stall cycle was re-solved by Newton on the time engine
+  (a reverse-mode Jacobian through the event solver: ~10 s to trace and compile); a ``rate_free``
+  policy's cycle now takes one time-engine step at the θ engine's fixed point.
+* ``gait`` / ``roa``: one ``reproduce`` stage (``experiments.<stage>.run(quick=True)``) in a fresh
+  process, with every ``batch_apply`` call's wall time, engine and row count, and the stage's
+  wall time (``empirical_roa`` runs its grid and its bisection on one compiled program).
+
+A/B against an older commit (2-core CPU: alternate the two, compare within one hour)::
+
+    git worktree add /tmp/wt_old 5a0cc56 && cd /tmp && \\
+      PYTHONPATH=/tmp/wt_old python /work/main/benchmarks/bench_study_programs.py near_stall; \\
+      PYTHONPATH=/work/main python /work/main/benchmarks/bench_study_programs.py near_stall
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+import warnings
+
+from rimless_jax.compilation_cache import prefer_fast_cpu_compiles
+
+prefer_fast_cpu_compiles()  # as the CLI does
+
+
+def near_stall() -> None:
+    from rimless_jax.model import WheelParams, paper
+    from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_gait
+    from rimless_jax.poincare.exact import walking_boundary
+
+    p = WheelParams()
+    t = time.perf_counter()
+    find_gait(paper.PHI0, p)
+    print(f"find_gait(18.26 deg), cold: {time.perf_counter() - t:.2f} s")
+    phi_min = float(walking_boundary(p)[0])
+    for label, phi in (("phi* (eq. 13)", 0.2875624399907777), ("phi_min + 1e-3", phi_min + 1e-3),
+                       ("phi_min + 1e-4", phi_min + 1e-4), ("phi_min + 1e-6", phi_min + 1e-6)):
+        t = time.perf_counter()
+        c = find_gait(phi, p)
+        dt = time.perf_counter() - t
+        ex = exact_limit_cycle(phi, p)
+        period = float(exact_poincare_map(ex.theta_dot, phi, p).period)
+        print(f"{label:15s} {dt:6.2f} s  |d theta_dot*| {abs(float(c.theta_dot) - float(ex.theta_dot)):.1e}  "
+              f"period rel {abs(float(c.period) - period) / period:.1e}  "
+              f"|d multiplier| {abs(complex(c.multipliers[0]) - float(ex.multiplier)):.1e}  "
+              f"residual {float(c.residual):.1e}")
+
+
+def stage(name: str) -> None:
+    import importlib
+
+    import rimless_jax.analysis.batch as batch
+    import rimless_jax.analysis.empirical as empirical
+
+    real = batch.batch_apply
+
+    def timed(fn, xs, args=(), **kw):
+        t = time.perf_counter()
+        out = real(fn, xs, args, **kw)
+        eng = args[0] if args else None
+        what = type(eng).__name__
+        if hasattr(eng, "system"):
+            what += f"[{type(eng.system.policy).__name__}, {eng.config.engine} engine]"
+        elif hasattr(eng, "policy"):
+            what += f"[{type(eng.policy).__name__}]"
+        print(f"  {time.perf_counter() - t:6.2f} s  {what}  rows {len(xs)}  "
+              f"chunk {kw.get('chunk_size', 'default')}", flush=True)
+        return out
+
+    empirical.batch_apply = timed
+    mod = importlib.import_module({"gait": "rimless_jax.experiments.gait",
+                                   "roa": "rimless_jax.experiments.roa"}[name])
+    t = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mod.run(tempfile.mkdtemp(), quick=True)
+    print(f"stage {name} (quick): {time.perf_counter() - t:.1f} s")
+
+
+if __name__ == "__main__":
+    which = sys.argv[1] if len(sys.argv) > 1 else "near_stall"
+    near_stall() if which == "near_stall" else stage(which)
