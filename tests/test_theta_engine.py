@@ -416,6 +416,13 @@ def test_near_stall_cycle_period_is_polished_by_the_time_engine():
             assert float(cyc.period) == pytest.approx(float(step.t_end), rel=1e-13)
             assert float(cyc.energy_lost) == pytest.approx(float(step.energy_lost), rel=1e-13)
             assert float(cyc.residual) <= 1e-9
+    # a non-finite fixed point: a status, finite fields, and a residual that says "not a cycle" (not NaN)
+    import rimless_jax.poincare.cycles as cycles
+
+    bad = cycles._with_step_of_jit(system, eqx.tree_at(lambda c: c.section_state, cyc, jnp.asarray(jnp.nan)), TIME)
+    assert int(bad.status) == Status.NONFINITE
+    assert all(bool(jnp.all(jnp.isfinite(v))) for v in (bad.period, bad.speed, bad.energy_lost))
+    assert float(bad.residual) == math.inf
 
 
 class _RateTorso(TorsoAnglePolicy):

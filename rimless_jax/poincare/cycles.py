@@ -154,6 +154,18 @@ def newton_config(config: SolverConfig) -> SolverConfig:
     return dataclasses.replace(config, stage_loop=True) if config.stage_loop is None else config
 
 
+def _residual(y_next, y):
+    """max |P(y) − y| (no tangent), +inf where it is NaN (a non-finite y: not a fixed point, no silent NaN)."""
+    r = jax.lax.stop_gradient(jnp.max(jnp.abs(jnp.atleast_1d(y_next - y))))
+    return jnp.where(jnp.isnan(r), jnp.inf, r)
+
+
+def _speed(length, period):
+    """length / period, 0 where the step failed (period 0): a finite field (double where: finite gradients)."""
+    ok = period > 0
+    return jnp.where(ok, length / jnp.where(ok, period, 1.0), 0.0)
+
+
 def solve_limit_cycle(
     system,
     y_guess: jax.Array,
@@ -190,14 +202,14 @@ def solve_limit_cycle(
     mult = jnp.linalg.eigvals(jax.lax.stop_gradient(J))
     p = system.params
     length = 2 * p.l1 * jnp.sin(p.alpha)
-    residual = jax.lax.stop_gradient(jnp.max(jnp.abs(jnp.atleast_1d(y_next - y_star))))
+    residual = _residual(y_next, y_star)
     return LimitCycle(
         section_state=y_star,
         theta_dot=system.from_section(y_star)[system.theta_dot_index],
         multipliers=mult,
         period=step.t_end,
         step_length=length,
-        speed=length / step.t_end,
+        speed=_speed(length, step.t_end),
         energy_lost=step.energy_lost,
         residual=residual,
         iterations=iters,
@@ -226,11 +238,11 @@ def with_step_of(system, cycle: LimitCycle, config: SolverConfig, residual_tol: 
         on this engine's map) and ``status`` from the new step; y*, θ̇* and the multipliers kept.
     """
     y_next, step = poincare_map(system, cycle.section_state, config)
-    residual = jax.lax.stop_gradient(jnp.max(jnp.abs(jnp.atleast_1d(y_next - cycle.section_state))))
+    residual = _residual(y_next, cycle.section_state)
     status = jnp.where((step.status == Status.WALKING) & ~(residual <= residual_tol), Status.NOT_CONVERGED,
                        step.status).astype(jnp.int32)
     return eqx.tree_at(lambda c: (c.step, c.period, c.speed, c.energy_lost, c.residual, c.status), cycle,
-                       (step, step.t_end, cycle.step_length / step.t_end, step.energy_lost, residual, status))
+                       (step, step.t_end, _speed(cycle.step_length, step.t_end), step.energy_lost, residual, status))
 
 
 _solve_limit_cycle_jit = ExportedJit(solve_limit_cycle)  # eqx.filter_jit; kept on disk by the CLI
