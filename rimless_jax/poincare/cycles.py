@@ -115,11 +115,11 @@ class LimitCycle(eqx.Module):
     step_length: jax.Array
     """Hip displacement per step along the ground, 2 l1 sin α [m]."""
     speed: jax.Array
-    """Average hip speed along the ground [m/s]."""
+    """Average hip speed along the ground [m/s] (0 where the step failed: its period is 0)."""
     energy_lost: jax.Array
     """Kinetic energy lost per impact [J]."""
     residual: jax.Array
-    """max |P(y*) − y*| at the returned point."""
+    """max |P(y*) − y*| at the returned point (+inf where that is NaN: a non-finite point)."""
     iterations: jax.Array
     """Newton iterations used: evaluations of P and DP (the returned point is the last one)."""
     status: jax.Array
