@@ -7,7 +7,7 @@ the median over fresh processes of the time to import each module (its own depen
 included, numpy already imported for the rows below it), and the versions. Why it exists:
 ml_dtypes 0.7.0 registers its ufunc loops one by one into numpy's loop lists (PyUFunc_AddLoop
 compares each new loop with the ones already there, ``perf record``), which took 1.0 s per import on
-this 2-core AMD EPYC VM (0.6.0: 0.017 s), about a fifth of a cold ``rimless-jax cycle``; pyproject pins
+this 2-core AMD EPYC VM (0.6.0: 0.006-0.017 s), about a fifth of a cold ``rimless-jax cycle``; pyproject pins
 ``ml_dtypes<0.7`` until a release is fast again (rerun this to check a new one).
 """
 

@@ -1,4 +1,4 @@
-"""Compiles a study pays for, by hand (not a test): ``python benchmarks/bench_study_programs.py [gait|roa|near_stall]``.
+"""Compiles a study pays for, by hand (not a test): ``python benchmarks/bench_study_programs.py [gait|roa|near_stall|ct_chain]``.
 
 * ``near_stall``: ``find_gait`` at torso angles near the walking boundary φ_min (the paper's
   eq. 13 optimum φ* = 0.2876 rad is one: its step's min E is below 0.15 max E), each in the same
@@ -9,6 +9,11 @@
 * ``gait`` / ``roa``: one ``reproduce`` stage (``experiments.<stage>.run(quick=True)``) in a fresh
   process, with every ``batch_apply`` call's wall time, engine and row count, and the stage's
   wall time (``empirical_roa`` runs its grid and its bisection on one compiled program).
+* ``ct_chain [halves|whole] [levels]``: the metastability stage's CT Markov chain (σ = 2.5°,
+  ``markov_mfpt`` on the integrated θ-engine terrain step, ``levels`` meshes, default 3), with each
+  step's first half integrated once per (θ̇_i, γ_j) (``halves``, the library's path) or the whole
+  step per transition (``whole``: the engine wrapped without its halves, the path before); run
+  the two in turn, in fresh processes.
 
 A/B against an older commit (2-core CPU: alternate the two, compare within one hour)::
 
@@ -83,6 +88,36 @@ def stage(name: str) -> None:
     print(f"stage {name} (quick): {time.perf_counter() - t:.1f} s")
 
 
+def ct_chain(path: str = "halves", levels: int = 3) -> None:
+    import math
+
+    import equinox as eqx
+
+    from rimless_jax.analysis import metastability as M
+    from rimless_jax.model import WheelParams, paper
+
+    class Whole(eqx.Module):
+        engine: M.IntegratedTerrain
+        theta_dot_index = 1
+
+        def __call__(self, x, slope, next_slope):
+            return self.engine(x, slope, next_slope)
+
+    if path not in ("halves", "whole"):
+        raise SystemExit(f"ct_chain: path must be halves or whole, not {path!r}")
+    p = WheelParams()
+    engine, x0 = M.build_engine(p, "ct", paper.PHI0)
+    engine = engine if path == "halves" else Whole(engine)
+    t = time.perf_counter()
+    m = M.markov_mfpt(engine, math.radians(2.5), float(p.slope), float(x0[1]), float(p.alpha), max_levels=levels,
+                      progress=False)
+    print(f"CT chain, {path}, {levels} levels: {time.perf_counter() - t:.1f} s  MFPT {m.mfpt_steps:.6f}  "
+          f"lambda2 {m.lambda2:.9f}  finest mesh {m.n_theta_dot} x {m.n_slopes}")
+
+
 if __name__ == "__main__":
     which = sys.argv[1] if len(sys.argv) > 1 else "near_stall"
-    near_stall() if which == "near_stall" else stage(which)
+    if which == "ct_chain":
+        ct_chain(*(sys.argv[2:3] or ["halves"]), *[int(a) for a in sys.argv[3:4]])
+    else:
+        near_stall() if which == "near_stall" else stage(which)

@@ -15,6 +15,7 @@ import json
 import math
 
 import jax.numpy as jnp
+import equinox as eqx
 import numpy as np
 import pytest
 
@@ -183,6 +184,43 @@ def test_integrated_walkers_walk_the_closed_form_walks():
     a, b = run(closed), run(integ)
     np.testing.assert_array_equal(a.first_passage, b.first_passage)
     assert a.failures == b.failures
+
+
+def test_integrated_chain_transitions_in_halves_are_the_whole_steps_and_the_closed_form():
+    """The integrated engine's chain integrates a step's first half once per (θ̇_i, γ_j) and the
+    second half per next slope (``simulate.pre_impact_phase``/``post_impact_phase``): its
+    transitions are the whole steps' (``hybrid_step`` onto the next slope's system: stalls before
+    and after heel-strike and slopes off the model included) and the closed form's, and so is its
+    MFPT (open loop: a step is exact). tests/test_theta_engine.py checks the halves under the CT law."""
+    closed, x0 = M.build_engine(P, "none", paper.PHI0)
+    integ, _ = M.build_engine(P, "none", paper.PHI0, integrated=True)
+    rng = np.random.default_rng(5)
+    # random steps; slow ones up a slope (stall before heel-strike); two kinks off the model
+    thd = np.concatenate([rng.uniform(-2.5, -0.05, 60), [-0.06, -0.2, -1.0, -1.0]])
+    g0 = np.concatenate([rng.normal(0.0, 0.04, 60), [-0.06, -0.15, ALPHA, 0.02]])
+    g1 = np.concatenate([rng.normal(0.0, 0.04, 60), [0.0, 0.0, 0.0, 0.02 - 1.01 * ALPHA]])
+    halves, whole, exact = (M._images(e, thd, g0, g1, ALPHA, {}) for e in (integ, _WholeSteps(integ), closed))
+    for v, st in (whole, exact):
+        np.testing.assert_array_equal(halves[1], st)
+    first = M._first_halves(integ, thd, g0, {})[1]
+    assert np.sum(first != Status.WALKING) >= 2 and np.sum((first == Status.WALKING) & (halves[1] == Status.STALL)) >= 1
+    assert np.sum(halves[1] == Status.OFF_TERRAIN) == 2 and np.sum(halves[1] == Status.WALKING) >= 40
+    walk = halves[1] == Status.WALKING
+    np.testing.assert_allclose(halves[0][walk], whole[0][walk], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(halves[0][walk], exact[0][walk], rtol=0, atol=1e-9)
+    chain = lambda e: M.markov_mfpt(e, SIGMA, 0.0, float(x0[1]), ALPHA, n_theta_dot=30, max_levels=3, progress=False)
+    a, b = chain(closed), chain(integ)
+    assert b.mfpt_steps == pytest.approx(a.mfpt_steps, rel=1e-6)
+    assert b.lambda2 == pytest.approx(a.lambda2, rel=1e-8)
+
+
+class _WholeSteps(eqx.Module):
+    """An integrated engine without its halves: the chain's whole-step path."""
+
+    engine: M.IntegratedTerrain
+
+    def __call__(self, x, slope, next_slope):
+        return self.engine(x, slope, next_slope)
 
 
 def test_bad_requests_are_refused():

@@ -15,6 +15,7 @@ import pytest
 
 from rimless_jax.control import CTTorso, DTTorso, design_ct, design_dt
 from rimless_jax.control.pfl import PFLTorque
+from rimless_jax.errors import RimlessError
 from rimless_jax.model import WheelParams
 from rimless_jax.model.dynamics import reduced_first_integral_potential as W
 from rimless_jax.model.dynamics import reduced_mass
@@ -23,8 +24,10 @@ from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_gai
 from rimless_jax.poincare.exact import max_potential
 from rimless_jax.simulate import (
     ConstantTorso, PDTorsoHold, ReducedSystem, SolverConfig, Status, ZeroTorque, full_system, hybrid_step,
-    integrate_swing, reduced_system, rollout,
+    integrate_swing, post_impact_phase, pre_impact_phase, reduced_system, rollout,
 )
+from rimless_jax.control.terrain import with_slope
+from rimless_jax.status import first_failure
 from rimless_jax.simulate.policies import TorsoAnglePolicy
 from rimless_jax.simulate.theta import integrate_swing_theta
 
@@ -203,6 +206,54 @@ def test_engines_agree_with_controller_policies(designs):
     ends = np.asarray(_map_batch(sys_pfl, THETA)(rows)[0])
     fd = ((ends[:3] - ends[3:6]) / 2e-5).T
     np.testing.assert_allclose(np.asarray(jax.jit(jax.jacfwd(g))(y3)), fd, rtol=0, atol=1e-6 * np.abs(fd).max())
+
+
+@eqx.filter_jit
+def _step_and_halves(system, xs, config, next_system):
+    def one(x):
+        r = hybrid_step(system, x, config, next_system)
+        a = pre_impact_phase(system, x, config)
+        x_post, b = post_impact_phase(system, x, a.x_end, a.status, config, next_system)
+        return r, a, x_post, b
+    return jax.vmap(one)(xs)
+
+
+@pytest.mark.parametrize("case", ["ct, theta engine, onto another slope", "constant phi, time engine"])
+def test_step_halves_are_the_hybrid_step(designs, case):
+    """``pre_impact_phase`` then ``post_impact_phase`` (the metastability chain's halves) are
+    ``hybrid_step``: pre- and post-impact states, end state, times and status, for starts that walk,
+    stall after heel-strike, fail before it (rolling back first) and a NaN start; the CT law with its clip's kinks on the θ
+    engine onto the next slope's system, and a constant φ on the time engine."""
+    p, _, ct = designs
+    if case.startswith("ct"):
+        system, config = with_slope(ReducedSystem(p, CTTorso(ct)), -0.1), THETA  # uphill
+        next_system = with_slope(system, -0.12)  # steeper still: starts slower than ~2 rad/s stall after the kink
+        thd = np.linspace(-3.0, -0.02, 10)
+    else:  # φ = 10°: starts slower than 0.693 rad/s stall after heel-strike (closed_form_boundary)
+        system, config, next_system = reduced_system(math.radians(10.0), p), TIME, None
+        thd = np.linspace(-2.5, -0.3, 10)
+    xs = jnp.asarray(np.stack([np.zeros(12), np.concatenate([thd, [0.3, np.nan]])], 1))
+    r, a, x_post, b = _step_and_halves(system, xs, config, next_system)
+    first, status = np.asarray(a.status), np.asarray(first_failure(a.status, b.status))
+    np.testing.assert_array_equal(status, np.asarray(r.status))
+    assert status[-1] == Status.NONFINITE and first[-2] != Status.WALKING  # both fail before impact
+    assert np.sum(status == Status.WALKING) >= 3 and np.sum((first == Status.WALKING) & (status != Status.WALKING)) >= 1
+    walk = status == Status.WALKING
+    # separately compiled programs: round-off, which can flip an adaptive step-size decision (time engine)
+    tol = 1e-12 if config is THETA else 1e-10
+    for half, whole in ((a.x_end, r.x_pre), (x_post, r.x_post), (b.x_end, r.x_end), (a.duration, r.t_impact),
+                        (a.duration + b.duration, r.t_end)):
+        np.testing.assert_allclose(np.asarray(half)[walk], np.asarray(whole)[walk], rtol=0, atol=tol)
+
+
+def test_next_system_must_differ_in_array_leaves_only():
+    """A next system whose slope is a Python float (``tree_at`` runs no converter) was run on the
+    first system's slope after heel-strike: now an error that says so; ``with_slope`` makes arrays."""
+    system = reduced_system(PHI0, WheelParams())
+    floated = eqx.tree_at(lambda s: s.params.slope, system, 0.05)
+    with pytest.raises(RimlessError, match="array leaves only"):
+        hybrid_step(system, jnp.array([0.0, -1.0]), THETA, floated)
+    assert isinstance(with_slope(system, 0.05).params.slope, jax.Array)
 
 
 def test_time_engine_jacobian_through_the_pfl_jump_is_the_maps(designs):

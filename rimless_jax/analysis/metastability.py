@@ -18,6 +18,8 @@ not Markov, since consecutive steps share a slope (γ_{k+1} sets both the post-i
 step k and the pre-impact half of step k+1). Mesh: θ̇ nodes on [−s_max, 0] times slope bins of
 equal width in z = (γ − γ̄)/σ (:func:`slope_rule`); transitions from the batched step over every
 next slope, hat-interpolated onto the θ̇ nodes; failures and images off the mesh are absorbed.
+The integrated engine's steps come in halves: the swing to heel-strike depends on (θ̇_k, γ_k)
+only, so it runs once per state and only the impact and the second swing per next slope.
 From the transient block Q (``analysis.markov``): MFPT = μ0·(I − Q)⁻¹1 − 1 (the failing step is
 the absorbing transition, not a completed step), λ₂ = the Perron root of Q (the chain's second
 eigenvalue), the quasi-stationary distribution (QSD) = its left eigenvector, and from the QSD
@@ -71,10 +73,10 @@ from rimless_jax.model.params import WheelParams
 from rimless_jax.model.types import Scalar, State, StatusCode
 from rimless_jax.numerics.carries import constant_like
 from rimless_jax.poincare.exact import exact_terrain_step
-from rimless_jax.simulate.rollout import hybrid_step
+from rimless_jax.simulate.rollout import hybrid_step, post_impact_phase, pre_impact_phase
 from rimless_jax.simulate.swing import SolverConfig
 from rimless_jax.simulate.systems import ReducedSystem
-from rimless_jax.status import Status, status_name
+from rimless_jax.status import Status, first_failure, status_name
 
 __all__ = [
     "CONTROLLERS", "ClosedFormTerrain", "IntegratedTerrain", "MarkovEstimate", "MetastabilityResult", "METHODS",
@@ -89,6 +91,11 @@ MODELS = ("reduced", "full")
 CHUNK = 1 << 14
 """Rows per device call of the chain's transitions and of the walkers (fixed: one compile for
 every mesh level and every σ of a sweep)."""
+
+FIRST_HALF_CHUNK = 1 << 11
+"""Rows per device call of the integrated chain's first halves: one per (θ̇_i, γ_j), q times fewer
+than the transitions (n·q: 1.2e3 … 2.3e4 over the CT chain's meshes; q per speed-bound probe),
+so a CHUNK-row program would mostly run padding."""
 
 MIN_LEVELS = 3
 """Mesh levels before the refinement may stop (see the module docstring)."""
@@ -148,7 +155,8 @@ class ClosedFormTerrain(eqx.Module):
 
 class IntegratedTerrain(eqx.Module):
     """One terrain step of any system: ``simulate.hybrid_step`` on ``with_slope(system, γ_k)`` with
-    ``next_system = with_slope(system, γ_{k+1})`` (``control.terrain``)."""
+    ``next_system = with_slope(system, γ_{k+1})`` (``control.terrain``), whole (``__call__``: the
+    walkers) or in halves (:meth:`pre_impact`, :meth:`post_impact`: the chain)."""
 
     system: eqx.Module
     """A ``ReducedSystem`` or ``FullSystem`` (policy included)."""
@@ -173,12 +181,47 @@ class IntegratedTerrain(eqx.Module):
         r = hybrid_step(with_slope(self.system, slope), x, self.config, with_slope(self.system, next_slope))
         return r.x_end, r.status
 
+    def pre_impact(self, x: State, slope: Scalar) -> tuple[State, StatusCode]:
+        """The step's first half, on γ_k (``simulate.pre_impact_phase``).
+
+        Arguments:
+            x: the state on the section, in γ_k's frame.
+            slope: γ_k [rad].
+
+        Returns:
+            (the pre-impact state x⁻ at θ = −α, the half's status).
+        """
+        r = pre_impact_phase(with_slope(self.system, slope), x, self.config)
+        return r.x_end, r.status
+
+    def post_impact(self, x: State, x_pre: State, pre_status: StatusCode, slope: Scalar,
+                    next_slope: Scalar) -> tuple[State, StatusCode]:
+        """The step's second half, onto γ_{k+1} (``simulate.post_impact_phase``): after
+        :meth:`pre_impact` it is ``__call__`` (tested), with the first half run once per (x, γ_k).
+
+        Arguments:
+            x: the step's start state (as given to :meth:`pre_impact`).
+            x_pre: :meth:`pre_impact`'s x⁻.
+            pre_status: :meth:`pre_impact`'s status.
+            slope: γ_k [rad].
+            next_slope: γ_{k+1} [rad].
+
+        Returns:
+            (the state at the next section in γ_{k+1}'s frame, the step's status: the first failure).
+        """
+        _, r = post_impact_phase(with_slope(self.system, slope), x, x_pre, pre_status, self.config,
+                                 with_slope(self.system, next_slope))
+        return r.x_end, first_failure(pre_status, r.status)
+
 
 def terrain_step(engine, x: State, slope: Scalar, next_slope: Scalar, alpha: Scalar) -> tuple[State, StatusCode]:
     """``engine``'s step, with status ``OFF_TERRAIN`` where the slopes leave the model (``terrain_ok``)."""
     x1, status = engine(x, slope, next_slope)
-    status = jnp.where(terrain_ok(slope, next_slope, alpha), status, Status.OFF_TERRAIN)
-    return x1, status.astype(jnp.int32)
+    return x1, _on_terrain(status, slope, next_slope, alpha)
+
+
+def _on_terrain(status, slope, next_slope, alpha):
+    return jnp.where(terrain_ok(slope, next_slope, alpha), status, Status.OFF_TERRAIN).astype(jnp.int32)
 
 
 Z_MAX = 5.0
@@ -222,9 +265,43 @@ def _map_row(row, engine, alpha):
     return x1[1], status
 
 
-def _images(engine, thd, g0, g1, alpha, batch_kw):
-    rows = as_rows(thd, g0, g1)
-    return batch_apply(_map_row, rows, (engine, jnp.asarray(alpha)), chunk_size=CHUNK, pad_to_chunk=True, **batch_kw)
+def _pre_row(row, engine):
+    """(θ̇, γ_k) ↦ (x⁻, status) of the step's first half (a split engine: ``IntegratedTerrain``)."""
+    return engine.pre_impact(jnp.stack([jnp.zeros_like(row[0]), row[0]]), row[1])
+
+
+def _post_row(row, engine, alpha):
+    """(θ̇, γ_k, γ_{k+1}, x⁻..., status of the first half) ↦ (θ̇ at the next section, status)."""
+    x = jnp.stack([jnp.zeros_like(row[0]), row[0]])
+    x1, status = engine.post_impact(x, row[3:-1], row[-1].astype(jnp.int32), row[1], row[2])
+    return x1[1], _on_terrain(status, row[1], row[2], alpha)
+
+
+def _split(engine) -> bool:
+    """Whether the engine's step comes in halves (``pre_impact``/``post_impact``): the integrated
+    one, whose first half the chain then runs once per (θ̇_i, γ_j), not once per next slope too."""
+    return hasattr(engine, "pre_impact")
+
+
+def _first_halves(engine, thd, g0, batch_kw):
+    """(x⁻, status) of the first half for each (θ̇, γ_k) row (broadcast columns)."""
+    return batch_apply(_pre_row, as_rows(thd, g0), (engine,), chunk_size=FIRST_HALF_CHUNK, pad_to_chunk=True,
+                       **batch_kw)
+
+
+def _images(engine, thd, g0, g1, alpha, batch_kw, halves=None):
+    """The steps (θ̇, γ_k, γ_{k+1}) ↦ (θ̇', status) (broadcast columns). A split engine runs the
+    first half once per distinct (θ̇, γ_k), or takes it from ``halves`` (x⁻ rows, statuses)."""
+    if not _split(engine):
+        rows = as_rows(thd, g0, g1)
+        return batch_apply(_map_row, rows, (engine, jnp.asarray(alpha)), chunk_size=CHUNK, pad_to_chunk=True, **batch_kw)
+    cols = as_rows(thd, g0, g1)
+    if halves is None:
+        pairs, inverse = np.unique(cols[:, :2], axis=0, return_inverse=True)
+        x_pre, st_pre = _first_halves(engine, pairs[:, 0], pairs[:, 1], batch_kw)
+        halves = (x_pre[inverse.ravel()], st_pre[inverse.ravel()])
+    rows = np.column_stack([cols, halves[0], halves[1]])
+    return batch_apply(_post_row, rows, (engine, jnp.asarray(alpha)), chunk_size=CHUNK, pad_to_chunk=True, **batch_kw)
 
 
 def _speed_bound(engine, nodes, speed0, alpha, batch_kw) -> float:
@@ -321,10 +398,13 @@ def _chain(engine, n: int, dz: float, sigma: float, mean: float, start: float, a
     N = n * q
     data, cols = np.zeros((N, 2 * q)), np.zeros((N, 2 * q), np.int32)
     r_exit = np.zeros(N)
+    # an integrated step's first half depends on (x_i, γ_j) only: once per state, not per γ_l
+    first = _first_halves(engine, nodes[:, None], gam[None, :], batch_kw) if _split(engine) else None
     for a in range(0, N * q, 4 * CHUNK):  # the transitions (i, j, l) in row order, in blocks
         idx = np.arange(a, min(a + 4 * CHUNK, N * q))
         row, L = idx // q, idx % q
-        v, st = _images(engine, nodes[row // q], gam[row % q], gam[L], alpha, batch_kw)
+        halves = None if first is None else (first[0][row], first[1][row])
+        v, st = _images(engine, nodes[row // q], gam[row % q], gam[L], alpha, batch_kw, halves)
         k, f, inside = interpolation_weights(nodes, v)
         walk = st == Status.WALKING
         p = w[L] * (walk & inside)

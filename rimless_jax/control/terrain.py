@@ -70,6 +70,9 @@ def with_slope(system, slope: Scalar):
     Returns:
         The same kind of system on slope γ.
     """
+    # an array even for a Python number: ``tree_at`` runs no converter, and a float leaf would be
+    # static (hybrid_step's next_system may differ from its system in array leaves only)
+    slope = jnp.asarray(slope, dtype=jnp.float64)
     system = eqx.tree_at(lambda s: s.params.slope, system, slope)
     if isinstance(getattr(system.policy, "params", None), WheelParams):
         system = eqx.tree_at(lambda s: s.policy.params.slope, system, slope)

@@ -7,7 +7,15 @@ from rimless_jax.simulate.policies import (
     TorsoAnglePolicy,
     ZeroTorque,
 )
-from rimless_jax.simulate.rollout import Rollout, StepResult, hybrid_step, rollout, segment_rollout
+from rimless_jax.simulate.rollout import (
+    Rollout,
+    StepResult,
+    hybrid_step,
+    post_impact_phase,
+    pre_impact_phase,
+    rollout,
+    segment_rollout,
+)
 from rimless_jax.status import Status, status_name
 from rimless_jax.simulate.swing import PhaseResult, SolverConfig, integrate_swing
 from rimless_jax.simulate.systems import FullSystem, ReducedSystem, full_system, reduced_system, rotate_frame
@@ -15,6 +23,6 @@ from rimless_jax.simulate.systems import FullSystem, ReducedSystem, full_system,
 __all__ = [
     "ConstantTorso", "FullSystem", "PDTorsoHold", "PhaseResult", "ReducedSystem", "Rollout",
     "SolverConfig", "Status", "StepResult", "TorquePolicy", "TorsoAnglePolicy", "ZeroTorque",
-    "full_system", "hybrid_step", "integrate_swing", "reduced_system", "rollout", "rotate_frame",
-    "segment_rollout", "status_name",
+    "full_system", "hybrid_step", "integrate_swing", "post_impact_phase", "pre_impact_phase", "reduced_system",
+    "rollout", "rotate_frame", "segment_rollout", "status_name",
 ]

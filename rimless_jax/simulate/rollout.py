@@ -5,6 +5,9 @@ and the impact map to the next crossing of the section:
 
     x_k  --flow-->  x⁻ (θ = −α)  --Δ-->  x⁺ (θ = +α)  --flow-->  x_{k+1} (θ = 0).
 
+(``hybrid_step``; its halves, ``pre_impact_phase`` and ``post_impact_phase``, for a caller that
+reuses one pre-impact half.)
+
 The policy context is taken once at x_k (``policy.at_section``) and held for the step.
 After a failure the trajectory is frozen: later steps report the same status and state.
 
@@ -21,6 +24,7 @@ import jax
 import jax.numpy as jnp
 
 from rimless_jax.compilation_cache import ExportedJit
+from rimless_jax.errors import RimlessError
 from rimless_jax.numerics.carries import constant_like
 from rimless_jax.status import Status, first_failure
 from rimless_jax.simulate.swing import PhaseResult, SolverConfig, integrate_swing
@@ -67,35 +71,50 @@ def _finite(v):
 def _select(first, system, next_system):
     """``system`` where ``first`` else ``next_system`` (same structure; array leaves selected)."""
     a, static = eqx.partition(system, eqx.is_array)
-    b, _ = eqx.partition(next_system, eqx.is_array)
+    b, static_b = eqx.partition(next_system, eqx.is_array)
+    if not eqx.tree_equal(static, static_b):
+        # a non-array leaf (a Python float slope) would silently be the first system's
+        raise RimlessError("next_system must differ from system in array leaves only (e.g. its slope as "
+                           "an array: control.terrain.with_slope)")
     return eqx.combine(jax.tree_util.tree_map(lambda u, v: jnp.where(first, u, v), a, b), static)
 
 
-def _phases(system, next_system, x0, ctx, post_impact, config):
+def _run_phase(s, start, first, ctx, config, theta):
+    """One swing phase of ``s`` from ``start``: to heel-strike θ = −α where ``first`` (may be
+    traced), else to the section θ = 0. θ engine (with the time engine as its per-lane
+    ``fallback``) where ``theta``, else the time engine, whose goal event ``first`` selects."""
+    in_time = lambda: integrate_swing(s, start, ctx, jnp.logical_not(first), config)
+    if not theta:
+        return in_time()
+    res = integrate_swing_theta(s, start, ctx, jnp.where(first, -s.params.alpha, 0.0), config)
+    return _with_fallback(res, in_time, config)
+
+
+def _post_impact_state(system, next_system, ctx, x0, x_pre, pre_status):
+    """The second phase's start: the impact of ``x_pre`` (rotated into ``next_system``'s frame
+    when one is given), or a benign state where the first phase failed (keeps batches cheap)."""
+    x = system.impact(x_pre, ctx)
+    if next_system is not None:
+        x = rotate_frame(system, x, next_system.params.slope - system.params.slope)
+    return jnp.where(pre_status == Status.WALKING, x, system.benign_post_impact(x0))
+
+
+def _phases(system, next_system, x0, ctx, config):
     """Both swing phases of a step, as a ``lax.scan`` of one phase body over the two phases.
 
     One phase body in the graph instead of two halves the compile time (either engine). Phase
-    1 starts from ``post_impact`` of phase 0's end (or a benign state if phase 0 failed) and
-    runs on ``next_system`` when one is given. θ engine: phase 0 ends at θ = −α, phase 1 at
-    θ = 0, with the time engine as its per-lane ``fallback``; time engine: the goal event is
-    selected by the phase (``integrate_swing``'s traced ``to_section``).
+    1 starts from the impact of phase 0's end (or a benign state if phase 0 failed) and runs on
+    ``next_system`` when one is given: what :func:`pre_impact_phase` and then
+    :func:`post_impact_phase` compute, in one scan.
     """
-    alpha = system.params.alpha
     theta = config.engine_for(system) == "theta"
-
-    def phase(s, start, first):
-        in_time = lambda: integrate_swing(s, start, ctx, jnp.logical_not(first), config)
-        if not theta:
-            return in_time()
-        res = integrate_swing_theta(s, start, ctx, jnp.where(first, -alpha, 0.0), config)
-        return _with_fallback(res, in_time, config)
 
     def body(x_prev, p):
         first = p == 0
-        x_post = jnp.where(x_prev[1] == Status.WALKING, post_impact(x_prev[0]), system.benign_post_impact(x0))
+        x_post = _post_impact_state(system, next_system, ctx, x0, *x_prev)
         start = jnp.where(first, x0, x_post)
         s = system if next_system is None else _select(first, system, next_system)
-        res = phase(s, start, first)
+        res = _run_phase(s, start, first, ctx, config, theta)
         return (res.x_end, res.status), (res, start)
 
     # the carry's first state feeds only the (discarded) impact of phase 0: keep it finite, so a
@@ -106,6 +125,51 @@ def _phases(system, next_system, x0, ctx, post_impact, config):
     a = jax.tree_util.tree_map(lambda v: v[0], res)
     b = jax.tree_util.tree_map(lambda v: v[1], res)
     return a, starts[1], b
+
+
+def pre_impact_phase(system, x0: State, config: SolverConfig = SolverConfig()) -> PhaseResult:
+    """The first half of :func:`hybrid_step`: the swing from ``x0`` to heel-strike (θ = −α).
+
+    With :func:`post_impact_phase` it is the step, phase by phase (the same computation as
+    ``hybrid_step``, which scans one phase body over both: tested equal); apart, a caller that
+    steps one pre-impact state onto many next systems (a Markov chain over the next slope:
+    ``analysis.metastability``) integrates this half once.
+
+    Arguments:
+        system: a ``ReducedSystem`` or ``FullSystem``.
+        x0: the start state (the policy context is taken there: ``policy.at_section``).
+        config: solver settings.
+
+    Returns:
+        The phase: the pre-impact state ``x_end``, its duration and status, as the integrator
+        returns them (``hybrid_step`` also zeroes non-finite values in its record).
+    """
+    ctx = system.policy.at_section(x0)
+    return _run_phase(system, x0, True, ctx, config, config.engine_for(system) == "theta")
+
+
+def post_impact_phase(system, x0: State, x_pre: State, pre_status: StatusCode,
+                      config: SolverConfig = SolverConfig(), next_system=None) -> tuple[State, PhaseResult]:
+    """The second half of :func:`hybrid_step`: the impact of ``x_pre`` and the swing to the section.
+
+    Arguments:
+        system: the system of the first half (its impact map and policy context).
+        x0: the step's start state, as given to :func:`pre_impact_phase` (the policy context).
+        x_pre: the first half's end state (``pre_impact_phase(...).x_end``).
+        pre_status: the first half's status; where it is not WALKING the phase runs from a
+            benign state and means nothing (the step's status is the first failure's).
+        config: solver settings.
+        next_system: the system after heel-strike (default ``system``), as in ``hybrid_step``.
+
+    Returns:
+        (the post-impact state — the benign substitute where ``pre_status`` is not WALKING — and
+        the phase from it to θ = 0, as the integrator returns them). The step's status is
+        ``status.first_failure(pre_status, phase.status)``, its period the sum of both durations.
+    """
+    ctx = system.policy.at_section(x0)
+    x_post = _post_impact_state(system, next_system, ctx, x0, x_pre, pre_status)
+    s = system if next_system is None else next_system
+    return x_post, _run_phase(s, x_post, False, ctx, config, config.engine_for(system) == "theta")
 
 
 def hybrid_step(system, x0: State, config: SolverConfig = SolverConfig(), next_system=None) -> StepResult:
@@ -124,14 +188,7 @@ def hybrid_step(system, x0: State, config: SolverConfig = SolverConfig(), next_s
         The step record; every field is finite, also for a failed or non-finite start.
     """
     ctx = system.policy.at_section(x0)
-
-    def post_impact(x_pre):
-        x = system.impact(x_pre, ctx)
-        if next_system is None:
-            return x
-        return rotate_frame(system, x, next_system.params.slope - system.params.slope)
-
-    a, x_post, b = _phases(system, next_system, x0, ctx, post_impact, config)
+    a, x_post, b = _phases(system, next_system, x0, ctx, config)
     lost = system.kinetic_energy(a.x_end, ctx) - system.kinetic_energy(x_post, ctx)
     return StepResult(
         x_start=_finite(x0),
