@@ -21,7 +21,7 @@ class Stage:
     """Roughly how long the quick run takes on 2 cores (2026-12-21, two at a time): parallel runs start the
     longest stages first, so that a short one ends the run, not a long one started last."""
     seconds_full: float = 60.0
-    """The same for the full run (2026-12-21, fourth session: ``rimless-jax reproduce``, two at a time)."""
+    """The same for the full run (2026-12-21, fifth session: ``rimless-jax reproduce``, two at a time)."""
 
     def expected_seconds(self, quick: bool) -> float:
         """:attr:`seconds` or :attr:`seconds_full`: the order in which parallel runs start the stages."""
@@ -33,27 +33,27 @@ class Stage:
 
 STAGES: tuple[Stage, ...] = (
     Stage("gait", "nominal gait, eq. 13 optimum and the paper's (phi0, theta_dot*) pair",
-          "rimless_jax.experiments.gait", 12, 19),
+          "rimless_jax.experiments.gait", 12, 7),
     Stage("slope_sweep", "slope sweep: phi*, phi_min, phi0, gait, cost of transport",
-          "rimless_jax.experiments.slope_sweep", 3, 11),
+          "rimless_jax.experiments.slope_sweep", 3, 3),
     Stage("controllers", "DT fit (Table 2), DLQR gain K, CT transverse LQR (Fig. 2)",
-          "rimless_jax.experiments.controller_design", 3, 13),
+          "rimless_jax.experiments.controller_design", 3, 10),
     Stage("closed_loop", "full-model closed loop with PFL (Fig. 3), Remark 2, varying slope",
-          "rimless_jax.experiments.closed_loop", 13, 193),
+          "rimless_jax.experiments.closed_loop", 13, 131),
     Stage("roa", "regions of attraction: SOS and empirical (Fig. 4, epsilon_ROA)",
-          "rimless_jax.experiments.roa", 28, 277),
+          "rimless_jax.experiments.roa", 28, 272),
     Stage("continuation", "gait continuation in the DT gain K: branch point, period doubling, branch switching",
-          "rimless_jax.experiments.continuation", 12, 28),
+          "rimless_jax.experiments.continuation", 12, 18),
     Stage("metastability", "rough terrain: mean first passage time vs slope sigma (Markov chain, Monte Carlo)",
-          "rimless_jax.experiments.metastability", 9, 978),
+          "rimless_jax.experiments.metastability", 9, 622),
     Stage("manipulator", "thesis ch. 3: Table 3.3 and the Pareto front (Fig. 3.2)",
-          "rimless_jax.experiments.manipulator", 3, 13),
+          "rimless_jax.experiments.manipulator", 3, 11),
     Stage("mechanism", "mechanism design (Remark 1): impact proxy and cost of transport",
-          "rimless_jax.experiments.mechanism_design", 2, 31),
+          "rimless_jax.experiments.mechanism_design", 2, 29),
     Stage("tuning", "controllers tuned by gradient for a wider ROA (DT gain K; CT k(theta), full run)",
-          "rimless_jax.experiments.tuning", 14, 360),
+          "rimless_jax.experiments.tuning", 14, 345),
     Stage("checks", "independent checks and their residuals",
-          "rimless_jax.experiments.checks", 14, 25),
+          "rimless_jax.experiments.checks", 14, 19),
 )
 """Every stage, in the order ``reproduce`` runs them."""
 
