@@ -13,7 +13,8 @@
   ``markov_mfpt`` on the integrated θ-engine terrain step, ``levels`` meshes, default 3), with each
   step's first half integrated once per (θ̇_i, γ_j) (``halves``, the library's path) or the whole
   step per transition (``whole``: the engine wrapped without its halves, the path before); run
-  the two in turn, in fresh processes.
+  the two in turn, in fresh processes. Prints the time, calls and rows of each batched row
+  function (``_map_row``: whole steps; ``_pre_row``/``_post_row``: the halves).
 
 A/B against an older commit (2-core CPU: alternate the two, compare within one hour)::
 
@@ -105,6 +106,16 @@ def ct_chain(path: str = "halves", levels: int = 3) -> None:
 
     if path not in ("halves", "whole"):
         raise SystemExit(f"ct_chain: path must be halves or whole, not {path!r}")
+    real, spent = M.batch_apply, {}
+
+    def timed(fn, xs, args=(), **kw):  # wall time and calls per row function (compiles included)
+        t = time.perf_counter()
+        out = real(fn, xs, args, **kw)
+        sec, calls, rows = spent.get(fn.__name__, (0.0, 0, 0))
+        spent[fn.__name__] = (sec + time.perf_counter() - t, calls + 1, rows + len(xs))
+        return out
+
+    M.batch_apply = timed
     p = WheelParams()
     engine, x0 = M.build_engine(p, "ct", paper.PHI0)
     engine = engine if path == "halves" else Whole(engine)
@@ -113,6 +124,8 @@ def ct_chain(path: str = "halves", levels: int = 3) -> None:
                       progress=False)
     print(f"CT chain, {path}, {levels} levels: {time.perf_counter() - t:.1f} s  MFPT {m.mfpt_steps:.6f}  "
           f"lambda2 {m.lambda2:.9f}  finest mesh {m.n_theta_dot} x {m.n_slopes}")
+    for name, (sec, calls, rows) in spent.items():
+        print(f"  {name}: {sec:.1f} s in {calls} calls, {rows} rows")
 
 
 if __name__ == "__main__":

@@ -253,7 +253,7 @@ def test_next_system_must_differ_in_array_leaves_only():
     floated = eqx.tree_at(lambda s: s.params.slope, system, 0.05)
     with pytest.raises(RimlessError, match="array leaves only"):
         hybrid_step(system, jnp.array([0.0, -1.0]), THETA, floated)
-    assert isinstance(with_slope(system, 0.05).params.slope, jax.Array)
+    assert eqx.is_array(with_slope(system, 0.05).params.slope)
 
 
 def test_time_engine_jacobian_through_the_pfl_jump_is_the_maps(designs):

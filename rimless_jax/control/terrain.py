@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rimless_jax.errors import RimlessError
-from rimless_jax.model.params import WheelParams
+from rimless_jax.model.params import WheelParams, float_array
 from rimless_jax.model.types import AngleGrid, Scalar, State
 from rimless_jax.simulate.rollout import Rollout, segment_rollout
 from rimless_jax.simulate.swing import SolverConfig
@@ -72,7 +72,7 @@ def with_slope(system, slope: Scalar):
     """
     # an array even for a Python number: ``tree_at`` runs no converter, and a float leaf would be
     # static (hybrid_step's next_system may differ from its system in array leaves only)
-    slope = jnp.asarray(slope, dtype=jnp.float64)
+    slope = float_array(slope)
     system = eqx.tree_at(lambda s: s.params.slope, system, slope)
     if isinstance(getattr(system.policy, "params", None), WheelParams):
         system = eqx.tree_at(lambda s: s.policy.params.slope, system, slope)

@@ -74,8 +74,8 @@ def _select(first, system, next_system):
     b, static_b = eqx.partition(next_system, eqx.is_array)
     if not eqx.tree_equal(static, static_b):
         # a non-array leaf (a Python float slope) would silently be the first system's
-        raise RimlessError("next_system must differ from system in array leaves only (e.g. its slope as "
-                           "an array: control.terrain.with_slope)")
+        raise RimlessError("next_system must differ from system in array leaves only: its static fields or "
+                           "non-array leaves differ (give a slope as an array: control.terrain.with_slope)")
     return eqx.combine(jax.tree_util.tree_map(lambda u, v: jnp.where(first, u, v), a, b), static)
 
 
