@@ -1154,8 +1154,11 @@ def ct_mfpt_problem(params: WheelParams = WheelParams(), phi0: float | None = No
     Exact measure: the MFPT of ``measure_walkers`` Monte Carlo walkers (``analysis.metastability``,
     the CT engine of the ``metastability`` command: ``IntegratedTerrain`` on the θ engine) on slopes
     from ``measure_seed`` — terrains the surrogate never saw.
-    Why not the Markov chain, as for DT: the CT chain integrates every mesh transition and its
-    mesh refinement has not met the 2 % rule within minutes (README, metastability).
+    Why not the Markov chain, as for DT: when this was written the CT chain's mesh refinement took
+    minutes to meet the 2 % rule; since its steps' first halves run once per mesh state it meets it
+    at σ = 3° on the third mesh in ~33 s (the full ``reproduce``'s metastability stage, 2026-12-21),
+    so it could be the measure; the walkers are kept (an unchanged study, on terrains the surrogate
+    never saw).
 
     Arguments:
         params: the wheel on the mean slope γ̄.
