@@ -292,10 +292,9 @@ def _first_halves(engine, thd, g0, batch_kw):
 def _images(engine, thd, g0, g1, alpha, batch_kw, halves=None):
     """The steps (θ̇, γ_k, γ_{k+1}) ↦ (θ̇', status) (broadcast columns). A split engine runs the
     first half once per distinct (θ̇, γ_k), or takes it from ``halves`` (x⁻ rows, statuses)."""
-    if not _split(engine):
-        rows = as_rows(thd, g0, g1)
-        return batch_apply(_map_row, rows, (engine, jnp.asarray(alpha)), chunk_size=CHUNK, pad_to_chunk=True, **batch_kw)
     cols = as_rows(thd, g0, g1)
+    if not _split(engine):
+        return batch_apply(_map_row, cols, (engine, jnp.asarray(alpha)), chunk_size=CHUNK, pad_to_chunk=True, **batch_kw)
     if halves is None:
         pairs, inverse = np.unique(cols[:, :2], axis=0, return_inverse=True)
         x_pre, st_pre = _first_halves(engine, pairs[:, 0], pairs[:, 1], batch_kw)
