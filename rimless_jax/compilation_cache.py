@@ -10,6 +10,7 @@ when XDG_CACHE_HOME is unset). Opt out with ``RIMLESS_JAX_NO_CACHE=1``.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
@@ -77,6 +78,47 @@ def prefer_fast_cpu_compiles() -> bool:
         return False
     os.environ["XLA_FLAGS"] = f"{flags} {CLASSIC_CPU_EMITTERS}".strip()
     return True
+
+
+UNOPTIMISED_CPU_CODE = "--xla_backend_optimization_level=0"
+"""XLA flag: no LLVM optimisation of the generated code (XLA's default level is 2)."""
+
+
+def prefer_unoptimised_code() -> bool:
+    """Ask XLA for :data:`UNOPTIMISED_CPU_CODE`: for runs whose time is compiling, not running.
+
+    The test suite (760 -> 533 s) and ``rimless-jax reproduce --quick`` (84.1 / 83.5 -> 70.1 /
+    71.6 s, alternating) compile many programs and run each on a few states; batched run time is
+    3-4x slower, and results differ from level 2 by round-off only (1e-15 in the θ engine's maps,
+    4e-12 in the adaptive time engine's, where a step-size decision can flip: tests/test_theta_engine.py
+    checks the maps under XLA's default). Like :func:`prefer_fast_cpu_compiles` it only sets
+    ``XLA_FLAGS`` (inherited by spawned workers): it acts before JAX's CPU backend starts, and an
+    explicit level in ``XLA_FLAGS`` wins. benchmarks/README.md, "Tracing" and "Imports and the CT Markov chain".
+
+    Returns:
+        True if the flag was added to ``XLA_FLAGS``, False if ``XLA_FLAGS`` already chose.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_backend_optimization_level" in flags:
+        return False
+    os.environ["XLA_FLAGS"] = f"{flags} {UNOPTIMISED_CPU_CODE}".strip()
+    return True
+
+
+@contextlib.contextmanager
+def unoptimised_code_in(quick: bool = True):
+    """:func:`prefer_unoptimised_code` for the block when ``quick``, ``XLA_FLAGS`` restored after it:
+    processes started inside (``reproduce``'s stage workers) inherit the flag, later ones do not."""
+    before = os.environ.get("XLA_FLAGS")
+    if quick:
+        prefer_unoptimised_code()
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop("XLA_FLAGS", None)
+        else:
+            os.environ["XLA_FLAGS"] = before
 
 
 _EXPORT_DIR: Path | None = None
@@ -251,5 +293,6 @@ class ExportedJit:
         return self._programs[key]
 
 
-__all__ = ["CLASSIC_CPU_EMITTERS", "ExportedJit", "default_cache_dir", "disable_exported_programs",
-           "enable_compilation_cache", "enable_exported_programs", "prefer_fast_cpu_compiles"]
+__all__ = ["CLASSIC_CPU_EMITTERS", "UNOPTIMISED_CPU_CODE", "ExportedJit", "default_cache_dir", "disable_exported_programs",
+           "enable_compilation_cache", "enable_exported_programs", "prefer_fast_cpu_compiles", "prefer_unoptimised_code",
+           "unoptimised_code_in"]

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import settings
 
 import rimless_jax  # noqa: F401  (enables float64)
-from rimless_jax.compilation_cache import enable_compilation_cache, prefer_fast_cpu_compiles
+from rimless_jax.compilation_cache import enable_compilation_cache, prefer_fast_cpu_compiles, prefer_unoptimised_code
 from rimless_jax.model import WheelParams
 
 # XLA's classic CPU emitters: compiling is most of the suite's time (set before JAX's CPU backend
@@ -18,8 +18,7 @@ prefer_fast_cpu_compiles()
 # sampling tests pay, and results differ from level 2 by round-off only (1e-15 in the θ engine's
 # maps; 4e-12 in the adaptive time engine's, where a step-size decision can flip): the library
 # itself and the benchmarks keep XLA's default. An explicit level in XLA_FLAGS wins.
-if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+prefer_unoptimised_code()
 
 # One persistent XLA cache for the whole run, shared by the xdist workers (pyproject: -n auto):
 # a program that one test compiled is loaded, not compiled again, by the next test (or worker)

@@ -1,6 +1,7 @@
 """``rimless-jax reproduce``'s runner: atomic stage records, resume, failures kept apart."""
 
 import json
+import os
 import math
 import sys
 
@@ -228,3 +229,18 @@ def test_parallel_runs_start_the_longest_stage_of_that_run_first(tmp_path, monke
         submitted.clear()
         rep._run_stages(stages, tmp_path, quick, False, 2, lambda s, r: None, lambda s: None)
         assert submitted == order
+
+
+@pytest.mark.parametrize("quick", [True, False])
+def test_quick_stage_workers_compile_unoptimised_code_and_the_flags_are_restored(tmp_path, monkeypatch, quick):
+    """The quick run's stage workers (started inside ``_run_stages``) inherit XLA's optimisation level 0
+    (it is compile-bound); the full run keeps XLA's default; an explicit level is kept; XLA_FLAGS after the
+    run is what it was before."""
+    seen = []
+    monkeypatch.setattr(rep, "_run_stages", lambda *a, **kw: seen.append(os.environ.get("XLA_FLAGS", "")) or {})
+    for before in ("--xla_cpu_use_fusion_emitters=false", "--xla_backend_optimization_level=3"):
+        monkeypatch.setenv("XLA_FLAGS", before)
+        rep.reproduce(tmp_path / "out", quick=quick, only=["gait"], quiet=True)
+        assert os.environ["XLA_FLAGS"] == before
+    unoptimised = quick  # the first run's flags gained level 0 only when quick; an explicit level 3 won
+    assert ("--xla_backend_optimization_level=0" in seen[0]) == unoptimised and seen[1] == before

@@ -27,7 +27,7 @@ import traceback
 from pathlib import Path
 
 import rimless_jax
-from rimless_jax.compilation_cache import enable_compilation_cache
+from rimless_jax.compilation_cache import enable_compilation_cache, unoptimised_code_in
 from rimless_jax.errors import RimlessError
 from rimless_jax.experiments.io import atomic_write_bytes, ensure_writable_dir, write_json
 from rimless_jax.experiments.report import build_report
@@ -246,7 +246,9 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
 
     Arguments:
         out_dir: the output directory (created; checked writable before any stage runs).
-        quick: coarser grids and fewer samples in every stage.
+        quick: coarser grids and fewer samples in every stage, compiled without LLVM optimisation
+            (``compilation_cache.unoptimised_code_in``: stage workers always; a ``jobs=1`` run only
+            if JAX's CPU backend has not started yet).
         force: recompute stages even when a reusable record exists.
         only: the names of the stages to run (None: all); the other stages' reusable records
             are reported too.
@@ -293,8 +295,10 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
         progress(f"[{len(finished)}/{len(stages)}] {stage.name} ({stage.title}): "
                  f"{'FAILED: ' + rec['error'] if 'error' in rec else 'done'} ({how})")
 
-    records = _run_stages(stages, out, quick, force, jobs, done,
-                          starting=lambda stage: progress(f"    {stage.name}: {stage.title} ..."))
+    # the quick run is compile-bound: no LLVM optimisation of its code (compilation_cache)
+    with unoptimised_code_in(quick):
+        records = _run_stages(stages, out, quick, force, jobs, done,
+                              starting=lambda stage: progress(f"    {stage.name}: {stage.title} ..."))
     bar.close()
     progress(f"{len(stages)} stages, total {time.perf_counter() - t_start:.1f} s")
     # Stages not run this time but finished earlier still belong in the report.
