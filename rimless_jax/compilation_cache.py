@@ -81,19 +81,22 @@ def prefer_fast_cpu_compiles() -> bool:
 
 
 UNOPTIMISED_CPU_CODE = "--xla_backend_optimization_level=0"
-"""XLA flag: no LLVM optimisation of the generated code (XLA's default level is 2)."""
+"""XLA flag: no LLVM optimisation of the generated code (XLA's default level is 3: jaxlib 0.10's
+``CompileOptions``)."""
 
 
 def prefer_unoptimised_code() -> bool:
     """Ask XLA for :data:`UNOPTIMISED_CPU_CODE`: for runs whose time is compiling, not running.
 
-    The test suite (760 -> 533 s) and ``rimless-jax reproduce --quick`` (84.1 / 83.5 -> 70.1 /
-    71.6 s, alternating) compile many programs and run each on a few states; batched run time is
-    3-4x slower, and results differ from level 2 by round-off only (1e-15 in the θ engine's maps,
-    4e-12 in the adaptive time engine's, where a step-size decision can flip: tests/test_theta_engine.py
-    checks the maps under XLA's default). Like :func:`prefer_fast_cpu_compiles` it only sets
-    ``XLA_FLAGS`` (inherited by spawned workers): it acts before JAX's CPU backend starts, and an
-    explicit level in ``XLA_FLAGS`` wins. benchmarks/README.md, "Tracing" and "Imports and the CT Markov chain".
+    The test suite (760 -> 533 s against level 2) and ``rimless-jax reproduce --quick`` (84.1 / 83.5
+    -> 70.1 / 71.6 s against XLA's default, alternating) compile many programs and run each on a few
+    states; batched run time is 3-4x slower, and results differ by round-off only (1e-15 in the θ
+    engine's maps, 4e-12 in the adaptive time engine's, where a step-size decision can flip:
+    tests/test_theta_engine.py checks the maps under XLA's default). Like
+    :func:`prefer_fast_cpu_compiles` it only sets ``XLA_FLAGS`` (inherited by spawned workers): it
+    acts only if called before JAX's CPU backend starts (the first computation), and an explicit
+    level in ``XLA_FLAGS`` wins. benchmarks/README.md, "Tracing" and "reproduce --quick without LLVM
+    optimisation".
 
     Returns:
         True if the flag was added to ``XLA_FLAGS``, False if ``XLA_FLAGS`` already chose.
@@ -108,7 +111,11 @@ def prefer_unoptimised_code() -> bool:
 @contextlib.contextmanager
 def unoptimised_code_in(quick: bool = True):
     """:func:`prefer_unoptimised_code` for the block when ``quick``, ``XLA_FLAGS`` restored after it:
-    processes started inside (``reproduce``'s stage workers) inherit the flag, later ones do not."""
+    processes started inside (``reproduce``'s stage workers) inherit the flag, later ones do not.
+
+    In this process the level is XLA's, read once when JAX's CPU backend starts: if that happens
+    inside the block, the process compiles at level 0 from then on (the CLI: it exits after the
+    run); if it happened before, the block changes nothing here."""
     before = os.environ.get("XLA_FLAGS")
     if quick:
         prefer_unoptimised_code()

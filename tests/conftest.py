@@ -15,9 +15,10 @@ prefer_fast_cpu_compiles()
 # of them once on a few states. Measured 2026-12-21 (2-core AMD EPYC; test_continuation, test_poincare
 # and test_gait, alternating, fresh caches): 121 / 128 s at the default level, 111 / 95 s at 0; the
 # whole suite 760 s -> 533 s (not alternated; commands in benchmarks/README.md, "Tracing"). Batched run time is 3-4x slower at level 0, which the
-# sampling tests pay, and results differ from level 2 by round-off only (1e-15 in the θ engine's
+# sampling tests pay, and results differ from XLA's default (3) by round-off only (1e-15 in the θ engine's
 # maps; 4e-12 in the adaptive time engine's, where a step-size decision can flip): the library
-# itself and the benchmarks keep XLA's default. An explicit level in XLA_FLAGS wins.
+# itself and the benchmarks keep XLA's default (reproduce --quick's workers do not: it is compile-bound).
+# An explicit level in XLA_FLAGS wins.
 prefer_unoptimised_code()
 
 # One persistent XLA cache for the whole run, shared by the xdist workers (pyproject: -n auto):

@@ -1,8 +1,8 @@
 """``rimless-jax reproduce``'s runner: atomic stage records, resume, failures kept apart."""
 
 import json
-import os
 import math
+import os
 import sys
 
 import pytest
@@ -233,14 +233,33 @@ def test_parallel_runs_start_the_longest_stage_of_that_run_first(tmp_path, monke
 
 @pytest.mark.parametrize("quick", [True, False])
 def test_quick_stage_workers_compile_unoptimised_code_and_the_flags_are_restored(tmp_path, monkeypatch, quick):
-    """The quick run's stage workers (started inside ``_run_stages``) inherit XLA's optimisation level 0
-    (it is compile-bound); the full run keeps XLA's default; an explicit level is kept; XLA_FLAGS after the
-    run is what it was before."""
+    """The quick run's stages (started inside ``_run_stages``: the worker processes inherit the
+    environment) get XLA's optimisation level 0 (it is compile-bound); the full run's see XLA_FLAGS
+    unchanged; an explicit level is kept; afterwards XLA_FLAGS is what it was, unset included, also
+    when the stages raise."""
     seen = []
-    monkeypatch.setattr(rep, "_run_stages", lambda *a, **kw: seen.append(os.environ.get("XLA_FLAGS", "")) or {})
-    for before in ("--xla_cpu_use_fusion_emitters=false", "--xla_backend_optimization_level=3"):
-        monkeypatch.setenv("XLA_FLAGS", before)
-        rep.reproduce(tmp_path / "out", quick=quick, only=["gait"], quiet=True)
-        assert os.environ["XLA_FLAGS"] == before
-    unoptimised = quick  # the first run's flags gained level 0 only when quick; an explicit level 3 won
-    assert ("--xla_backend_optimization_level=0" in seen[0]) == unoptimised and seen[1] == before
+
+    def stages(*a, **kw):
+        seen.append(os.environ.get("XLA_FLAGS"))
+        if len(seen) == 4:
+            raise RuntimeError("a stage runner that fails")
+        return {}
+
+    monkeypatch.setattr(rep, "_run_stages", stages)
+    befores = (None, "--xla_cpu_use_fusion_emitters=false", "--xla_backend_optimization_level=3", None)
+    for before in befores:
+        if before is None:
+            monkeypatch.delenv("XLA_FLAGS", raising=False)
+        else:
+            monkeypatch.setenv("XLA_FLAGS", before)
+        if len(seen) == 3:
+            with pytest.raises(RuntimeError, match="fails"):
+                rep.reproduce(tmp_path / "out", quick=quick, only=["gait"], quiet=True)
+        else:
+            rep.reproduce(tmp_path / "out", quick=quick, only=["gait"], quiet=True)
+        assert os.environ.get("XLA_FLAGS") == before
+    level0 = "--xla_backend_optimization_level=0"
+    if quick:
+        assert seen[0] == level0 and seen[1] == befores[1] + " " + level0 and seen[2] == befores[2] and seen[3] == level0
+    else:
+        assert seen == list(befores)

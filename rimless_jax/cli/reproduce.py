@@ -23,7 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default="results", metavar="DIR",
                    help="output directory, created if needed and checked writable first (default results/)")
-    p.add_argument("--quick", action="store_true", help="coarser grids, fewer samples (~1.5 min on 2 cores)")
+    p.add_argument("--quick", action="store_true", help="coarser grids, fewer samples, unoptimised code (~1-1.5 min on 2 cores)")
     p.add_argument("--force", action="store_true", help="recompute stages even if finished results exist")
     p.add_argument("--only", default=None, metavar="STAGE,...",
                    help="run only these stages: " + ", ".join(s.name for s in STAGES))

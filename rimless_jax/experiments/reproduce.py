@@ -247,8 +247,9 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
     Arguments:
         out_dir: the output directory (created; checked writable before any stage runs).
         quick: coarser grids and fewer samples in every stage, compiled without LLVM optimisation
-            (``compilation_cache.unoptimised_code_in``: stage workers always; a ``jobs=1`` run only
-            if JAX's CPU backend has not started yet).
+            (``compilation_cache.unoptimised_code_in``: stage workers always; stages run in this
+            process — ``jobs=1`` or a single stage — only if JAX's CPU backend starts during the
+            run, and then this process stays at level 0).
         force: recompute stages even when a reusable record exists.
         only: the names of the stages to run (None: all); the other stages' reusable records
             are reported too.
