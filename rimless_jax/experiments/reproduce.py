@@ -255,8 +255,9 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
             are reported too.
         quiet: no stage bar and no per-stage progress lines (warnings and failures still print).
         jobs: stages run at once, each in its own process (1: one after the other in this
-            process; None: :func:`default_jobs`). The stages compile separately, so on 2 cores
-            two jobs take the quick run from ~150 s to ~90 s (benchmarks/README.md).
+            process; None: :func:`default_jobs`). The stages compile separately (each worker its
+            own programs), so on 2 cores two jobs take the quick run from 113 s (one process) to
+            ~60-85 s (2026-12-21; benchmarks/README.md).
 
     Returns:
         The ``results.json`` object: ``quick``, ``version``, ``commit``, ``machine``, ``libraries`` and
