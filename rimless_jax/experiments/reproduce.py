@@ -256,7 +256,7 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
         quiet: no stage bar and no per-stage progress lines (warnings and failures still print).
         jobs: stages run at once, each in its own process (1: one after the other in this
             process; None: :func:`default_jobs`). The stages compile separately (each worker its
-            own programs), so on 2 cores two jobs take the quick run from 113 s (one process) to
+            own programs), so on 2 cores two jobs take the quick run from 113 s (one process, XLA's default level) to
             ~60-85 s (2026-12-21; benchmarks/README.md).
 
     Returns:
