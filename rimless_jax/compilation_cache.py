@@ -60,6 +60,15 @@ CLASSIC_CPU_EMITTERS = "--xla_cpu_use_fusion_emitters=false"
 """XLA flag: the CPU backend's classic emitters instead of its fusion emitters (jaxlib's default)."""
 
 
+def _add_xla_flag(flag: str) -> bool:
+    """Append ``flag`` (``--name=value``) to ``XLA_FLAGS`` unless ``XLA_FLAGS`` already names it."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if flag.split("=")[0].lstrip("-") in flags:
+        return False
+    os.environ["XLA_FLAGS"] = f"{flags} {flag}".strip()
+    return True
+
+
 def prefer_fast_cpu_compiles() -> bool:
     """Ask XLA's CPU backend for its classic emitters (:data:`CLASSIC_CPU_EMITTERS`), which compile faster.
 
@@ -73,11 +82,7 @@ def prefer_fast_cpu_compiles() -> bool:
     Returns:
         True if the flag was added to ``XLA_FLAGS``, False if ``XLA_FLAGS`` already chose.
     """
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_cpu_use_fusion_emitters" in flags:
-        return False
-    os.environ["XLA_FLAGS"] = f"{flags} {CLASSIC_CPU_EMITTERS}".strip()
-    return True
+    return _add_xla_flag(CLASSIC_CPU_EMITTERS)
 
 
 UNOPTIMISED_CPU_CODE = "--xla_backend_optimization_level=0"
@@ -101,11 +106,7 @@ def prefer_unoptimised_code() -> bool:
     Returns:
         True if the flag was added to ``XLA_FLAGS``, False if ``XLA_FLAGS`` already chose.
     """
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_backend_optimization_level" in flags:
-        return False
-    os.environ["XLA_FLAGS"] = f"{flags} {UNOPTIMISED_CPU_CODE}".strip()
-    return True
+    return _add_xla_flag(UNOPTIMISED_CPU_CODE)
 
 
 @contextlib.contextmanager
