@@ -71,9 +71,8 @@ def main_derivatives() -> None:
     print(f"{'traced (one map, 3 states)':42s} {'calls':>10s} {'seconds':>8s}")
     for eng in ("theta", "time"):
         for name, jac in (("jacfwd", jax.jacfwd), ("jacrev", jax.jacrev)):
-            if eng == "time" and name == "jacfwd":
-                continue  # the time engine is reverse mode only
-            cfg = SolverConfig(engine=eng)
+            # the time engine differentiates in one mode per config (SolverConfig.autodiff)
+            cfg = SolverConfig(engine=eng, autodiff="forward" if name == "jacfwd" else "reverse")
             calls, secs = _count(jac(lambda y: poincare_map(pfl, y, cfg)[0]), y3)
             print(f"{'full PFL-CT, ' + eng + ' engine, ' + name:42s} {calls:10d} {secs:8.2f}")
     red = ReducedSystem(p, CTTorso(ct))

@@ -109,3 +109,22 @@ def test_batched_ift_gradient_with_a_failed_member():
     exact = jax.jit(jax.vmap(jax.grad(lambda ph: cycle_speed(ph, p))))(phis[:3])
     # (rtol: the θ engine's 4-step period is ~5e-8 off at φ = 0.28, closer to the walking boundary)
     np.testing.assert_allclose(grads[:3], np.asarray(exact), rtol=2e-7)
+
+
+def test_ift_gradient_through_the_time_engine_is_the_closed_forms():
+    """``jax.grad`` of a cycle integrated by the time engine: the IFT backward pass takes JVPs of
+    the map in forward mode (``SolverConfig.autodiff="forward"``, as Newton does, where it
+    transposed diffrax's checkpointed solves before); d speed / d(φ, l2) equals the gradient of
+    the closed-form cycle's speed (an independent truth)."""
+    from rimless_jax.model.params import with_fields
+
+    p = WheelParams()
+
+    def speed(phi, l2):
+        q = with_fields(p, l2=l2)
+        return solve_limit_cycle(reduced_system(phi, q), jnp.asarray(-1.07), SolverConfig(engine="time")).speed
+
+    args = (jnp.asarray(PHI0), jnp.asarray(float(p.l2)))
+    got = jax.jit(jax.grad(speed, argnums=(0, 1)))(*args)
+    exact = jax.jit(jax.grad(lambda ph, l2: cycle_speed(ph, with_fields(p, l2=l2)), argnums=(0, 1)))(*args)
+    np.testing.assert_allclose(np.asarray(got), np.asarray(exact), rtol=1e-7)

@@ -257,9 +257,11 @@ def test_next_system_must_differ_in_array_leaves_only():
 
 
 def test_time_engine_jacobian_through_the_pfl_jump_is_the_maps(designs):
-    """The reference engine's reverse-mode Jacobian where PFL's field jumps (the CT reference's rate
-    at its clip): the time engine ends a solve at the kink and restarts on the other branch, so
-    diffrax's event tangents carry the jump (one adaptive solve across it was 48–69 % off)."""
+    """The reference engine's Jacobian where PFL's field jumps (the CT reference's rate at its
+    clip), in forward mode (``autodiff="forward"``: Newton's and the IFT's mode on this engine;
+    reverse mode through a jump: the next test): the time engine ends a solve at the kink and
+    restarts on the other branch, so diffrax's event tangents carry the jump (one adaptive solve
+    across it was 48–69 % off)."""
     p, _, ct = designs
     sys_pfl = full_system(PFLTorque(CTTorso(ct), p), p)
     y3 = jnp.asarray([PHI0 - 0.0230, float(ct.theta_dot0) - 0.484, -0.127])  # its phase reaches the clip
@@ -270,7 +272,7 @@ def test_time_engine_jacobian_through_the_pfl_jump_is_the_maps(designs):
     ends, st = _map_batch(sys_pfl, TIME)(rows)
     assert np.all(np.asarray(st.status) == Status.WALKING)
     fd = np.asarray((ends[:3] - ends[3:6]) / (2 * h)).T
-    jac = np.asarray(jax.jit(jax.jacrev(lambda y: poincare_map(sys_pfl, y, TIME)[0]))(y3))
+    jac = np.asarray(jax.jit(jax.jacfwd(lambda y: poincare_map(sys_pfl, y, TIME.forward_mode())[0]))(y3))
     np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-5 * np.abs(fd).max())
 
 
@@ -545,7 +547,7 @@ def test_classic_cpu_emitters_are_requested_unless_xla_flags_chose(monkeypatch):
 @pytest.mark.parametrize("bad", [dict(engine="bogus"), dict(engine=None), dict(theta_steps=0),
                                  dict(theta_steps=2.5), dict(theta_steps=True), dict(theta_steps=-3),
                                  dict(stage_loop="yes"), dict(stage_loop=1.0), dict(theta_kinks=-1),
-                                 dict(theta_kinks=1.5)])
+                                 dict(theta_kinks=1.5), dict(autodiff="both"), dict(autodiff=None)])
 def test_solver_config_rejects_bad_values_by_name(bad):
     from rimless_jax.errors import RimlessError
 

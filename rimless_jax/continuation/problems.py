@@ -94,18 +94,17 @@ class ReducedMap(eqx.Module):
             (θ̇ at the next section [rad/s], the step's ``Status``).
         """
         phi, p = self.at(lam)
-        if self.integrated:
-            y1, step = poincare_map(reduced_system(phi, p), y, self.config)
+        if self.integrated:  # forward mode on either engine (``SolverConfig.autodiff``)
+            y1, step = poincare_map(reduced_system(phi, p), y, self.config.forward_mode())
             return y1, step.status
         e = exact_poincare_map(y, phi, p)
         return e.theta_dot_next, e.status
 
     @property
     def jacobian(self) -> str:
-        """The autodiff mode of this map: forward except for the time engine's diffrax events."""
-        forward = not self.integrated or (self.config.engine_for(reduced_system(self.phi, self.params)) == "theta"
-                                          and not self.config.fallback)
-        return "forward" if forward else "reverse"
+        """The autodiff mode of this map: forward (the closed form; either integrated engine in
+        forward mode, ``SolverConfig.autodiff``)."""
+        return "forward"
 
 
 class DTGainMap(eqx.Module):
@@ -412,8 +411,8 @@ def continue_gait(
 PFL_GAINS = ("kp", "kd")
 """λ of :func:`continue_pfl_gain`: the PFL gains of eq. (11) [1/s², 1/s]."""
 PFL_CONFIG = SolverConfig(engine="theta")
-"""The full map's engine for continuation: the θ engine (forward-mode Jacobians; the full model's
-default, the time engine, is reverse-mode only). PFL makes the torso error obey φ̈ = −k_p e − k_d ė,
+"""The full map's engine for continuation: the θ engine (the full model's default, the time engine,
+works too, in forward mode: ``SolverConfig.autodiff``; 2–3× slower to compile). PFL makes the torso error obey φ̈ = −k_p e − k_d ė,
 not stiff for moderate gains (k_d = 20: a double root at −10 1/s), so 32 θ steps per phase suffice."""
 
 
@@ -421,7 +420,7 @@ class _Full:
     theta_dot_index = 2
 
 
-_FULL = _Full()  # ``SolverConfig.steps_for`` reads only the model's θ̇ index
+_FULL = _Full()  # ``SolverConfig.steps_for`` and ``engine_for`` read only the model's θ̇ index
 
 
 class PFLGainMap(eqx.Module):
@@ -458,7 +457,7 @@ class PFLGainMap(eqx.Module):
         Returns:
             (the next section state, the step's ``Status``).
         """
-        y1, step = poincare_map(self.at(lam), y, self.config)
+        y1, step = poincare_map(self.at(lam), y, self.config.forward_mode())
         return y1, step.status
 
 
@@ -515,7 +514,8 @@ def continue_full_gait(
         phi0: the reference's torso angle [rad]; None: the nominal gait's (``control.resolve_phi0``).
         controller: "none" or "dt".
         kp, kd: the PFL gains [1/s², 1/s] (the continued one is replaced by λ).
-        config: the full map's solver settings (the θ engine: forward mode).
+        config: the full map's solver settings (default: the θ engine; forward-mode Jacobians on
+            either engine, ``SolverConfig.autodiff``).
         controls: step controls of :func:`~rimless_jax.continuation.branch.continue_branch`.
 
     Returns:
@@ -524,7 +524,7 @@ def continue_full_gait(
     Raises:
         RimlessError: an unknown parameter or controller, a range not finite (gains: not > 0) or
             leaving the domain, "phi" with the DT reference, gains whose torso error is too fast for
-            the θ steps (``control.pfl.THETA_ENGINE_MAX_RATE``), no cycle at the start, or bad step controls.
+            the θ engine's steps (``control.pfl.THETA_ENGINE_MAX_RATE``), no cycle at the start, or bad step controls.
     """
     from rimless_jax.control.closed_loop import full_closed_loop, make_reference
     from rimless_jax.control.dt import design_dt
@@ -548,10 +548,7 @@ def continue_full_gait(
             raise RimlessError(f"continuation: the {param} range is empty ({start} to {stop})")
         if param in WHEEL_FIELDS:
             _check_full_model_range(param, start, stop, params)
-    if config.engine != "theta" or config.fallback:
-        raise RimlessError("continuation: the PFL map needs SolverConfig(engine='theta') without fallback "
-                           "(forward-mode Jacobians)")
-    for v in (start, stop):
+    for v in (start, stop) if config.engine_for(_FULL) == "theta" else ():
         g = {"kp": kp, "kd": kd, **({param: v} if param in PFL_GAINS else {})}
         check_theta_engine_rate(g["kp"], g["kd"], config.steps_for(_FULL), "continuation")
     wheel = with_fields(params, **{param: start}) if param in WHEEL_FIELDS else params

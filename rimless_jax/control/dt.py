@@ -172,14 +172,15 @@ def check_true_closed_loop(A: float, B: float, A_true: float, B_true: float, K: 
 
 @eqx.filter_jit
 def _map_and_grad(thd, phi, params, config):
+    # forward mode on either engine (two tangents: half the compile of a reverse pass through
+    # the θ engine's scan, a third of one through the time engine's solves: SolverConfig.autodiff)
+    config = config.forward_mode()
+
     def f(v, ph):
         return poincare_map(reduced_system(ph, params), v, config)[0]
 
     y1, step = poincare_map(reduced_system(phi, params), thd, config)
-    # forward mode on the θ engine (two tangents: half the compile of a reverse pass through its
-    # scan); the time engine's diffrax events need reverse mode
-    theta = config.engine_for(reduced_system(phi, params)) == "theta"
-    gA, gB = (jax.jacfwd if theta else jax.grad)(f, argnums=(0, 1))(thd, phi)
+    gA, gB = jax.jacfwd(f, argnums=(0, 1))(thd, phi)
     return y1, gA, gB, step.status
 
 

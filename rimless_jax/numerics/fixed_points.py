@@ -11,9 +11,10 @@ and the record at the fixed point is differentiated through x* as well:
 
     w = (I − ∂P/∂x)⁻ᵀ (x̄ + ∂S/∂xᵀ S̄),      θ̄ = ∂P/∂θᵀ w + ∂S/∂θᵀ S̄.
 
-A custom VJP, not a JVP, because a map integrated by the time-domain event engine (diffrax,
-checkpointed adjoint) is reverse-mode only. ∂P/∂x comes from the solver (Newton has it at its
-last iterate; a closed form computes it), so the backward pass costs one VJP of the map.
+A custom VJP, so that ``jax.grad`` of a loss goes through (the caller differentiates in reverse
+mode); its backward pass builds ∂P/∂θ either by one VJP of the map or, with ``forward``, by JVPs
+of a forward-mode form of it (``fixed_point``). ∂P/∂x comes from the solver (Newton has it at its
+last iterate; a closed form computes it).
 """
 
 from __future__ import annotations
@@ -45,11 +46,11 @@ class FixedPoint(eqx.Module):
 
 
 FORWARD_MAX_TANGENTS = 64
-"""``forward=True`` uses forward mode only when θ has at most this many scalars (else reverse)."""
+"""``forward`` uses forward mode only when θ has at most this many scalars (else reverse)."""
 
 
 def fixed_point(fn: Callable[[PyTree, Array], tuple[Array, Any]], solve: Callable[[PyTree, PyTree], FixedPoint],
-                theta: PyTree, guess: PyTree, *, forward: bool = False) -> FixedPoint:
+                theta: PyTree, guess: PyTree, *, forward: bool | Callable = False) -> FixedPoint:
     """The solver's fixed point of ``fn``, differentiable in ``theta`` by the implicit function theorem.
 
     Arguments:
@@ -61,10 +62,12 @@ def fixed_point(fn: Callable[[PyTree, Array], tuple[Array, Any]], solve: Callabl
         guess: the solver's other inputs (initial guess, tolerances; a pytree, not differentiated).
             ``fn`` and ``solve`` must close over no traced arrays: pass those in ``theta`` or
             ``guess``.
-        forward: ``fn`` supports forward mode (e.g. the θ engine): the backward pass then builds
-            ∂P/∂θ and ∂S/∂θ by JVPs, one tangent per scalar of θ (up to
-            ``FORWARD_MAX_TANGENTS``), instead of transposing ``fn``. Same numbers; compiling
-            a batched JVP of a fixed-step integrator is several times cheaper than its transpose.
+        forward: ``True``: ``fn`` supports forward mode (e.g. the θ engine); or ``fn`` itself in a
+            form that does (the same values: a time-engine map with ``autodiff="forward"``). The
+            backward pass then builds ∂P/∂θ and ∂S/∂θ by JVPs, one tangent per scalar of θ (up
+            to ``FORWARD_MAX_TANGENTS``; beyond that it transposes ``fn``), instead of
+            transposing ``fn``. Same numbers; compiling a batched JVP of a fixed-step
+            integrator (or of diffrax's forward mode) is several times cheaper than its transpose.
 
     Returns:
         ``solve(theta, guess)``, whose ``value`` and ``record`` carry the reverse-mode
@@ -99,8 +102,8 @@ def _fixed_point_bwd(residuals, g, perturbed, theta, fn, solve, guess, forward):
     x, J = residuals
     dyn, static = eqx.partition(theta, eqx.is_inexact_array)
     flat, unravel = jax.flatten_util.ravel_pytree(dyn)
-    if forward and flat.size <= FORWARD_MAX_TANGENTS:
-        return _bwd_forward(x, J, g, fn, dyn, static, flat, unravel)
+    if forward is not False and flat.size <= FORWARD_MAX_TANGENTS:
+        return _bwd_forward(x, J, g, fn if forward is True else forward, dyn, static, flat, unravel)
     (x1, record), vjp = eqx.filter_vjp(fn, theta, x)
     g_record = _zeros_for_none(g.record, record)
     g_x = jnp.zeros_like(x1) if g.value is None else jnp.reshape(g.value, jnp.shape(x1))

@@ -40,29 +40,22 @@ from rimless_jax.simulate.systems import ReducedSystem, reduced_system
 
 
 def _map_residual_jacobian(system, y, config):
-    """F(y) = P(y) − y, DP(y) and the step record at y, from one forward pass.
-
-    θ engine: the pass carries n tangents (JVPs, i.e. ``jacfwd``). Time engine, or the θ engine
-    with ``fallback`` (its ``lax.cond`` holds a diffrax solve, whose adjoint is reverse-only):
-    one forward pass and n VJPs.
+    """F(y) = P(y) − y, DP(y) and the step record at y, from one forward pass carrying n tangents
+    (JVPs, i.e. ``jacfwd``), on either engine (``config`` in forward mode: :func:`newton_config`).
     """
     def f(v):
         y1, step = poincare_map(system, v, config)
         return jnp.atleast_1d(y1), step
 
-    if config.engine_for(system) == "theta" and not config.fallback:
-        n = jnp.size(y)
-        basis = jnp.eye(n, dtype=jnp.asarray(y).dtype).reshape((n,) + jnp.shape(y))
-        if n == 1:  # one tangent: no vmap over the basis (less to trace and compile)
-            fy, col, step = jax.jvp(f, (y,), (basis[0],), has_aux=True)
-            J = col.reshape(1, 1)
-        else:
-            fy, cols, step = jax.vmap(lambda t: jax.jvp(f, (y,), (t,), has_aux=True),
-                                      out_axes=(None, 0, None))(basis)
-            J = cols.reshape(n, fy.size).T
+    n = jnp.size(y)
+    basis = jnp.eye(n, dtype=jnp.asarray(y).dtype).reshape((n,) + jnp.shape(y))
+    if n == 1:  # one tangent: no vmap over the basis (less to trace and compile)
+        fy, col, step = jax.jvp(f, (y,), (basis[0],), has_aux=True)
+        J = col.reshape(1, 1)
     else:
-        fy, vjp, step = jax.vjp(f, y, has_aux=True)
-        J = jax.vmap(vjp)(jnp.eye(fy.size))[0].reshape(fy.size, fy.size)
+        fy, cols, step = jax.vmap(lambda t: jax.jvp(f, (y,), (t,), has_aux=True),
+                                  out_axes=(None, 0, None))(basis)
+        J = cols.reshape(n, fy.size).T
     return fy - jnp.atleast_1d(y), J, step
 
 
@@ -135,8 +128,9 @@ class LimitCycle(eqx.Module):
 
 
 def newton_config(config: SolverConfig) -> SolverConfig:
-    """The map's settings inside Newton: ``config`` with the θ engine's RK stages in a loop
-    unless ``config.stage_loop`` chooses.
+    """The map's settings inside Newton: ``config`` in forward mode (``SolverConfig.autodiff``:
+    Newton's Jacobian and the IFT backward pass are JVPs, on either engine) with the θ engine's RK
+    stages in a loop unless ``config.stage_loop`` chooses.
 
     Newton compiles the map and its forward-mode Jacobian once and runs them on one state a few
     times, so the compile is the cost: a cold ``rimless-jax cycle --json`` 5.97 / 5.83 s → 5.18 /
@@ -149,8 +143,9 @@ def newton_config(config: SolverConfig) -> SolverConfig:
         config: the caller's solver settings.
 
     Returns:
-        ``config``, with ``stage_loop=True`` where it was None.
+        ``config`` with ``autodiff="forward"``, and ``stage_loop=True`` where it was None.
     """
+    config = config.forward_mode()
     return dataclasses.replace(config, stage_loop=True) if config.stage_loop is None else config
 
 
@@ -194,9 +189,10 @@ def solve_limit_cycle(
     """
     y_guess = jnp.asarray(y_guess, jnp.float64)
     config = newton_config(config)
-    fp = fixed_point(lambda s, y: poincare_map(s, y, config),
+    reverse = config.reverse_mode()  # the IFT backward pass of a system with > FORWARD_MAX_TANGENTS scalars
+    fp = fixed_point(lambda s, y: poincare_map(s, y, reverse),
                      lambda s, guess: _newton(s, guess[0], config, guess[1], max_iter), system, (y_guess, xtol),
-                     forward=config.engine_for(system) == "theta" and not config.fallback)
+                     forward=lambda s, y: poincare_map(s, y, config))
     y_star, J, iters, step = fp.value, fp.jacobian, fp.stats, fp.record
     y_next = system.to_section(step.x_end)
     mult = jnp.linalg.eigvals(jax.lax.stop_gradient(J))

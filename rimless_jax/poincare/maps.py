@@ -1,8 +1,9 @@
 """Poincaré maps at the section θ = 0 (paper §3.1).
 
 Reduced model: y = θ̇ ↦ θ̇ at the next crossing (1-D). Full model: y = (φ, θ̇, φ̇) ↦ next
-(3-D). Differentiable (reverse mode: ``jax.grad``/``jax.jacrev``) in ``y`` and in every
-array leaf of ``system`` (model parameters, policy parameters).
+(3-D). Differentiable (``jax.grad``/``jax.jacrev``; forward mode, ``jax.jvp``/``jax.jacfwd``, on the
+θ engine or with ``SolverConfig(autodiff="forward")``) in ``y`` and in every array leaf of ``system``
+(model parameters, policy parameters).
 """
 
 from __future__ import annotations

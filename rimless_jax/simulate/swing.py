@@ -17,6 +17,8 @@ and a new one starts on the policy's other branch (``integrate_swing``).
 
 from __future__ import annotations
 
+import dataclasses
+
 import diffrax
 import equinox as eqx
 import jax
@@ -35,7 +37,7 @@ class SolverConfig(eqx.Module):
     ``engine="theta"`` integrates each swing phase in the wheel angle θ with a fixed number of
     explicit Runge–Kutta steps (``simulate.theta``): no event location, forward and reverse
     mode, equal cost per batch member. ``engine="time"`` is the reference: diffrax in time with
-    event location (this module; reverse mode only), tolerances ``rtol``/``atol``/
+    event location (this module; one autodiff mode per config, ``autodiff``), tolerances ``rtol``/``atol``/
     ``event_tol``/``max_steps``. ``engine="auto"`` (default) is "theta" for the reduced model and
     "time" for the full model: a stiff torso loop (PD, kd/I ≈ 400 1/s) needs ~48 explicit
     steps per phase for 1e-8, which is slower than adaptive stepping (benchmarks/README.md).
@@ -51,7 +53,7 @@ class SolverConfig(eqx.Module):
     one adaptive solve across the jump: benchmarks/check_pfl_jacobians.py).
     ``fallback=True`` lets the θ engine hand a phase that starts rolling back (status ROLLBACK),
     stalls, or is flagged ``near_stall`` to the time engine (``lax.cond``: under ``vmap`` both
-    run; Newton then uses reverse-mode Jacobians). ``t_max`` bounds a phase's duration for
+    run; Newton's forward-mode Jacobians go through both: ``autodiff``). ``t_max`` bounds a phase's duration for
     both (status TIMEOUT; the θ engine does not apply it to a near-stall phase, whose time is
     approximate).
     """
@@ -95,6 +97,26 @@ class SolverConfig(eqx.Module):
     has one solve per branch (and per retry), each with this budget."""
     t_max: float = eqx.field(static=True, default=20.0)
     """Longest allowed phase [s]; a phase that reaches it has status TIMEOUT."""
+    autodiff: str = eqx.field(static=True, default="reverse")
+    """Time engine: the one autodiff mode its solves support (diffrax's ``adjoint``): "reverse"
+    (default; ``jax.grad``, ``jax.vjp``, ``jax.jacrev``: ``diffrax.RecursiveCheckpointAdjoint``) or
+    "forward" (``jax.jvp``, ``jax.jacfwd``: ``diffrax.ForwardMode``). The values are the same; the
+    two derivatives of the discretised solve agree to its tolerance, not to round-off (1e-11 of
+    the largest entry of the full map's Jacobian under a PD hold, 2e-9 under PFL through the CT
+    clip's kinks). The θ engine supports both modes whatever this says (except its ``fallback``, a
+    time-engine solve). Newton, the IFT backward pass of a cycle, the DT design's linearisation and
+    continuation take their Jacobians in forward mode (:meth:`forward_mode`): the full map's 3×3
+    Jacobian under a PD hold traces in 4.2 s instead of 9.8 s, compiles in 5.0 s instead of 9.9 s
+    and runs 2.9× faster, and a cold full-model ``find_limit_cycle`` takes 9.6 s instead of 18.1 s
+    (``benchmarks/bench_time_autodiff.py``; benchmarks/README.md, "Forward mode on the time engine")."""
+
+    def forward_mode(self) -> "SolverConfig":
+        """This config with ``autodiff="forward"`` (``jax.jvp``/``jax.jacfwd`` through either engine)."""
+        return self if self.autodiff == "forward" else dataclasses.replace(self, autodiff="forward")
+
+    def reverse_mode(self) -> "SolverConfig":
+        """This config with ``autodiff="reverse"`` (``jax.grad``/``jax.vjp`` through either engine)."""
+        return self if self.autodiff == "reverse" else dataclasses.replace(self, autodiff="reverse")
 
     def engine_for(self, system) -> str:
         """The engine used for ``system``: "theta" or "time" (``engine="auto"`` resolved)."""
@@ -122,6 +144,8 @@ class SolverConfig(eqx.Module):
     def __check_init__(self):
         if self.engine not in ("auto", "theta", "time"):
             raise RimlessError(f"SolverConfig.engine must be 'auto', 'theta' or 'time', got {self.engine!r}")
+        if self.autodiff not in ("reverse", "forward"):
+            raise RimlessError(f"SolverConfig.autodiff must be 'reverse' or 'forward', got {self.autodiff!r}")
         steps = self.theta_steps
         if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):
             raise RimlessError(f"SolverConfig.theta_steps must be None or an integer >= 1, got {self.theta_steps!r}")
@@ -228,6 +252,7 @@ def _solve_segment(system, x0: State, ctx, to_section, config: SolverConfig, sid
         saveat=diffrax.SaveAt(t1=True),
         max_steps=config.max_steps,
         throw=False,
+        adjoint=diffrax.ForwardMode() if config.autodiff == "forward" else diffrax.RecursiveCheckpointAdjoint(),
     )
     return sol.ys[-1], sol.ts[-1], sol.event_mask, sol.result
 
