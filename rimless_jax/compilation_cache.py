@@ -222,7 +222,7 @@ class ExportedJit:
     The key of a program is the function's name, the static (non-array) part of the arguments
     (its ``repr``), the arrays' tree structure, shapes, dtypes and weak types, and
     :func:`_fingerprint`. The output must be a pytree of arrays. A program that ``jax.export``
-    refuses (a host callback: the time engine's reverse-mode Newton carries lineax's) runs the
+    refuses (a host callback, e.g. a lineax or equinox runtime check) runs the
     jit it was traced for (no second trace) and leaves a ``.refused`` marker, so later processes
     go straight to the plain jit; a corrupt file falls back to the plain jit too. A call under a
     transformation (any argument a tracer: ``grad``, ``vmap``, an outer ``jit``) is the plain jit's:

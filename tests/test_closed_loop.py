@@ -111,12 +111,18 @@ def test_batched_ift_gradient_with_a_failed_member():
     np.testing.assert_allclose(grads[:3], np.asarray(exact), rtol=2e-7)
 
 
-def test_ift_gradient_through_the_time_engine_is_the_closed_forms():
+@pytest.mark.parametrize("backward", ["forward", "reverse"])
+def test_ift_gradient_through_the_time_engine_is_the_closed_forms(backward, monkeypatch):
     """``jax.grad`` of a cycle integrated by the time engine: the IFT backward pass takes JVPs of
     the map in forward mode (``SolverConfig.autodiff="forward"``, as Newton does, where it
-    transposed diffrax's checkpointed solves before); d speed / d(φ, l2) equals the gradient of
-    the closed-form cycle's speed (an independent truth)."""
+    transposed diffrax's checkpointed solves before), or, for a system with more scalars than
+    ``FORWARD_MAX_TANGENTS``, one VJP of the map in reverse mode; either way d speed / d(φ, l2)
+    equals the gradient of the closed-form cycle's speed (an independent truth)."""
+    import rimless_jax.numerics.fixed_points as fixed_points
     from rimless_jax.model.params import with_fields
+
+    if backward == "reverse":
+        monkeypatch.setattr(fixed_points, "FORWARD_MAX_TANGENTS", 0)
 
     p = WheelParams()
 

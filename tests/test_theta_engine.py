@@ -264,13 +264,15 @@ def test_time_engine_jacobian_through_the_pfl_jump_is_the_maps(designs):
     across it was 48–69 % off)."""
     p, _, ct = designs
     sys_pfl = full_system(PFLTorque(CTTorso(ct), p), p)
-    y3 = jnp.asarray([PHI0 - 0.0230, float(ct.theta_dot0) - 0.484, -0.127])  # its phase reaches the clip
+    y3 = jnp.asarray([PHI0 - 0.0230, float(ct.theta_dot0) - 0.484, -0.127])
     assert float(sys_pfl.switching(sys_pfl.from_section(y3), None)) > 0  # starts unclipped
     h = 1e-5
     # central differences on the batched time engine of the engines-agree test (24 rows: one compile)
     rows = jnp.concatenate([y3 + h * jnp.eye(3), y3 - h * jnp.eye(3), jnp.tile(y3, (18, 1))])
     ends, st = _map_batch(sys_pfl, TIME)(rows)
     assert np.all(np.asarray(st.status) == Status.WALKING)
+    # the post-impact phase starts on the clip and leaves it: a kink inside the phase
+    assert float(sys_pfl.switching(st.x_post[6], None)) < 0 < float(sys_pfl.switching(st.x_end[6], None))
     fd = np.asarray((ends[:3] - ends[3:6]) / (2 * h)).T
     jac = np.asarray(jax.jit(jax.jacfwd(lambda y: poincare_map(sys_pfl, y, TIME.forward_mode())[0]))(y3))
     np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-5 * np.abs(fd).max())

@@ -5,10 +5,11 @@ Taylor-mode AD (``jax.experimental.jet``): one pass, cost linear in the degree. 
 degree (64 s at degree 6 for the closed-form DT map, against 3.6 s for jet: benchmarks/bench_taylor.py); it is the fallback
 for primitives jet has no rule for (e.g. ``asin``, which ``poincare.exact.apex_angle`` therefore
 writes as ``atan2``).
-Neither goes through the integrated ``poincare_map``: its diffrax while loop is
-reverse-differentiable once (checkpointed adjoint), a second reverse pass raises
-"Reverse-mode differentiation does not work for lax.while_loop", and forward/Taylor mode fails
-at the events.
+Neither goes through the integrated ``poincare_map`` of the time engine: its diffrax while loop
+is reverse-differentiable once (checkpointed adjoint), a second reverse pass raises
+"Reverse-mode differentiation does not work for lax.while_loop", forward mode needs
+``SolverConfig(autodiff="forward")`` (diffrax's ForwardMode, then no reverse mode), and Taylor
+mode (``jax.experimental.jet``) fails at the events.
 """
 
 from __future__ import annotations

@@ -507,8 +507,9 @@ def continue_branch(
         xtol, ftol: Newton stops when its step is below xtol (1 + |u|) or at the noise floor; a
             point is accepted when max |P(y) − y| ≤ ftol.
         max_iter: most Newton iterations per corrector.
-        jacobian: "forward" (``jax.jacfwd``: closed-form maps, the θ engine) or "reverse"
-            (``jax.jacrev``: the time engine's diffrax events).
+        jacobian: "forward" (``jax.jacfwd``: closed-form maps, the θ engine, the time engine with
+            ``SolverConfig(autodiff="forward")``) or "reverse" (``jax.jacrev``: a map that is
+            reverse-mode only, e.g. the time engine's default ``autodiff="reverse"``).
         theta_dot_index: where θ̇ is in the flattened y (for the report).
 
     Returns:

@@ -94,17 +94,20 @@ class ReducedMap(eqx.Module):
             (θ̇ at the next section [rad/s], the step's ``Status``).
         """
         phi, p = self.at(lam)
-        if self.integrated:  # forward mode on either engine (``SolverConfig.autodiff``)
-            y1, step = poincare_map(reduced_system(phi, p), y, self.config.forward_mode())
+        if self.integrated:
+            y1, step = poincare_map(reduced_system(phi, p), y, self.config)
             return y1, step.status
         e = exact_poincare_map(y, phi, p)
         return e.theta_dot_next, e.status
 
     @property
     def jacobian(self) -> str:
-        """The autodiff mode of this map: forward (the closed form; either integrated engine in
-        forward mode, ``SolverConfig.autodiff``)."""
-        return "forward"
+        """The autodiff mode of this map: forward, except for a time-engine solve in reverse mode
+        (``SolverConfig.autodiff``; :func:`gait_problem` builds its maps in forward mode)."""
+        cfg = self.config
+        forward = (not self.integrated or cfg.autodiff == "forward"
+                   or (cfg.engine_for(reduced_system(self.phi, self.params)) == "theta" and not cfg.fallback))
+        return "forward" if forward else "reverse"
 
 
 class DTGainMap(eqx.Module):
@@ -368,7 +371,7 @@ def gait_problem(
         cyc = exact_limit_cycle(phi0, params)
         _require_gait(cyc, "phi0", float(phi0), phi0, params)
         return GaitProblem(DTGainMap(params, phi0, cyc.theta_dot), param, start, stop, float(cyc.theta_dot), "forward")
-    P = ReducedMap(params, phi0, param, integrated, config)
+    P = ReducedMap(params, phi0, param, integrated, config.forward_mode())  # forward mode on either engine
     ph, p = P.at(jnp.asarray(start, jnp.float64))
     cyc = exact_limit_cycle(ph, p)
     _require_gait(cyc, param, start, ph, p)
@@ -412,7 +415,7 @@ PFL_GAINS = ("kp", "kd")
 """λ of :func:`continue_pfl_gain`: the PFL gains of eq. (11) [1/s², 1/s]."""
 PFL_CONFIG = SolverConfig(engine="theta")
 """The full map's engine for continuation: the θ engine (the full model's default, the time engine,
-works too, in forward mode: ``SolverConfig.autodiff``; 2–3× slower to compile). PFL makes the torso error obey φ̈ = −k_p e − k_d ė,
+works too, in forward mode: ``SolverConfig.autodiff``). PFL makes the torso error obey φ̈ = −k_p e − k_d ė,
 not stiff for moderate gains (k_d = 20: a double root at −10 1/s), so 32 θ steps per phase suffice."""
 
 
@@ -457,7 +460,7 @@ class PFLGainMap(eqx.Module):
         Returns:
             (the next section state, the step's ``Status``).
         """
-        y1, step = poincare_map(self.at(lam), y, self.config.forward_mode())
+        y1, step = poincare_map(self.at(lam), y, self.config)
         return y1, step.status
 
 
@@ -559,7 +562,7 @@ def continue_full_gait(
     # the reduced gait's section state: PFL holds φ near φ0, so the full cycle is close to it
     # (the continuation's own corrector converges from it, or says there is no cycle)
     guess = jnp.asarray([phi0, nominal_theta_dot0(wheel, phi0), 0.0])
-    P = PFLGainMap(system, param, config)
+    P = PFLGainMap(system, param, config.forward_mode())  # forward mode on either engine
     return continue_branch(P, guess, start, stop, param=param, jacobian="forward", theta_dot_index=1, **controls)
 
 

@@ -19,8 +19,8 @@ AUTO's and BifurcationKit's branch switching)
 
     c₁₁ a² + 2 c₁₂ a b + c₂₂ b² = 0,    cᵢⱼ = ψᵀ D²F(u*)[qᵢ, qⱼ],
 
-the second derivative by autodiff (forward over forward, or reverse over reverse for the time
-engine). With C = [[c₁₁, c₁₂], [c₁₂, c₂₂]] = λ₋ e₋e₋ᵀ + λ₊ e₊e₊ᵀ, λ₋ < 0 < λ₊ (det C < 0: two distinct
+the second derivative by autodiff (forward over forward, or reverse over reverse for a map that
+is reverse-mode only). With C = [[c₁₁, c₁₂], [c₁₂, c₂₂]] = λ₋ e₋e₋ᵀ + λ₊ e₊e₊ᵀ, λ₋ < 0 < λ₊ (det C < 0: two distinct
 branches cross; det C ≥ 0 is not a simple branch point and is refused), the two roots are
 (a, b) ∝ √λ₊ e₋ ± √(−λ₋) e₊. The root closer to the arriving branch's tangent (recorded with the
 located point, ``Bifurcation.tangent``: the tangent at the last accepted point before it, so

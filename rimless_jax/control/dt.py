@@ -12,7 +12,7 @@ and a DLQR gain K (minimising Σ Q y² + R u²) sets once per step at the sectio
 Sign convention: u = +K y (so K = −K_dlqr of MATLAB's ``dlqr``, which returns u = −K y).
 The scalar DARE is p = Q + A² p − (A B p)² / (R + B² p) and K = −A B p / (R + B² p).
 The exact linearisation (A_true, B_true) = (∂P/∂θ̇, ∂P/∂φ) at the fixed point is taken by
-reverse-mode autodiff through the integrated map, beside the fitted one.
+forward-mode autodiff through the integrated map (either engine), beside the fitted one.
 """
 
 from __future__ import annotations
@@ -197,7 +197,7 @@ def closed_form_linearisation(params: WheelParams, phi0: float) -> tuple[float, 
 
     The same quantities as :func:`exact_linearisation`, from ``poincare.exact`` (exact for the
     reduced model at a constant φ, independent of any integrator, and a ~1 s compile instead
-    of the integrated map's reverse pass).
+    of the integrated map's derivative pass).
 
     Arguments:
         params: the wheel.
@@ -280,7 +280,7 @@ def design_dt(
     (A_true, B_true) are the derivatives of the integrated map under ``config``
     (``exact_linearisation``), or with ``linearisation="closed_form"`` of the closed-form
     constant-φ map (``closed_form_linearisation``: the same numbers to ~1e-15 for the reduced
-    model, without the integrated map's reverse-pass compile).
+    model, without compiling the integrated map's derivative pass).
 
     Arguments:
         params: the wheel.

@@ -102,8 +102,8 @@ def _fixed_point_bwd(residuals, g, perturbed, theta, fn, solve, guess, forward):
     x, J = residuals
     dyn, static = eqx.partition(theta, eqx.is_inexact_array)
     flat, unravel = jax.flatten_util.ravel_pytree(dyn)
-    if forward is not False and flat.size <= FORWARD_MAX_TANGENTS:
-        return _bwd_forward(x, J, g, fn if forward is True else forward, dyn, static, flat, unravel)
+    if forward and flat.size <= FORWARD_MAX_TANGENTS:
+        return _bwd_forward(x, J, g, forward if callable(forward) else fn, dyn, static, flat, unravel)
     (x1, record), vjp = eqx.filter_vjp(fn, theta, x)
     g_record = _zeros_for_none(g.record, record)
     g_x = jnp.zeros_like(x1) if g.value is None else jnp.reshape(g.value, jnp.shape(x1))

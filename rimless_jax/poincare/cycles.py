@@ -2,8 +2,8 @@
 
 A period-one gait is a fixed point y* = P(y*) of the Poincaré map. Newton iterates
 
-    y ← y − (DP(y) − I)⁻¹ (P(y) − y),     DP by forward-mode autodiff (``jax.jacfwd``; reverse
-                                           mode for the time-domain engine),
+    y ← y − (DP(y) − I)⁻¹ (P(y) − y),     DP by forward-mode autodiff (``jax.jacfwd``, either
+                                           engine: ``SolverConfig.autodiff``),
 
 inside ``lax.while_loop`` with a bounded iteration count. Its derivative with respect to
 the system (parameters, torso angle, policy) is given by the implicit function theorem at
@@ -43,6 +43,8 @@ def _map_residual_jacobian(system, y, config):
     """F(y) = P(y) − y, DP(y) and the step record at y, from one forward pass carrying n tangents
     (JVPs, i.e. ``jacfwd``), on either engine (``config`` in forward mode: :func:`newton_config`).
     """
+    config = config.forward_mode()  # (newton_config's already; a direct caller's too)
+
     def f(v):
         y1, step = poincare_map(system, v, config)
         return jnp.atleast_1d(y1), step
@@ -221,7 +223,7 @@ def with_step_of(system, cycle: LimitCycle, config: SolverConfig, residual_tol: 
     For a reduced system whose policy is ``rate_free`` (``simulate.policies``) the θ engine's
     fixed point and multipliers are as accurate near stall as elsewhere, and only its step time
     is not: one time-engine step at y* then gives the period without a second Newton (whose
-    reverse-mode Jacobian through the event solver costs ~10 s to compile).
+    Jacobian through the event solver costs several seconds to compile).
 
     Arguments:
         system: the system ``cycle`` belongs to.
