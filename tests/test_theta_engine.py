@@ -307,34 +307,43 @@ def _time_phase_jacrev(system, x):
     return jax.jacrev(lambda v: integrate_swing(system, v, jnp.zeros(()), False, TIME).x_end)(x)
 
 
+@eqx.filter_jit
+def _time_phase_jacfwd(system, x):
+    return jax.jacfwd(lambda v: integrate_swing(system, v, jnp.zeros(()), False, TIME.forward_mode()).x_end)(x)
+
+
 def test_time_engine_through_a_jump_at_the_start_and_past_the_goal():
     """A jump of the field (φ by 0.08 rad at θ = th1) on the time engine: mid-phase its map and
     reverse-mode Jacobian are the θ engine's (forward mode, kink located); a start exactly on the
     switching surface takes the side its flow enters, so its Jacobian has the jump's saltation term
-    (central differences); a phase that starts on its goal is not ended as WALKING by a kink past
-    it (a review found both edge cases wrong)."""
+    (central differences), in reverse and in forward mode (``autodiff="forward"``); a phase that
+    starts on its goal is not ended as WALKING by a kink past it (a review found both edge cases
+    wrong)."""
     p = WheelParams()
 
     def phase(th1, th2=10.0):
         # the jump's angles are traced arrays: every phase below is one compiled program (and one
         # reverse-mode Jacobian program), whatever th1, th2
         sysm = ReducedSystem(p, _JumpTorso(jnp.asarray(th1), jnp.asarray(th2)))
-        return lambda x: _time_phase(sysm, x), lambda x: _time_phase_jacrev(sysm, x)
+        return (lambda x: _time_phase(sysm, x), lambda x: _time_phase_jacrev(sysm, x),
+                lambda x: _time_phase_jacfwd(sysm, x))
 
     x0 = jnp.asarray([0.0, -1.3])
     h = 1e-6
-    f, f_jac = phase(-0.15)  # a kink mid-phase: the engines agree on the map and its Jacobian
+    f, f_jac, f_fwd = phase(-0.15)  # a kink mid-phase: the engines agree on the map and its Jacobian
     jump = ReducedSystem(p, _JumpTorso(jnp.asarray(-0.15)))
     th = jax.jit(lambda x: integrate_swing_theta(jump, x, jnp.zeros(()), -p.alpha, SolverConfig(theta_steps=16)))
     np.testing.assert_allclose(np.asarray(f(x0).x_end), np.asarray(th(x0).x_end), rtol=0, atol=1e-9)
     j_time = np.asarray(f_jac(x0))
     j_theta = np.asarray(jax.jit(jax.jacfwd(lambda x: th(x).x_end))(x0))
     np.testing.assert_allclose(j_time, j_theta, rtol=0, atol=1e-7)
-    on, on_jac = phase(0.0, -0.15)  # a start on the surface (the flow enters branch −1), a jump later
+    np.testing.assert_allclose(np.asarray(f_fwd(x0)), j_theta, rtol=0, atol=1e-7)
+    on, on_jac, on_fwd = phase(0.0, -0.15)  # a start on the surface (the flow enters branch −1), a jump later
     j_on = np.asarray(on_jac(x0))[:, 1]
     fd = (np.asarray(on(x0 + h * jnp.eye(2)[1]).x_end) - np.asarray(on(x0 - h * jnp.eye(2)[1]).x_end)) / (2 * h)
     assert int(on(x0).status) == Status.WALKING
     np.testing.assert_allclose(j_on, fd, rtol=0, atol=1e-6)  # 2.3 % off when it took no side
+    np.testing.assert_allclose(np.asarray(on_fwd(x0))[:, 1], fd, rtol=0, atol=1e-6)
     # a start on the goal (θ0 = −α), the kink past it: the goal never comes (as for a smooth policy)
     alpha = float(p.alpha)
     past = phase(-alpha - 0.05)[0](jnp.asarray([-alpha, -1.2]))
