@@ -45,7 +45,7 @@ from rimless_jax.status import Status
 from rimless_jax.simulate.swing import SolverConfig
 
 __all__ = [
-    "BATCH_CONFIG", "ClosedFormEngine", "EmpiricalROA", "IntegratedEngine", "Outcome", "Soundness",
+    "BATCH_CONFIG", "REDUCED_BATCH_CONFIG", "ClosedFormEngine", "EmpiricalROA", "IntegratedEngine", "Outcome", "Soundness",
     "empirical_roa", "evaluate", "soundness", "steps_map",
 ]
 
@@ -55,6 +55,16 @@ which the θ engine hands to the time engine anyway (``fallback``), and under ``
 fallback runs both engines for every lane. Moving the batches onto the θ engine is ROA work
 (issue 12). Tolerance 1e-9 is far below any boundary resolution we report (the bisection stops
 at ~1e-4 rad/s) and cheaper than the 1e-12 defaults."""
+REDUCED_BATCH_CONFIG = SolverConfig(engine="time", rtol=1e-9, atol=1e-9, event_tol=1e-11, theta_kinks=0)
+"""``BATCH_CONFIG`` for the reduced model (``IntegratedEngine``'s default there): one adaptive solve
+across a policy's kinks (the CT clip: φ, hence θ̈, has a kink, not a jump) instead of one per
+branch. A batch is values only, and ``theta_kinks=0`` keeps the map's accuracy and loses only the
+Jacobian's jump term. ``python benchmarks/check_batch_kinks.py`` (4096 CT starts × 30 steps, 2026-12-21):
+the same status, steps and recovered flag for every row, convergence errors within 1.5e-11; compile
+12.9 → 8.4 s and 7.7 → 5.2 s (two runs), the warm run 16.6 → 13.3 s and 8.52 → 8.61 s (no clear change). The full model keeps ``BATCH_CONFIG``: PFL's field jumps at the
+clip, where one solve across the jump runs slower (benchmarks/README.md, "The time engine through the
+same kinks")."""
+
 
 
 StartRow = Float[Array, "4"]
@@ -142,7 +152,8 @@ class IntegratedEngine(eqx.Module):
     """Full model: the torso angle the perturbation δφ is added to [rad]."""
     n_steps: int = eqx.field(static=True, default=30)
     """Hybrid steps per run."""
-    config: SolverConfig = eqx.field(static=True, default=BATCH_CONFIG)
+    config: SolverConfig | None = eqx.field(static=True, default=None)
+    """The engine's settings; None: ``REDUCED_BATCH_CONFIG`` for a reduced system, else ``BATCH_CONFIG``."""
 
     def _x0(self, row):
         if self.system.theta_dot_index == 1:
@@ -158,7 +169,10 @@ class IntegratedEngine(eqx.Module):
         Returns:
             The run's :class:`Outcome`.
         """
-        r = rollout(self.system, self._x0(row), self.n_steps, self.config)
+        config = self.config
+        if config is None:
+            config = REDUCED_BATCH_CONFIG if self.system.theta_dot_index == 1 else BATCH_CONFIG
+        r = rollout(self.system, self._x0(row), self.n_steps, config)
         i = self.system.theta_dot_index
         last = r.steps.x_end[-1, i]
         prev = r.steps.x_end[-2, i] if self.n_steps > 1 else r.steps.x_start[-1, i]
