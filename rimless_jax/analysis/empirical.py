@@ -25,6 +25,7 @@ batched bisection: every (section, side) bracket is halved in one batch per iter
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -55,7 +56,7 @@ which the θ engine hands to the time engine anyway (``fallback``), and under ``
 fallback runs both engines for every lane. Moving the batches onto the θ engine is ROA work
 (issue 12). Tolerance 1e-9 is far below any boundary resolution we report (the bisection stops
 at ~1e-4 rad/s) and cheaper than the 1e-12 defaults."""
-REDUCED_BATCH_CONFIG = SolverConfig(engine="time", rtol=1e-9, atol=1e-9, event_tol=1e-11, theta_kinks=0)
+REDUCED_BATCH_CONFIG = dataclasses.replace(BATCH_CONFIG, theta_kinks=0)
 """``BATCH_CONFIG`` for the reduced model (``IntegratedEngine``'s default there): one adaptive solve
 across a policy's kinks (the CT clip: φ, hence θ̈, has a kink, not a jump) instead of one per
 branch. A batch is values only, and ``theta_kinks=0`` keeps the map's accuracy and loses only the
