@@ -1,5 +1,5 @@
 """The ROA batches' time engine on the reduced CT loop with the clip's kinks located (``theta_kinks=2``,
-one solve per branch) and without (``theta_kinks=0``, ``analysis.empirical.REDUCED_BATCH_CONFIG``).
+one solve per branch) and without (``theta_kinks=0``, ``analysis.empirical.VALUES_BATCH_CONFIG``).
 
     python benchmarks/check_batch_kinks.py
 

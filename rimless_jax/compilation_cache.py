@@ -85,6 +85,40 @@ def prefer_fast_cpu_compiles() -> bool:
     return _add_xla_flag(CLASSIC_CPU_EMITTERS)
 
 
+HOST_DEVICES = "--xla_force_host_platform_device_count"
+"""XLA flag: how many JAX devices the CPU platform presents (1 by default)."""
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not on Linux
+        return os.cpu_count() or 1
+
+
+def prefer_host_devices(count: int | None = None) -> bool:
+    """Present the CPU as ``count`` JAX devices (default :func:`usable_cores`), so that
+    ``analysis.batch.batch_apply`` shards a batch over them: for long sampling runs on a CPU.
+
+    One XLA CPU program keeps ~1.35 of 2 cores busy (its own intra-op threads); sharded over two
+    host devices the full model's 3-D ROA study (CT, 1e5 samples) ran 113.7 → 74.1 s
+    (``benchmarks/bench_full_roa.py``, benchmarks/README.md "Full-model 3-D ROA"). A compile-bound
+    command gets slower (the default ``rimless-jax roa``: 23 → 26-27 s), so the CLI asks for it only
+    for ``roa --full``. Results differ from one device's by round-off only (``batch_apply``). Like
+    :func:`prefer_fast_cpu_compiles` it only sets ``XLA_FLAGS``: it acts only if called before JAX's
+    CPU backend starts, and a device count already in ``XLA_FLAGS`` wins.
+
+    Arguments:
+        count: host devices (None: the usable cores); fewer than 2 leaves ``XLA_FLAGS`` alone.
+
+    Returns:
+        True if the flag was added to ``XLA_FLAGS``.
+    """
+    n = usable_cores() if count is None else int(count)
+    return n >= 2 and _add_xla_flag(f"{HOST_DEVICES}={n}")
+
+
 UNOPTIMISED_CPU_CODE = "--xla_backend_optimization_level=0"
 """XLA flag: no LLVM optimisation of the generated code (XLA's default level is 3: jaxlib 0.10's
 ``CompileOptions``)."""
@@ -301,6 +335,6 @@ class ExportedJit:
         return self._programs[key]
 
 
-__all__ = ["CLASSIC_CPU_EMITTERS", "UNOPTIMISED_CPU_CODE", "ExportedJit", "default_cache_dir", "disable_exported_programs",
-           "enable_compilation_cache", "enable_exported_programs", "prefer_fast_cpu_compiles", "prefer_unoptimised_code",
-           "unoptimised_code_in"]
+__all__ = ["CLASSIC_CPU_EMITTERS", "HOST_DEVICES", "UNOPTIMISED_CPU_CODE", "ExportedJit", "default_cache_dir", "disable_exported_programs",
+           "enable_compilation_cache", "enable_exported_programs", "prefer_fast_cpu_compiles", "prefer_host_devices", "prefer_unoptimised_code",
+           "unoptimised_code_in", "usable_cores"]

@@ -79,7 +79,7 @@ def test_samples_are_classified_as_independent_time_engine_runs(loop, roa, time_
 
 
 def test_rounds_classify_as_one_full_length_run(loop, roa, monkeypatch):
-    """The rounds (ROUND_STEPS 3 and 5: 8 steps as 3 + 3 + 2 and 5 + 3) against every row run all
+    """The rounds (ROUND_STEPS 1, the default, and 3: 8 steps one by one and as 3 + 3 + 2) against every row run all
     N_STEPS steps in one program and classified by the first-hit rule here; conv_tol 1e-3, so some
     rows walk every step without reaching the ball (unconverged): status, recovered, steps agree."""
     import rimless_jax.analysis.full_roa as fr
@@ -98,7 +98,7 @@ def test_rounds_classify_as_one_full_length_run(loop, roa, monkeypatch):
     steps = np.where(rec, first + 1, np.where(hit.any(1), first, N_STEPS))
     status = np.where(walks[rows, first], Status.WALKING, sts[rows, first])
     assert 0 < rec.sum() < len(rec)
-    for r in (3, 5):
+    for r in (1, 3):
         monkeypatch.setattr(fr, "ROUND_STEPS", r)
         out, _ = fr._classify(loop, ys, n_steps=N_STEPS, conv_tol=tol, config=CFG, chunk_size=64, progress=False)
         np.testing.assert_array_equal(out.recovered, rec)
@@ -334,3 +334,15 @@ def test_report_of_a_certified_run_counts_the_samples_inside(loop, cert, monkeyp
     from rimless_jax.results import UNITS
 
     assert numeric_keys(rep) <= set(UNITS), sorted(numeric_keys(rep) - set(UNITS))
+
+
+@pytest.mark.parametrize("n,chunk_size", [(1, 64), (200, 16384), (8000, 16384), (100_000, 16384), (5000, 64)])
+def test_round_chunks_cover_the_rows_in_equal_small_chunks(n, chunk_size):
+    """The rounds' one program shape: at most chunk_size rows, less than one chunk of padding, and at
+    least ROUND_CHUNKS chunks once they keep ROUND_MIN_ROWS rows each (later rounds pad little)."""
+    import rimless_jax.analysis.full_roa as fr
+
+    c = fr._round_chunk(n, chunk_size)
+    k = -(-n // c)
+    assert 1 <= c <= chunk_size and k * c - n < c
+    assert k >= min(fr.ROUND_CHUNKS, n // fr.ROUND_MIN_ROWS) or c == chunk_size

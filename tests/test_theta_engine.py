@@ -555,6 +555,32 @@ def test_classic_cpu_emitters_are_requested_unless_xla_flags_chose(monkeypatch):
     assert cc.prefer_fast_cpu_compiles() and os.environ["XLA_FLAGS"] == cc.CLASSIC_CPU_EMITTERS
 
 
+def test_host_devices_are_requested_unless_xla_flags_chose(monkeypatch):
+    from rimless_jax import compilation_cache as cc
+
+    monkeypatch.setenv("XLA_FLAGS", cc.CLASSIC_CPU_EMITTERS)
+    assert cc.prefer_host_devices(3)
+    assert os.environ["XLA_FLAGS"].split() == [cc.CLASSIC_CPU_EMITTERS, f"{cc.HOST_DEVICES}=3"]
+    assert not cc.prefer_host_devices(2)  # a count already named wins
+    monkeypatch.delenv("XLA_FLAGS")
+    assert not cc.prefer_host_devices(1) and "XLA_FLAGS" not in os.environ  # one device: nothing to split
+    assert cc.prefer_host_devices() == (cc.usable_cores() >= 2)
+
+
+def test_the_cli_splits_the_cpu_only_for_the_full_models_roa(monkeypatch, capsys):
+    """``roa --full`` (a 1e5-sample study) asks for one host device per core before it runs; a plain
+    ``roa`` (compile-bound: slower sharded) does not. Both stop at their bad size, exit 2."""
+    from rimless_jax import compilation_cache as cc
+    from rimless_jax.cli import main
+
+    monkeypatch.setenv("XLA_FLAGS", "")
+    assert main(["roa", "--full", "--full-samples", "0"]) == 2 and "--full-samples" in capsys.readouterr().err
+    assert (f"{cc.HOST_DEVICES}={cc.usable_cores()}" in os.environ["XLA_FLAGS"]) == (cc.usable_cores() >= 2)
+    monkeypatch.setenv("XLA_FLAGS", "")
+    assert main(["roa", "--sections", "0"]) == 2
+    assert cc.HOST_DEVICES not in os.environ["XLA_FLAGS"]
+
+
 @pytest.mark.parametrize("bad", [dict(engine="bogus"), dict(engine=None), dict(theta_steps=0),
                                  dict(theta_steps=2.5), dict(theta_steps=True), dict(theta_steps=-3),
                                  dict(stage_loop="yes"), dict(stage_loop=1.0), dict(theta_kinks=-1),

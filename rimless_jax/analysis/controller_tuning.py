@@ -90,7 +90,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from rimless_jax.analysis.empirical import REDUCED_BATCH_CONFIG, ClosedFormEngine, IntegratedEngine, empirical_roa
+from rimless_jax.analysis.empirical import VALUES_BATCH_CONFIG, ClosedFormEngine, IntegratedEngine, empirical_roa
 from rimless_jax.control.ct import CTDesign, CTTorso, design_ct
 from rimless_jax.control.dt import DTDesign, DTTorso, design_dt
 from rimless_jax.control.terrain import terrain_ok
@@ -970,7 +970,7 @@ def ct_problem(params: WheelParams = WheelParams(), phi0: float | None = None, *
 
     Returns:
         The :class:`TuningProblem` (x = Δc [s], forward-mode gradients). The exact measure runs
-        the time engine (``analysis.empirical.REDUCED_BATCH_CONFIG``), as the ROA study does.
+        the time engine (``analysis.empirical.VALUES_BATCH_CONFIG``), as the ROA study does.
 
     Raises:
         RimlessError: a size below its minimum, a non-positive or non-finite setting, a bad
@@ -991,7 +991,7 @@ def ct_problem(params: WheelParams = WheelParams(), phi0: float | None = None, *
     def measure(x):
         law = sur.law(f(x))
         eng = IntegratedEngine(ReducedSystem(law.params, CTTorso(law)), law.theta_dot0, f(conv_tol), law.phi0,
-                               int(n_steps), REDUCED_BATCH_CONFIG)
+                               int(n_steps), VALUES_BATCH_CONFIG)
         return exact_upper_end(eng, ts, y_range=y_range, n_samples=n_samples, n_bisect=n_bisect)
 
     from rimless_jax.control.ct import linear_multiplier

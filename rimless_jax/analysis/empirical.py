@@ -46,7 +46,7 @@ from rimless_jax.status import Status
 from rimless_jax.simulate.swing import SolverConfig
 
 __all__ = [
-    "BATCH_CONFIG", "REDUCED_BATCH_CONFIG", "ClosedFormEngine", "EmpiricalROA", "IntegratedEngine", "Outcome", "Soundness",
+    "BATCH_CONFIG", "VALUES_BATCH_CONFIG", "ClosedFormEngine", "EmpiricalROA", "IntegratedEngine", "Outcome", "Soundness",
     "empirical_roa", "evaluate", "soundness", "steps_map",
 ]
 
@@ -56,15 +56,16 @@ which the θ engine hands to the time engine anyway (``fallback``), and under ``
 fallback runs both engines for every lane. Moving the batches onto the θ engine is ROA work
 (issue 12). Tolerance 1e-9 is far below any boundary resolution we report (the bisection stops
 at ~1e-4 rad/s) and cheaper than the 1e-12 defaults."""
-REDUCED_BATCH_CONFIG = dataclasses.replace(BATCH_CONFIG, theta_kinks=0)
-"""``BATCH_CONFIG`` for the reduced model (``IntegratedEngine``'s default there): one adaptive solve
-across a policy's kinks (the CT clip: φ, hence θ̈, has a kink, not a jump) instead of one per
-branch. A batch is values only, and ``theta_kinks=0`` keeps the map's accuracy and loses only the
-Jacobian's jump term. ``python benchmarks/check_batch_kinks.py`` (4096 CT starts × 30 steps, 2026-12-21):
-the same status, steps and recovered flag for every row, convergence errors within 1.5e-11; compile
-12.9 → 8.4 s and 7.7 → 5.2 s (two runs), the warm run 16.6 → 13.3 s and 8.52 → 8.61 s (no clear change). The full model keeps ``BATCH_CONFIG``: PFL's field jumps at the
-clip, where one solve across the jump runs slower (benchmarks/README.md, "The time engine through the
-same kinks")."""
+VALUES_BATCH_CONFIG = dataclasses.replace(BATCH_CONFIG, theta_kinks=0)
+"""``BATCH_CONFIG`` for batches that need values only (no Jacobian): one adaptive solve across a
+policy's kinks instead of one per branch, which keeps the map's accuracy and loses only the
+Jacobian's jump term. ``IntegratedEngine``'s default for the reduced model (the CT clip: φ, hence θ̈,
+has a kink, not a jump): ``python benchmarks/check_batch_kinks.py`` (4096 CT starts × 30 steps,
+2026-12-21) gave the same status, steps and recovered flag for every row, convergence errors within
+1.5e-11; compile 12.9 → 8.4 s and 7.7 → 5.2 s (two runs), the warm run 16.6 → 13.3 s and 8.52 → 8.61 s
+(no clear change). ``IntegratedEngine`` keeps ``BATCH_CONFIG`` for the full model (PFL's field jumps
+at the clip, where one solve across the jump can run slower: benchmarks/README.md, "The time engine
+through the same kinks"); ``analysis.full_roa``'s slow starts use this one (measured there)."""
 
 
 
@@ -154,7 +155,7 @@ class IntegratedEngine(eqx.Module):
     n_steps: int = eqx.field(static=True, default=30)
     """Hybrid steps per run."""
     config: SolverConfig | None = eqx.field(static=True, default=None)
-    """The engine's settings; None: ``REDUCED_BATCH_CONFIG`` for a reduced system, else ``BATCH_CONFIG``."""
+    """The engine's settings; None: ``VALUES_BATCH_CONFIG`` for a reduced system, else ``BATCH_CONFIG``."""
 
     def _x0(self, row):
         if self.system.theta_dot_index == 1:
@@ -172,7 +173,7 @@ class IntegratedEngine(eqx.Module):
         """
         config = self.config
         if config is None:
-            config = REDUCED_BATCH_CONFIG if self.system.theta_dot_index == 1 else BATCH_CONFIG
+            config = VALUES_BATCH_CONFIG if self.system.theta_dot_index == 1 else BATCH_CONFIG
         r = rollout(self.system, self._x0(row), self.n_steps, config)
         i = self.system.theta_dot_index
         last = r.steps.x_end[-1, i]

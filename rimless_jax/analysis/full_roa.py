@@ -32,7 +32,10 @@ against the time engine (1e-12) the classifications of 4000 DT starts differed o
 * a start with θ̇0 < :data:`SLOW_START` (−0.15 rad/s) runs ``n_steps`` θ-engine steps;
 * a *slow start* θ̇0 ≥ SLOW_START — including θ̇0 > 0, which rolls back first (outside the θ
   engine's domain; the paper's initial state has θ̇ = +1/2) — runs its first hybrid step with the
-  time engine (``BATCH_CONFIG``, diffrax with events), in a second batch of only those rows
+  time engine (``VALUES_BATCH_CONFIG``, diffrax with events; the CT clip's kinks not located: values
+  only, and with 1e5 CT samples the 16 174 slow starts came out bit for bit as with them located, and the
+  batch took 17.5 and 19.8 s cold (compile and run) instead of 25.2 and 25.1 s (two runs), warm alike:
+  ``benchmarks/check_slow_start_kinks.py``), in a second batch of only those rows
   (``fallback=True`` would run the time engine for every lane under vmap), and then the same
   ``n_steps`` θ-engine steps from where that step ended (a failed first step stays failed). A slow
   start is thus run for at most n_steps + 1 steps; its time-engine step is not tested for the ball.
@@ -55,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rimless_jax.analysis.batch import batch_apply
-from rimless_jax.analysis.empirical import BATCH_CONFIG, Outcome
+from rimless_jax.analysis.empirical import VALUES_BATCH_CONFIG, Outcome
 from rimless_jax.analysis.validated_full import ValidatedFull, certify_full
 from rimless_jax.errors import RimlessError
 from rimless_jax.model.params import WheelParams, check_torso_angle
@@ -76,9 +79,13 @@ SLOW_START = -0.15
 2.4× the largest |θ̇0| at which the θ and time engines were seen to disagree (0.063 rad/s)."""
 
 FULL_CONFIG = SolverConfig(engine="theta", theta_steps=12, stage_loop=False)
-"""The θ engine of the sampled runs: 12 Dopri8 steps per phase (max |Δy| vs 32 steps ~1e-6 on
-recovered runs, far below ``conv_tol``), stages unrolled (the fastest batched run; it compiles
-slower, once per controller)."""
+"""The θ engine of the sampled runs: 12 Dopri8 steps per phase, stages unrolled (the fastest batched
+run; it compiles slower, once per controller). One step from the default box's fast starts (CT,
+16 710 of 20 000), against 32 steps: |Δy| median 8e-12, 99 % 2.6e-6, 99.9 % 6.3e-5, largest 5.2e-3
+(at y0 = (0.535, −1.71, 0.195)), below ``conv_tol``; 8 steps reach 3.7e-2 (at a start with θ̇0 ≈ −0.165
+rad/s, close to stall), above it, so 12 stay although 8 ran ~20 % faster
+(``benchmarks/check_full_roa_steps.py``). Stages in a loop
+compile in ~7 s instead of ~17 s but ran the 1e5-sample study 12 % slower (126.9 vs 113.7 s)."""
 
 CERTIFIED_REASON = (
     "not computed for the CT reference: the proven ellipsoid (analysis.validated_full) covers PFL tracking "
@@ -95,10 +102,21 @@ NAMES = ("phi", "theta_dot", "phi_dot")
 """The section coordinates y = (φ, θ̇, φ̇) [rad, rad/s, rad/s]."""
 
 
-ROUND_STEPS = 3
+ROUND_STEPS = 1
 """Hybrid steps per round of the sampled runs: after each round the rows that fell or reached the
 ball ‖y − y*‖_∞ ≤ conv_tol are classified and set aside, and only the others run on (module
-docstring). The classification does not depend on it; the cost does."""
+docstring). The classification does not depend on it; the cost does: with one step per round a row
+costs the steps it needs (CT, 8000 samples: 36 066 sample-steps, 4.5 per row; rounds of 3 ran
+71 667), and a one-step program compiles faster than a longer unrolled one
+(``benchmarks/bench_full_roa.py --round-steps M``)."""
+
+ROUND_CHUNKS = 8
+"""The first round's rows go in (at least) this many equal chunks, the shape every round reuses:
+a later round, with fewer rows left, then pads at most one small chunk (8000 CT samples: 6 % padded
+rows over all rounds, against 2× the useful work when every round ran one chunk of all rows)."""
+
+ROUND_MIN_ROWS = 256
+"""Fewest rows per chunk from :data:`ROUND_CHUNKS` (a small batch keeps one chunk)."""
 
 
 class _Round(eqx.Module):
@@ -225,6 +243,16 @@ def _check_settings(n_steps: int, conv_tol: float) -> None:
         raise RimlessError(f"conv_tol must be finite and > 0, got {conv_tol}")
 
 
+def _round_chunk(n_rows: int, chunk_size: int) -> int:
+    """Rows per device call in every round: the first round's ``n_rows`` in equal chunks of at most
+    ``chunk_size`` rows, and in at least :data:`ROUND_CHUNKS` of them while each keeps
+    :data:`ROUND_MIN_ROWS` (one program shape for every round; little padding in the later ones)."""
+    if n_rows == 0:
+        return 1
+    per = min(chunk_size, max(ROUND_MIN_ROWS, -(-n_rows // ROUND_CHUNKS)))
+    return -(-n_rows // -(-n_rows // per))
+
+
 def _classify(loop: FullLoop, ys: np.ndarray, *, n_steps: int, conv_tol: float, config: SolverConfig,
               chunk_size: int, progress: bool | None) -> tuple[Outcome, np.ndarray]:
     """Every row's :class:`Outcome` and the mask of slow starts (module docstring's engines and rounds).
@@ -239,7 +267,7 @@ def _classify(loop: FullLoop, ys: np.ndarray, *, n_steps: int, conv_tol: float, 
     slow = ys[:, 1] >= SLOW_START
     status = np.full(n, Status.WALKING, np.int32)  # a slow start's first-step status, then the run's
     if slow.any():
-        y1, st1 = batch_apply(_first_step_row, ys[slow], (loop.system, BATCH_CONFIG), chunk_size=chunk_size,
+        y1, st1 = batch_apply(_first_step_row, ys[slow], (loop.system, VALUES_BATCH_CONFIG), chunk_size=chunk_size,
                               progress=progress, desc="full ROA, slow starts (time engine)")
         status[slow] = st1
         ys[slow] = np.where((st1 == Status.WALKING)[:, None], y1, ys[slow])
@@ -250,8 +278,7 @@ def _classify(loop: FullLoop, ys: np.ndarray, *, n_steps: int, conv_tol: float, 
     active = np.flatnonzero(status == Status.WALKING)
     m = min(ROUND_STEPS, int(n_steps))
     step = _Round(loop.system, m, config)
-    # one program shape for every round: the first round's rows in equal chunks of at most chunk_size
-    chunk = -(-len(active) // max(1, -(-len(active) // int(chunk_size)))) if active.size else 1
+    chunk = _round_chunk(len(active), int(chunk_size))
     y_star = np.asarray(loop.y_star)
     done = 0
     while active.size:

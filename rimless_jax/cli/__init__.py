@@ -72,6 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     from rimless_jax.compilation_cache import prefer_fast_cpu_compiles
 
     prefer_fast_cpu_compiles()  # ~20% less compile time; before JAX's CPU backend starts
+    wants_devices = getattr(args, "host_devices", None)  # a command with long batches (roa --full)
+    if wants_devices is not None and wants_devices(args):
+        from rimless_jax.compilation_cache import prefer_host_devices
+
+        prefer_host_devices()
     if args.command != "reproduce":
         from rimless_jax.compilation_cache import enable_compilation_cache, enable_exported_programs
 

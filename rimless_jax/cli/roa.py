@@ -62,7 +62,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     add_slope_argument(p)
     add_set_argument(p, "override a parameter (see `cycle`)")
     add_json_argument(p)
-    p.set_defaults(func=run)
+    # --full's 1e5-sample study: every core a JAX device, sharded (compilation_cache.prefer_host_devices)
+    p.set_defaults(func=run, host_devices=lambda a: a.full)
     return p
 
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import functools
 import json
-import os
 import platform
 import subprocess
 import sys
@@ -27,7 +26,7 @@ import traceback
 from pathlib import Path
 
 import rimless_jax
-from rimless_jax.compilation_cache import enable_compilation_cache, unoptimised_code_in
+from rimless_jax.compilation_cache import enable_compilation_cache, unoptimised_code_in, usable_cores
 from rimless_jax.errors import RimlessError
 from rimless_jax.experiments.io import atomic_write_bytes, ensure_writable_dir, write_json
 from rimless_jax.experiments.report import build_report
@@ -190,11 +189,7 @@ MAX_AUTO_JOBS = 4
 
 def default_jobs() -> int:
     """Worker processes for ``jobs=None``: the CPUs this process may use, at most :data:`MAX_AUTO_JOBS`."""
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # not on Linux
-        cpus = os.cpu_count() or 1
-    return max(1, min(cpus, MAX_AUTO_JOBS))
+    return max(1, min(usable_cores(), MAX_AUTO_JOBS))
 
 
 def _init_worker(cache: Path) -> None:
