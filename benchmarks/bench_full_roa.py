@@ -9,7 +9,8 @@ in one program (the cost before 2026-12-20), and classifies those full runs by b
 study's (first hit) and the one before (‖y_N − y*‖ ≤ conv_tol at step N). Prints both times and
 how many samples each rule classifies differently from the study. ``--round-steps`` sets
 ``full_roa.ROUND_STEPS`` for the run; ``--no-reference`` skips the all-steps runs; ``--stage-loop``
-overrides ``FULL_CONFIG.stage_loop`` (the RK stages in a loop, 1, or unrolled, 0) for the cycle and the runs.
+overrides ``FULL_CONFIG.stage_loop`` (the RK stages in a loop, 1, or unrolled, 0) for the runs (Newton's
+cycle always loops: ``full_loop``).
 """
 import argparse
 import dataclasses

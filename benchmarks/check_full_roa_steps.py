@@ -1,5 +1,5 @@
 """θ-engine steps per phase for the full-model ROA runs (``analysis.full_roa.FULL_CONFIG``): accuracy
-against 32 steps and the classification against 12 steps.
+against 32 steps, and each value's classification against the first value's.
 
     python benchmarks/check_full_roa_steps.py [--samples N] [--steps 8,12] [--controller ct|dt] [--no-study]
 

@@ -3,7 +3,8 @@ with the CT clip's kinks located (``BATCH_CONFIG``) and not (``VALUES_BATCH_CONF
 
     python benchmarks/check_slow_start_kinks.py [--samples N]
 
-Each configuration runs in a fresh process (its own compiles; 2 host devices, as ``roa --full``):
+Each configuration runs in a fresh process (its own compiles; 2 host devices, as ``roa --full`` on a
+2-core machine; the CLI's classic CPU emitters):
 the first step of every slow start among ``--samples`` draws from the CT loop's default box, cold
 (compile included) and warm; then the two results are compared row by row (status, section state).
 """
@@ -22,6 +23,9 @@ CHILD = "--child"
 def child(kinks: str, n: int, out: str) -> None:
     import numpy as np
 
+    from rimless_jax.compilation_cache import prefer_fast_cpu_compiles
+
+    prefer_fast_cpu_compiles()
     from rimless_jax.analysis import full_roa as fr
     from rimless_jax.analysis.batch import batch_apply
     from rimless_jax.analysis.empirical import BATCH_CONFIG, VALUES_BATCH_CONFIG

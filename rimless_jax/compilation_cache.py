@@ -97,15 +97,21 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
+MAX_HOST_DEVICES = 8
+""":func:`prefer_host_devices` presents at most this many (measured on 2 cores only; the affinity
+mask may count cores a container's CPU quota does not give it)."""
+
+
 def prefer_host_devices(count: int | None = None) -> bool:
-    """Present the CPU as ``count`` JAX devices (default :func:`usable_cores`), so that
+    """Present the CPU as ``count`` JAX devices (default :func:`usable_cores`, at most
+    :data:`MAX_HOST_DEVICES`), so that
     ``analysis.batch.batch_apply`` shards a batch over them: for long sampling runs on a CPU.
 
     One XLA CPU program keeps ~1.35 of 2 cores busy (its own intra-op threads); sharded over two
     host devices the full model's 3-D ROA study (CT, 1e5 samples) ran 113.7 → 74.1 s
     (``benchmarks/bench_full_roa.py``, benchmarks/README.md "Full-model 3-D ROA"). A compile-bound
     command gets slower (the default ``rimless-jax roa``: 23 → 26-27 s), so the CLI asks for it only
-    for ``roa --full``. Results differ from one device's by round-off only (``batch_apply``). Like
+    for ``roa --full`` (whose reduced-model study, run first, then pays those seconds too). Results differ from one device's by round-off only (``batch_apply``). Like
     :func:`prefer_fast_cpu_compiles` it only sets ``XLA_FLAGS``: it acts only if called before JAX's
     CPU backend starts, and a device count already in ``XLA_FLAGS`` wins.
 
@@ -115,7 +121,7 @@ def prefer_host_devices(count: int | None = None) -> bool:
     Returns:
         True if the flag was added to ``XLA_FLAGS``.
     """
-    n = usable_cores() if count is None else int(count)
+    n = min(usable_cores(), MAX_HOST_DEVICES) if count is None else int(count)
     return n >= 2 and _add_xla_flag(f"{HOST_DEVICES}={n}")
 
 
@@ -335,6 +341,6 @@ class ExportedJit:
         return self._programs[key]
 
 
-__all__ = ["CLASSIC_CPU_EMITTERS", "HOST_DEVICES", "UNOPTIMISED_CPU_CODE", "ExportedJit", "default_cache_dir", "disable_exported_programs",
+__all__ = ["CLASSIC_CPU_EMITTERS", "HOST_DEVICES", "MAX_HOST_DEVICES", "UNOPTIMISED_CPU_CODE", "ExportedJit", "default_cache_dir", "disable_exported_programs",
            "enable_compilation_cache", "enable_exported_programs", "prefer_fast_cpu_compiles", "prefer_host_devices", "prefer_unoptimised_code",
            "unoptimised_code_in", "usable_cores"]

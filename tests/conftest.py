@@ -66,3 +66,16 @@ def _no_exported_programs_after_a_test():
     from rimless_jax.compilation_cache import disable_exported_programs
 
     disable_exported_programs()
+
+
+@pytest.fixture(autouse=True)
+def _xla_flags_restored_after_a_test():
+    """An in-process ``main(["roa", "--full", ...])`` asks for host devices in ``XLA_FLAGS``
+    (``compilation_cache.prefer_host_devices``); without effect in this process, whose backend is
+    up, but inherited by every subprocess a later test on this worker starts. Restored here."""
+    before = os.environ.get("XLA_FLAGS")
+    yield
+    if before is None:
+        os.environ.pop("XLA_FLAGS", None)
+    else:
+        os.environ["XLA_FLAGS"] = before

@@ -160,6 +160,8 @@ def test_slices_through_the_cycle(loop):
     (dict(box=[[0.5, 0.1], [-2.0, -0.5], [-1.0, 1.0]]), "box"),
     (dict(n_steps=0), "n_steps"),
     (dict(conv_tol=-1.0), "conv_tol"),
+    (dict(chunk_size=0), "chunk_size"),
+    (dict(chunk_size=2.5), "chunk_size"),
     (dict(config=SolverConfig(engine="time")), "engine"),
 ])
 def test_bad_input_names_the_field(kw, field):
@@ -336,13 +338,16 @@ def test_report_of_a_certified_run_counts_the_samples_inside(loop, cert, monkeyp
     assert numeric_keys(rep) <= set(UNITS), sorted(numeric_keys(rep) - set(UNITS))
 
 
-@pytest.mark.parametrize("n,chunk_size", [(1, 64), (200, 16384), (8000, 16384), (100_000, 16384), (5000, 64)])
+@pytest.mark.parametrize("n,chunk_size", [(1, 64), (200, 16384), (1000, 16384), (2000, 16384), (8000, 16384),
+                                          (100_000, 16384), (5000, 64)])
 def test_round_chunks_cover_the_rows_in_equal_small_chunks(n, chunk_size):
-    """The rounds' one program shape: at most chunk_size rows, less than one chunk of padding, and at
-    least ROUND_CHUNKS chunks once they keep ROUND_MIN_ROWS rows each (later rounds pad little)."""
+    """The rounds' one program shape: at most chunk_size rows and at least ROUND_MIN_ROWS (or all
+    rows, or chunk_size), in ROUND_CHUNKS chunks where that leaves them ROUND_MIN_ROWS (later rounds
+    pad little), the chunks as equal as whole rows allow."""
     import rimless_jax.analysis.full_roa as fr
 
     c = fr._round_chunk(n, chunk_size)
     k = -(-n // c)
-    assert 1 <= c <= chunk_size and k * c - n < c
-    assert k >= min(fr.ROUND_CHUNKS, n // fr.ROUND_MIN_ROWS) or c == chunk_size
+    assert c <= chunk_size and c >= min(n, fr.ROUND_MIN_ROWS, chunk_size)
+    assert k == max(-(-n // chunk_size), min(fr.ROUND_CHUNKS, max(1, n // fr.ROUND_MIN_ROWS)))
+    assert n - (k - 1) * c >= c - k  # the last chunk is short by less than one row per chunk

@@ -33,8 +33,9 @@ against the time engine (1e-12) the classifications of 4000 DT starts differed o
 * a *slow start* θ̇0 ≥ SLOW_START — including θ̇0 > 0, which rolls back first (outside the θ
   engine's domain; the paper's initial state has θ̇ = +1/2) — runs its first hybrid step with the
   time engine (``VALUES_BATCH_CONFIG``, diffrax with events; the CT clip's kinks not located: values
-  only, and with 1e5 CT samples the 16 174 slow starts came out bit for bit as with them located, and the
-  batch took 17.5 and 19.8 s cold (compile and run) instead of 25.2 and 25.1 s (two runs), warm alike:
+  only. With 1e5 CT samples the 16 174 slow starts came out bit for bit as with them located — so no
+  first step reached the clip there: a located kink splits the solve — and a step that does is one
+  adaptive solve across PFL's jump, its error controlled as elsewhere; the gain is compile time,
   ``benchmarks/check_slow_start_kinks.py``), in a second batch of only those rows
   (``fallback=True`` would run the time engine for every lane under vmap), and then the same
   ``n_steps`` θ-engine steps from where that step ended (a failed first step stays failed). A slow
@@ -107,8 +108,7 @@ ROUND_STEPS = 1
 ball ‖y − y*‖_∞ ≤ conv_tol are classified and set aside, and only the others run on (module
 docstring). The classification does not depend on it; the cost does: with one step per round a row
 costs the steps it needs (CT, 8000 samples: 36 066 sample-steps, 4.5 per row; rounds of 3 ran
-71 667), and a one-step program compiles faster than a longer unrolled one
-(``benchmarks/bench_full_roa.py --round-steps M``)."""
+71 667; ``benchmarks/bench_full_roa.py --round-steps M``)."""
 
 ROUND_CHUNKS = 8
 """The first round's rows go in (at least) this many equal chunks, the shape every round reuses:
@@ -116,7 +116,8 @@ a later round, with fewer rows left, then pads at most one small chunk (8000 CT 
 rows over all rounds, against 2× the useful work when every round ran one chunk of all rows)."""
 
 ROUND_MIN_ROWS = 256
-"""Fewest rows per chunk from :data:`ROUND_CHUNKS` (a small batch keeps one chunk)."""
+"""Fewest rows per chunk that :data:`ROUND_CHUNKS` may leave (a batch of fewer than 2 × this keeps one
+chunk); ``chunk_size`` may ask for smaller ones."""
 
 
 class _Round(eqx.Module):
@@ -236,7 +237,9 @@ def _check_box(box) -> np.ndarray:
     return b
 
 
-def _check_settings(n_steps: int, conv_tol: float) -> None:
+def _check_settings(n_steps: int, conv_tol: float, chunk_size: int) -> None:
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise RimlessError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
     if int(n_steps) < 1:
         raise RimlessError(f"n_steps must be >= 1, got {n_steps}")
     if not (np.isfinite(conv_tol) and conv_tol > 0):
@@ -244,13 +247,14 @@ def _check_settings(n_steps: int, conv_tol: float) -> None:
 
 
 def _round_chunk(n_rows: int, chunk_size: int) -> int:
-    """Rows per device call in every round: the first round's ``n_rows`` in equal chunks of at most
-    ``chunk_size`` rows, and in at least :data:`ROUND_CHUNKS` of them while each keeps
-    :data:`ROUND_MIN_ROWS` (one program shape for every round; little padding in the later ones)."""
+    """Rows per device call in every round: the first round's ``n_rows`` in k equal chunks (the last
+    may be short), k the most of :data:`ROUND_CHUNKS` that keeps :data:`ROUND_MIN_ROWS` rows in each,
+    and more where a chunk would exceed ``chunk_size`` (one program shape for every round; little
+    padding in the later ones)."""
     if n_rows == 0:
         return 1
-    per = min(chunk_size, max(ROUND_MIN_ROWS, -(-n_rows // ROUND_CHUNKS)))
-    return -(-n_rows // -(-n_rows // per))
+    k = max(-(-n_rows // chunk_size), min(ROUND_CHUNKS, max(1, n_rows // ROUND_MIN_ROWS)))
+    return -(-n_rows // k)
 
 
 def _classify(loop: FullLoop, ys: np.ndarray, *, n_steps: int, conv_tol: float, config: SolverConfig,
@@ -283,7 +287,8 @@ def _classify(loop: FullLoop, ys: np.ndarray, *, n_steps: int, conv_tol: float, 
     done = 0
     while active.size:
         ends, sts = batch_apply(_run_row, ys[active], (step,), chunk_size=chunk, pad_to_chunk=True,
-                                progress=progress, desc=f"full ROA, steps {done + 1}-{done + m}")
+                                progress=progress,
+                                desc=f"full ROA, step {done + 1}" if m == 1 else f"full ROA, steps {done + 1}-{done + m}")
         ends, sts = np.asarray(ends), np.asarray(sts)
         e = np.max(np.abs(ends - y_star), axis=2)
         usable = np.arange(m) < n_steps - done
@@ -485,7 +490,7 @@ def full_model_roa(
     t0 = time.perf_counter()
     if int(n_samples) < 1:
         raise RimlessError(f"n_samples must be >= 1, got {n_samples}")
-    _check_settings(n_steps, conv_tol)
+    _check_settings(n_steps, conv_tol, chunk_size)
     if box is not None:
         _check_box(box)
     if config.engine != "theta":
@@ -575,7 +580,7 @@ def full_model_roa_slices(
     """
     if int(n) < 2:
         raise RimlessError(f"n (grid points per axis) must be >= 2, got {n}")
-    _check_settings(n_steps, conv_tol)
+    _check_settings(n_steps, conv_tol, chunk_size)
     if box is not None:
         _check_box(box)
     if loop is None:
