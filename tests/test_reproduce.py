@@ -263,3 +263,46 @@ def test_quick_stage_workers_compile_unoptimised_code_and_the_flags_are_restored
         assert seen[0] == level0 and seen[1] == befores[1] + " " + level0 and seen[2] == befores[2] and seen[3] == level0
     else:
         assert seen == list(befores)
+
+
+def test_full_model_roa_rows_are_the_stage_record(fake_stages):
+    """The full run's full_roa stage (experiments.roa.full_record of run_full's summary) goes into report.md
+    as recorded; without it (a quick run) the rows say "full run only"."""
+    from rimless_jax.experiments.report import build_report
+    from rimless_jax.experiments.roa import FULL_REPORT_KEYS, full_record
+
+    def loop(frac, vol, cert):
+        return {"volume_fraction": frac, "empirical_volume": 8.4 * frac, "empirical_volume_standard_error": 0.0123,
+                "box_volume": 8.4, "n_samples": 20000, "fixed_point": [0.3, -1.07, 0.0], "multipliers": [0.28],
+                "certified_volume": cert, "certified_fraction_of_empirical": None if cert is None else cert / vol,
+                "certified_sound": None if cert is None else True, "certified_samples_inside": 3 if cert else 0,
+                "certified_reason": "" if cert else "not computed for the CT reference", "seconds": 1.0,
+                "box": [[0, 1]] * 3}  # a key full_record drops
+    summary = {"full": {"dt": loop(0.97106, 8.157, 1.5047e-4), "ct": loop(0.99518, 8.36, None)}}
+    rec = full_record(summary)
+    assert set(rec["dt"]) == set(FULL_REPORT_KEYS) and rec["ct"]["volume_fraction"] == 0.99518
+    out = fake_stages / "res"
+    res = rep.reproduce(out, quick=True, only=["ok"])
+    rows = lambda: {r.split("|")[1].strip(): [c.strip() for c in r.strip("|").split("|")]
+                    for r in build_report(res, out).splitlines() if r.startswith("| ")}
+    key = "full model under PFL ({} reference): 3-D ROA, recovered fraction of the sampling box"
+    assert rows()[key.format("DT")][5] == "full run only"
+    res["stages"]["full_roa"] = {"result": {"full_model_roa": rec}}
+    r = rows()
+    assert float(r[key.format("DT")][2]) == 0.97106 and "20000 samples" in r[key.format("DT")][5]
+    assert float(r[key.format("CT")][2]) == 0.99518
+    cert = r["full model under PFL (DT reference): proven ellipsoid volume (rad·(rad/s)²)"]
+    assert float(cert[2]) == pytest.approx(1.5047e-4, rel=5e-3) and "sound: yes" in cert[5] and "3 samples inside" in cert[5]
+    assert "not computed for the CT reference" in r["full model under PFL (CT reference): proven inner estimate"][5]
+
+
+def test_a_full_only_stage_is_skipped_by_quick_runs_and_refused_by_name(fake_stages, monkeypatch):
+    stages = (rep.Stage("ok", "a stage that works", "fake_ok_stage"),
+              rep.Stage("long", "a full-run stage", "fake_ok_stage", full_only=True))
+    monkeypatch.setattr(rep, "STAGES", stages)
+    out = fake_stages / "res"
+    assert set(rep.reproduce(out, quick=True)["stages"]) == {"ok"} and _calls(fake_stages) == 1
+    with pytest.raises(rep.RimlessError, match="long runs in full runs only"):
+        rep.reproduce(out, quick=True, only=["long"])
+    full = rep.reproduce(fake_stages / "full", quick=False)["stages"]
+    assert set(full) == {"ok", "long"} and full["long"]["result"]["value"] == 2.5

@@ -110,6 +110,8 @@ CAPTIONS = {
     "terrain.png": "CT and DT controllers on a per-step varying slope",
     "terrain_ct.gif": "animation of the CT-controlled wheel on the varying slope",
     "roa.png": "Fig. 4 analogue: SOS and empirical regions of attraction against θ (left), DT steps-to-failure map (right)",
+    "full_roa.png": "full model under PFL (no seed has it): recovered/failed slices (φ, θ̇) and (θ̇, φ̇) through each "
+                    "loop's cycle, with the DT loop's proven ellipsoid",
     "pareto.png": "thesis Fig. 3.2: certified Pareto front of GII vs GDI with three designs drawn",
     "mechanism_design.png": "cost of transport against φ, and the objective landscapes of the two mechanism designs",
     "tuning.png": "controllers tuned by gradient: DT surrogate and exact ROA upper end against K, the surrogate over "
@@ -120,6 +122,29 @@ CAPTIONS = {
     "metastability.png": "rough terrain (issue 13): mean first passage time against the slope σ (log axis), Markov chain and "
                          "Monte Carlo, with the chain's quasi-stationary distributions",
 }
+
+
+def _full_roa_rows(t: _Table, full: dict | None) -> None:
+    """The full model's 3-D ROA (the full run's ``full_roa`` stage): no seed has one."""
+    for c in ("dt", "ct"):
+        f = get(full, c)
+        if f is None:
+            t.add(f"full model under PFL ({c.upper()} reference): 3-D ROA, recovered fraction of the sampling box",
+                  None, None, "full run only")
+            continue
+        t.add(f"full model under PFL ({c.upper()} reference): 3-D ROA, recovered fraction of the sampling box", None,
+              f["volume_fraction"], f"{f['n_samples']} samples of (φ, θ̇, φ̇) at θ = 0: empirical volume "
+              f"{fmt(f['empirical_volume'])} ± {fmt(f['empirical_volume_standard_error'], 2)} of "
+              f"{fmt(f['box_volume'])} rad·(rad/s)² (Monte Carlo; the box cuts the region); the seeds have no "
+              "full-model ROA (analysis.full_roa)")
+        if f["certified_volume"] is not None:
+            t.add(f"full model under PFL ({c.upper()} reference): proven ellipsoid volume (rad·(rad/s)²)", None,
+                  f["certified_volume"], f"{fmt(f['certified_fraction_of_empirical'], 2)} of the empirical volume; "
+                  f"sound: {fmt(f['certified_sound'])} ({f['certified_samples_inside']} samples inside, all must "
+                  "recover; ball arithmetic on the true loop, analysis.validated_full)")
+        else:
+            t.add(f"full model under PFL ({c.upper()} reference): proven inner estimate", None, None,
+                  f["certified_reason"] or "none proven")
 
 
 def _comparison_table(st: dict) -> str:
@@ -203,6 +228,7 @@ def _comparison_table(st: dict) -> str:
     t.add("ε_ROA (rad/s), certified, CT − DT upper end at θ = 0", paper.EPSILON_ROA, get(r, "epsilon_roa_certified"),
           "both validated intervals, both sound; the CT one stops at its roll-back edge" if
           get(r, "epsilon_roa_certified") is not None else "full run only (needs the CT certificate)")
+    _full_roa_rows(t, get(st, "full_roa.result.full_model_roa"))
     t.add("DT SOS interval of y at θ = 0 (degree-2 fit, paper's method; not certified)", None, get(r, "dt_sos_theta0"),
           f"empirical {fmt(get(r, 'dt_empirical_theta0'))}; sound: {fmt(get(r, 'dt_sos_sound'))}")
     t.add("CT SOS slice interval of y at θ = 0", None, get(r, "ct_sos_theta0"),

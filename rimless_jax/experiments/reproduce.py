@@ -268,10 +268,13 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
     for n in only or []:
         if n not in names:
             raise RimlessError(f"unknown stage {n!r}; stages are: {', '.join(names)}")
+    full_only = [s.name for s in STAGES if s.full_only and quick and only is not None and s.name in only]
+    if full_only:
+        raise RimlessError(f"stage {', '.join(full_only)} runs in full runs only (its time budget); drop --quick")
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise RimlessError(f"jobs must be None (one per CPU, at most {MAX_AUTO_JOBS}) or an integer >= 1, got {jobs!r}")
     jobs = default_jobs() if jobs is None else jobs
-    stages = [s for s in STAGES if not only or s.name in only]
+    stages = [s for s in STAGES if (not only or s.name in only) and not (quick and s.full_only)]
     out = ensure_writable_dir(out_dir, "output directory")
     enable_compilation_cache(out / ".jax_cache")
     t_start = time.perf_counter()

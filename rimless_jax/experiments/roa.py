@@ -155,17 +155,37 @@ def run(out_dir, quick: bool = False) -> dict:
     })
 
 
-def run_full(out_dir, quick: bool = False, *, n_samples: int | None = None) -> dict:
+FULL_RUN_SAMPLES = 20_000
+"""3-D samples per loop in the full ``reproduce`` run's ``full_roa`` stage (binomial standard error of the
+recovered fraction ≤ 0.12 %; ``rimless-jax roa --full`` draws 1e5)."""
+
+FULL_RUN_GRID = 60
+"""Points per axis of the full run's 2-D slices (``run_full``'s own full default: 100)."""
+
+FULL_REPORT_KEYS = ("volume_fraction", "empirical_volume", "empirical_volume_standard_error", "box_volume",
+                    "n_samples", "fixed_point", "multipliers", "certified_volume", "certified_fraction_of_empirical",
+                    "certified_sound", "certified_samples_inside", "certified_reason", "seconds")
+"""The keys of each loop's ``FullROA.report()`` that the stage record (results.json, report.md) keeps;
+``full_roa.json`` has them all."""
+
+
+def full_record(summary: dict) -> dict:
+    """The stage record's ``full_model_roa``: each loop's :data:`FULL_REPORT_KEYS` of ``run_full``'s summary."""
+    return {c: {k: r[k] for k in FULL_REPORT_KEYS} for c, r in summary["full"].items()}
+
+
+def run_full(out_dir, quick: bool = False, *, n_samples: int | None = None, n_grid: int | None = None) -> dict:
     """The full model's empirical 3-D ROA under PFL for DT and CT (``analysis.full_roa``): writes
     ``full_roa.png`` (2-D slices through each cycle, with the DT loop's proven ellipsoid) and
     ``full_roa.json`` (the 3-D Monte-Carlo volumes, the certificate, the slices' recovered
-    fractions), atomically. Not part of :func:`run` (it would
-    take the ``roa`` stage past its time budget); call it on its own.
+    fractions), atomically. The full ``reproduce`` run's ``full_roa`` stage
+    (``experiments.full_roa``) calls it with :data:`FULL_RUN_SAMPLES` and :data:`FULL_RUN_GRID`.
 
     Arguments:
         out_dir: the output folder.
         quick: 40 × 40 slices and 4000 samples (full: 100 × 100 and 100 000).
         n_samples: override the 3-D sample count.
+        n_grid: override the slices' points per axis.
 
     Returns:
         The JSON-able summary written to ``full_roa.json``.
@@ -176,7 +196,7 @@ def run_full(out_dir, quick: bool = False, *, n_samples: int | None = None) -> d
     t0 = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    n_grid = 40 if quick else 100
+    n_grid = int(n_grid) if n_grid is not None else (40 if quick else 100)
     n = int(n_samples) if n_samples is not None else (4000 if quick else 100_000)
     p = WheelParams()
     slices, vols, res, cert = {}, {}, {}, {}

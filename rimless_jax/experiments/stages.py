@@ -22,6 +22,8 @@ class Stage:
     longest stages first, so that a short one ends the run, not a long one started last."""
     seconds_full: float = 60.0
     """The same for the full run (2026-12-21, fifth session: ``rimless-jax reproduce``, two at a time)."""
+    full_only: bool = False
+    """Run in full runs only (a ``--quick`` run skips it: its time budget)."""
 
     def expected_seconds(self, quick: bool) -> float:
         """:attr:`seconds` or :attr:`seconds_full`: the order in which parallel runs start the stages."""
@@ -42,6 +44,8 @@ STAGES: tuple[Stage, ...] = (
           "rimless_jax.experiments.closed_loop", 13, 131),
     Stage("roa", "regions of attraction: SOS and empirical (Fig. 4, epsilon_ROA)",
           "rimless_jax.experiments.roa", 28, 272),
+    Stage("full_roa", "full model's 3-D ROA under PFL (DT/CT): slices, proven ellipsoid (full run only)",
+          "rimless_jax.experiments.full_roa", 0, 180, full_only=True),
     Stage("continuation", "gait continuation in the DT gain K: branch point, period doubling, branch switching",
           "rimless_jax.experiments.continuation", 12, 18),
     Stage("metastability", "rough terrain: mean first passage time vs slope sigma (Markov chain, Monte Carlo)",
