@@ -294,6 +294,8 @@ def test_full_model_roa_rows_are_the_stage_record(fake_stages):
     cert = r["full model under PFL (DT reference): proven ellipsoid volume (rad·(rad/s)²)"]
     assert float(cert[2]) == pytest.approx(1.5047e-4, rel=5e-3) and "sound: yes" in cert[5] and "3 samples inside" in cert[5]
     assert "not computed for the CT reference" in r["full model under PFL (CT reference): proven inner estimate"][5]
+    rec["dt"].update(certified_samples_inside=0, certified_sound=None)  # a tiny ellipsoid no sample hits
+    assert "cannot check it" in rows()["full model under PFL (DT reference): proven ellipsoid volume (rad·(rad/s)²)"][5]
 
 
 def test_a_full_only_stage_is_skipped_by_quick_runs_and_refused_by_name(fake_stages, monkeypatch):

@@ -138,10 +138,13 @@ def _full_roa_rows(t: _Table, full: dict | None) -> None:
               f"{fmt(f['box_volume'])} rad·(rad/s)² (Monte Carlo; the box cuts the region); the seeds have no "
               "full-model ROA (analysis.full_roa)")
         if f["certified_volume"] is not None:
+            inside = f["certified_samples_inside"]
+            check = (f"sound: {fmt(f['certified_sound'])} ({inside} samples inside, every one must recover)" if inside
+                     else "no sample falls inside it, so these samples cannot check it "
+                          "(benchmarks/check_full_certificate.py checks it against dense samples)")
             t.add(f"full model under PFL ({c.upper()} reference): proven ellipsoid volume (rad·(rad/s)²)", None,
                   f["certified_volume"], f"{fmt(f['certified_fraction_of_empirical'], 2)} of the empirical volume; "
-                  f"sound: {fmt(f['certified_sound'])} ({f['certified_samples_inside']} samples inside, all must "
-                  "recover; ball arithmetic on the true loop, analysis.validated_full)")
+                  f"{check}; ball arithmetic on the true loop, analysis.validated_full")
         else:
             t.add(f"full model under PFL ({c.upper()} reference): proven inner estimate", None, None,
                   f["certified_reason"] or "none proven")
