@@ -115,7 +115,10 @@ def test_result_does_not_depend_on_the_chunk_size(loop, roa):
 
 
 def test_volume_and_report_are_consistent(roa):
+    from rimless_jax.experiments.roa import FULL_REPORT_KEYS
+
     rep = roa.report()
+    assert set(FULL_REPORT_KEYS) <= set(rep)  # the reproduce stage's record (experiments.roa.full_record)
     box = np.asarray(rep["box"])
     assert np.all((roa.samples >= box[:, 0]) & (roa.samples <= box[:, 1]))
     assert rep["volume_fraction"] == pytest.approx(roa.recovered.mean())

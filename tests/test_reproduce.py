@@ -298,7 +298,19 @@ def test_full_model_roa_rows_are_the_stage_record(fake_stages):
     assert "cannot check it" in rows()["full model under PFL (DT reference): proven ellipsoid volume (rad·(rad/s)²)"][5]
 
 
-def test_a_full_only_stage_is_skipped_by_quick_runs_and_refused_by_name(fake_stages, monkeypatch):
+def test_every_stage_module_has_a_run_function():
+    import importlib
+
+    for s in rep.STAGES:
+        assert callable(importlib.import_module(s.module).run), s.name
+
+
+def test_the_cli_refuses_a_full_only_stage_in_a_quick_run(tmp_path, capsys):
+    assert cli.main(["reproduce", "--quick", "--only", "full_roa", "--out", str(tmp_path / "res")]) == 2
+    assert "full_roa runs in full runs only" in capsys.readouterr().err and not (tmp_path / "res").exists()
+
+
+def test_a_full_only_stage_is_skipped_by_quick_runs_and_refused_by_name(fake_stages, monkeypatch, capsys):
     stages = (rep.Stage("ok", "a stage that works", "fake_ok_stage"),
               rep.Stage("long", "a full-run stage", "fake_ok_stage", full_only=True))
     monkeypatch.setattr(rep, "STAGES", stages)
@@ -308,3 +320,7 @@ def test_a_full_only_stage_is_skipped_by_quick_runs_and_refused_by_name(fake_sta
         rep.reproduce(out, quick=True, only=["long"])
     full = rep.reproduce(fake_stages / "full", quick=False)["stages"]
     assert set(full) == {"ok", "long"} and full["long"]["result"]["value"] == 2.5
+    capsys.readouterr()
+    # a quick run in the full run's folder reports neither the full-only record nor a warning about it
+    assert set(rep.reproduce(fake_stages / "full", quick=True)["stages"]) == {"ok"}
+    assert "long" not in capsys.readouterr().err

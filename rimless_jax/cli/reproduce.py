@@ -26,7 +26,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="coarser grids, fewer samples, unoptimised code (~1-1.5 min on 2 cores)")
     p.add_argument("--force", action="store_true", help="recompute stages even if finished results exist")
     p.add_argument("--only", default=None, metavar="STAGE,...",
-                   help="run only these stages: " + ", ".join(s.name for s in STAGES))
+                   help="run only these stages: " + ", ".join(s.name + (" (full runs only)" if s.full_only else "")
+                                                               for s in STAGES))
     p.add_argument("--jobs", default="auto", metavar="N",
                    help="stages run at once, each in its own process (default auto: one per CPU, at most 4; "
                    "1: one after the other)")

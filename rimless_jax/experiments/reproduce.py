@@ -169,6 +169,8 @@ def _earlier_records(out: Path, quick: bool, skip) -> dict[str, dict]:
     a stage without one is left out, with a warning when a record is there but not reusable."""
     records = {}
     for s in STAGES:
+        if quick and s.full_only:  # a full run's record: never in a quick report, nothing to rerun
+            continue
         path = out / s.name / "stage.json"
         rec = None if s.name in skip else _read_record(s.name, path)
         if rec is None:
@@ -246,8 +248,8 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
             process — ``jobs=1`` or a single stage — only if JAX's CPU backend starts during the
             run, and then this process stays at level 0).
         force: recompute stages even when a reusable record exists.
-        only: the names of the stages to run (None: all); the other stages' reusable records
-            are reported too.
+        only: the names of the stages to run (None: all, except the full-run-only stages
+            ``Stage.full_only`` when ``quick``); the other stages' reusable records are reported too.
         quiet: no stage bar and no per-stage progress lines (warnings and failures still print).
         jobs: stages run at once, each in its own process (1: one after the other in this
             process; None: :func:`default_jobs`). The stages compile separately (each worker its
@@ -259,7 +261,8 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, force: bool 
         ``stages`` {name: record}.
 
     Raises:
-        RimlessError: an unknown stage name, ``only`` empty, or ``out_dir`` not a writable
+        RimlessError: an unknown stage name, ``only`` empty, a full-run-only stage named with
+            ``quick``, or ``out_dir`` not a writable
             directory (a file, under a file, read-only).
     """
     names = [s.name for s in STAGES]

@@ -157,7 +157,7 @@ def run(out_dir, quick: bool = False) -> dict:
 
 FULL_RUN_SAMPLES = 20_000
 """3-D samples per loop in the full ``reproduce`` run's ``full_roa`` stage (binomial standard error of the
-recovered fraction ≤ 0.12 %; ``rimless-jax roa --full`` draws 1e5)."""
+recovered fraction ≈ 0.12 % at the measured 97 %, 0.35 % at worst; ``rimless-jax roa --full`` draws 1e5)."""
 
 FULL_RUN_GRID = 60
 """Points per axis of the full run's 2-D slices (``run_full``'s own full default: 100)."""
