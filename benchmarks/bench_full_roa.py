@@ -1,7 +1,7 @@
 """The full model's empirical 3-D ROA under PFL (``analysis.full_roa``): time and recovered fraction.
 
     python benchmarks/bench_full_roa.py [--samples N] [--controller ct|dt] [--round-steps M] [--no-reference]
-        [--stage-loop 0|1]
+        [--stage-loop 0|1] [--round-chunk C]
 
 Runs the study (rows in rounds of ``ROUND_STEPS`` steps, each stopped at its first step that falls
 or lands in the conv_tol ball) and then, on the same samples, every row for all ``n_steps`` steps
@@ -10,7 +10,7 @@ study's (first hit) and the one before (‖y_N − y*‖ ≤ conv_tol at step N)
 how many samples each rule classifies differently from the study. ``--round-steps`` sets
 ``full_roa.ROUND_STEPS`` for the run; ``--no-reference`` skips the all-steps runs; ``--stage-loop``
 overrides ``FULL_CONFIG.stage_loop`` (the RK stages in a loop, 1, or unrolled, 0) for the runs (Newton's
-cycle always loops: ``full_loop``).
+cycle always loops: ``full_loop``); ``--round-chunk`` sets ``full_roa.ROUND_CHUNK``.
 """
 import argparse
 import dataclasses
@@ -34,7 +34,9 @@ ap.add_argument("--controller", choices=("ct", "dt"), default="ct")
 ap.add_argument("--round-steps", type=int, default=full_roa.ROUND_STEPS)
 ap.add_argument("--no-reference", action="store_true")
 ap.add_argument("--stage-loop", type=int, choices=(0, 1), default=None)
+ap.add_argument("--round-chunk", type=int, default=full_roa.ROUND_CHUNK)
 args = ap.parse_args()
+full_roa.ROUND_CHUNK = args.round_chunk
 FULL_CONFIG = DEFAULT_CONFIG if args.stage_loop is None else dataclasses.replace(DEFAULT_CONFIG, stage_loop=bool(args.stage_loop))
 full_roa.ROUND_STEPS = args.round_steps
 p, phi0 = WheelParams(), math.radians(18.26)
@@ -42,7 +44,8 @@ t = time.perf_counter()
 loop = full_loop(p, phi0, args.controller, config=FULL_CONFIG)
 t_loop = time.perf_counter() - t
 r = full_model_roa(p, phi0, args.controller, n_samples=args.samples, loop=loop, config=FULL_CONFIG, progress=False)
-print(f"{args.controller} study, {args.samples} samples, rounds of {args.round_steps} steps, stages "
+print(f"{args.controller} study, {args.samples} samples, rounds of {args.round_steps} steps in chunks of "
+      f"{full_roa.ROUND_CHUNK}, stages "
       f"{'in a loop' if FULL_CONFIG.stage_loop else 'unrolled'}: cycle {t_loop:.1f} s, study {r.seconds:.1f} s, "
       f"recovered {r.recovered.mean():.4f}, y* = {np.round(r.fixed_point, 6)}, |multipliers| {np.round(r.multipliers, 4)}")
 if args.no_reference:

@@ -341,16 +341,17 @@ def test_report_of_a_certified_run_counts_the_samples_inside(loop, cert, monkeyp
     assert numeric_keys(rep) <= set(UNITS), sorted(numeric_keys(rep) - set(UNITS))
 
 
-@pytest.mark.parametrize("n,chunk_size", [(1, 64), (200, 16384), (1000, 16384), (2000, 16384), (8000, 16384),
-                                          (100_000, 16384), (5000, 64)])
-def test_round_chunks_cover_the_rows_in_equal_small_chunks(n, chunk_size):
-    """The rounds' one program shape: at most chunk_size rows and at least ROUND_MIN_ROWS (or all
-    rows, or chunk_size), in ROUND_CHUNKS chunks where that leaves them ROUND_MIN_ROWS (later rounds
-    pad little), the chunks as equal as whole rows allow."""
+@pytest.mark.parametrize("n,chunk_size", [(1, 64), (200, 16384), (300, 16384), (2000, 16384), (8000, 16384),
+                                          (100_000, 16384), (5000, 64), (40, 16)])
+def test_round_chunks_are_one_shape_for_every_large_batch(n, chunk_size):
+    """A batch of ROUND_MIN_ROWS rows or more (or of a whole chunk_size) runs in chunks of ROUND_CHUNK
+    rows (or chunk_size, if smaller): the study and its slices share one compiled program; a smaller
+    batch runs as one chunk of its own size."""
     import rimless_jax.analysis.full_roa as fr
 
     c = fr._round_chunk(n, chunk_size)
-    k = -(-n // c)
-    assert c <= chunk_size and c >= min(n, fr.ROUND_MIN_ROWS, chunk_size)
-    assert k == max(-(-n // chunk_size), min(fr.ROUND_CHUNKS, max(1, n // fr.ROUND_MIN_ROWS)))
-    assert n - (k - 1) * c >= c - k  # the last chunk is short by less than one row per chunk
+    assert c <= chunk_size
+    if n >= min(fr.ROUND_MIN_ROWS, chunk_size):
+        assert c == min(chunk_size, fr.ROUND_CHUNK)
+    else:
+        assert c == n

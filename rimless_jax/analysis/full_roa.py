@@ -110,14 +110,13 @@ docstring). The classification does not depend on it; the cost does: with one st
 costs the steps it needs (CT, 8000 samples: 36 066 sample-steps, 4.5 per row; rounds of 3 ran
 71 667; ``benchmarks/bench_full_roa.py --round-steps M``)."""
 
-ROUND_CHUNKS = 8
-"""The first round's rows go in (at least) this many equal chunks, the shape every round reuses:
-a later round, with fewer rows left, then pads at most one small chunk (8000 CT samples: 6 % padded
-rows over all rounds, against 2× the useful work when every round ran one chunk of all rows)."""
+ROUND_CHUNK = 2048
+"""Rows per device call of every round and of the slow starts' batch, whatever the number of samples
+(``chunk_size`` may ask for fewer): one compiled program of each for a loop's study and its slices
+(which have other row counts), and a later round, with fewer rows left, pads at most one chunk."""
 
 ROUND_MIN_ROWS = 256
-"""Fewest rows per chunk that :data:`ROUND_CHUNKS` may leave (a batch of fewer than 2 × this keeps one
-chunk); ``chunk_size`` may ask for smaller ones."""
+"""A batch of fewer rows runs as one chunk of its own size (small runs: little padding)."""
 
 
 class _Round(eqx.Module):
@@ -247,14 +246,11 @@ def _check_settings(n_steps: int, conv_tol: float, chunk_size: int) -> None:
 
 
 def _round_chunk(n_rows: int, chunk_size: int) -> int:
-    """Rows per device call in every round: the first round's ``n_rows`` in k equal chunks (the last
-    may be short), k the most of :data:`ROUND_CHUNKS` that keeps :data:`ROUND_MIN_ROWS` rows in each,
-    and more where a chunk would exceed ``chunk_size`` (one program shape for every round; little
-    padding in the later ones)."""
-    if n_rows == 0:
-        return 1
-    k = max(-(-n_rows // chunk_size), min(ROUND_CHUNKS, max(1, n_rows // ROUND_MIN_ROWS)))
-    return -(-n_rows // k)
+    """Rows per device call (padded) for a batch of ``n_rows``: :data:`ROUND_CHUNK` or ``chunk_size``
+    if smaller, the same for every batch of at least :data:`ROUND_MIN_ROWS` rows (or that chunk),
+    and ``n_rows`` itself for a smaller one."""
+    c = min(chunk_size, ROUND_CHUNK)
+    return c if n_rows >= min(c, ROUND_MIN_ROWS) else max(n_rows, 1)
 
 
 def _classify(loop: FullLoop, ys: np.ndarray, *, n_steps: int, conv_tol: float, config: SolverConfig,
@@ -271,7 +267,8 @@ def _classify(loop: FullLoop, ys: np.ndarray, *, n_steps: int, conv_tol: float, 
     slow = ys[:, 1] >= SLOW_START
     status = np.full(n, Status.WALKING, np.int32)  # a slow start's first-step status, then the run's
     if slow.any():
-        y1, st1 = batch_apply(_first_step_row, ys[slow], (loop.system, VALUES_BATCH_CONFIG), chunk_size=chunk_size,
+        y1, st1 = batch_apply(_first_step_row, ys[slow], (loop.system, VALUES_BATCH_CONFIG),
+                              chunk_size=_round_chunk(int(slow.sum()), int(chunk_size)), pad_to_chunk=True,
                               progress=progress, desc="full ROA, slow starts (time engine)")
         status[slow] = st1
         ys[slow] = np.where((st1 == Status.WALKING)[:, None], y1, ys[slow])

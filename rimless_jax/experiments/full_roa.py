@@ -4,7 +4,7 @@
 :data:`~rimless_jax.experiments.roa.FULL_RUN_SAMPLES` samples per loop and
 :data:`~rimless_jax.experiments.roa.FULL_RUN_GRID` points per slice axis (``full_roa.png``,
 ``full_roa.json``); the record keeps each loop's :data:`~rimless_jax.experiments.roa.FULL_REPORT_KEYS`
-under ``full_model_roa``. A full-run stage only (``Stage.full_only``: ~2.5 min on 2 cores, where the quick
+under ``full_model_roa``. A full-run stage only (``Stage.full_only``: ~2-2.5 min on 2 cores, where the quick
 run's whole budget is 60 s); no seed has a full-model ROA, so the report gives ours alone.
 """
 

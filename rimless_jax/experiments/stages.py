@@ -45,7 +45,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("roa", "regions of attraction: SOS and empirical (Fig. 4, epsilon_ROA)",
           "rimless_jax.experiments.roa", 28, 272),
     Stage("full_roa", "full model's 3-D ROA under PFL (DT/CT): slices, proven ellipsoid (full run only)",
-          "rimless_jax.experiments.full_roa", 0, 150, full_only=True),
+          "rimless_jax.experiments.full_roa", 0, 130, full_only=True),
     Stage("continuation", "gait continuation in the DT gain K: branch point, period doubling, branch switching",
           "rimless_jax.experiments.continuation", 12, 18),
     Stage("metastability", "rough terrain: mean first passage time vs slope sigma (Markov chain, Monte Carlo)",
