@@ -120,8 +120,15 @@ def prefer_host_devices(count: int | None = None) -> bool:
 
     Returns:
         True if the flag was added to ``XLA_FLAGS``.
+
+    Raises:
+        RimlessError: ``count`` neither None nor an integer.
     """
-    n = min(usable_cores(), MAX_HOST_DEVICES) if count is None else int(count)
+    if count is not None and (isinstance(count, bool) or not isinstance(count, int)):
+        from rimless_jax.errors import RimlessError
+
+        raise RimlessError(f"prefer_host_devices: count must be None or an integer, got {count!r}")
+    n = min(usable_cores(), MAX_HOST_DEVICES) if count is None else count
     return n >= 2 and _add_xla_flag(f"{HOST_DEVICES}={n}")
 
 

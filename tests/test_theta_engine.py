@@ -565,6 +565,11 @@ def test_host_devices_are_requested_unless_xla_flags_chose(monkeypatch):
     monkeypatch.delenv("XLA_FLAGS")
     assert not cc.prefer_host_devices(1) and "XLA_FLAGS" not in os.environ  # one device: nothing to split
     assert cc.prefer_host_devices() == (cc.usable_cores() >= 2)
+    from rimless_jax.errors import RimlessError
+
+    for bad in (2.5, "2", True, float("nan")):
+        with pytest.raises(RimlessError, match="count"):
+            cc.prefer_host_devices(bad)
 
 
 def test_the_cli_splits_the_cpu_only_for_the_full_models_roa(monkeypatch, capsys):
