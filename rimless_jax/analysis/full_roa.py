@@ -84,8 +84,8 @@ FULL_CONFIG = SolverConfig(engine="theta", theta_steps=12, stage_loop=False)
 run; it compiles slower, once per controller). One step from the default box's fast starts (CT,
 16 710 of 20 000), against 32 steps: |Δy| median 8e-12, 99 % 2.6e-6, 99.9 % 6.3e-5, largest 5.2e-3
 (at y0 = (0.535, −1.71, 0.195)), below ``conv_tol``; 8 steps reach 3.7e-2 (at a start with θ̇0 ≈ −0.165
-rad/s, close to stall), above it, so 12 stay although 8 ran ~20 % faster
-(``benchmarks/check_full_roa_steps.py``). Stages in a loop
+rad/s, close to stall), above it, so 12 stay although 8 ran faster (the 20 000-sample study 41.9 vs
+55.6 s cold in one run; ``benchmarks/check_full_roa_steps.py``). Stages in a loop
 compile in ~7 s instead of ~17 s but ran the 1e5-sample study 12 % slower (126.9 vs 113.7 s)."""
 
 CERTIFIED_REASON = (
