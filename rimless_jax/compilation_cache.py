@@ -107,7 +107,8 @@ def prefer_host_devices(count: int | None = None) -> bool:
     :data:`MAX_HOST_DEVICES`), so that
     ``analysis.batch.batch_apply`` shards a batch over them: for long sampling runs on a CPU.
 
-    One XLA CPU program keeps ~1.35 of 2 cores busy (its own intra-op threads); sharded over two
+    One XLA CPU program kept ~1.35 of 2 cores busy (its own intra-op threads; process CPU over wall time,
+    measured ad hoc); sharded over two
     host devices the full model's 3-D ROA study (CT, 1e5 samples) ran 113.7 → 74.1 s
     (``benchmarks/bench_full_roa.py``, benchmarks/README.md "Full-model 3-D ROA"). A compile-bound
     command gets slower (the default ``rimless-jax roa``: 23 → 26-27 s), so the CLI asks for it only

@@ -107,8 +107,8 @@ ROUND_STEPS = 1
 """Hybrid steps per round of the sampled runs: after each round the rows that fell or reached the
 ball ‖y − y*‖_∞ ≤ conv_tol are classified and set aside, and only the others run on (module
 docstring). The classification does not depend on it; the cost does: with one step per round a row
-costs the steps it needs (CT, 8000 samples: 36 066 sample-steps, 4.5 per row; rounds of 3 ran
-71 667; ``benchmarks/bench_full_roa.py --round-steps M``)."""
+costs the steps it needs (CT, 8000 samples, counted ad hoc from ``FullROA``'s steps: 36 066 sample-steps,
+4.5 per row; rounds of 3 ran 71 667; the time: ``benchmarks/bench_full_roa.py --round-steps M``)."""
 
 ROUND_CHUNK = 2048
 """Rows per device call of every round and of the slow starts' batch, whatever the number of samples
