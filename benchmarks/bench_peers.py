@@ -61,10 +61,15 @@ N impacts each.
 
 "Equal accuracy": a sweep of Drake's accuracy (RK5 1e-6 ... 1e-12, RK3 at 1e-8 in the
 default mode; RK5 1e-8 ... 1e-12 with ``--quick``) on a subset scores max|θ̇⁻ − closed
-form| and max|t_k − closed form| over all N impacts; the headline uses the loosest Drake
-accuracy whose θ̇⁻ error is no worse than ours (if none, the tightest tried). JAX is also
-run at rtol = atol = 1e-10 and paired the same way with the sweep (Drake's time
-extrapolated from the subset). The headline ratio is given in wall and in process CPU
+form| and max|t_k − closed form| over all N impacts. The headline times Drake's whole batch at
+the loosest RK5 accuracy whose θ̇⁻ *and* t_k errors are both no worse than ours (if none, the
+tightest tried, and the row says so). Ours runs in three configurations: the default (the
+reduced model's θ engine, 4 Dopri8 steps per phase: θ̇⁻ to round-off, t_k less accurate), the θ
+engine with 8 steps per phase, and the time engine (diffrax with events, 1e-12); each is paired
+with the sweep (Drake's time extrapolated from the subset) by each error and by both; where
+ours is more accurate than even Drake's tightest setting, the ratio against that setting is
+printed as a lower bound ("≥") on the matched one.
+The headline ratio is given in wall and in process CPU
 time: on a shared machine the long Drake loop is descheduled more than the short JAX call,
 so the CPU-time ratio is the fairer one there (JAX's CPU/wall is printed; above 1 means it
 used a second core).
@@ -304,6 +309,15 @@ def _steady(pre, ts, ss):
                 err_hip_speed=float(abs(STEP_LENGTH / period - ss["hip_speed"])))
 
 
+DEFAULT = "θ engine (default)"
+"""Our default configuration (``SolverConfig()``: the reduced model's θ engine, 4 Dopri8 steps per phase)."""
+
+
+def _matched(drake_errors, ours_errors, keys) -> bool:
+    """Drake's max errors no worse than ours in every one of ``keys`` ("pre": θ̇⁻, "t": t_k)."""
+    return all(drake_errors[k] <= ours_errors[k] for k in keys)
+
+
 def bench(sz, rng, rows, res):
     B, N = sz["batch"], sz["steps"]
     ss = steady_state()
@@ -318,7 +332,8 @@ def bench(sz, rng, rows, res):
                  f"multiplier cos²2α = {ss['multiplier']:.3f}; elliptic t vs quad {res['closed_form_time_vs_quad']:.1e}"))
 
     # -- ours
-    cfgs = {"1e-12 (default)": SolverConfig(), "1e-10": SolverConfig(rtol=1e-10, atol=1e-10)}
+    cfgs = {DEFAULT: SolverConfig(), "θ engine, 8 steps/phase": SolverConfig(theta_steps=8),
+            "time engine, 1e-12": SolverConfig(engine="time")}
     res["jax"] = {}
     for name, cfg in cfgs.items():
         fn = jax_batched_rollout(N, cfg)
@@ -327,17 +342,17 @@ def bench(sz, rng, rows, res):
         st = _steady(pre, ts, ss)
         res["jax"][name] = dict(first_call_s=first, compile_s=first - min(walls), walls=walls, cpus=cpus,
                                 errors=e, steady=st, n_walking=int(np.sum(status == Status.WALKING)))
-        rows.append(("1", f"ours jit(vmap(rollout)) tol {name}: B={B} × N={N}, warm",
+        rows.append(("1", f"ours jit(vmap(rollout)), {name}: B={B} × N={N}, warm",
                      f"{min(walls):.3f} s ({min(walls) / (B * N) * 1e6:.1f} µs/step)",
                      f"compile {first - min(walls):.2f} s; CPU/wall {cpus[int(np.argmin(walls))] / min(walls):.2f}; "
                      f"{res['jax'][name]['n_walking']}/{B} walking"))
-        rows.append(("1", f"ours tol {name}: max|θ̇⁻−cf| / max|t_k−cf| (all B×N)",
+        rows.append(("1", f"ours, {name}: max|θ̇⁻−cf| / max|t_k−cf| (all B×N)",
                      f"{e['pre']:.1e} rad/s / {e['t']:.1e} s",
                      f"steady: |θ̇⁻−θ̇*⁻| {st['err_omega_pre']:.1e}, |v−v*| {st['err_hip_speed']:.1e}"))
-        if name == "1e-12 (default)":
+        if name == DEFAULT:
             jax_pre = pre
-    jax_err = res["jax"]["1e-12 (default)"]["errors"]["pre"]
-    jax_best = min(res["jax"]["1e-12 (default)"]["walls"])
+    jax_err = res["jax"][DEFAULT]["errors"]
+    jax_best = min(res["jax"][DEFAULT]["walls"])
 
     # -- Drake accuracy sweep on a subset
     n_sw = min(sz["sweep"], B)
@@ -353,7 +368,7 @@ def bench(sz, rng, rows, res):
                      f"per IC: {per_ic['simulator_steps']:.0f} simulator / {per_ic['integrator_steps']:.0f} "
                      f"integrator steps, {per_ic['derivative_evals']:.0f} f-evals; {e['n_nan']} missing"))
     rk5 = [s for s in res["drake_sweep"] if s["scheme"] == "runge_kutta5"]
-    ok = [s for s in rk5 if s["errors"]["pre"] <= jax_err]
+    ok = [s for s in rk5 if _matched(s["errors"], jax_err, ("pre", "t"))]
     pick = max(ok, key=lambda s: s["accuracy"]) if ok else min(rk5, key=lambda s: s["accuracy"])
     res["drake_pick"] = dict(scheme=pick["scheme"], accuracy=pick["accuracy"], matched=bool(ok))
 
@@ -367,36 +382,63 @@ def bench(sz, rng, rows, res):
                         steady=st, per_ic={k: v / B for k, v in cnt.items()},
                         no_monitor=dict(wall=wall_nm, cpu=cpu_nm,
                                         impacts_ok=int(np.sum(np.abs(toes - N * STEP_LENGTH) < 1e-9))))
-    match = "error ≤ ours" if ok else "NOT matched: tightest tried"
+    match = "both errors ≤ ours" if ok else "NOT matched in both errors: tightest tried"
     rows.append(("3", f"Drake {pick['scheme']} {pick['accuracy']:.0e} ({match}): B={B} × N={N}, Python loop",
                  f"{wall:.3f} s ({wall / B * 1e3:.2f} ms/IC)",
                  f"without monitor (AdvanceTo closed-form t_N): {wall_nm:.3f} s; CPU/wall {cpu / wall:.2f}"))
     rows.append(("3", "Drake: max|θ̇⁻−cf| / max|t_k−cf| (all B×N)", f"{e['pre']:.1e} rad/s / {e['t']:.1e} s",
                  f"steady: |θ̇⁻−θ̇*⁻| {st['err_omega_pre']:.1e}, |v−v*| {st['err_hip_speed']:.1e}"))
     res["max_abs_drake_minus_ours_pre"] = float(np.nanmax(np.abs(pre - jax_pre)))
-    jd = res["jax"]["1e-12 (default)"]
+    jd = res["jax"][DEFAULT]
     jax_cpu = jd["cpus"][int(np.argmin(jd["walls"]))]
     res["speedup"] = dict(wall=wall / jax_best, wall_no_monitor=wall_nm / jax_best, cpu=cpu / jax_cpu,
                           cpu_no_monitor=cpu_nm / jax_cpu)
-    rows.append(("4", "speed-up Drake loop / ours warm (default tol): CPU time (wall)",
+    rows.append(("4", f"speed-up Drake {pick['accuracy']:.0e} loop / ours warm ({DEFAULT}): CPU time (wall)",
                  f"{cpu / jax_cpu:.0f}× ({wall / jax_best:.0f}×); no monitor {cpu_nm / jax_cpu:.0f}× "
                  f"({wall_nm / jax_best:.0f}×)",
-                 f"incl. our compile once: {wall / (jax_best + res['jax']['1e-12 (default)']['compile_s']):.1f}×; "
+                 f"incl. our compile once: {wall / (jax_best + res['jax'][DEFAULT]['compile_s']):.1f}×; "
                  f"max|θ̇⁻ Drake − ours| {res['max_abs_drake_minus_ours_pre']:.1e}"))
-    # second pairing from the sweep (extrapolated from its subset): ours at 1e-10
-    j10 = res["jax"]["1e-10"]
-    ok10 = [s for s in rk5 if s["errors"]["pre"] <= j10["errors"]["pre"]]
-    if ok10:
-        p10 = max(ok10, key=lambda s: s["accuracy"])
-        drake_b, drake_cpu_b = p10["wall"] / n_sw * B, p10["cpu"] / n_sw * B
-        j10_cpu = j10["cpus"][int(np.argmin(j10["walls"]))]
-        res["speedup_at_1e-10"] = dict(drake_accuracy=p10["accuracy"], drake_wall_extrapolated=drake_b,
-                                       ratio_wall=drake_b / min(j10["walls"]), ratio_cpu=drake_cpu_b / j10_cpu)
-        rows.append(("4", f"speed-up, looser: Drake RK5 {p10['accuracy']:.0e} (sweep ×B/{n_sw}) / ours 1e-10: CPU (wall)",
-                     f"{drake_cpu_b / j10_cpu:.0f}× ({drake_b / min(j10['walls']):.0f}×)",
-                     f"errors θ̇⁻: Drake {p10['errors']['pre']:.1e}, ours {j10['errors']['pre']:.1e}"))
+    # the same Drake loop against ours' other configurations (measured, not extrapolated)
+    for name, jr in res["jax"].items():
+        if name == DEFAULT:
+            continue
+        j_cpu = jr["cpus"][int(np.argmin(jr["walls"]))]
+        dominated = _matched(jr["errors"], e, ("pre", "t"))
+        res.setdefault("speedup_other", {})[name] = dict(cpu=cpu / j_cpu, wall=wall / min(jr["walls"]),
+                                                         ours_as_accurate_in_both=dominated)
+        rows.append(("4", f"speed-up Drake {pick['accuracy']:.0e} loop / ours warm ({name}): CPU time (wall)",
+                     f"{cpu / j_cpu:.0f}× ({wall / min(jr['walls']):.0f}×)",
+                     "ours at least as accurate in θ̇⁻ and t_k" if dominated else
+                     f"ours θ̇⁻ {jr['errors']['pre']:.1e}, t {jr['errors']['t']:.1e} against Drake's {e['pre']:.1e}, {e['t']:.1e}"))
+    # every configuration of ours paired with the sweep (Drake's time extrapolated from its subset):
+    # the loosest RK5 accuracy whose θ̇⁻ error, whose t_k error, and whose both are no worse than ours
+    res["pairings"] = []
+    for name, jr in res["jax"].items():
+        j_cpu = jr["cpus"][int(np.argmin(jr["walls"]))]
+        for label, keys in (("θ̇⁻", ("pre",)), ("t_k", ("t",)), ("both", ("pre", "t"))):
+            fit = [s for s in rk5 if _matched(s["errors"], jr["errors"], keys)]
+            tightest = min(rk5, key=lambda s: s["accuracy"])
+            # none as accurate as ours: if ours beats even the tightest in every key, its ratio is a
+            # lower bound on the matched one (Drake would have to run tighter, hence slower)
+            bound = not fit and _matched(jr["errors"], tightest["errors"], keys)
+            if not fit and not bound:
+                res["pairings"].append(dict(ours=name, criterion=label, drake_accuracy=None))
+                rows.append(("4", f"pairing: ours {name} / Drake RK5 with {label} error ≤ ours",
+                             "none in the sweep", f"ours θ̇⁻ {jr['errors']['pre']:.1e}, t {jr['errors']['t']:.1e}"))
+                continue
+            q = tightest if bound else max(fit, key=lambda s: s["accuracy"])
+            drake_b, drake_cpu_b = q["wall"] / n_sw * B, q["cpu"] / n_sw * B
+            res["pairings"].append(dict(ours=name, criterion=label, drake_accuracy=q["accuracy"], lower_bound=bound,
+                                        drake_wall_extrapolated=drake_b, ratio_wall=drake_b / min(jr["walls"]),
+                                        ratio_cpu=drake_cpu_b / j_cpu))
+            how = f"{label} error ≤ ours" if not bound else f"the tightest tried, less accurate than ours in {label}"
+            rows.append(("4", f"pairing: ours {name} / Drake RK5 {q['accuracy']:.0e} ({how}; "
+                              f"sweep ×B/{n_sw}): CPU (wall)",
+                         ("≥ " if bound else "") + f"{drake_cpu_b / j_cpu:.0f}× ({drake_b / min(jr['walls']):.0f}×)",
+                         f"θ̇⁻ Drake {q['errors']['pre']:.1e} / ours {jr['errors']['pre']:.1e}; "
+                         f"t Drake {q['errors']['t']:.1e} / ours {jr['errors']['t']:.1e}"))
     rows.append(("4", "steady hip speed v (IC on the cycle, last step): closed form / ours / Drake",
-                 f"{ss['hip_speed']:.10f} / {res['jax']['1e-12 (default)']['steady']['hip_speed']:.10f} / "
+                 f"{ss['hip_speed']:.10f} / {res['jax'][DEFAULT]['steady']['hip_speed']:.10f} / "
                  f"{st['hip_speed']:.10f} m/s", f"θ̇*⁻ {ss['omega_pre']:.10f} rad/s"))
 
 

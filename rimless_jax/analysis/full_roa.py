@@ -86,7 +86,10 @@ run; it compiles slower, once per controller). One step from the default box's f
 (at y0 = (0.535, −1.71, 0.195)), below ``conv_tol``; 8 steps reach 3.7e-2 (at a start with θ̇0 ≈ −0.165
 rad/s, close to stall), above it, so 12 stay although 8 ran faster (the 20 000-sample study 41.9 vs
 55.6 s cold in one run; ``benchmarks/check_full_roa_steps.py``). Stages in a loop
-compile in ~7 s instead of ~17 s but ran the 1e5-sample study 12 % slower (126.9 vs 113.7 s)."""
+compile in ~7 s instead of ~17 s but ran the 1e5-sample study 12 % slower (126.9 vs 113.7 s).
+The CT clip's kinks stay located (the engine's 2 per phase): with 1 or 0 the study ran 49.0 / 25.4 s
+against 58.4 s and classified 20 000 samples alike, but one step across the clip was off by up to
+7.6e-2 / 0.44 (``check_full_roa_steps.py --steps 12 --kinks 2,1,0``)."""
 
 CERTIFIED_REASON = (
     "not computed for the CT reference: the proven ellipsoid (analysis.validated_full) covers PFL tracking "
