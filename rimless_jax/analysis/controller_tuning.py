@@ -205,15 +205,21 @@ def energy_pass(pol, plant: WheelParams, theta0, theta1, e0, sign, n: int):
     # every node in range in eager code, for one compiled CT surrogate gradient:
     # tests/test_tuning.py::test_ct_surrogate_gradient_matches_central_differences). After the
     # barrier every operation up to diffrax's check is exact (min, max, clip, set, × ±1).
+    # The barrier alone did not hold: the check fired again on 2026-12-21 (eighth session) once the
+    # θ engine's kink location changed the program around it. So the ends are saved by diffrax's own
+    # t0/t1 flags (no check) and the interior nodes are kept 1e-12 of the span inside the ends, far
+    # beyond any ulp of a recomputed end (a node moves by at most that: E changes by ~1e-12 of its
+    # range, below the surrogate's tolerances).
     theta0, theta1 = jax.lax.optimization_barrier((jnp.asarray(theta0), jnp.asarray(theta1)))
     lo, hi = jnp.minimum(theta0, theta1), jnp.maximum(theta0, theta1)
-    ts = jnp.clip(theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, n + 1), lo, hi)
-    ts = ts.at[0].set(theta0).at[-1].set(theta1)
+    margin = 1e-12 * (hi - lo)
+    inner = jnp.clip(theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, n + 1)[1:-1], lo + margin, hi - margin)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_energy_field(pol, plant, sign)), diffrax.Dopri5(), theta0, theta1, (theta1 - theta0) / n, e0,
-        stepsize_controller=diffrax.ConstantStepSize(), saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=diffrax.ConstantStepSize(), saveat=diffrax.SaveAt(t0=True, ts=inner, t1=True),
         adjoint=diffrax.ForwardMode(), max_steps=n + 1,
     )
+    ts = jnp.concatenate([jnp.reshape(theta0, (1,)), inner, jnp.reshape(theta1, (1,))])
     return ts, sol.ys
 
 

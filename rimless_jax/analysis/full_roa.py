@@ -82,14 +82,16 @@ SLOW_START = -0.15
 FULL_CONFIG = SolverConfig(engine="theta", theta_steps=12, stage_loop=False)
 """The θ engine of the sampled runs: 12 Dopri8 steps per phase, stages unrolled (the fastest batched
 run; it compiles slower, once per controller). One step from the default box's fast starts (CT,
-16 710 of 20 000), against 32 steps: |Δy| median 8e-12, 99 % 2.6e-6, 99.9 % 6.3e-5, largest 5.2e-3
-(at y0 = (0.535, −1.71, 0.195)), below ``conv_tol``; 8 steps reach 3.7e-2 (at a start with θ̇0 ≈ −0.165
+16 710 of 20 000), against 32 steps: |Δy| median 8e-12, 99 % 2.6e-6, 99.9 % 5.4e-5, largest 2.3e-3
+(at y0 = (0.035, −0.165, −1.80), close to stall; it was 5.2e-3, at a start whose reference enters and
+leaves the clip within 0.02 rad, before the θ engine's kink roots were safeguarded:
+tests/test_clip_excursion.py), below ``conv_tol``; 8 steps reach 3.7e-2 (at a start with θ̇0 ≈ −0.165
 rad/s, close to stall), above it, so 12 stay although 8 ran faster (the 20 000-sample study 41.9 vs
 55.6 s cold in one run; ``benchmarks/check_full_roa_steps.py``). Stages in a loop
 compile in ~7 s instead of ~17 s but ran the 1e5-sample study 12 % slower (126.9 vs 113.7 s).
 The CT clip's kinks stay located (the engine's 2 per phase): with 1 or 0 the study ran 49.0 / 25.4 s
 against 58.4 s and classified 20 000 samples alike, but one step across the clip was off by up to
-7.6e-2 / 0.44 (``check_full_roa_steps.py --steps 12 --kinks 2,1,0``)."""
+7.6e-2 / 0.44 (``check_full_roa_steps.py --steps 12 --kinks 2,1,0``, before the safeguarded roots)."""
 
 CERTIFIED_REASON = (
     "not computed for the CT reference: the proven ellipsoid (analysis.validated_full) covers PFL tracking "

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from rimless_jax.model.types import Scalar, State
-from rimless_jax.numerics import safe_sqrt
+from rimless_jax.numerics.hermite import hermite_dip, hermite_first_root, hermite_last_root, hermite_min, hermite_root
 from rimless_jax.numerics.carries import constant_like
 from rimless_jax.status import Status
 from rimless_jax.simulate.swing import PhaseResult
@@ -102,57 +102,6 @@ def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False):
     return z + h * sum(b * k for b, k in zip(_B, ks) if b != 0.0)
 
 
-def _hermite(s, e0, e1, d0, d1):
-    """The cubic Hermite interpolant on s ∈ [0, 1] of end values e0, e1 and end slopes d0, d1 (per
-    unit s) and its derivative: (p(s), p'(s))."""
-    s2, s3 = s * s, s * s * s
-    value = (2 * s3 - 3 * s2 + 1) * e0 + (s3 - 2 * s2 + s) * d0 + (-2 * s3 + 3 * s2) * e1 + (s3 - s2) * d1
-    slope = (6 * s2 - 6 * s) * e0 + (3 * s2 - 4 * s + 1) * d0 + (-6 * s2 + 6 * s) * e1 + (3 * s2 - 2 * s) * d1
-    return value, slope
-
-
-def _hermite_min(e0, e1, d0, d1):
-    """Interior minimum of the cubic Hermite interpolant on s ∈ (0, 1): (value, s), (inf, 0.5) if none.
-
-    ``d0``/``d1`` are the end slopes times the step (dE/ds). p'(s) = a s² + b s + c.
-    """
-    a = 6 * e0 + 3 * d0 - 6 * e1 + 3 * d1
-    b = -6 * e0 - 4 * d0 + 6 * e1 - 2 * d1
-    c = d0
-    disc = b * b - 4 * a * c
-    sq = safe_sqrt(disc)  # no NaN gradient at 0
-    small_a = jnp.abs(a) <= 1e-12 * (jnp.abs(b) + jnp.abs(c) + 1e-300)
-    a_safe = jnp.where(small_a, 1.0, a)
-    b_safe = jnp.where(jnp.abs(b) > 0, b, 1.0)
-    roots = jnp.stack([
-        jnp.where(small_a, -c / b_safe, (-b - sq) / (2 * a_safe)),
-        jnp.where(small_a, -c / b_safe, (-b + sq) / (2 * a_safe)),
-    ])
-
-    curv = 2 * a * roots + b  # p''(s)
-    valid = (disc >= 0) & (roots > 0) & (roots < 1) & (curv > 0)
-    vals = jnp.where(valid, _hermite(jnp.where(valid, roots, 0.5), e0, e1, d0, d1)[0], jnp.inf)
-    j = jnp.argmin(vals)
-    return vals[j], jnp.where(valid[j], roots[j], 0.5)
-
-
-_HERMITE_NEWTON = 4
-"""Newton iterations on the switching function's cubic Hermite interpolant (from the secant)."""
-
-
-def _hermite_root(s0, s1, d0, d1):
-    """A root σ ∈ [0, 1] of the cubic Hermite interpolant of values s0, s1 and slopes (per unit σ) d0, d1.
-
-    Newton from the secant root, each iterate kept in [0, 1] (s0 and s1 have opposite signs).
-    """
-    den = s0 - s1
-    sig = jnp.clip(s0 / jnp.where(den != 0, den, 1.0), 0.0, 1.0)
-    for _ in range(_HERMITE_NEWTON):
-        val, der = _hermite(sig, s0, s1, d0, d1)
-        sig = jnp.clip(sig - val / jnp.where(der != 0, der, 1.0), 0.0, 1.0)
-    return sig
-
-
 def _kink_tangent(system, ctx, th, z, f_in, at_kink):
     """The located kink (θ, z) with the tangent of the true kink θ_c(p): values unchanged.
 
@@ -177,10 +126,14 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
 
     ``n`` equal Dopri8 steps from θ₀ to the goal. If the policy has a switching function
     (``policies``: a kink of the input inside the phase, the CT clip), a step across a sign change
-    is replaced by a step to its zero θ_c (cubic Hermite root, then one Newton step on the
-    integrated flow, so |θ_c − θ_true| ~ δ² for a first estimate off by δ) and a step on to the
-    node, up to ``config.kinks_for(system)`` times: every step then has a smooth field and the tableau its
-    order. The zero is found without tangents and then given the implicit-function tangent of the
+    is replaced by a step to its zero θ_c (cubic Hermite root, safeguarded: ``numerics.hermite``,
+    then one Newton step on the integrated flow, so |θ_c − θ_true| ~ δ² for a first estimate off
+    by δ) and a step on to the node, up to ``config.kinks_for(system)`` times: every step then has
+    a smooth field and the tableau its order. A step whose switching function keeps its sign at
+    both ends but whose Hermite interpolant dips across zero inside (the clip entered and left
+    within one step) counts as a crossing at the interpolant's first zero; after a located kink
+    the next zero is bracketed past the interpolant's extremum (tests/test_clip_excursion.py: one
+    such start was off by 6e-4 rad at heel-strike with 12 steps before, 1e-8 now). The zero is found without tangents and then given the implicit-function tangent of the
     true kink (``_kink_tangent``: the saltation term, O(1) where PFL's field jumps at the clip).
     Each located kink costs three more RK steps for every lane of a batch.
 
@@ -253,27 +206,37 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         z1 = _rk_step(on_side(side_in), th_in, z_in, dz_in, h_in, ctx, loop)
         out = dict(c)
         if kinks:
-            s1 = sg(system.switching(from_theta_state(system, th1, z1), ctx))
-            cross = (mode == 0) & ~done & ~last & (side_in != 0) & (s1 * side_in < 0)
+            f_in = field(th1, z1, c["side"])  # the end slope on this step's own branch
+            s1, ds_in = switch(th1, z1, f_in)
+            grid_try = (mode == 0) & ~done & ~last & (side_in != 0)
+            # a pair of zeros inside the step (the clip entered and left) keeps the end signs: the
+            # interior minimum of side · s's Hermite interpolant below 0 finds it (numerics.hermite)
+            dip, dip_at = hermite_dip(*(side_in * v for v in (c["s"], s1, h_in * c["ds"], h_in * ds_in)))
+            dip = grid_try & ~c["just"] & dip
+            cross = grid_try & (s1 * side_in < 0) | dip
             accept = ~last & ~cross & (mode != 1) & ~(done & (mode == 0))
             side_next = jnp.where(accept & (mode == 2), -c["side"],
                                   jnp.where(accept & (s1 != 0), jnp.sign(s1), c["side"]))
-            f_in = field(th1, z1, c["side"])  # the end slope on this step's own branch
             th1, z1 = _kink_tangent(system, ctx, th1, z1, f_in, accept & (mode == 2))
             dz1 = field(th1, z1, side_next)  # the next step's first stage, on its branch
             dz_end = jnp.where(side_in == 0, dz1, f_in)
             s1, ds1 = switch(th1, z1, dz1)
-            # first estimate: the cubic Hermite root of s; after a kink s ≈ 0 at the start, so a
-            # Newton step from the end instead
-            sigma = jnp.where(c["just"], jnp.clip(1.0 - s1 / jnp.where(ds1 != 0, h_in * ds1, 1.0), 0.0, 1.0),
-                              _hermite_root(c["s"], s1, h_in * c["ds"], h_in * ds1))
+            # first estimate: the cubic Hermite root of s; after a kink s ≈ 0 at the start, so the
+            # root past the interpolant's extremum (or, without one, a Newton step from the end)
+            last_root, has_last = hermite_last_root(c["s"], s1, h_in * c["ds"], h_in * ds1)
+            from_end = jnp.clip(1.0 - s1 / jnp.where(ds1 != 0, h_in * ds1, 1.0), 0.0, 1.0)
+            sigma = jnp.where(c["just"], jnp.where(has_last, last_root, from_end),
+                              hermite_root(c["s"], s1, h_in * c["ds"], h_in * ds1))
+            # a dip's first zero, and its Newton correction kept before the minimum (not the second zero)
+            sigma = jnp.where(dip, hermite_first_root(*(side_in * v for v in (c["s"], s1, h_in * c["ds"],
+                                                                             h_in * ds_in)), dip_at), sigma)
             newton = th1 - s1 / jnp.where(ds1 != 0, ds1, 1.0)
             lo, hi = jnp.minimum(c["th"], c["th_grid"]), jnp.maximum(c["th"], c["th_grid"])
             out.update(
                 mode=jnp.where(last, mode, jnp.where(cross, 1, jnp.where(mode == 1, 2, 0))).astype(jnp.int32),
                 th_c=jnp.where(cross, sg(c["th"] + sigma * h_in), c["th_c"]),
                 th_c2=jnp.where(mode == 1, sg(jnp.clip(newton, lo, hi)), c["th_c2"]),
-                th_grid=jnp.where(cross, sg(grid_target), c["th_grid"]),
+                th_grid=jnp.where(cross, sg(jnp.where(dip, c["th"] + dip_at * h_in, grid_target)), c["th_grid"]),
                 just=jnp.where(accept, mode == 2, c["just"]), side=side_next,
                 s=jnp.where(accept, s1, c["s"]), ds=jnp.where(accept, ds1, c["ds"]),
             )
@@ -282,7 +245,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
             dz1 = dz_end = field(th1, z1)
         grid_step = accept & (mode == 0)
         # Everything below only decides the status: no tangents (a much smaller reverse pass).
-        e_h, s_h = _hermite_min(*(sg(v) for v in (z_in[i], z1[i], h_in * dz_in[i], h_in * dz_end[i])))
+        e_h, s_h = hermite_min(*(sg(v) for v in (z_in[i], z1[i], h_in * dz_in[i], h_in * dz_end[i])))
         better = accept & (e_h < c["best_e"])
         pick = lambda new, old: jnp.where(better, sg(new), old)
         out.update(
