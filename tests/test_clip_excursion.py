@@ -47,20 +47,37 @@ def test_hermite_roots_against_numpy():
         s = float(hermite_root(*(jnp.float64(v) for v in (e0, e1, d0, d1))))
         assert abs(float(hermite(s, e0, e1, d0, d1)[0])) < 1e-12
         assert np.min(np.abs(_real_roots(_cubic(e0, e1, d0, d1), 0, 1) - s)) < 1e-9
-    # a dip: positive ends, two zeros inside; the first one is found
-    e0, e1, d0, d1 = 0.1, 0.05, -1.0, 0.8
-    dip, at = hermite_dip(*(jnp.float64(v) for v in (e0, e1, d0, d1)))
-    roots = _real_roots(_cubic(e0, e1, d0, d1), 0, 1)
-    assert bool(dip) and len(roots) == 2 and roots[0] < float(at) < roots[1]
-    first = float(hermite_first_root(*(jnp.float64(v) for v in (e0, e1, d0, d1)), at))
-    assert abs(first - roots[0]) < 1e-10
-    # positive ends and no dip
+    # a dip: positive ends, two zeros inside; and three zeros (negative end), where the bracketed
+    # root of the sign change need not be the first: the first one is found in both
+    for e0, e1, d0, d1, n_roots in ((0.1, 0.05, -1.0, 0.8, 2), _three_roots(0.2, 0.5, 0.8) + (3,)):
+        dip, at = hermite_dip(*(jnp.float64(v) for v in (e0, e1, d0, d1)))
+        roots = _real_roots(_cubic(e0, e1, d0, d1), 0, 1)
+        assert bool(dip) and len(roots) == n_roots and roots[0] < float(at) < roots[1]
+        first = float(hermite_first_root(*(jnp.float64(v) for v in (e0, e1, d0, d1)), at))
+        assert abs(first - roots[0]) < 1e-10
+    # positive ends and no dip; a start below zero is no dip either
     assert not bool(hermite_dip(*(jnp.float64(v) for v in (0.1, 0.05, -0.1, 0.1)))[0])
-    # from a zero (a located kink) up and back across: the root past the extremum
+    assert not bool(hermite_dip(*(jnp.float64(v) for v in (-0.1, 0.05, 1.0, 0.1)))[0])
+    # from a zero (a located kink) up and back across: the root past the extremum; a step that
+    # leaves the zero towards the end's sign has none
     e0, e1, d0, d1 = 0.0, -0.2, 1.0, -1.5
-    last, found = hermite_last_root(*(jnp.float64(v) for v in (e0, e1, d0, d1)))
+    last, found, at = hermite_last_root(*(jnp.float64(v) for v in (e0, e1, d0, d1)))
     roots = _real_roots(_cubic(e0, e1, d0, d1), 1e-6, 1)
-    assert bool(found) and abs(float(last) - roots[-1]) < 1e-10
+    assert bool(found) and 0.0 < float(at) < roots[-1] and abs(float(last) - roots[-1]) < 1e-10
+    assert not bool(hermite_last_root(*(jnp.float64(v) for v in (0.0, -0.2, -1.0, 0.5)))[1])
+    # values only, but never NaN: non-finite inputs give a point of the bracket
+    for bad in (np.nan, -np.inf):
+        assert 0.0 <= float(hermite_root(jnp.float64(bad), jnp.float64(1.0), jnp.float64(0.0), jnp.float64(0.0))) <= 1.0
+        assert np.isfinite(float(hermite_last_root(jnp.float64(0.0), jnp.float64(-1.0), jnp.float64(bad),
+                                                   jnp.float64(0.0))[0]))
+
+
+def _three_roots(r1, r2, r3):
+    """(e0, e1, d0, d1) of −(σ − r1)(σ − r2)(σ − r3): positive at 0, negative at 1."""
+    p = -np.poly([r1, r2, r3])  # highest first: a σ³ + b σ² + c σ + d
+    value = lambda x: np.polyval(p, x)
+    slope = lambda x: np.polyval(np.polyder(p), x)
+    return value(0.0), value(1.0), slope(0.0), slope(1.0)
 
 
 @pytest.fixture(scope="module")
@@ -80,9 +97,13 @@ def excursion():
 
 
 def test_the_reference_enters_and_leaves_the_clip_before_heel_strike(excursion):
-    *_, sol = excursion
+    p, *_, sol = excursion
     zeros = sol.t_events[1]
     assert len(sol.t_events[0]) == 1 and len(zeros) == 2 and zeros[1] - zeros[0] < 0.01  # s, within 10 ms
+    # the cases below: with 10 steps both zeros lie inside one step (the dip path), with 12 a node
+    # lies between them (a located kink, then the next zero bracketed past the extremum)
+    cell = lambda n: np.floor(-sol.y_events[1][:, 0] / (float(p.alpha) / n)).astype(int)
+    assert cell(10)[0] == cell(10)[1] and cell(12)[1] == cell(12)[0] + 1
 
 
 @pytest.mark.parametrize("steps", [8, 10, 12, 16, 32])
@@ -95,7 +116,20 @@ def test_theta_engine_follows_the_clip_excursion(excursion, steps):
     assert abs(float(r.duration) - sol.t_events[0][0]) < 1e-9
 
 
-@pytest.mark.xfail(strict=True, reason="time engine (known, not fixed: CHANGELOG 2026-12-21, eighth session): "
+def test_theta_engine_derivative_through_the_dip(excursion):
+    """jacfwd of the phase map through the two kinks located in one step (10 steps) against central
+    differences of the same map: the kinks' implicit-function tangents on the dip path."""
+    p, system, x0, ctx, _ = excursion
+    cfg = SolverConfig(engine="theta", theta_steps=10)
+    phase = jax.jit(lambda x: integrate_swing_theta(system, x, ctx, -p.alpha, cfg).x_end)
+    jac = np.asarray(jax.jit(jax.jacfwd(lambda x: integrate_swing_theta(system, x, ctx, -p.alpha, cfg).x_end))(x0))
+    h = 1e-6
+    fd = np.stack([(np.asarray(phase(x0.at[j].add(h))) - np.asarray(phase(x0.at[j].add(-h)))) / (2 * h)
+                   for j in (1, 2, 3)], axis=1)
+    np.testing.assert_allclose(jac[:, 1:], fd, atol=1e-6 * np.max(np.abs(fd)), rtol=0)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="time engine (known, not fixed: CHANGELOG 2026-12-21, eighth session): "
                    "the kink event's Newton root find starts at the step's end, inside the excursion where the "
                    "switching function already turns back, and does not return the zero in the step; the segment "
                    "then ends there and runs on the wrong branch (5e-4 at heel-strike, 2.7e-3 rad/s at the next "

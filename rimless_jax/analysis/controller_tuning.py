@@ -196,23 +196,19 @@ def energy_pass(pol, plant: WheelParams, theta0, theta1, e0, sign, n: int):
     24.6 s instead of 17.3 s (``benchmarks/bench_energy_pass.py``, 2026-12-20), so every cold run
     and the test suite would pay more than a repeated ``tune`` saves.
     """
-    # nodes clipped into [θ0, θ1] and the ends exact: round-off in θ0 + (θ1 − θ0) s can put a node
-    # an ulp outside, which diffrax's runtime check of SaveAt(ts) refuses (it did, in a lane whose
-    # result was discarded, once the surrounding program compiled differently: 2026-12-21). The
-    # barrier: XLA may recompute a traced end point (a turning point θ_t) separately in each fusion
-    # that reads it, and two copies can differ by an ulp (e.g. by a fused multiply-add), so the ends
-    # diffrax compares would not be the ends the nodes were clipped to (the check fired so, with
-    # every node in range in eager code, for one compiled CT surrogate gradient:
-    # tests/test_tuning.py::test_ct_surrogate_gradient_matches_central_differences). After the
-    # barrier every operation up to diffrax's check is exact (min, max, clip, set, × ±1).
-    # The barrier alone did not hold: the check fired again on 2026-12-21 (eighth session) once the
-    # θ engine's kink location changed the program around it. So the ends are saved by diffrax's own
-    # t0/t1 flags (no check) and the interior nodes are kept 1e-12 of the span inside the ends, far
-    # beyond any ulp of a recomputed end (a node moves by at most that: E changes by ~1e-12 of its
-    # range, below the surrogate's tolerances).
+    # Round-off in θ0 + (θ1 − θ0) s can put a node an ulp outside [θ0, θ1], which diffrax's runtime
+    # check of SaveAt(ts) refuses, and XLA may recompute a traced end point (a turning point θ_t)
+    # separately in each fusion that reads it, two copies an ulp apart (e.g. by a fused multiply-add):
+    # the check fired so in 2026-12-21's fifth session, and again in the eighth once the θ engine's
+    # kink location changed the program around it (an optimisation barrier on the ends and exact
+    # clipping had held in between; tests/test_tuning.py::test_ct_surrogate_gradient_matches_central_differences).
+    # So the ends are saved by diffrax's own t0/t1 flags (no check) and the interior nodes are kept a
+    # margin inside them, far beyond any ulp of a recomputed end: 1e-12 of the span, at least 8 ulps
+    # of the ends, at most a quarter of the span (a node moves by at most that: E by ~1e-12 of its range).
     theta0, theta1 = jax.lax.optimization_barrier((jnp.asarray(theta0), jnp.asarray(theta1)))
     lo, hi = jnp.minimum(theta0, theta1), jnp.maximum(theta0, theta1)
-    margin = 1e-12 * (hi - lo)
+    eps = jnp.finfo(jnp.result_type(lo)).eps
+    margin = jnp.minimum(0.25 * (hi - lo), jnp.maximum(1e-12 * (hi - lo), 8 * eps * jnp.maximum(jnp.abs(lo), jnp.abs(hi))))
     inner = jnp.clip(theta0 + (theta1 - theta0) * jnp.linspace(0.0, 1.0, n + 1)[1:-1], lo + margin, hi - margin)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_energy_field(pol, plant, sign)), diffrax.Dopri5(), theta0, theta1, (theta1 - theta0) / n, e0,

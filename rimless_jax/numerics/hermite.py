@@ -1,7 +1,7 @@
 """The cubic Hermite interpolant of a scalar over one integration step: value, interior minimum,
-roots, and the test for a pair of zeros that the end values do not show.
+roots, and the test for zeros that the end values do not show.
 
-Both swing engines evaluate a function along the flow (the θ engine's E = θ̇², a policy's
+The θ swing engine (``simulate.theta``) evaluates functions along the flow (E = θ̇², a policy's
 switching function s) only at step ends, each with its derivative along the flow there. On
 σ ∈ [0, 1] of a step of length h, with end values e0, e1 and end slopes d0 = h·de/dt(0),
 d1 = h·de/dt(1), the interpolant is
@@ -9,8 +9,13 @@ d1 = h·de/dt(1), the interpolant is
     p(σ) = (2σ³ − 3σ² + 1) e0 + (σ³ − 2σ² + σ) d0 + (−2σ³ + 3σ²) e1 + (σ³ − σ²) d1,
 
 exact for cubics and O(h⁴) for a smooth function. A switching function that leaves a branch's side
-and comes back within one step keeps its sign at both ends: :func:`hermite_dip` finds such a pair
-from the interpolant's interior minimum, :func:`hermite_first_root` the first of the two zeros.
+and comes back within one step keeps its sign at both ends, and one with three zeros in a step
+changes sign but its first zero is not the only one: :func:`hermite_dip` finds both from the
+interpolant's interior minimum, :func:`hermite_first_root` the first zero.
+
+Values only: the roots are found by iteration, without tangents; call these on stop-gradient'ed
+values (the θ engine gives a located zero its implicit-function tangent itself). Non-finite inputs
+give a finite point of the bracket, no NaN.
 """
 
 from __future__ import annotations
@@ -22,8 +27,9 @@ from rimless_jax.numerics.safe import safe_sqrt
 __all__ = ["hermite", "hermite_dip", "hermite_first_root", "hermite_last_root", "hermite_min", "hermite_root"]
 
 NEWTON_ITERATIONS = 8
-"""Safeguarded Newton iterations of :func:`hermite_root` and :func:`hermite_first_root` (from the
-secant root; the θ engine then corrects the estimate by one Newton step on the integrated flow)."""
+"""Safeguarded Newton iterations of :func:`hermite_root`, :func:`hermite_first_root` and
+:func:`hermite_last_root` (from the secant root; the θ engine then corrects the estimate by one
+Newton step on the integrated flow)."""
 
 
 def hermite(s, e0, e1, d0, d1):
@@ -71,14 +77,15 @@ def _bracketed_newton(lo, hi, p_lo, p_hi, e0, e1, d0, d1):
     """
     den = p_lo - p_hi
     sig = jnp.clip(lo + (hi - lo) * p_lo / jnp.where(den != 0, den, 1.0), lo, hi)
+    sig = jnp.where(jnp.isfinite(sig), sig, 0.5 * (lo + hi))
     neg_lo = p_lo < 0
     for _ in range(NEWTON_ITERATIONS):
         val, der = hermite(sig, e0, e1, d0, d1)
         right = (val < 0) == neg_lo  # sig on lo's side of the root
         lo, hi = jnp.where(right, sig, lo), jnp.where(right, hi, sig)
         newton = sig - val / jnp.where(der != 0, der, 1.0)
-        step = jnp.where((newton >= lo) & (newton <= hi), newton, 0.5 * (lo + hi))
-        sig = jnp.where(val == 0, sig, step)
+        ok = (der != 0) & jnp.isfinite(newton) & (newton >= lo) & (newton <= hi)
+        sig = jnp.where(val == 0, sig, jnp.where(ok, newton, 0.5 * (lo + hi)))
     return sig
 
 
@@ -89,15 +96,17 @@ def hermite_root(s0, s1, d0, d1):
 
 
 def hermite_dip(s0, s1, d0, d1):
-    """Whether a function positive at both ends of a step dips below zero inside it, by its
-    interpolant: (dip, σ_m), σ_m the interior minimum (0.5 where there is none).
+    """Whether a function positive at a step's start falls below zero at an interior minimum of its
+    interpolant: (dip, σ_m), σ_m that minimum (0.5 where there is none). Then the interpolant's first
+    zero lies in (0, σ_m] (:func:`hermite_first_root`), whatever the sign at the end: a pair of zeros
+    inside the step (positive again at the end) or three (negative at the end), as well as one.
 
     Arguments:
         s0, s1: the function's end values (side · s: positive on the branch's side).
         d0, d1: its end slopes per unit σ (the step times its derivative along the flow).
     """
     value, at = hermite_min(s0, s1, d0, d1)
-    return (s0 > 0) & (s1 > 0) & (value < 0), at
+    return (s0 > 0) & (value < 0), at
 
 
 def hermite_first_root(s0, s1, d0, d1, at):
@@ -108,15 +117,16 @@ def hermite_first_root(s0, s1, d0, d1, at):
 
 def hermite_last_root(s0, s1, d0, d1):
     """The zero σ ∈ (0, 1] of the interpolant of a step that starts on a zero (s0 ≈ 0, leaving it:
-    the step after a located kink) and ends on the other sign: (σ, found).
+    the step after a located kink) and ends on the other sign: (σ, found, σ_e).
 
-    The interpolant rises from s0 to an interior extremum and falls to s1 (or the mirror image);
-    the root is bracketed by that extremum and the end. ``found`` is False where there is no such
-    extremum (the caller keeps its own estimate there).
+    The interpolant leaves s0 away from s1's sign, turns at an interior extremum σ_e and falls (or
+    rises) to s1; the root is bracketed by σ_e and the end. ``found`` is False where the interpolant
+    does not leave that way or has no such extremum (the caller keeps its own estimate there; σ_e is
+    then 0).
     """
     sign = jnp.where(s1 < 0, 1.0, -1.0)  # sign · p: positive at the extremum, negative at the end
     value, at = hermite_min(-sign * s0, -sign * s1, -sign * d0, -sign * d1)
-    found = value < 0
+    found = (value < 0) & (sign * d0 > 0)
     at = jnp.where(found, at, 0.0)
     root = _bracketed_newton(at, jnp.ones_like(at), hermite(at, s0, s1, d0, d1)[0], s1, s0, s1, d0, d1)
-    return root, found
+    return root, found, at

@@ -129,11 +129,15 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
     is replaced by a step to its zero θ_c (cubic Hermite root, safeguarded: ``numerics.hermite``,
     then one Newton step on the integrated flow, so |θ_c − θ_true| ~ δ² for a first estimate off
     by δ) and a step on to the node, up to ``config.kinks_for(system)`` times: every step then has
-    a smooth field and the tableau its order. A step whose switching function keeps its sign at
-    both ends but whose Hermite interpolant dips across zero inside (the clip entered and left
-    within one step) counts as a crossing at the interpolant's first zero; after a located kink
-    the next zero is bracketed past the interpolant's extremum (tests/test_clip_excursion.py: one
-    such start was off by 6e-4 rad at heel-strike with 12 steps before, 1e-8 now). The zero is found without tangents and then given the implicit-function tangent of the
+    a smooth field and the tableau its order. Where the switching function's Hermite interpolant
+    falls below zero at an interior minimum (the clip entered and left within one step, which keeps
+    the end signs, or three zeros in a step) the step counts as a crossing at the interpolant's first
+    zero, the correction kept before the minimum; after a located kink the next zero is bracketed
+    past the interpolant's extremum, the correction kept there (tests/test_clip_excursion.py: a start
+    whose reference enters and leaves the clip within 0.018 rad was off by up to 6e-4 rad at
+    heel-strike with 8, 10, 12 or 16 steps before, within 1e-8 of scipy now). A graze within the
+    interpolant's O(h⁴) error of zero can count as a dip: two kinks close together, the budget
+    spent (a later crossing in the phase then runs on the policy itself). The zero is found without tangents and then given the implicit-function tangent of the
     true kink (``_kink_tangent``: the saltation term, O(1) where PFL's field jumps at the clip).
     Each located kink costs three more RK steps for every lane of a batch.
 
@@ -209,11 +213,12 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
             f_in = field(th1, z1, c["side"])  # the end slope on this step's own branch
             s1, ds_in = switch(th1, z1, f_in)
             grid_try = (mode == 0) & ~done & ~last & (side_in != 0)
-            # a pair of zeros inside the step (the clip entered and left) keeps the end signs: the
-            # interior minimum of side · s's Hermite interpolant below 0 finds it (numerics.hermite)
+            # a pair of zeros inside the step (the clip entered and left) keeps the end signs, and of
+            # three the bracketed root may be a later one: where side · s's Hermite interpolant falls
+            # below 0 at an interior minimum, the first zero lies before it (numerics.hermite)
             dip, dip_at = hermite_dip(*(side_in * v for v in (c["s"], s1, h_in * c["ds"], h_in * ds_in)))
             dip = grid_try & ~c["just"] & dip
-            cross = grid_try & (s1 * side_in < 0) | dip
+            cross = (grid_try & (s1 * side_in < 0)) | dip
             accept = ~last & ~cross & (mode != 1) & ~(done & (mode == 0))
             side_next = jnp.where(accept & (mode == 2), -c["side"],
                                   jnp.where(accept & (s1 != 0), jnp.sign(s1), c["side"]))
@@ -223,7 +228,8 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
             s1, ds1 = switch(th1, z1, dz1)
             # first estimate: the cubic Hermite root of s; after a kink s ≈ 0 at the start, so the
             # root past the interpolant's extremum (or, without one, a Newton step from the end)
-            last_root, has_last = hermite_last_root(c["s"], s1, h_in * c["ds"], h_in * ds1)
+            last_root, has_last, last_at = hermite_last_root(c["s"], s1, h_in * c["ds"], h_in * ds1)
+            has_last = c["just"] & has_last
             from_end = jnp.clip(1.0 - s1 / jnp.where(ds1 != 0, h_in * ds1, 1.0), 0.0, 1.0)
             sigma = jnp.where(c["just"], jnp.where(has_last, last_root, from_end),
                               hermite_root(c["s"], s1, h_in * c["ds"], h_in * ds1))
@@ -231,12 +237,15 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
             sigma = jnp.where(dip, hermite_first_root(*(side_in * v for v in (c["s"], s1, h_in * c["ds"],
                                                                              h_in * ds_in)), dip_at), sigma)
             newton = th1 - s1 / jnp.where(ds1 != 0, ds1, 1.0)
-            lo, hi = jnp.minimum(c["th"], c["th_grid"]), jnp.maximum(c["th"], c["th_grid"])
+            # the Newton correction stays in [th_near, th_grid]: past the interpolant's extremum
+            # after a kink (not back onto the kink just located), before its minimum for a dip
+            lo, hi = jnp.minimum(c["th_near"], c["th_grid"]), jnp.maximum(c["th_near"], c["th_grid"])
             out.update(
                 mode=jnp.where(last, mode, jnp.where(cross, 1, jnp.where(mode == 1, 2, 0))).astype(jnp.int32),
                 th_c=jnp.where(cross, sg(c["th"] + sigma * h_in), c["th_c"]),
                 th_c2=jnp.where(mode == 1, sg(jnp.clip(newton, lo, hi)), c["th_c2"]),
                 th_grid=jnp.where(cross, sg(jnp.where(dip, c["th"] + dip_at * h_in, grid_target)), c["th_grid"]),
+                th_near=jnp.where(cross, sg(c["th"] + jnp.where(has_last, last_at, 0.0) * h_in), c["th_near"]),
                 just=jnp.where(accept, mode == 2, c["just"]), side=side_next,
                 s=jnp.where(accept, s1, c["s"]), ds=jnp.where(accept, ds1, c["ds"]),
             )
@@ -268,7 +277,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         side0 = jnp.sign(s0)
         k0 = field(th0, z0, side0)
         s0, ds0 = switch(th0, z0, k0)
-        init.update(th_c=sg(th0), th_c2=sg(th0), th_grid=sg(th0), just=constant_like(x0, False, (), bool), side=side0,
+        init.update(th_c=sg(th0), th_c2=sg(th0), th_grid=sg(th0), th_near=sg(th0), just=constant_like(x0, False, (), bool), side=side0,
                     s=s0, ds=ds0)
     else:
         k0 = field(th0, z0)
