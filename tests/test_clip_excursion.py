@@ -5,7 +5,8 @@ section state y0 below, PFL tracking the CT reference (k_p = 100, k_d = 20) reac
 θ ≈ −0.1018 and leaves it at θ ≈ −0.1196 before heel-strike. The θ engine's kink location then
 failed twice: its Hermite root stuck at the step's start (plain Newton from the secant stepped
 away from a root of an interpolant that still climbs there), and a pair of zeros inside one
-step kept the end signs and was not seen (the step ran on the wrong branch). Truth: scipy's
+step kept the end signs and was not seen (the step ran on the wrong branch); the time engine's
+kink event missed the zero too (its root find started past the excursion's turn). Truth: scipy's
 DOP853 with the switching function as an event, on the library's own vector field.
 """
 
@@ -129,12 +130,12 @@ def test_theta_engine_derivative_through_the_dip(excursion):
     np.testing.assert_allclose(jac[:, 1:], fd, atol=1e-6 * np.max(np.abs(fd)), rtol=0)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="time engine (known, not fixed: CHANGELOG 2026-12-21, eighth session): "
-                   "the kink event's Newton root find starts at the step's end, inside the excursion where the "
-                   "switching function already turns back, and does not return the zero in the step; the segment "
-                   "then ends there and runs on the wrong branch (5e-4 at heel-strike, 2.7e-3 rad/s at the next "
-                   "section)")
 def test_time_engine_follows_the_clip_excursion(excursion):
+    # Before its controller rejected such steps: the kink event's Newton root find, started at the
+    # step's end past the excursion's turn, missed the zero in the step, and the phase ran on the
+    # wrong branch (5e-4 at heel-strike, 2.7e-3 rad/s at the next section).
     p, system, x0, ctx, sol = excursion
     r = integrate_swing(system, x0, ctx, False, SolverConfig(engine="time"))
+    assert int(r.status) == 0
     np.testing.assert_allclose(np.asarray(r.x_end), sol.y_events[0][0], atol=1e-8, rtol=0)
+    assert abs(float(r.duration) - sol.t_events[0][0]) < 1e-9

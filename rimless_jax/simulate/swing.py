@@ -27,6 +27,7 @@ import optimistix as optx
 
 from rimless_jax.errors import RimlessError
 from rimless_jax.numerics.carries import constant_like
+from rimless_jax.numerics.hermite import hermite_dip, hermite_first_root, hermite_min
 from rimless_jax.status import Status
 from rimless_jax.model.types import State, StatusCode
 
@@ -185,9 +186,60 @@ class _GivenFirstStepController(diffrax.PIDController):
 
     first_step: jax.Array = eqx.field(kw_only=True)
     """The first step [s] (> 0; diffrax's heuristic for this start, computed by the caller)."""
+    side: jax.Array | None = eqx.field(kw_only=True, default=None)
+    """A segment on one branch of a kinked policy: the side (±1; 0: none) whose switching function
+    must not dip across zero inside an accepted step (:meth:`adapt_step_size`); None: no check."""
 
     def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
         return super().init(terms, t0, t1, y0, jax.lax.stop_gradient(self.first_step), args, func, error_order)
+
+    def adapt_step_size(self, t0, t1, y0, y1_candidate, args, y_error, error_order, controller_state):
+        """diffrax's PID decision, and a step rejected where the kink event could miss a zero of the
+        branch's switching function s, judged on side · s's cubic Hermite interpolant (end values
+        and rates along the branch's flow; ``numerics.hermite``):
+
+        (a) from the side into an interior minimum below zero: the reference entered the clip and
+            left it within the step (no sign change at the ends), or the event's Newton root find,
+            which starts at the step's end, lands past the turn and misses the zero inside the step;
+            the retry ends between the interpolant's first zero and its minimum, where side · s
+            falls monotonically across zero, so the event finds the zero there;
+        (b) a segment's first step (it starts on the kink the last one located, side · s ≈ 0 of
+            either sign by round-off) that rises and falls back across: the retry ends at the
+            interpolant's maximum, so the next step starts on the side and shows the sign change.
+
+        The reference engine's values at such a start were 2.7e-3 off before
+        (tests/test_clip_excursion.py); derivatives are untouched (step choices carry none)."""
+        out = super().adapt_step_size(t0, t1, y0, y1_candidate, args, y_error, error_order, controller_state)
+        if self.side is None:
+            return out
+        keep, next_t0, next_t1, jump, state, result = out
+        sg = jax.lax.stop_gradient
+        system, ctx = args
+        h = sg(t1 - t0)
+
+        def along(y):
+            y = sg(y)
+            return jax.jvp(lambda q: system.switching(q, ctx), (y,), (sg(system.vector_field(y, ctx)),))
+
+        (s0, ds0), (s1, ds1) = along(y0), along(y1_candidate)
+        v = [self.side * a for a in (s0, s1, h * ds0, h * ds1)]
+        finite = jnp.all(jnp.isfinite(jnp.stack(v)))
+        # (a) from the branch's side into an interior minimum below zero: the first zero lies before
+        # it, but the event's root find from the step's end may not find it (or no sign change shows)
+        dip, at = hermite_dip(*v)
+        first = hermite_first_root(*v, at)
+        # (b) the segment's first step, from the kink it starts on (side · s ≈ 0, either sign by
+        # round-off), ending across again: the sign change need not show; end at the interpolant's
+        # maximum instead, so the next step starts on the side
+        back = (t0 == 0) & (v[1] < 0) & (v[2] > 0)
+        top, at_top = hermite_min(*(-a for a in v))
+        back = back & (top < 0)
+        dip = finite & (dip | back)
+        end = t0 + h * jnp.where(back, at_top, 0.5 * (first + at))
+        next_t0 = jnp.where(dip, t0, next_t0)
+        next_t1 = jnp.where(dip, jnp.minimum(jnp.where(keep, end, next_t1), end), next_t1)
+        state = jax.tree_util.tree_map(lambda new, old: jnp.where(dip, old, new), state, controller_state)
+        return keep & ~dip, next_t0, next_t1, jump, state, result
 
 
 def _theta(x):
@@ -238,7 +290,8 @@ def _solve_segment(system, x0: State, ctx, to_section, config: SolverConfig, sid
     sg = lambda tree: jax.tree_util.tree_map(lambda a: jax.lax.stop_gradient(a) if eqx.is_array(a) else a, tree)
     first_step, _ = heuristic.init(term, 0.0, config.t_max, sg(x0), None, sg((system, ctx)), solver.func,
                                    solver.error_order(term))
-    controller = _GivenFirstStepController(rtol=config.rtol, atol=config.atol, first_step=first_step)
+    controller = _GivenFirstStepController(rtol=config.rtol, atol=config.atol, first_step=first_step,
+                                           side=None if side is None else jnp.asarray(side, x0.dtype))
     sol = diffrax.diffeqsolve(
         term,
         solver,
@@ -298,7 +351,8 @@ def integrate_swing(system, x0: State, ctx, to_section: bool, config: SolverConf
     is integrated in segments, each on one smooth branch of the policy (``policy.sided``) and
     ended by an event where the switching function leaves that branch's side; the next starts
     there on the branch the flow enters (sign of ds/dt on it: a graze or a sliding mode keeps
-    its side). After ``config.kinks_for(system)`` kinks the rest of the phase runs the policy
+    its side). The step-size controller rejects a step across which the kink event could miss a
+    zero (an excursion into the clip and back within one step: ``_GivenFirstStepController``). After ``config.kinks_for(system)`` kinks the rest of the phase runs the policy
     itself without a kink event. A segment whose terminal event was located past a kink
     (diffrax locates the first listed event of a step, not the earliest) is solved again with
     only the kink event: at most 2K + 1 solves, each with its own ``max_steps``. The phase map is then the composition of smooth flows to
