@@ -71,6 +71,11 @@ def test_hermite_roots_against_numpy():
         assert 0.0 <= float(hermite_root(jnp.float64(bad), jnp.float64(1.0), jnp.float64(0.0), jnp.float64(0.0))) <= 1.0
         assert np.isfinite(float(hermite_last_root(jnp.float64(0.0), jnp.float64(-1.0), jnp.float64(bad),
                                                    jnp.float64(0.0))[0]))
+    for bad in (np.nan, np.inf, -np.inf):  # a non-finite end value is no dip, and the root stays in [0, 1]
+        dip, at = hermite_dip(jnp.float64(0.1), jnp.float64(bad), jnp.float64(-1.0), jnp.float64(0.5))
+        assert not bool(dip)
+        assert 0.0 <= float(hermite_first_root(jnp.float64(0.1), jnp.float64(bad), jnp.float64(-1.0),
+                                               jnp.float64(0.5), at)) <= 1.0
 
 
 def _three_roots(r1, r2, r3):
