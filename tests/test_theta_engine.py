@@ -620,33 +620,3 @@ def test_stage_loop_is_the_unrolled_step():
         assert abs(float(c.theta_dot) - exact) < 1e-12
     assert abs(float(cyc[None].theta_dot) - float(cyc[False].theta_dot)) <= 1e-14
     np.testing.assert_allclose(np.asarray(cyc[None].multipliers), np.asarray(cyc[False].multipliers), rtol=1e-12)
-
-
-def test_rotated_stage_trig_is_the_direct_evaluation(designs):
-    """``SolverConfig.rotate_trig`` (default): the stages' sin/cos θ rotated from the node's are
-    the same method as evaluating them (constant φ and the DT law; unrolled and looped stages; a
-    batch with stalls, a roll-back start and a NaN): maps, times, statuses and near-stall flags to
-    round-off, and the forward-mode derivative with them (the default's closed-form checks:
-    ``test_reduced_map_equals_closed_form_on_random_states``, the walking boundary's below)."""
-    p, dt, _ = designs
-    rng = np.random.default_rng(7)
-    ys = jnp.asarray(np.concatenate([rng.uniform(-3.0, -0.05, 20), [-0.02, -0.01, 0.3, np.nan]]))
-    seen = set()
-    for system in (reduced_system(math.radians(8.0)), ReducedSystem(p, DTTorso(dt))):  # 8°: slow starts stall
-        for loop in (False, True):
-            out = {r: _map_batch(system, SolverConfig(engine="theta", stage_loop=loop, rotate_trig=r))(ys)
-                   for r in (True, False)}
-            (ya, sa), (yb, sb) = out[True], out[False]
-            np.testing.assert_array_equal(np.asarray(sa.status), np.asarray(sb.status))
-            np.testing.assert_array_equal(np.asarray(sa.near_stall), np.asarray(sb.near_stall))
-            np.testing.assert_allclose(np.asarray(ya), np.asarray(yb), rtol=0, atol=1e-14)
-            np.testing.assert_allclose(np.asarray(sa.t_end), np.asarray(sb.t_end), rtol=1e-13, atol=0)
-        status = np.asarray(sa.status)
-        assert (status == Status.WALKING).sum() >= 10 and status[-1] == Status.NONFINITE
-        assert status[-2] != Status.WALKING  # the roll-back start (θ̇0 > 0) is outside the θ domain
-        seen.update(status.tolist())
-    assert Status.STALL in seen  # and some slow starts stall
-    g = {r: jax.jit(jax.jacfwd(lambda v, r=r: poincare_map(reduced_system(PHI0), v,
-                                                          SolverConfig(engine="theta", rotate_trig=r))[0]))(-1.3)
-         for r in (True, False)}
-    assert float(g[True]) == pytest.approx(float(g[False]), rel=1e-12)

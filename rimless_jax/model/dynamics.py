@@ -95,35 +95,24 @@ def reduced_gravity(theta: Scalar, phi: Scalar, p: WheelParams) -> Scalar:
     )
 
 
-def reduced_dynamics(x: ReducedState, phi: Scalar, p: WheelParams, trig=None) -> ReducedState:
+def reduced_dynamics(x: ReducedState, phi: Scalar, p: WheelParams) -> ReducedState:
     """ẋ for the reduced state x = (θ, θ̇) with the torso angle φ as input, eq. (2).
 
     m̃ θ̈ + c̃ θ̇ + g̃ = 0 with c̃ = m2 l1 l2 sin(θ−φ) θ̇. It is the sum of the two rows of
     eq. (1) with φ̇ ≡ 0 (the motor torque cancels): the whole robot with the torso locked at
     the absolute angle φ.
-
-    Arguments:
-        x: (θ, θ̇).
-        phi: torso angle φ.
-        p: the wheel.
-        trig: (sin θ, cos θ) if the caller has them (the θ engine rotates its node's into its
-            stages: ``simulate.theta``), else None.
     """
     th, thd = x[0], x[1]
     # g̃ and m̃ in sin/cos of θ−φ and φ−γ, with sin(θ−γ) = sin(θ−φ) cos(φ−γ) + cos(θ−φ) sin(φ−γ):
     # for a constant φ (the constant-φ step, the θ engine's throughput case) sin/cos(φ−γ) are loop
-    # invariants, and sin/cos(θ−φ) come from the θ engine's sin/cos θ, rotated into every stage
-    # without a transcendental, by the angle-difference identities (sin/cos φ are invariants too);
-    # trig is most of this field's cost (benchmarks/bench_field_trig.py, bench_stage_trig.py). The
+    # invariants, so an integrator evaluates two transcendentals per field instead of three; trig is
+    # most of this field's cost (the batched reduced map ran 1.20–1.30× faster in two runs:
+    # benchmarks/bench_field_trig.py). reduced_gravity/reduced_mass are the same terms. The
     # products of parameters and of sin/cos(φ−γ) are grouped so that they are invariants too: per
     # evaluation as few flops as eq. (2) as written (XLA's CPU client runs a program whose cost
-    # analysis counts < 1000 flops inline, without a hand-off to a worker thread: benchmarks/README.md
-    # "One unbatched call and XLA's cost analysis").
-    if trig is None:
-        s_tp, c_tp = jnp.sin(th - phi), jnp.cos(th - phi)
-    else:
-        (s_t, c_t), s_p, c_p = trig, jnp.sin(phi), jnp.cos(phi)
-        s_tp, c_tp = s_t * c_p - c_t * s_p, c_t * c_p + s_t * s_p
+    # analysis counts < 1000 flops inline, without a hand-off to a worker thread: the unbatched
+    # reduced map is just under, benchmarks/README.md "One unbatched call and XLA's cost analysis").
+    s_tp, c_tp = jnp.sin(th - phi), jnp.cos(th - phi)
     s_pg, c_pg = jnp.sin(phi - p.slope), jnp.cos(phi - p.slope)
     w, k = p.m_total * p.g * p.l1, p.m2 * p.l1 * p.l2
     g_tilde = p.m2 * p.g * p.l2 * s_pg - (w * c_pg) * s_tp - (w * s_pg) * c_tp

@@ -90,13 +90,6 @@ class SolverConfig(eqx.Module):
     clip: with its kinks located the unrolled step's gradient program compiles 2.6× slower, 28 s
     against 11 s for a batched CT map, and the batched map runs no faster, 99 against 91 µs per
     sample: benchmarks/bench_stage_loop.py, 2026-12-21)."""
-    rotate_trig: bool = eqx.field(static=True, default=True)
-    """θ engine, a policy without a switching function: every RK stage's (sin θ, cos θ) is its
-    step's node's rotated by the stage's offset (four products; the offsets' sin/cos once per
-    phase), handed to a field that uses it (the reduced model's, eq. 2), instead of two
-    transcendentals per stage. Batched constant-φ reduced map 1.3–1.4× faster; one unbatched
-    call ~2× slower (more, smaller XLA kernels, and over the CPU client's 1000-flop inline
-    threshold): False for a Python loop of single calls (benchmarks/bench_stage_trig.py)."""
     rtol: float = eqx.field(static=True, default=1e-12)
     atol: float = eqx.field(static=True, default=1e-12)
     event_tol: float = eqx.field(static=True, default=1e-13)

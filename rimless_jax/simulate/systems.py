@@ -31,9 +31,8 @@ class ReducedSystem(eqx.Module):
 
     theta_dot_index = 1
 
-    def vector_field(self, x, ctx, trig=None):
-        """ẋ, eq. (2); ``trig``: (sin θ, cos θ) if the caller has them (``model.reduced_dynamics``)."""
-        return reduced_dynamics(x, self.policy(x, ctx), self.params, trig)
+    def vector_field(self, x, ctx):
+        return reduced_dynamics(x, self.policy(x, ctx), self.params)
 
     def impact(self, x, ctx):
         return reduced_impact_map(x, self.policy(x, ctx), self.params)
@@ -78,8 +77,7 @@ class FullSystem(eqx.Module):
                 "dynamics otherwise); use the reduced model for the passive wheel (m2 = 0)"
             )
 
-    def vector_field(self, x, ctx, trig=None):
-        """ẋ, eq. (1); ``trig`` (sin θ, cos θ) is not used."""
+    def vector_field(self, x, ctx):
         return full_dynamics(x, self.policy(x, ctx), self.params)
 
     def impact(self, x, ctx):

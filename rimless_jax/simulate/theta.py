@@ -7,10 +7,7 @@ z = (t, x without θ, with θ̇ replaced by E = θ̇²), with
     dt/dθ = 1/θ̇,   dxⱼ/dθ = fⱼ(x)/θ̇ (j ≠ θ, θ̇),   dE/dθ = 2 θ̈,   θ̇ = −√E,
 
 integrated between fixed end points by a fixed number of Dopri8 steps in ``lax.scan`` (jit,
-vmap, forward and reverse mode). For a smooth policy the stages' sin/cos θ are rotated from the
-step's node's (``SolverConfig.rotate_trig``: sin(θₙ + cᵢh) = sin θₙ cos cᵢh + cos θₙ sin cᵢh, the
-offsets' sin/cos once per phase, the next node's by the rotation by h), so the reduced field costs
-no transcendental per stage. A stall is decided on the minimum of E (Hermite location plus
+vmap, forward and reverse mode). A stall is decided on the minimum of E (Hermite location plus
 one Newton step). A policy with kinks inside the phase (a switching function: the CT clip) has
 each zero located and every step integrated on one branch of it. A phase that starts rolling back
 gets status ROLLBACK and one that passes
@@ -63,12 +60,11 @@ def from_theta_state(system, theta, z: jax.Array) -> jax.Array:
     return jnp.concatenate([jnp.reshape(theta, (1,)), z[1:].at[i - 1].set(thd)])
 
 
-def theta_field(system, theta, z: jax.Array, ctx, trig=None) -> jax.Array:
-    """dz/dθ: the time-domain flow divided by θ̇, with dE/dθ = 2 θ̈ (module docstring); ``trig``:
-    (sin θ, cos θ) where the caller has them (the system's field may use them)."""
+def theta_field(system, theta, z: jax.Array, ctx) -> jax.Array:
+    """dz/dθ: the time-domain flow divided by θ̇, with dE/dθ = 2 θ̈ (module docstring)."""
     i = system.theta_dot_index
     x = from_theta_state(system, theta, z)
-    f = system.vector_field(x, ctx, trig)
+    f = system.vector_field(x, ctx)
     inv = 1.0 / x[i]
     return jnp.concatenate([jnp.reshape(inv, (1,)), (f[1:] * inv).at[i - 1].set(2.0 * f[i])])
 
@@ -76,7 +72,6 @@ def theta_field(system, theta, z: jax.Array, ctx, trig=None) -> jax.Array:
 _N_USED = max(i for i, b in enumerate(_B) if b != 0.0) + 1
 """Stages the step's sum uses: Dopri8's 14th (FSAL) stage has b = 0, so the loop stops before it
 (the unrolled step's unused stage is dead code XLA drops; a scan would evaluate it)."""
-assert _C[_N_USED - 2] == 1.0  # the last stage used is at the step's end (the node's rotation)
 _A_FULL = np.zeros((_N_USED, _N_USED))
 for _r, _row in enumerate(_A[: _N_USED - 1]):
     _A_FULL[_r + 1, : len(_row)] = _row[:_N_USED]
@@ -84,41 +79,26 @@ _C_FULL = np.asarray((0.0,) + _C[: _N_USED - 1])
 _B_USED = np.asarray(_B[:_N_USED])
 
 
-def stage_rotations(h):
-    """((cos c₂h, sin c₂h), …, (cos c₁₃h, sin c₁₃h)) for the stages of a step of length h: one pair
-    of arrays per stage (not one stacked array: a batch's stage would read a strided slice)."""
-    return tuple((jnp.cos(c * h), jnp.sin(c * h)) for c in _C_FULL[1:])
-
-
-def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False, rot=None, trig0=None):
+def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False):
     """One explicit RK step of the tableau from (θ, z) with dz/dθ = k1 there.
 
     ``loop``: the stages k₂…k₁₃ in a ``lax.scan`` over the rows of the tableau (kᵢ = f(θ + cᵢh,
     z + h Σⱼ aᵢⱼ kⱼ) with the stage matrix carried), so the field is traced once; else unrolled.
     Both evaluate the 12 new stages the solution uses (not the FSAL stage k₁₄, whose b is 0).
-    ``rot``: :func:`stage_rotations` of h, or None. Given, with ``trig0`` = (sin θ, cos θ) of the
-    node, every stage's (sin, cos) of θ + cᵢh is the node's rotated by cᵢh (four products: no
-    transcendental per stage) and handed to the field.
     """
-    if rot is not None:
-        s0, c0 = trig0
-        trig_of = lambda r: (s0 * r[0] + c0 * r[1], c0 * r[0] - s0 * r[1])
     if loop:
         stages = jnp.zeros((_A_FULL.shape[0],) + z.shape, z.dtype).at[0].set(k1)
-        rots = None if rot is None else jnp.stack([jnp.stack(r) for r in rot], 1)  # (2, 12)
 
         def stage(ks, i):
             zi = z + h * (jnp.asarray(_A_FULL)[i] @ ks)
-            trig = None if rot is None else trig_of(rots[:, i - 1])
-            return ks.at[i].set(theta_field(system, theta + jnp.asarray(_C_FULL)[i] * h, zi, ctx, trig)), None
+            return ks.at[i].set(theta_field(system, theta + jnp.asarray(_C_FULL)[i] * h, zi, ctx)), None
 
         stages, _ = jax.lax.scan(stage, stages, jnp.arange(1, _A_FULL.shape[0]))
         return z + h * (jnp.asarray(_B_USED) @ stages)
     ks = [k1]
-    for j, (c, row) in enumerate(zip(_C[: _N_USED - 1], _A)):
+    for c, row in zip(_C, _A):
         zi = z + h * sum(a * k for a, k in zip(row, ks) if a != 0.0)
-        trig = None if rot is None else trig_of(rot[j])
-        ks.append(theta_field(system, theta + c * h, zi, ctx, trig))
+        ks.append(theta_field(system, theta + c * h, zi, ctx))
     return z + h * sum(b * k for b, k in zip(_B, ks) if b != 0.0)
 
 
@@ -192,7 +172,6 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
     inf = jnp.asarray(jnp.inf, x0.dtype)
     sg = jax.lax.stop_gradient
     kinks = system.switching(x_start, ctx) is not None
-    rotate = config.rotate_trig and not kinks
     loop = config.stage_loop_for(system, kinks)
     n_iter = n + (3 * config.kinks_for(system) if kinks else 0) + 1
     on_side = lambda side: eqx.tree_at(lambda q: q.policy, system, system.policy.sided(side)) if kinks else system
@@ -228,12 +207,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         dz_in = jnp.where(last, c["best_dz"], c["dz"])
         h_in = jnp.where(last, c["best_s"] * c["best_h"], target - c["th"])
         th1 = th_in + h_in
-        # stage trig by rotation: the grid's step (all steps of a smooth policy but the last) or,
-        # on the last iteration (whatever the lane: k is not batched, so a real branch), its own
-        # (the node's sin/cos is a carry: computed inside the body, XLA would fuse a copy into each stage)
-        rot = jax.lax.cond(last, lambda: stage_rotations(h_in), lambda: rot_grid) if rotate else None
-        trig_in = None if not rotate else tuple(jnp.where(last, b, a) for a, b in zip(c["trig"], c["best_trig"]))
-        z1 = _rk_step(on_side(side_in), th_in, z_in, dz_in, h_in, ctx, loop, rot, trig_in)
+        z1 = _rk_step(on_side(side_in), th_in, z_in, dz_in, h_in, ctx, loop)
         out = dict(c)
         if kinks:
             f_in = field(th1, z1, c["side"])  # the end slope on this step's own branch
@@ -277,10 +251,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
             )
         else:
             accept = ~last & ~done
-            # the end node's sin/cos: the node's rotated by h (the tableau's last c is 1)
-            trig1 = (trig_in[0] * rot[-1][0] + trig_in[1] * rot[-1][1],
-                     trig_in[1] * rot[-1][0] - trig_in[0] * rot[-1][1]) if rotate else None
-            dz1 = dz_end = theta_field(system, th1, z1, ctx, trig1)
+            dz1 = dz_end = field(th1, z1)
         grid_step = accept & (mode == 0)
         # Everything below only decides the status: no tangents (a much smaller reverse pass).
         e_h, s_h = hermite_min(*(sg(v) for v in (z_in[i], z1[i], h_in * dz_in[i], h_in * dz_end[i])))
@@ -296,9 +267,6 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
             e_lo=jnp.where(accept, jnp.fmin(c["e_lo"], sg(z1[i])), c["e_lo"]),
             e_hi=jnp.where(accept, jnp.fmax(c["e_hi"], sg(z1[i])), c["e_hi"]),
         )
-        if rotate:
-            out.update(trig=tuple(jnp.where(accept, a, b) for a, b in zip(trig1, c["trig"])),
-                       best_trig=tuple(pick(a, b) for a, b in zip(c["trig"], c["best_trig"])))
         return out, None
 
     # constants batched wherever x0 is: one batching pass over the body, not two (numerics.carries)
@@ -312,15 +280,11 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         init.update(th_c=sg(th0), th_c2=sg(th0), th_grid=sg(th0), th_near=sg(th0), just=constant_like(x0, False, (), bool), side=side0,
                     s=s0, ds=ds0)
     else:
-        trig0 = (jnp.sin(th0), jnp.cos(th0)) if rotate else None
-        k0 = theta_field(system, th0, z0, ctx, trig0)
-        if rotate:
-            init.update(trig=trig0, best_trig=trig0)
+        k0 = field(th0, z0)
     init.update({"z": z0, "dz": k0, "best_e": constant_like(x0, jnp.inf, (), x0.dtype), "best_th": sg(th0),
                  "best_s": constant_like(x0, 0.5, (), x0.dtype),
                  "best_h": sg(h), "best_z": sg(z0), "best_dz": sg(k0), "z_m": sg(z0), "dz_m": sg(k0),
                  "th_m": sg(th0), "e_lo": sg(z0[i]), "e_hi": sg(z0[i])})
-    rot_grid = stage_rotations(h) if rotate else None
     c, _ = jax.lax.scan(body, init, jnp.arange(n_iter))
     z_end = c["z"]
     # One Newton step on dE/dθ = 0 at θ_m: E_min ≈ E(θ_m) − E'²/(2E''), E'' by a JVP along the flow.
