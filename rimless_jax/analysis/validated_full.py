@@ -45,11 +45,11 @@ centre, sound by Taylor's theorem with the Lagrange remainder on the convex Y:
     ∂q/∂y_i(Y) ⊂ ∂q/∂y_i(y_c) + Σ_j ∂²q/∂y_i∂y_j(Y) (Y_j − y_c,j)
 
 (:class:`_MeanValue`). DP(Y)'s enclosure is then within 1.12× of the spread of DP over Y's corners
-(measured; the test asserts 1.5×), and the proven volume 213× the plain enclosure's (36× in ρ;
-``benchmarks/check_full_certificate.py``).
+(measured; the test asserts 1.5×), and the proven volume 144× the plain enclosure's (27× in ρ;
+``benchmarks/check_full_certificate.py``; 213× and 36× with the earlier shape, r a quarter of the way).
 
 **The certificate.** S solves the discrete Lyapunov equation Aᵀ S A − S = −I for A = J₀/r, J₀ the
-(float) Jacobian DP(y*) and r a quarter of the way from its spectral radius to 1 (so ‖L J₀ L⁻¹‖₂ < r;
+(float) Jacobian DP(y*) and r 2 % of the way from its spectral radius to 1 (:data:`SHAPE_FRACTION`; so ‖L J₀ L⁻¹‖₂ < r;
 S = LᵀL with L read as an exact real matrix). For a level ρ, with Y the box hull of the ellipsoid
 𝓔_ρ = {V = ‖L(y − y*)‖² ≤ ρ}: if every start in Y walks (above), the DT reference is unclipped on Y,
 and, with q > ‖L J L⁻¹‖₂ for every J in the Jacobian enclosure of Y (proven by q²I − MᵀM positive
@@ -97,6 +97,17 @@ MAX_HALVINGS = 8
 
 BISECTIONS = 5
 """Bisection steps on log ρ after the first bracket (:func:`certify_full`)."""
+
+SHAPE_FRACTION = 0.02
+"""Where r of the Lyapunov shape lies between DP(y*)'s spectral radius and 1 (:func:`certify_full`).
+
+The proven volume at the paper's DT loop (spectral radius 0.477) against the fraction, measured
+2026-12-22 (``certify_full(loop, shape_rate=...)``, benchmarks/README.md, "The full-model
+certificate's Lyapunov shape"): 0 (r at the radius: S degenerates) 7.0e-10, 0.01 3.85e-4, **0.02
+3.69e-4**, 0.03 3.36e-4, 0.05 2.94e-4, 0.1 2.21e-4, 0.25 1.50e-4 (the earlier default), 0.5 1.13e-4,
+0.75 8.4e-5 rad·(rad/s)². Close to the radius the shape follows the linearisation's contraction
+(long along the fast-decaying torso rate φ̇), which the true map keeps over a larger set; 0.02
+keeps a margin from the collapse at 0."""
 
 
 class Unproven(Exception):
@@ -677,7 +688,7 @@ def certify_full(loop, *, n_steps: int = STEPS_PER_PHASE, bisections: int = BISE
         split: the ellipsoid's box hull is cut into split³ boxes for the Jacobian enclosure
             (tighter, split³ times the cost; 2 proved a level 3.7× larger with the first-order
             enclosure of 2026-12-21's first version).
-        shape_rate: r of the Lyapunov shape (module docstring; None: a quarter of the way from
+        shape_rate: r of the Lyapunov shape (module docstring; None: :data:`SHAPE_FRACTION` of the way from
             DP(y*)'s spectral radius to 1).
 
     Returns:
@@ -697,11 +708,10 @@ def certify_full(loop, *, n_steps: int = STEPS_PER_PHASE, bisections: int = BISE
     if not np.all(np.abs(np.linalg.eigvals(J0)) < 1):
         raise RimlessError(f"validated full-model certificate: DP(y*) has multipliers "
                            f"{np.abs(np.linalg.eigvals(J0)).tolist()} (not all < 1)")
-    # Lyapunov shape of J0 / r, r between the spectral radius and 1, so ‖L J0 L⁻¹‖₂ < r: a quarter of
-    # the way up leaves room for DP's variation over the box (0.61 at the paper's loop; the
-    # midpoint 0.74 proved a level 1.8× smaller, 0.9 one 4× smaller)
+    # Lyapunov shape of J0 / r, r between the spectral radius and 1, so ‖L J0 L⁻¹‖₂ < r
+    # (:data:`SHAPE_FRACTION` of the way up)
     sr = float(np.max(np.abs(np.linalg.eigvals(J0))))
-    r = sr + 0.25 * (1.0 - sr) if shape_rate is None else max(shape_rate, sr * (1 + 1e-6))
+    r = sr + SHAPE_FRACTION * (1.0 - sr) if shape_rate is None else max(shape_rate, sr * (1 + 1e-6))
     A = J0 / r  # Aᵀ S A − S = −I, i.e. (I − Aᵀ ⊗ Aᵀ) vec S = vec I (row-major vec)
     S = np.linalg.solve(np.eye(9) - np.kron(A.T, A.T), np.eye(3).ravel()).reshape(3, 3)
     S = 0.5 * (S + S.T)
