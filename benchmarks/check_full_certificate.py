@@ -1,12 +1,14 @@
 """The proven ellipsoid of the full PFL + DT loop (analysis.validated_full): size, cost, and a check.
 
-    python benchmarks/check_full_certificate.py [--samples N] [--split K]
+    python benchmarks/check_full_certificate.py [--samples N] [--split K] [--fractions F,F,...]
 
 Prints the certificate at the default settings (and, with --split K > 1, with the ellipsoid's box
 hull cut into K³ boxes for the Jacobian enclosure), and the plain interval enclosure's level for
 comparison (no Taylor forms at checkpoints), the empirical 3-D region's volume from N samples (analysis.full_roa,
 the paper's φ0, the default box), the certified volume's fraction of it, and the samples that fall
-inside the ellipsoid (all must recover).
+inside the ellipsoid (all must recover). With --fractions, first the proven volume for the Lyapunov
+shape's r at each fraction F of the way from DP(y*)'s spectral radius to 1 (the default is
+validated_full.SHAPE_FRACTION; benchmarks/README.md, "The full-model certificate's Lyapunov shape").
 """
 import argparse
 import time
@@ -23,12 +25,18 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=20000)
     ap.add_argument("--split", type=int, default=1, help="also certify with the box hull cut into K^3 boxes")
+    ap.add_argument("--fractions", default="", help="comma-separated shape fractions to scan first")
     a = ap.parse_args()
     p = WheelParams()
     t = time.perf_counter()
     loop = full_loop(p, paper.PHI0, "dt")
     print(f"cycle y* = {np.asarray(loop.y_star).round(6).tolist()}, |multipliers| "
           f"{np.asarray(loop.multipliers).round(4).tolist()} ({time.perf_counter() - t:.1f} s)")
+    sr = float(np.max(np.abs(np.asarray(loop.multipliers))))
+    for f in [float(v) for v in a.fractions.split(",") if v]:
+        c = certify_full(loop, shape_rate=sr + f * (1.0 - sr))
+        print(f"shape fraction {f}: volume {c.volume if c.rho is not None else 0.0:.3e}, rho = {c.rho}, "
+              f"half-widths {None if c.rho is None else np.round(c.half_widths, 5).tolist()}, {c.seconds:.1f} s")
     for split in sorted({1, a.split}):
         c = certify_full(loop, split=split)
         if c.rho is None:

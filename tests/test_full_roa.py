@@ -38,7 +38,7 @@ def time_run(loop):
 def cert(loop):
     from rimless_jax.analysis.validated_full import certify_full
 
-    return certify_full(loop, rho_start=1e-3, bisections=2)  # bracketed in 4 levels (ρ ≈ 2e-3)
+    return certify_full(loop, rho_start=1e-3, bisections=2)  # bracketed in ~5 levels (ρ ≈ 1e-2)
 
 
 @pytest.fixture(scope="module")
@@ -264,7 +264,7 @@ def test_proven_ellipsoid_contracts_on_the_time_engine(loop, cert, time_run):
     V = ‖L(y − y*)‖² obeys the proven bound √V(P(y)) ≤ ‖L δ‖ + q √V(y) step after step; the next level
     tried above ρ did not prove (ρ is bracketed, not just small)."""
     assert cert.rho is not None and 0 < cert.contraction < 1 and cert.volume > 0
-    assert min(cert.half_widths) > 1e-2  # measured 0.02 .. 0.05 (benchmarks/check_full_certificate.py)
+    assert min(cert.half_widths) > 1e-2  # measured 0.021 .. 0.143 at full bisection (benchmarks/check_full_certificate.py)
     assert any(not ok and r > cert.rho for r, ok in cert.tried) and cert.failure
     S, ys = np.asarray(cert.shape), np.asarray(cert.y_star)
     V = lambda y: float((y - ys) @ S @ (y - ys))
@@ -279,7 +279,7 @@ def test_proven_ellipsoid_contracts_on_the_time_engine(loop, cert, time_run):
         assert np.all(st == Status.WALKING)
         prev = y0
         for k in range(N_STEPS):
-            # ‖L δ‖ ≤ 1e-5 here (the 8-step θ engine's cycle), the time engine's own error ~1e-11
+            # ‖L δ‖ ≪ 1e-5 here (the 8-step θ engine's cycle, ‖L‖ ≈ 7), the time engine's own error ~1e-11
             assert np.sqrt(V(ends[k])) <= cert.contraction * np.sqrt(V(prev)) + 1e-5
             prev = ends[k]
         assert np.max(np.abs(ends[-1] - ys)) < 1e-3
@@ -329,7 +329,7 @@ def test_report_of_a_certified_run_counts_the_samples_inside(loop, cert, monkeyp
                        box=np.stack([ys - hw, ys + hw], 1))
     rep = r.report()
     inside = cert.contains(r.samples)
-    assert rep["certified_samples_inside"] == int(inside.sum()) >= 10  # (π/6)/8 of the box: ~17 of 256
+    assert rep["certified_samples_inside"] == int(inside.sum()) >= 10  # the ellipsoid fills ~0.46/8 of this box: ~15 of 256
     assert rep["certified_sound"] is True and r.recovered[inside].all()
     S = np.asarray(cert.shape)
     assert rep["certified_volume"] == pytest.approx(4 / 3 * np.pi * cert.rho**1.5 / np.sqrt(np.linalg.det(S)))
