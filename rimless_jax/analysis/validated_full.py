@@ -103,11 +103,11 @@ SHAPE_FRACTION = 0.02
 
 The proven volume at the paper's DT loop (spectral radius 0.477) against the fraction, measured
 2026-12-22 (``certify_full(loop, shape_rate=...)``, benchmarks/README.md, "The full-model
-certificate's Lyapunov shape"): 0 (r = the radius · (1 + 1e-6): S degenerates) 7.0e-10, 0.01 3.85e-4, **0.02
+certificate's Lyapunov shape"): 0 (r = the radius · (1 + 1e-6): S degenerates) 7.0e-10, 0.005 3.32e-4, 0.01 3.85e-4, **0.02
 3.69e-4**, 0.03 3.36e-4, 0.05 2.94e-4, 0.1 2.21e-4, 0.25 1.50e-4 (the earlier default), 0.5 1.13e-4,
 0.75 8.4e-5 rad·(rad/s)². Close to the radius the shape follows the linearisation's contraction
 (long along the fast-decaying torso rate φ̇), which the true map keeps over a larger set; 0.02
-keeps a margin from the collapse at 0 (the optimum below 0.01 is not resolved)."""
+keeps a margin from the collapse at 0 (the optimum lies between 0.005 and 0.02)."""
 
 
 class Unproven(Exception):
