@@ -687,7 +687,8 @@ def certify_full(loop, *, n_steps: int = STEPS_PER_PHASE, bisections: int = BISE
             levels grow ×8 until one fails (or shrink ÷10 until one proves), then bisect.
         split: the ellipsoid's box hull is cut into split³ boxes for the Jacobian enclosure
             (tighter, split³ times the cost; 2 proved a level 3.7× larger with the first-order
-            enclosure of 2026-12-21's first version).
+            enclosure of 2026-12-21's first version, and with the :data:`SHAPE_FRACTION` shape a
+            level 3.4× and a volume 6.4× larger, in 148 s against 26 s: benchmarks/README.md).
         shape_rate: r of the Lyapunov shape (module docstring; None: :data:`SHAPE_FRACTION` of the way from
             DP(y*)'s spectral radius to 1).
 
