@@ -18,13 +18,13 @@ from rimless_jax.control.pfl import PFLTorque
 from rimless_jax.errors import RimlessError
 from rimless_jax.model import WheelParams
 from rimless_jax.model.dynamics import reduced_first_integral_potential as W
-from rimless_jax.model.dynamics import reduced_mass
+from rimless_jax.model.dynamics import reduced_dynamics, reduced_mass
 from rimless_jax.model.impact import xi_reduced
 from rimless_jax.poincare import exact_limit_cycle, exact_poincare_map, find_gait, poincare_map
 from rimless_jax.poincare.exact import max_potential
 from rimless_jax.simulate import (
     ConstantTorso, PDTorsoHold, ReducedSystem, SolverConfig, Status, ZeroTorque, full_system, hybrid_step,
-    integrate_swing, post_impact_phase, pre_impact_phase, reduced_system, rollout,
+    integrate_swing, post_impact_phase, pre_impact_phase, reduced_system, rollout, section_step,
 )
 from rimless_jax.control.terrain import with_slope
 from rimless_jax.status import first_failure
@@ -244,6 +244,46 @@ def test_step_halves_are_the_hybrid_step(designs, case):
     for half, whole in ((a.x_end, r.x_pre), (x_post, r.x_post), (b.x_end, r.x_end), (a.duration, r.t_impact),
                         (a.duration + b.duration, r.t_end)):
         np.testing.assert_allclose(np.asarray(half)[walk], np.asarray(whole)[walk], rtol=0, atol=tol)
+
+
+@pytest.mark.parametrize("case", ["constant phi onto another slope", "dt", "full pd"])
+def test_section_step_is_the_hybrid_step_from_the_section(designs, case):
+    """``section_step`` (what ``poincare_map`` runs: the θ grid and its sin/cos shared by the batch)
+    is ``hybrid_step`` from ``from_section(y)`` (per-lane grid): statuses, and every field to
+    round-off, for starts that walk, stall, roll back and a NaN and a 1e300 start; and the reduced field from the
+    grid's sin/cos (difference formulas) is eq. (2)'s own to round-off."""
+    p, dt, _ = designs
+    if case == "full pd":
+        system, next_system = full_system(PDTorsoHold(phi_ref=PHI0), p), None
+        ys = np.stack([np.full(8, PHI0), np.linspace(-1.6, -0.05, 8), np.zeros(8)], 1)
+        ys = np.concatenate([ys, [[PHI0, 0.4, 0.0], [np.nan, -1.0, 0.0], [PHI0, -1e300, 0.0]]])
+        config = THETA_STIFF
+    else:
+        # φ = 10°: starts slower than 0.693 rad/s stall after heel-strike (closed_form_boundary)
+        system = reduced_system(math.radians(10.0), p) if case.startswith("constant") else ReducedSystem(p, DTTorso(dt))
+        next_system = with_slope(system, -0.02) if case.startswith("constant") else None
+        ys = np.concatenate([np.linspace(-3.0, -0.05, 9), [0.4, np.nan, -1e300]])
+        config = THETA
+    ys = jnp.asarray(ys)
+    a = jax.vmap(lambda y: section_step(system, y, config, next_system))(ys)
+    b = jax.vmap(lambda y: hybrid_step(system, system.from_section(y), config, next_system))(ys)
+    np.testing.assert_array_equal(np.asarray(a.status), np.asarray(b.status))
+    status = np.asarray(a.status)
+    assert {Status.WALKING, Status.NONFINITE} <= set(status.tolist()) and len(set(status.tolist())) >= 3
+    walk = status == Status.WALKING
+    for u, v in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
+        assert np.all(np.isfinite(np.asarray(u, float)))
+        np.testing.assert_allclose(np.asarray(u, float)[walk], np.asarray(v, float)[walk], rtol=1e-13, atol=1e-13)
+    # a failed step's first phase is the same too where it ran (not outside the θ-domain, whose
+    # record is a benign substitute, nor the second phase after a failed first: no meaning)
+    thd = np.asarray(ys)[:, 1] if ys.ndim == 2 else np.asarray(ys)
+    ran = np.all(np.isfinite(np.asarray(ys).reshape(len(ys), -1)), 1) & (thd < 0) & (np.abs(thd) < 1e100)
+    assert np.sum(ran & ~walk) >= (0 if case == "dt" else 1)  # (the DT law catches slow starts)
+    np.testing.assert_allclose(np.asarray(a.x_pre)[ran], np.asarray(b.x_pre)[ran], rtol=1e-13, atol=1e-13)
+    th = jnp.linspace(-1.0, 1.0, 7)
+    x = jnp.stack([th, jnp.linspace(-2.0, 0.5, 7)], 1)
+    with_trig = jax.vmap(lambda xi: reduced_dynamics(xi, 0.4, p, (jnp.sin(xi[0]), jnp.cos(xi[0]))))(x)
+    np.testing.assert_allclose(with_trig, jax.vmap(lambda xi: reduced_dynamics(xi, 0.4, p))(x), rtol=1e-14, atol=1e-15)
 
 
 def test_next_system_must_differ_in_array_leaves_only():

@@ -95,12 +95,16 @@ def reduced_gravity(theta: Scalar, phi: Scalar, p: WheelParams) -> Scalar:
     )
 
 
-def reduced_dynamics(x: ReducedState, phi: Scalar, p: WheelParams) -> ReducedState:
+def reduced_dynamics(x: ReducedState, phi: Scalar, p: WheelParams, trig=None) -> ReducedState:
     """ẋ for the reduced state x = (θ, θ̇) with the torso angle φ as input, eq. (2).
 
     m̃ θ̈ + c̃ θ̇ + g̃ = 0 with c̃ = m2 l1 l2 sin(θ−φ) θ̇. It is the sum of the two rows of
     eq. (1) with φ̇ ≡ 0 (the motor torque cancels): the whole robot with the torso locked at
     the absolute angle φ.
+
+    ``trig``: None, or (sin θ, cos θ) of x[0] computed by the caller: then sin/cos(θ−φ) come from
+    them and sin/cos φ by the difference formulas (the θ engine computes the grid's sin/cos once
+    for a batch that shares it, and φ is constant over a phase of a constant-φ or DT step).
     """
     th, thd = x[0], x[1]
     # g̃ and m̃ in sin/cos of θ−φ and φ−γ, with sin(θ−γ) = sin(θ−φ) cos(φ−γ) + cos(θ−φ) sin(φ−γ):
@@ -112,7 +116,11 @@ def reduced_dynamics(x: ReducedState, phi: Scalar, p: WheelParams) -> ReducedSta
     # evaluation as few flops as eq. (2) as written (XLA's CPU client runs a program whose cost
     # analysis counts < 1000 flops inline, without a hand-off to a worker thread: the unbatched
     # reduced map is just under, benchmarks/README.md "One unbatched call and XLA's cost analysis").
-    s_tp, c_tp = jnp.sin(th - phi), jnp.cos(th - phi)
+    if trig is None:
+        s_tp, c_tp = jnp.sin(th - phi), jnp.cos(th - phi)
+    else:
+        (s_t, c_t), s_p, c_p = trig, jnp.sin(phi), jnp.cos(phi)
+        s_tp, c_tp = s_t * c_p - c_t * s_p, c_t * c_p + s_t * s_p
     s_pg, c_pg = jnp.sin(phi - p.slope), jnp.cos(phi - p.slope)
     w, k = p.m_total * p.g * p.l1, p.m2 * p.l1 * p.l2
     g_tilde = p.m2 * p.g * p.l2 * s_pg - (w * c_pg) * s_tp - (w * s_pg) * c_tp

@@ -14,6 +14,7 @@ from rimless_jax.simulate.rollout import (
     post_impact_phase,
     pre_impact_phase,
     rollout,
+    section_step,
     segment_rollout,
 )
 from rimless_jax.status import Status, status_name
@@ -24,5 +25,5 @@ __all__ = [
     "ConstantTorso", "FullSystem", "PDTorsoHold", "PhaseResult", "ReducedSystem", "Rollout",
     "SolverConfig", "Status", "StepResult", "TorquePolicy", "TorsoAnglePolicy", "ZeroTorque",
     "full_system", "hybrid_step", "integrate_swing", "post_impact_phase", "pre_impact_phase", "reduced_system",
-    "rollout", "rotate_frame", "segment_rollout", "status_name",
+    "rollout", "rotate_frame", "section_step", "segment_rollout", "status_name",
 ]

@@ -79,14 +79,15 @@ def _select(first, system, next_system):
     return eqx.combine(jax.tree_util.tree_map(lambda u, v: jnp.where(first, u, v), a, b), static)
 
 
-def _run_phase(s, start, first, ctx, config, theta):
+def _run_phase(s, start, first, ctx, config, theta, theta0=None):
     """One swing phase of ``s`` from ``start``: to heel-strike θ = −α where ``first`` (may be
     traced), else to the section θ = 0. θ engine (with the time engine as its per-lane
-    ``fallback``) where ``theta``, else the time engine, whose goal event ``first`` selects."""
+    ``fallback``) where ``theta``, else the time engine, whose goal event ``first`` selects.
+    ``theta0``: None, or start's θ as a value shared by a batch (``integrate_swing_theta``)."""
     in_time = lambda: integrate_swing(s, start, ctx, jnp.logical_not(first), config)
     if not theta:
         return in_time()
-    res = integrate_swing_theta(s, start, ctx, jnp.where(first, -s.params.alpha, 0.0), config)
+    res = integrate_swing_theta(s, start, ctx, jnp.where(first, -s.params.alpha, 0.0), config, theta0)
     return _with_fallback(res, in_time, config)
 
 
@@ -99,22 +100,28 @@ def _post_impact_state(system, next_system, ctx, x0, x_pre, pre_status):
     return jnp.where(pre_status == Status.WALKING, x, system.benign_post_impact(x0))
 
 
-def _phases(system, next_system, x0, ctx, config):
+def _phases(system, next_system, x0, ctx, config, theta0=None):
     """Both swing phases of a step, as a ``lax.scan`` of one phase body over the two phases.
 
     One phase body in the graph instead of two halves the compile time (either engine). Phase
     1 starts from the impact of phase 0's end (or a benign state if phase 0 failed) and runs on
     ``next_system`` when one is given: what :func:`pre_impact_phase` and then
-    :func:`post_impact_phase` compute, in one scan.
+    :func:`post_impact_phase` compute, in one scan. ``theta0``: None, or x0's θ as a value shared
+    by every lane of a batch (the section: :func:`section_step`); the post-impact phase's start
+    angle is then one value too, +α (θ⁺ = −θ⁻ at heel-strike θ⁻ = −α) in ``next_system``'s frame.
     """
     theta = config.engine_for(system) == "theta"
+    if theta0 is not None:
+        turn = 0.0 if next_system is None else next_system.params.slope - system.params.slope
+        theta_post = system.params.alpha + turn  # what rotate_frame gives the impact's +α
 
     def body(x_prev, p):
         first = p == 0
         x_post = _post_impact_state(system, next_system, ctx, x0, *x_prev)
         start = jnp.where(first, x0, x_post)
         s = system if next_system is None else _select(first, system, next_system)
-        res = _run_phase(s, start, first, ctx, config, theta)
+        th_start = None if theta0 is None else jnp.where(first, jnp.asarray(theta0, x0.dtype), theta_post)
+        res = _run_phase(s, start, first, ctx, config, theta, th_start)
         return (res.x_end, res.status), (res, start)
 
     # the carry's first state feeds only the (discarded) impact of phase 0: keep it finite, so a
@@ -187,8 +194,23 @@ def hybrid_step(system, x0: State, config: SolverConfig = SolverConfig(), next_s
     Returns:
         The step record; every field is finite, also for a failed or non-finite start.
     """
+    return _step(system, x0, config, next_system, None)
+
+
+def section_step(system, y, config: SolverConfig = SolverConfig(), next_system=None) -> StepResult:
+    """One hybrid step from the Poincaré-section state ``y`` (x0 = ``system.from_section(y)``, θ = 0).
+
+    The same step as ``hybrid_step(system, system.from_section(y), ...)`` (tested equal), but the
+    start angle is known to be the section's for every lane of a batch, so the θ engine computes
+    its grid (and, for the reduced model, the grid's sin/cos) once per batch instead of per lane.
+    ``poincare.poincare_map`` runs on it.
+    """
+    return _step(system, system.from_section(y), config, next_system, 0.0)
+
+
+def _step(system, x0, config, next_system, theta0) -> StepResult:
     ctx = system.policy.at_section(x0)
-    a, x_post, b = _phases(system, next_system, x0, ctx, config)
+    a, x_post, b = _phases(system, next_system, x0, ctx, config, theta0)
     lost = system.kinetic_energy(a.x_end, ctx) - system.kinetic_energy(x_post, ctx)
     return StepResult(
         x_start=_finite(x0),

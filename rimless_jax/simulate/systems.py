@@ -30,9 +30,11 @@ class ReducedSystem(eqx.Module):
     policy: TorsoAnglePolicy
 
     theta_dot_index = 1
+    takes_theta_trig = True
+    """``vector_field`` takes (sin θ, cos θ) computed by the caller (the θ engine's grid)."""
 
-    def vector_field(self, x, ctx):
-        return reduced_dynamics(x, self.policy(x, ctx), self.params)
+    def vector_field(self, x, ctx, trig=None):
+        return reduced_dynamics(x, self.policy(x, ctx), self.params, trig)
 
     def impact(self, x, ctx):
         return reduced_impact_map(x, self.policy(x, ctx), self.params)

@@ -60,11 +60,15 @@ def from_theta_state(system, theta, z: jax.Array) -> jax.Array:
     return jnp.concatenate([jnp.reshape(theta, (1,)), z[1:].at[i - 1].set(thd)])
 
 
-def theta_field(system, theta, z: jax.Array, ctx) -> jax.Array:
-    """dz/dθ: the time-domain flow divided by θ̇, with dE/dθ = 2 θ̈ (module docstring)."""
+def theta_field(system, theta, z: jax.Array, ctx, trig=None) -> jax.Array:
+    """dz/dθ: the time-domain flow divided by θ̇, with dE/dθ = 2 θ̈ (module docstring).
+
+    ``trig``: (sin θ, cos θ), computed once for every lane of a batch that shares the θ grid
+    (``_grid_phase``), for a system whose field takes them (``takes_theta_trig``); else None.
+    """
     i = system.theta_dot_index
     x = from_theta_state(system, theta, z)
-    f = system.vector_field(x, ctx)
+    f = system.vector_field(x, ctx) if trig is None else system.vector_field(x, ctx, trig)
     inv = 1.0 / x[i]
     return jnp.concatenate([jnp.reshape(inv, (1,)), (f[1:] * inv).at[i - 1].set(2.0 * f[i])])
 
@@ -79,27 +83,86 @@ _C_FULL = np.asarray((0.0,) + _C[: _N_USED - 1])
 _B_USED = np.asarray(_B[:_N_USED])
 
 
-def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False):
+def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False, trig=None):
     """One explicit RK step of the tableau from (θ, z) with dz/dθ = k1 there.
 
     ``loop``: the stages k₂…k₁₃ in a ``lax.scan`` over the rows of the tableau (kᵢ = f(θ + cᵢh,
     z + h Σⱼ aᵢⱼ kⱼ) with the stage matrix carried), so the field is traced once; else unrolled.
     Both evaluate the 12 new stages the solution uses (not the FSAL stage k₁₄, whose b is 0).
+    ``trig``: None, or (sin, cos) of the stage angles θ + cⱼh, one entry per c of the tableau.
     """
+    stage_trig = (lambda j: None) if trig is None else (lambda j: (trig[0][j], trig[1][j]))
     if loop:
         stages = jnp.zeros((_A_FULL.shape[0],) + z.shape, z.dtype).at[0].set(k1)
 
         def stage(ks, i):
             zi = z + h * (jnp.asarray(_A_FULL)[i] @ ks)
-            return ks.at[i].set(theta_field(system, theta + jnp.asarray(_C_FULL)[i] * h, zi, ctx)), None
+            f = theta_field(system, theta + jnp.asarray(_C_FULL)[i] * h, zi, ctx, stage_trig(i - 1))
+            return ks.at[i].set(f), None
 
         stages, _ = jax.lax.scan(stage, stages, jnp.arange(1, _A_FULL.shape[0]))
         return z + h * (jnp.asarray(_B_USED) @ stages)
     ks = [k1]
-    for c, row in zip(_C, _A):
+    for j, (c, row) in enumerate(zip(_C, _A)):
         zi = z + h * sum(a * k for a, k in zip(row, ks) if a != 0.0)
-        ks.append(theta_field(system, theta + c * h, zi, ctx))
+        ks.append(theta_field(system, theta + c * h, zi, ctx, stage_trig(j)))
     return z + h * sum(b * k for b, k in zip(_B, ks) if b != 0.0)
+
+
+def _grid_phase(system, ctx, th0, h, n, z0, x0, loop):
+    """The phase of a policy without kinks: ``n`` RK steps on the grid θ₀ + kh, then one step
+    from the node before the smallest interior minimum of E's Hermite interpolant to it.
+
+    The grid's stage angles do not depend on the state: for a system whose field takes their
+    sin/cos (``takes_theta_trig``: the reduced model, where they are most of the arithmetic)
+    they are computed here, outside the loop, so that lanes of a batch that share θ₀ and h (a
+    Poincaré map from the section: ``rollout.section_step``) share them too, computed once.
+
+    Returns:
+        The loop's carry: ``z`` (the end state), ``e_lo``/``e_hi`` (E's extremes at the nodes),
+        ``best_e`` (the smallest interpolated E) and the refinement step's end ``th_m``, ``z_m``,
+        ``dz_m`` (integrate_swing_theta's Newton step on E there decides a stall).
+    """
+    i = system.theta_dot_index
+    sg = jax.lax.stop_gradient
+    ks = jnp.arange(n)
+    with_trig = getattr(system, "takes_theta_trig", False)
+    trig_of = (lambda a: (jnp.sin(a), jnp.cos(a))) if with_trig else (lambda a: None)
+    stage_trig = trig_of(th0 + (ks[:, None] + jnp.asarray(_C)[None, :]) * h)  # (n, 13) each
+    node_trig = trig_of(th0 + (ks + 1) * h)
+    k0 = theta_field(system, th0, z0, ctx, trig_of(th0))
+
+    def body(c, xs):
+        k, st, nt = xs
+        th_in = th0 + k * h
+        z1 = _rk_step(system, th_in, c["z"], c["dz"], h, ctx, loop, st)
+        dz1 = theta_field(system, th_in + h, z1, ctx, nt)
+        # Everything below only decides the status: no tangents (a much smaller reverse pass).
+        e_h, s_h = hermite_min(*(sg(v) for v in (c["z"][i], z1[i], h * c["dz"][i], h * dz1[i])))
+        better = e_h < c["best_e"]
+        pick = lambda new, old: jnp.where(better, sg(new), old)
+        out = dict(
+            z=z1, dz=dz1, best_e=pick(e_h, c["best_e"]), best_th=pick(th_in, c["best_th"]),
+            best_s=pick(s_h, c["best_s"]), best_z=pick(c["z"], c["best_z"]), best_dz=pick(c["dz"], c["best_dz"]),
+            # fmin/fmax skip NaN: a phase that blows up (1/θ̇ at a stall) keeps its finite history
+            e_lo=jnp.fmin(c["e_lo"], sg(z1[i])), e_hi=jnp.fmax(c["e_hi"], sg(z1[i])),
+        )
+        return out, None
+
+    # constants batched wherever x0 is: one batching pass over the body, not two (numerics.carries)
+    like = lambda v: constant_like(x0, v, jnp.shape(v), x0.dtype)
+    init = {"z": z0, "dz": k0, "best_e": like(jnp.inf), "best_th": like(sg(th0)), "best_s": like(0.5),
+            "best_z": sg(z0), "best_dz": sg(k0), "e_lo": sg(z0[i]), "e_hi": sg(z0[i])}
+    xs = (ks, stage_trig, node_trig) if with_trig else (ks, None, None)
+    c, _ = jax.lax.scan(body, init, xs)
+    # the refinement step: its angles differ per lane, so its sin/cos are its own
+    h_m = c["best_s"] * h
+    c["th_m"] = c["best_th"] + h_m
+    # (a model without grid trigonometry, the full one, loops over its stages: one more field in
+    # the graph, not thirteen, for a step that is one of n + 1: compile time)
+    c["z_m"] = sg(_rk_step(system, c["best_th"], c["best_z"], c["best_dz"], h_m, ctx, loop or not with_trig))
+    c["dz_m"] = sg(theta_field(system, c["th_m"], c["z_m"], ctx))
+    return c
 
 
 def _kink_tangent(system, ctx, th, z, f_in, at_kink):
@@ -121,7 +184,7 @@ def _kink_tangent(system, ctx, th, z, f_in, at_kink):
     return th + dth, z + f_in * dth
 
 
-def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> PhaseResult:
+def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config, theta0: Scalar | None = None) -> PhaseResult:
     """Integrate one swing phase of ``system`` from ``x0`` to the wheel angle ``goal``, in θ.
 
     ``n`` equal Dopri8 steps from θ₀ to the goal. If the policy has a switching function
@@ -147,6 +210,10 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         ctx: the policy's per-step context (from ``policy.at_section``).
         goal: end angle: the section 0 or heel-strike −α (may be traced).
         config: ``SolverConfig``; ``theta_steps`` RK steps per phase, ``t_max`` bounds the time.
+        theta0: None, or x0's wheel angle θ₀ as a value every lane of a batch shares (the section
+            θ = 0, the post-impact +α: ``rollout.section_step``; the caller's promise). The θ grid
+            and, for the reduced model, its stage angles' sin/cos are then computed once per batch,
+            not per lane (the batched reduced map's trigonometry was most of its arithmetic).
 
     Returns:
         ``PhaseResult`` with the state at the goal, the phase's duration, a status (WALKING,
@@ -164,9 +231,10 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
     finite_in = jnp.all(jnp.isfinite(x0) & (jnp.abs(x0) < 1e100))
     in_domain = finite_in & (x0[i] < 0) & (x0[0] >= goal)
     # Outside the domain integrate a harmless state instead (double-where: no NaN, no NaN gradient).
-    benign = jnp.zeros_like(x0).at[0].set(goal + 0.5).at[i].set(-1.0)
+    th_benign = goal + 0.5 if theta0 is None else jnp.asarray(theta0, x0.dtype)
+    benign = jnp.zeros_like(x0).at[0].set(th_benign).at[i].set(-1.0)
     x_start = jnp.where(in_domain, x0, benign)
-    th0 = x_start[0]
+    th0 = x_start[0] if theta0 is None else th_benign
     h = (goal - th0) / n  # ≤ 0: θ decreases
     z0 = to_theta_state(system, x_start)
     inf = jnp.asarray(jnp.inf, x0.dtype)
@@ -182,7 +250,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         s_of = lambda th_, z_: system.switching(from_theta_state(system, th_, z_), ctx)
         return jax.jvp(s_of, (sg(th), sg(z)), (jnp.ones_like(th), sg(dz)))
 
-    # Iterations 0..n_iter-2 step from the current node θ (mode 0: to the next grid node; with a
+    # A policy with kinks (a smooth one runs _grid_phase). Iterations 0..n_iter-2 step from the current node θ (mode 0: to the next grid node; with a
     # switching function, mode 1: to the kink's first estimate, rejected after one Newton step on
     # its switching value; mode 2: to the corrected kink, accepted), every stage on the branch
     # ``side`` of the policy (0: the policy itself, for a lane without the budget to locate a kink).
@@ -194,14 +262,11 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         mode, node = c["mode"], c["node"]
         done = node >= n
         grid_target = jnp.where(done, c["th"], th0 + (node + 1) * h)
-        target = grid_target
-        side_in = jnp.zeros((), x0.dtype)
-        if kinks:
-            target = jnp.where(mode == 1, c["th_c"], jnp.where(mode == 2, c["th_c2"], grid_target))
-            # the budget to locate a zero crossed on this grid step and still reach the goal: this
-            # rejected step, the steps to the estimate and to the zero, then n − node grid steps
-            room = k + 2 + n - node <= n_iter - 2
-            side_in = jnp.where(last | ((mode == 0) & ~room), 0.0, c["side"])
+        target = jnp.where(mode == 1, c["th_c"], jnp.where(mode == 2, c["th_c2"], grid_target))
+        # the budget to locate a zero crossed on this grid step and still reach the goal: this
+        # rejected step, the steps to the estimate and to the zero, then n − node grid steps
+        room = k + 2 + n - node <= n_iter - 2
+        side_in = jnp.where(last | ((mode == 0) & ~room), 0.0, c["side"])
         th_in = jnp.where(last, c["best_th"], c["th"])
         z_in = jnp.where(last, c["best_z"], c["z"])
         dz_in = jnp.where(last, c["best_dz"], c["dz"])
@@ -209,49 +274,45 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         th1 = th_in + h_in
         z1 = _rk_step(on_side(side_in), th_in, z_in, dz_in, h_in, ctx, loop)
         out = dict(c)
-        if kinks:
-            f_in = field(th1, z1, c["side"])  # the end slope on this step's own branch
-            s1, ds_in = switch(th1, z1, f_in)
-            grid_try = (mode == 0) & ~done & ~last & (side_in != 0)
-            # a pair of zeros inside the step (the clip entered and left) keeps the end signs, and of
-            # three the bracketed root may be a later one: where side · s's Hermite interpolant falls
-            # below 0 at an interior minimum, the first zero lies before it (numerics.hermite)
-            dip, dip_at = hermite_dip(*(side_in * v for v in (c["s"], s1, h_in * c["ds"], h_in * ds_in)))
-            dip = grid_try & ~c["just"] & dip
-            cross = (grid_try & (s1 * side_in < 0)) | dip
-            accept = ~last & ~cross & (mode != 1) & ~(done & (mode == 0))
-            side_next = jnp.where(accept & (mode == 2), -c["side"],
-                                  jnp.where(accept & (s1 != 0), jnp.sign(s1), c["side"]))
-            th1, z1 = _kink_tangent(system, ctx, th1, z1, f_in, accept & (mode == 2))
-            dz1 = field(th1, z1, side_next)  # the next step's first stage, on its branch
-            dz_end = jnp.where(side_in == 0, dz1, f_in)
-            s1, ds1 = switch(th1, z1, dz1)
-            # first estimate: the cubic Hermite root of s; after a kink s ≈ 0 at the start, so the
-            # root past the interpolant's extremum (or, without one, a Newton step from the end)
-            last_root, has_last, last_at = hermite_last_root(c["s"], s1, h_in * c["ds"], h_in * ds1)
-            has_last = c["just"] & has_last
-            from_end = jnp.clip(1.0 - s1 / jnp.where(ds1 != 0, h_in * ds1, 1.0), 0.0, 1.0)
-            sigma = jnp.where(c["just"], jnp.where(has_last, last_root, from_end),
-                              hermite_root(c["s"], s1, h_in * c["ds"], h_in * ds1))
-            # a dip's first zero, and its Newton correction kept before the minimum (not the second zero)
-            sigma = jnp.where(dip, hermite_first_root(*(side_in * v for v in (c["s"], s1, h_in * c["ds"],
-                                                                             h_in * ds_in)), dip_at), sigma)
-            newton = th1 - s1 / jnp.where(ds1 != 0, ds1, 1.0)
-            # the Newton correction stays in [th_near, th_grid]: past the interpolant's extremum
-            # after a kink (not back onto the kink just located), before its minimum for a dip
-            lo, hi = jnp.minimum(c["th_near"], c["th_grid"]), jnp.maximum(c["th_near"], c["th_grid"])
-            out.update(
-                mode=jnp.where(last, mode, jnp.where(cross, 1, jnp.where(mode == 1, 2, 0))).astype(jnp.int32),
-                th_c=jnp.where(cross, sg(c["th"] + sigma * h_in), c["th_c"]),
-                th_c2=jnp.where(mode == 1, sg(jnp.clip(newton, lo, hi)), c["th_c2"]),
-                th_grid=jnp.where(cross, sg(jnp.where(dip, c["th"] + dip_at * h_in, grid_target)), c["th_grid"]),
-                th_near=jnp.where(cross, sg(c["th"] + jnp.where(has_last, last_at, 0.0) * h_in), c["th_near"]),
-                just=jnp.where(accept, mode == 2, c["just"]), side=side_next,
-                s=jnp.where(accept, s1, c["s"]), ds=jnp.where(accept, ds1, c["ds"]),
-            )
-        else:
-            accept = ~last & ~done
-            dz1 = dz_end = field(th1, z1)
+        f_in = field(th1, z1, c["side"])  # the end slope on this step's own branch
+        s1, ds_in = switch(th1, z1, f_in)
+        grid_try = (mode == 0) & ~done & ~last & (side_in != 0)
+        # a pair of zeros inside the step (the clip entered and left) keeps the end signs, and of
+        # three the bracketed root may be a later one: where side · s's Hermite interpolant falls
+        # below 0 at an interior minimum, the first zero lies before it (numerics.hermite)
+        dip, dip_at = hermite_dip(*(side_in * v for v in (c["s"], s1, h_in * c["ds"], h_in * ds_in)))
+        dip = grid_try & ~c["just"] & dip
+        cross = (grid_try & (s1 * side_in < 0)) | dip
+        accept = ~last & ~cross & (mode != 1) & ~(done & (mode == 0))
+        side_next = jnp.where(accept & (mode == 2), -c["side"],
+                              jnp.where(accept & (s1 != 0), jnp.sign(s1), c["side"]))
+        th1, z1 = _kink_tangent(system, ctx, th1, z1, f_in, accept & (mode == 2))
+        dz1 = field(th1, z1, side_next)  # the next step's first stage, on its branch
+        dz_end = jnp.where(side_in == 0, dz1, f_in)
+        s1, ds1 = switch(th1, z1, dz1)
+        # first estimate: the cubic Hermite root of s; after a kink s ≈ 0 at the start, so the
+        # root past the interpolant's extremum (or, without one, a Newton step from the end)
+        last_root, has_last, last_at = hermite_last_root(c["s"], s1, h_in * c["ds"], h_in * ds1)
+        has_last = c["just"] & has_last
+        from_end = jnp.clip(1.0 - s1 / jnp.where(ds1 != 0, h_in * ds1, 1.0), 0.0, 1.0)
+        sigma = jnp.where(c["just"], jnp.where(has_last, last_root, from_end),
+                          hermite_root(c["s"], s1, h_in * c["ds"], h_in * ds1))
+        # a dip's first zero, and its Newton correction kept before the minimum (not the second zero)
+        sigma = jnp.where(dip, hermite_first_root(*(side_in * v for v in (c["s"], s1, h_in * c["ds"],
+                                                                         h_in * ds_in)), dip_at), sigma)
+        newton = th1 - s1 / jnp.where(ds1 != 0, ds1, 1.0)
+        # the Newton correction stays in [th_near, th_grid]: past the interpolant's extremum
+        # after a kink (not back onto the kink just located), before its minimum for a dip
+        lo, hi = jnp.minimum(c["th_near"], c["th_grid"]), jnp.maximum(c["th_near"], c["th_grid"])
+        out.update(
+            mode=jnp.where(last, mode, jnp.where(cross, 1, jnp.where(mode == 1, 2, 0))).astype(jnp.int32),
+            th_c=jnp.where(cross, sg(c["th"] + sigma * h_in), c["th_c"]),
+            th_c2=jnp.where(mode == 1, sg(jnp.clip(newton, lo, hi)), c["th_c2"]),
+            th_grid=jnp.where(cross, sg(jnp.where(dip, c["th"] + dip_at * h_in, grid_target)), c["th_grid"]),
+            th_near=jnp.where(cross, sg(c["th"] + jnp.where(has_last, last_at, 0.0) * h_in), c["th_near"]),
+            just=jnp.where(accept, mode == 2, c["just"]), side=side_next,
+            s=jnp.where(accept, s1, c["s"]), ds=jnp.where(accept, ds1, c["ds"]),
+        )
         grid_step = accept & (mode == 0)
         # Everything below only decides the status: no tangents (a much smaller reverse pass).
         e_h, s_h = hermite_min(*(sg(v) for v in (z_in[i], z1[i], h_in * dz_in[i], h_in * dz_end[i])))
@@ -269,23 +330,23 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config) -> Phase
         )
         return out, None
 
-    # constants batched wherever x0 is: one batching pass over the body, not two (numerics.carries)
-    zero_int = constant_like(x0, 0, (), jnp.int32)
-    init = {"th": th0, "node": zero_int, "mode": zero_int}
     if kinks:
+        # constants batched wherever x0 is: one batching pass over the body, not two (numerics.carries)
+        zero_int = constant_like(x0, 0, (), jnp.int32)
+        init = {"th": th0, "node": zero_int, "mode": zero_int}
         s0 = sg(system.switching(x_start, ctx))
         side0 = jnp.sign(s0)
         k0 = field(th0, z0, side0)
         s0, ds0 = switch(th0, z0, k0)
         init.update(th_c=sg(th0), th_c2=sg(th0), th_grid=sg(th0), th_near=sg(th0), just=constant_like(x0, False, (), bool), side=side0,
                     s=s0, ds=ds0)
+        init.update({"z": z0, "dz": k0, "best_e": constant_like(x0, jnp.inf, (), x0.dtype), "best_th": sg(th0),
+                     "best_s": constant_like(x0, 0.5, (), x0.dtype),
+                     "best_h": sg(h), "best_z": sg(z0), "best_dz": sg(k0), "z_m": sg(z0), "dz_m": sg(k0),
+                     "th_m": sg(th0), "e_lo": sg(z0[i]), "e_hi": sg(z0[i])})
+        c, _ = jax.lax.scan(body, init, jnp.arange(n_iter))
     else:
-        k0 = field(th0, z0)
-    init.update({"z": z0, "dz": k0, "best_e": constant_like(x0, jnp.inf, (), x0.dtype), "best_th": sg(th0),
-                 "best_s": constant_like(x0, 0.5, (), x0.dtype),
-                 "best_h": sg(h), "best_z": sg(z0), "best_dz": sg(k0), "z_m": sg(z0), "dz_m": sg(k0),
-                 "th_m": sg(th0), "e_lo": sg(z0[i]), "e_hi": sg(z0[i])})
-    c, _ = jax.lax.scan(body, init, jnp.arange(n_iter))
+        c = _grid_phase(system, ctx, th0, h, n, z0, x0, loop)
     z_end = c["z"]
     # One Newton step on dE/dθ = 0 at θ_m: E_min ≈ E(θ_m) − E'²/(2E''), E'' by a JVP along the flow.
     _, ddz_m = jax.jvp(field, (c["th_m"], c["z_m"]), (jnp.ones_like(th0), c["dz_m"]))
