@@ -2,7 +2,8 @@
 
 Run by hand (not a test): ``python benchmarks/bench_dispatch.py [rounds]``. Each round starts two
 fresh processes (``jax_cpu_enable_async_dispatch`` True, then False: the option acts only when set
-before the CPU backend starts) and prints the median of 1500 calls (each followed by
+before the CPU backend starts; ``RIMLESS_JAX_ASYNC_DISPATCH=1`` keeps rimless_jax's import from
+turning it off, its default since 2026-12-22) and prints the median of 1500 calls (each followed by
 ``block_until_ready``) of ``jax.jit(lambda y: poincare_map(reduced_system(phi), y)[0])`` and of the
 same map returning its whole ``(y, StepResult)``. With async dispatch on, the CPU client runs a
 program its cost analysis finds expensive on a worker thread; the hand-off to that thread is part
@@ -14,9 +15,10 @@ import subprocess
 import sys
 
 CHILD = r"""
-import math, sys, time
+import math, os, sys, time
 import jax
 jax.config.update("jax_cpu_enable_async_dispatch", sys.argv[1] == "on")
+os.environ["RIMLESS_JAX_ASYNC_DISPATCH"] = "1"  # keep this choice: importing rimless_jax turns it off
 import jax.numpy as jnp, numpy as np
 import rimless_jax  # noqa: F401
 from rimless_jax.poincare import poincare_map
