@@ -28,6 +28,8 @@ Prints a table and writes JSON to ``benchmarks/out/bench_core.json`` (``--quick`
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import json
 import math
 import os
@@ -107,6 +109,7 @@ def machine_info() -> dict:
         devices=[str(d) for d in jax.devices()],
         loadavg_at_start=list(os.getloadavg()),
         x64=bool(jax.config.jax_enable_x64),
+        cpu_async_dispatch=bool(jax.config.read("jax_cpu_enable_async_dispatch")),
     )
 
 
@@ -232,14 +235,31 @@ def scipy_full_map(model: NumpyModel, y0, phi_ref, kp, kd, rtol, atol):
     return np.asarray(x1[1:]), k == 0
 
 
+@contextlib.contextmanager
+def no_gc():
+    """A timed region without Python's cyclic garbage collector (collected just before).
+
+    With the traced programs of several engines alive, one full collection takes ~0.16 s: landing
+    inside the 40-sample scipy loop of ``--quick`` it made that loop 3.8× slower (5.5–6.4 against
+    1.4–1.6 ms/sample, 2026-12-22, the same code; whether a collection lands there depends on
+    how many objects the JAX variants before it left), and so the JAX/scipy ratio 4× larger."""
+    gc.collect()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+
+
 def time_scipy_loop(fn, inputs):
-    t0, c0 = time.perf_counter(), time.process_time()
     outs, oks = [], []
-    for v in inputs:
-        o, ok = fn(v)
-        outs.append(o)
-        oks.append(ok)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    with no_gc():
+        t0, c0 = time.perf_counter(), time.process_time()
+        for v in inputs:
+            o, ok = fn(v)
+            outs.append(o)
+            oks.append(ok)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     return np.asarray(outs), np.asarray(oks), wall, cpu
 
 
@@ -254,11 +274,12 @@ def time_batched(fn, arg, repeats):
     out = jax.block_until_ready(fn(arg))
     first = time.perf_counter() - t0
     walls, cpus = [], []
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        out = jax.block_until_ready(fn(arg))
-        walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
+    with no_gc():
+        for _ in range(repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            out = jax.block_until_ready(fn(arg))
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
     return first, walls, cpus, out
 
 
@@ -266,10 +287,11 @@ def latency(fn, arg, n):
     jax.block_until_ready(fn(arg))
     jax.block_until_ready(fn(arg))
     ts = np.empty(n)
-    for i in range(n):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(arg))
-        ts[i] = time.perf_counter() - t0
+    with no_gc():
+        for i in range(n):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn(arg))
+            ts[i] = time.perf_counter() - t0
     return dict(median_us=float(np.median(ts) * 1e6), p10_us=float(np.percentile(ts, 10) * 1e6),
                 p90_us=float(np.percentile(ts, 90) * 1e6), n_calls=n)
 
@@ -450,9 +472,10 @@ def bench_latency(sz, rows, res):
     rows.append(("2", "  same, returning (y, StepResult)", f"{out['poincare_map -> (y, StepResult)']['median_us']:.0f} us", ""))
     rows.append(("2", "  closed-form exact_poincare_map, jitted", f"{out['exact_poincare_map']['median_us']:.1f} us", ""))
     rows.append(("2", "  jit dispatch floor (v + 1)", f"{out['trivial jit (v + 1), dispatch floor']['median_us']:.1f} us", ""))
-    # XLA's CPU client runs a program inline only if its cost analysis counts < 1000 flops (a while
-    # loop's body once); else it hands it to a worker thread, tens of µs on this VM
-    # (benchmarks/README.md, "One unbatched call and XLA's cost analysis")
+    # With JAX's async CPU dispatch, XLA's CPU client runs a program inline only if its cost analysis
+    # counts < 1000 flops (a while loop's body once), else hands it to a worker thread, tens of µs
+    # on this VM (benchmarks/README.md, "One unbatched call and XLA's cost analysis"); importing
+    # rimless_jax turns async dispatch off, so the count matters only with RIMLESS_JAX_ASYNC_DISPATCH=1
     flops = {}
     for name, fn in (("y only", f), ("(y, StepResult)", f_full)):
         cost = fn.lower(y).compile().cost_analysis()
@@ -462,7 +485,8 @@ def bench_latency(sz, rows, res):
     fy = flops["y only"]
     rows.append(("2", "  XLA cost analysis: flops, y only / (y, StepResult)",
                  f"{fy:.0f} / {flops['(y, StepResult)']:.0f}",
-                 "no count from XLA" if math.isnan(fy) else ("run inline (< 1000)" if fy < 1000 else "worker thread (>= 1000)")))
+                 "no count from XLA" if math.isnan(fy) else ("inline either way (< 1000)" if fy < 1000 else
+                                                             "inline: synchronous dispatch (>= 1000)")))
 
 
 def bench_cold(sz, rows, res):
