@@ -23,7 +23,7 @@ LAYERS = {
     "simulate": 3,
     "model": 2,
     "sos": 1, "numerics": 1,  # beside the stack: usable by any layer, importing only the base
-    "errors": 0, "results": 0, "status": 0, "compilation_cache": 0, "__init__": 0,  # the base
+    "errors": 0, "results": 0, "status": 0, "compilation_cache": 0, "runtime": 0, "__init__": 0,  # the base
 }
 
 

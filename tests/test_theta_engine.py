@@ -246,27 +246,55 @@ def test_step_halves_are_the_hybrid_step(designs, case):
         np.testing.assert_allclose(np.asarray(half)[walk], np.asarray(whole)[walk], rtol=0, atol=tol)
 
 
-@pytest.mark.parametrize("case", ["constant phi onto another slope", "dt", "full pd"])
+def _batch_shaped_trig_in_loops_of_length(fn, ys, length):
+    """sin/cos equations with a batch-sized result inside the bodies of the ``lax.scan``s of
+    ``length`` iterations (the θ engine's grid: its steps per phase) in fn's vmapped jaxpr."""
+    def subjaxprs(eqn):
+        for v in eqn.params.values():
+            for w in (v if isinstance(v, (tuple, list)) else (v,)):
+                inner = getattr(w, "jaxpr", w)
+                if hasattr(inner, "eqns"):
+                    yield inner
+
+    def count(jaxpr, inside):
+        n = 0
+        for eqn in jaxpr.eqns:
+            shape = getattr(eqn.outvars[0].aval, "shape", ()) if eqn.outvars else ()
+            n += inside and eqn.primitive.name in ("sin", "cos") and len(ys) in shape
+            here = inside or (eqn.primitive.name == "scan" and eqn.params.get("length") == length)
+            n += sum(count(sub, here) for sub in subjaxprs(eqn))
+        return n
+
+    return count(jax.make_jaxpr(jax.vmap(fn))(ys).jaxpr, False)
+
+
+@pytest.mark.parametrize("case", ["constant phi onto another slope", "dt onto another slope", "ct", "full pd"])
 def test_section_step_is_the_hybrid_step_from_the_section(designs, case):
     """``section_step`` (what ``poincare_map`` runs: the θ grid and its sin/cos shared by the batch)
-    is ``hybrid_step`` from ``from_section(y)`` (per-lane grid): statuses, and every field to
-    round-off, for starts that walk, stall, roll back and a NaN and a 1e300 start; and the reduced field from the
-    grid's sin/cos (difference formulas) is eq. (2)'s own to round-off."""
-    p, dt, _ = designs
+    is ``hybrid_step`` from ``from_section(y)`` (per-lane grid): statuses, and every field and the
+    end state's forward-mode derivative to round-off, for starts that walk, stall, roll back and a
+    NaN and a 1e300 start, on the next slope's system too (post-impact angle +α plus the change of
+    slope); the reduced model's batch evaluates fewer batch-shaped sin/cos (the grid's are shared);
+    and the reduced field from the grid's sin/cos (difference formulas) is eq. (2)'s own."""
+    p, dt, ct = designs
+    next_system = None
     if case == "full pd":
-        system, next_system = full_system(PDTorsoHold(phi_ref=PHI0), p), None
+        system = full_system(PDTorsoHold(phi_ref=PHI0), p)
         ys = np.stack([np.full(8, PHI0), np.linspace(-1.6, -0.05, 8), np.zeros(8)], 1)
         ys = np.concatenate([ys, [[PHI0, 0.4, 0.0], [np.nan, -1.0, 0.0], [PHI0, -1e300, 0.0]]])
         config = THETA_STIFF
     else:
         # φ = 10°: starts slower than 0.693 rad/s stall after heel-strike (closed_form_boundary)
-        system = reduced_system(math.radians(10.0), p) if case.startswith("constant") else ReducedSystem(p, DTTorso(dt))
-        next_system = with_slope(system, -0.02) if case.startswith("constant") else None
+        system = {"constant phi onto another slope": reduced_system(math.radians(10.0), p),
+                  "dt onto another slope": ReducedSystem(p, DTTorso(dt)), "ct": ReducedSystem(p, CTTorso(ct))}[case]
+        if case.endswith("another slope"):
+            next_system = with_slope(system, -0.02)
         ys = np.concatenate([np.linspace(-3.0, -0.05, 9), [0.4, np.nan, -1e300]])
         config = THETA
     ys = jnp.asarray(ys)
-    a = jax.vmap(lambda y: section_step(system, y, config, next_system))(ys)
-    b = jax.vmap(lambda y: hybrid_step(system, system.from_section(y), config, next_system))(ys)
+    by_section = lambda y: section_step(system, y, config, next_system)
+    by_state = lambda y: hybrid_step(system, system.from_section(y), config, next_system)
+    a, b = jax.vmap(by_section)(ys), jax.vmap(by_state)(ys)
     np.testing.assert_array_equal(np.asarray(a.status), np.asarray(b.status))
     status = np.asarray(a.status)
     assert {Status.WALKING, Status.NONFINITE} <= set(status.tolist()) and len(set(status.tolist())) >= 3
@@ -278,8 +306,15 @@ def test_section_step_is_the_hybrid_step_from_the_section(designs, case):
     # record is a benign substitute, nor the second phase after a failed first: no meaning)
     thd = np.asarray(ys)[:, 1] if ys.ndim == 2 else np.asarray(ys)
     ran = np.all(np.isfinite(np.asarray(ys).reshape(len(ys), -1)), 1) & (thd < 0) & (np.abs(thd) < 1e100)
-    assert np.sum(ran & ~walk) >= (0 if case == "dt" else 1)  # (the DT law catches slow starts)
+    assert np.sum(ran & ~walk) >= (1 if case.startswith("constant") else 0)  # (the controllers catch slow starts)
     np.testing.assert_allclose(np.asarray(a.x_pre)[ran], np.asarray(b.x_pre)[ran], rtol=1e-13, atol=1e-13)
+    if case != "full pd":
+        jac = lambda step: jax.vmap(jax.jacfwd(lambda y: step(y).x_end))(ys[walk])
+        np.testing.assert_allclose(np.asarray(jac(by_section)), np.asarray(jac(by_state)), rtol=1e-11, atol=1e-12)
+    if case.startswith("constant"):  # the grid loop's sin/cos: once for the batch, not per lane
+        n = config.steps_for(system)
+        assert _batch_shaped_trig_in_loops_of_length(by_section, ys, n) == 0
+        assert _batch_shaped_trig_in_loops_of_length(by_state, ys, n) >= 2 * 12
     th = jnp.linspace(-1.0, 1.0, 7)
     x = jnp.stack([th, jnp.linspace(-2.0, 0.5, 7)], 1)
     with_trig = jax.vmap(lambda xi: reduced_dynamics(xi, 0.4, p, (jnp.sin(xi[0]), jnp.cos(xi[0]))))(x)

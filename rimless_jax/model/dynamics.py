@@ -103,8 +103,8 @@ def reduced_dynamics(x: ReducedState, phi: Scalar, p: WheelParams, trig=None) ->
     the absolute angle φ.
 
     ``trig``: None, or (sin θ, cos θ) of x[0] computed by the caller: then sin/cos(θ−φ) come from
-    them and sin/cos φ by the difference formulas (the θ engine computes the grid's sin/cos once
-    for a batch that shares it, and φ is constant over a phase of a constant-φ or DT step).
+    them and sin φ, cos φ by the difference formulas (the θ engine computes the grid's sin θ, cos θ
+    once for a batch that shares it; sin φ, cos φ are loop invariants of a constant-φ or DT phase).
     """
     th, thd = x[0], x[1]
     # g̃ and m̃ in sin/cos of θ−φ and φ−γ, with sin(θ−γ) = sin(θ−φ) cos(φ−γ) + cos(θ−φ) sin(φ−γ):

@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import rimless_jax.runtime  # noqa: F401  (JAX's settings before the first array: rimless_jax.runtime)
 from rimless_jax.errors import RimlessError
 from rimless_jax.model import paper
 

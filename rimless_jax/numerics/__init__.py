@@ -3,7 +3,8 @@ with implicit-function-theorem VJPs, safe square roots, Gauss–Legendre quadrat
 projected gradient descent on a box.
 
 Built on optimistix (implicit derivatives), lineax (their linear solves) and optax (steps and
-box projections). Imports nothing of rimless_jax but ``errors``, so any layer may use it.
+box projections). Imports nothing of rimless_jax but ``errors`` and ``runtime`` (JAX's settings),
+so any layer may use it.
 
 Modules::
 
@@ -17,6 +18,7 @@ Modules::
     types               the jaxtyping aliases of the signatures (Real, Reals, Vector, ...)
 """
 
+import rimless_jax.runtime  # noqa: F401  (JAX's settings before the first array)
 from rimless_jax.numerics.carries import constant_like
 from rimless_jax.numerics.fixed_points import FixedPoint, fixed_point
 from rimless_jax.numerics.hermite import (

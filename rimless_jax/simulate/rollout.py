@@ -200,9 +200,11 @@ def hybrid_step(system, x0: State, config: SolverConfig = SolverConfig(), next_s
 def section_step(system, y, config: SolverConfig = SolverConfig(), next_system=None) -> StepResult:
     """One hybrid step from the Poincaré-section state ``y`` (x0 = ``system.from_section(y)``, θ = 0).
 
-    The same step as ``hybrid_step(system, system.from_section(y), ...)`` (tested equal), but the
-    start angle is known to be the section's for every lane of a batch, so the θ engine computes
-    its grid (and, for the reduced model, the grid's sin/cos) once per batch instead of per lane.
+    The same step as ``hybrid_step(system, system.from_section(y), ...)`` (tested equal on every
+    lane that ran; a start outside the θ-domain records another benign substitute), but the start
+    angle is known to be the section's for every lane of a batch, and the post-impact one +α (plus
+    the change of slope onto ``next_system``), so the θ engine computes its grid (and, for the
+    reduced model, the grid's sin/cos) once per batch instead of per lane.
     ``poincare.poincare_map`` runs on it.
     """
     return _step(system, system.from_section(y), config, next_system, 0.0)

@@ -109,14 +109,16 @@ def _rk_step(system, theta, z, k1, h, ctx, loop: bool = False, trig=None):
     return z + h * sum(b * k for b, k in zip(_B, ks) if b != 0.0)
 
 
-def _grid_phase(system, ctx, th0, h, n, z0, x0, loop):
+def _grid_phase(system, ctx, th0, h, n, z0, x0, loop, shared):
     """The phase of a policy without kinks: ``n`` RK steps on the grid θ₀ + kh, then one step
     from the node before the smallest interior minimum of E's Hermite interpolant to it.
 
-    The grid's stage angles do not depend on the state: for a system whose field takes their
-    sin/cos (``takes_theta_trig``: the reduced model, where they are most of the arithmetic)
-    they are computed here, outside the loop, so that lanes of a batch that share θ₀ and h (a
-    Poincaré map from the section: ``rollout.section_step``) share them too, computed once.
+    The grid's stage angles do not depend on the state: where the lanes of a batch share θ₀ and
+    h (``shared``: a Poincaré map from the section, ``rollout.section_step``) and the system's
+    field takes their sin/cos (``takes_theta_trig``: the reduced model, where they are most of the
+    arithmetic), they are computed here, outside the loop, once for the batch. Otherwise each field
+    evaluation computes its own (per lane a table would cost more: XLA merges a step's stage
+    angles that coincide).
 
     Returns:
         The loop's carry: ``z`` (the end state), ``e_lo``/``e_hi`` (E's extremes at the nodes),
@@ -126,7 +128,7 @@ def _grid_phase(system, ctx, th0, h, n, z0, x0, loop):
     i = system.theta_dot_index
     sg = jax.lax.stop_gradient
     ks = jnp.arange(n)
-    with_trig = getattr(system, "takes_theta_trig", False)
+    with_trig = shared and getattr(system, "takes_theta_trig", False)
     trig_of = (lambda a: (jnp.sin(a), jnp.cos(a))) if with_trig else (lambda a: None)
     stage_trig = trig_of(th0 + (ks[:, None] + jnp.asarray(_C)[None, :]) * h)  # (n, 13) each
     node_trig = trig_of(th0 + (ks + 1) * h)
@@ -156,8 +158,8 @@ def _grid_phase(system, ctx, th0, h, n, z0, x0, loop):
     xs = (ks, stage_trig, node_trig) if with_trig else (ks, None, None)
     c, _ = jax.lax.scan(body, init, xs)
     # the refinement step: its angles differ per lane, so its sin/cos are its own
-    h_m = c["best_s"] * h
-    c["th_m"] = c["best_th"] + h_m
+    h_m = c["best_s"] * sg(h)
+    c["th_m"] = sg(c["best_th"] + h_m)
     # (a model without grid trigonometry, the full one, loops over its stages: one more field in
     # the graph, not thirteen, for a step that is one of n + 1: compile time)
     c["z_m"] = sg(_rk_step(system, c["best_th"], c["best_z"], c["best_dz"], h_m, ctx, loop or not with_trig))
@@ -211,7 +213,8 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config, theta0: 
         goal: end angle: the section 0 or heel-strike −α (may be traced).
         config: ``SolverConfig``; ``theta_steps`` RK steps per phase, ``t_max`` bounds the time.
         theta0: None, or x0's wheel angle θ₀ as a value every lane of a batch shares (the section
-            θ = 0, the post-impact +α: ``rollout.section_step``; the caller's promise). The θ grid
+            θ = 0, the post-impact +α (+ the change of slope onto a next system):
+            ``rollout.section_step``; the caller's promise, x0[0] is not read). The θ grid
             and, for the reduced model, its stage angles' sin/cos are then computed once per batch,
             not per lane (the batched reduced map's trigonometry was most of its arithmetic).
 
@@ -231,17 +234,22 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config, theta0: 
     finite_in = jnp.all(jnp.isfinite(x0) & (jnp.abs(x0) < 1e100))
     in_domain = finite_in & (x0[i] < 0) & (x0[0] >= goal)
     # Outside the domain integrate a harmless state instead (double-where: no NaN, no NaN gradient).
-    th_benign = goal + 0.5 if theta0 is None else jnp.asarray(theta0, x0.dtype)
+    # (with a shared start angle the substitute starts there too, so θ₀ stays one value for the
+    # batch, unless it lies below the goal, where no lane is in the domain)
+    th_benign = goal + 0.5 if theta0 is None else jnp.where(theta0 > goal, jnp.asarray(theta0, x0.dtype), goal + 0.5)
     benign = jnp.zeros_like(x0).at[0].set(th_benign).at[i].set(-1.0)
     x_start = jnp.where(in_domain, x0, benign)
+    sg = jax.lax.stop_gradient
+    kinks = system.switching(x_start, ctx) is not None
     th0 = x_start[0] if theta0 is None else th_benign
+    if kinks and theta0 is not None:
+        # the kink loop's carries start batched wherever x0 is (numerics.carries), a shared θ₀ too
+        th0 = th0 + constant_like(x0, 0.0, (), x0.dtype, tangent=True)
     h = (goal - th0) / n  # ≤ 0: θ decreases
     z0 = to_theta_state(system, x_start)
     inf = jnp.asarray(jnp.inf, x0.dtype)
-    sg = jax.lax.stop_gradient
-    kinks = system.switching(x_start, ctx) is not None
     loop = config.stage_loop_for(system, kinks)
-    n_iter = n + (3 * config.kinks_for(system) if kinks else 0) + 1
+    n_iter = n + 3 * config.kinks_for(system) + 1  # (the kink loop's)
     on_side = lambda side: eqx.tree_at(lambda q: q.policy, system, system.policy.sided(side)) if kinks else system
     field = lambda th, z, side=0.0: theta_field(on_side(side), th, z, ctx)
 
@@ -250,7 +258,8 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config, theta0: 
         s_of = lambda th_, z_: system.switching(from_theta_state(system, th_, z_), ctx)
         return jax.jvp(s_of, (sg(th), sg(z)), (jnp.ones_like(th), sg(dz)))
 
-    # A policy with kinks (a smooth one runs _grid_phase). Iterations 0..n_iter-2 step from the current node θ (mode 0: to the next grid node; with a
+    # A policy with kinks (a smooth one runs _grid_phase). Iterations 0..n_iter-2 step from the
+    # current node θ (mode 0: to the next grid node; with a
     # switching function, mode 1: to the kink's first estimate, rejected after one Newton step on
     # its switching value; mode 2: to the corrected kink, accepted), every stage on the branch
     # ``side`` of the policy (0: the policy itself, for a lane without the budget to locate a kink).
@@ -346,7 +355,7 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config, theta0: 
                      "th_m": sg(th0), "e_lo": sg(z0[i]), "e_hi": sg(z0[i])})
         c, _ = jax.lax.scan(body, init, jnp.arange(n_iter))
     else:
-        c = _grid_phase(system, ctx, th0, h, n, z0, x0, loop)
+        c = _grid_phase(system, ctx, th0, h, n, z0, x0, loop, theta0 is not None)
     z_end = c["z"]
     # One Newton step on dE/dθ = 0 at θ_m: E_min ≈ E(θ_m) − E'²/(2E''), E'' by a JVP along the flow.
     _, ddz_m = jax.jvp(field, (c["th_m"], c["z_m"]), (jnp.ones_like(th0), c["dz_m"]))
