@@ -486,6 +486,8 @@ def bench_latency(sz, rows, res):
     rows.append(("2", "  XLA cost analysis: flops, y only / (y, StepResult)",
                  f"{fy:.0f} / {flops['(y, StepResult)']:.0f}",
                  "no count from XLA" if math.isnan(fy) else ("inline either way (< 1000)" if fy < 1000 else
+                                                             "worker thread (>= 1000, async dispatch)" if
+                                                             jax.config.read("jax_cpu_enable_async_dispatch") else
                                                              "inline: synchronous dispatch (>= 1000)")))
 
 
