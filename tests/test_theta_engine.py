@@ -268,15 +268,17 @@ def _batch_shaped_trig_in_loops_of_length(fn, ys, length):
     return count(jax.make_jaxpr(jax.vmap(fn))(ys).jaxpr, False)
 
 
-@pytest.mark.parametrize("case", ["constant phi onto another slope", "dt onto another slope", "ct", "full pd"])
+# (the CT law's kinked loop, where theta0 only keeps the grid's start: its poincare_map is checked
+# against the time engine in test_engines_agree_with_controller_policies)
+@pytest.mark.parametrize("case", ["constant phi onto another slope", "dt onto another slope", "full pd"])
 def test_section_step_is_the_hybrid_step_from_the_section(designs, case):
     """``section_step`` (what ``poincare_map`` runs: the θ grid and its sin/cos shared by the batch)
-    is ``hybrid_step`` from ``from_section(y)`` (per-lane grid): statuses, and every field and the
-    end state's forward-mode derivative to round-off, for starts that walk, stall, roll back and a
-    NaN and a 1e300 start, on the next slope's system too (post-impact angle +α plus the change of
-    slope); the reduced model's batch evaluates fewer batch-shaped sin/cos (the grid's are shared);
-    and the reduced field from the grid's sin/cos (difference formulas) is eq. (2)'s own."""
-    p, dt, ct = designs
+    is ``hybrid_step`` from ``from_section(y)`` (per-lane grid): statuses and every field to
+    round-off, for starts that walk, stall, roll back and a NaN and a 1e300 start, on the next
+    slope's system too (post-impact angle +α plus the change of slope); for a constant φ also the end
+    state's forward-mode derivative, and the grid loop evaluates no batch-shaped sin/cos (the grid's
+    are shared); and the reduced field from the grid's sin/cos (difference formulas) is eq. (2)'s own."""
+    p, dt, _ = designs
     next_system = None
     if case == "full pd":
         system = full_system(PDTorsoHold(phi_ref=PHI0), p)
@@ -285,10 +287,8 @@ def test_section_step_is_the_hybrid_step_from_the_section(designs, case):
         config = THETA_STIFF
     else:
         # φ = 10°: starts slower than 0.693 rad/s stall after heel-strike (closed_form_boundary)
-        system = {"constant phi onto another slope": reduced_system(math.radians(10.0), p),
-                  "dt onto another slope": ReducedSystem(p, DTTorso(dt)), "ct": ReducedSystem(p, CTTorso(ct))}[case]
-        if case.endswith("another slope"):
-            next_system = with_slope(system, -0.02)
+        system = reduced_system(math.radians(10.0), p) if case.startswith("constant") else ReducedSystem(p, DTTorso(dt))
+        next_system = with_slope(system, -0.02)
         ys = np.concatenate([np.linspace(-3.0, -0.05, 9), [0.4, np.nan, -1e300]])
         config = THETA
     ys = jnp.asarray(ys)
@@ -308,10 +308,10 @@ def test_section_step_is_the_hybrid_step_from_the_section(designs, case):
     ran = np.all(np.isfinite(np.asarray(ys).reshape(len(ys), -1)), 1) & (thd < 0) & (np.abs(thd) < 1e100)
     assert np.sum(ran & ~walk) >= (1 if case.startswith("constant") else 0)  # (the controllers catch slow starts)
     np.testing.assert_allclose(np.asarray(a.x_pre)[ran], np.asarray(b.x_pre)[ran], rtol=1e-13, atol=1e-13)
-    if case != "full pd":
+    if case.startswith("constant"):  # (one case: each derivative is two more programs to compile)
         jac = lambda step: jax.vmap(jax.jacfwd(lambda y: step(y).x_end))(ys[walk])
         np.testing.assert_allclose(np.asarray(jac(by_section)), np.asarray(jac(by_state)), rtol=1e-11, atol=1e-12)
-    if case.startswith("constant"):  # the grid loop's sin/cos: once for the batch, not per lane
+        # the grid loop's sin/cos: once for the batch, not per lane
         n = config.steps_for(system)
         assert _batch_shaped_trig_in_loops_of_length(by_section, ys, n) == 0
         assert _batch_shaped_trig_in_loops_of_length(by_state, ys, n) >= 2 * 12
