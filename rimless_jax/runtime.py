@@ -6,10 +6,11 @@
 * synchronous CPU dispatch (``jax_cpu_enable_async_dispatch = False``): a jitted call runs on the
   calling thread. With JAX's default, XLA's CPU client hands every program its cost analysis
   counts at ≥ 1000 flops to a worker thread, which costs a small program (one Poincaré map, one
-  Newton step) more than its arithmetic: the unbatched reduced map took 23–25 µs synchronously
-  against 44–140 µs with the hand-off (``python benchmarks/bench_dispatch.py``, benchmarks/README.md,
-  "One unbatched call"); batched and sharded programs run as fast either way, and this package
-  always waits for its results. ``RIMLESS_JAX_ASYNC_DISPATCH=1`` leaves JAX's setting alone.
+  Newton step) more than its arithmetic: the unbatched reduced map took 23.6 µs synchronously
+  against 34.8–35.5 µs with the hand-off (``python benchmarks/bench_dispatch.py 2``, 2026-12-22;
+  benchmarks/README.md, "The θ grid's trigonometry, shared by a batch"); batched and sharded programs
+  run as fast either way, and this package always waits for its results.
+  ``RIMLESS_JAX_ASYNC_DISPATCH=1`` leaves JAX's setting alone.
 
 It is a process-wide JAX option and, like every CPU-client option, acts only if set before the
 CPU backend starts (the first computation): ``model.params`` and ``numerics`` import this module,
