@@ -64,7 +64,7 @@ def main(argv=None):
     sys.path.insert(0, REPO)
     import numpy as np
 
-    import rimless_jax  # noqa: F401  (this checkout first: its import configures JAX)
+    import rimless_jax.model.params  # noqa: F401  (this checkout first: it applies rimless_jax.runtime's JAX settings)
     import jax
     import jax.numpy as jnp
 

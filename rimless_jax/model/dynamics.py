@@ -115,7 +115,9 @@ def reduced_dynamics(x: ReducedState, phi: Scalar, p: WheelParams, trig=None) ->
     # products of parameters and of sin/cos(φ−γ) are grouped so that they are invariants too: per
     # evaluation as few flops as eq. (2) as written (XLA's CPU client runs a program whose cost
     # analysis counts < 1000 flops inline, without a hand-off to a worker thread: the unbatched
-    # reduced map is just under, benchmarks/README.md "One unbatched call and XLA's cost analysis").
+    # reduced map was just under until the θ grid's shared table put it at 1910, and the package now
+    # dispatches synchronously, rimless_jax.runtime; benchmarks/README.md "One unbatched call and XLA's
+    # cost analysis").
     if trig is None:
         s_tp, c_tp = jnp.sin(th - phi), jnp.cos(th - phi)
     else:

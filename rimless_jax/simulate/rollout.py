@@ -203,8 +203,9 @@ def section_step(system, y, config: SolverConfig = SolverConfig(), next_system=N
     The same step as ``hybrid_step(system, system.from_section(y), ...)`` (tested equal on every
     lane that ran; a start outside the θ-domain records another benign substitute), but the start
     angle is known to be the section's for every lane of a batch, and the post-impact one +α (plus
-    the change of slope onto ``next_system``), so the θ engine computes its grid (and, for the
-    reduced model, the grid's sin/cos) once per batch instead of per lane.
+    the change of slope onto ``next_system``), so for a policy without kinks the θ engine computes
+    its grid (and, for the reduced model, the grid's sin/cos) once per batch instead of per lane
+    (with unbatched parameters; a kinked policy's loop keeps per-lane angles).
     ``poincare.poincare_map`` runs on it.
     """
     return _step(system, system.from_section(y), config, next_system, 0.0)
