@@ -259,9 +259,8 @@ def integrate_swing_theta(system, x0: State, ctx, goal: Scalar, config, theta0: 
         return jax.jvp(s_of, (sg(th), sg(z)), (jnp.ones_like(th), sg(dz)))
 
     # A policy with kinks (a smooth one runs _grid_phase). Iterations 0..n_iter-2 step from the
-    # current node θ (mode 0: to the next grid node; with a
-    # switching function, mode 1: to the kink's first estimate, rejected after one Newton step on
-    # its switching value; mode 2: to the corrected kink, accepted), every stage on the branch
+    # current node θ (mode 0: to the next grid node; mode 1: to the kink's first estimate, rejected
+    # after one Newton step on its switching value; mode 2: to the corrected kink, accepted), every stage on the branch
     # ``side`` of the policy (0: the policy itself, for a lane without the budget to locate a kink).
     # A lane past its last node takes empty steps. The last iteration is one more step, from the
     # node before the smallest interior minimum of E's Hermite interpolant to that minimum θ_m
